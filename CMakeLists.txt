@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.18)
+project(gtgen VERSION 0.1.0 LANGUAGES CXX C)
+
+option(GTGEN_WERROR "Treat warnings as errors" OFF)
+option(GTGEN_BUILD_SERVICE "Build proto/, storage/, server/, worker/ (needs gRPC)" ON)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+add_compile_options(-Wall -Wextra)
+if(GTGEN_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(SUNDIALS REQUIRED)
+find_package(absl REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(GTest REQUIRED)
+
+enable_testing()
+include(GoogleTest)
+include(cmake/gtgen_test.cmake)
+
+add_subdirectory(core)
+if(GTGEN_BUILD_SERVICE)
+  add_subdirectory(proto)
+  add_subdirectory(storage)
+  add_subdirectory(server)
+  add_subdirectory(worker)
+endif()
+add_subdirectory(client)
+add_subdirectory(tests)

@@ -1,0 +1,41 @@
+// gtgen: the command-line client. Thin: parses the sub-command and dispatches.
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "client/commands.h"
+
+namespace {
+
+void PrintUsage() {
+  std::cerr << "usage: gtgen COMMAND [options]\n"
+               "  local     --aircraft f4|PATH [--final-time S] [--grid N] [--threads N]\n"
+               "            [--delta-h FT] [--delta-gamma RAD] [--out table.json] [--json]\n"
+               "  envelope  --aircraft f4|PATH --json\n"
+               "  simulate  --table table.json --altitude-offset FT [--gamma-offset RAD]\n"
+               "            [--energy FT] --json\n"
+            << gtgen::client::ServiceUsage();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    PrintUsage();
+    return 2;
+  }
+  const std::string command = argv[1];
+  const std::vector<std::string> args(argv + 2, argv + argc);
+  if (command == "local") return gtgen::client::RunLocal(args);
+  if (command == "envelope") return gtgen::client::RunEnvelope(args);
+  if (command == "simulate") return gtgen::client::RunSimulate(args);
+  if (command == "--help" || command == "-h" || command == "help") {
+    PrintUsage();
+    return 0;
+  }
+  const int rc = gtgen::client::RunServiceCommand(command, args);
+  if (rc >= 0) return rc;
+  std::cerr << "gtgen: unknown command '" << command << "'\n";
+  PrintUsage();
+  return 2;
+}

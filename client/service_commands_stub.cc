@@ -1,0 +1,7 @@
+// Built without the service (GTGEN_BUILD_SERVICE=OFF): no service commands.
+#include "client/commands.h"
+
+namespace gtgen::client {
+int RunServiceCommand(const std::string&, const std::vector<std::string>&) { return -1; }
+std::string ServiceUsage() { return ""; }
+}  // namespace gtgen::client

@@ -1,0 +1,46 @@
+// Forward automatic differentiation types used to derive the state-Euler
+// system and its Jacobian from one templated Hamiltonian (DESIGN.md §3).
+//
+//   Ad1 = first derivatives with respect to the 6-vector y = (E, h, gamma,
+//         lambda_E, lambda_h, lambda_gamma);
+//   Ad2 = Ad1 nested once more: value, gradient and Hessian.
+//
+// Eigen's AutoDiffScalar lacks atan(); it is added here for any nesting depth.
+// Value(x) strips all derivative layers (for interval search in splines).
+#ifndef GTGEN_CORE_AUTODIFF_H_
+#define GTGEN_CORE_AUTODIFF_H_
+
+#include <cmath>
+
+#include <Eigen/Core>
+#include <unsupported/Eigen/AutoDiff>
+
+namespace Eigen {
+template <typename DerType>
+inline AutoDiffScalar<typename internal::remove_all<DerType>::type::PlainObject>
+atan(const AutoDiffScalar<DerType>& x) {
+  using std::atan;
+  using Plain = typename internal::remove_all<DerType>::type::PlainObject;
+  using S = typename internal::traits<Plain>::Scalar;
+  const S v = x.value();
+  return AutoDiffScalar<Plain>(atan(v), Plain(x.derivatives() * (S(1.0) / (S(1.0) + v * v))));
+}
+}  // namespace Eigen
+
+namespace gtgen::core {
+
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Ad1 = Eigen::AutoDiffScalar<Vec6>;
+using Ad1Vec6 = Eigen::Matrix<Ad1, 6, 1>;
+using Ad2 = Eigen::AutoDiffScalar<Ad1Vec6>;
+
+inline double Value(double x) { return x; }
+template <typename Der>
+inline double Value(const Eigen::AutoDiffScalar<Der>& x) {
+  return Value(x.value());
+}
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_AUTODIFF_H_

@@ -1,0 +1,124 @@
+// The state-Euler system of symmetric climb-dash flight (DESIGN.md §3).
+//
+// States x = (E, h, gamma) [ft, ft, rad], costates lambda = (lambda_E,
+// lambda_h, lambda_gamma), lambda_x = -1 (maximum range at fixed t_f):
+//   V = sqrt(2 g (E - h)), q = rho V^2 / 2, M = V / a(h), L = q S C_L,
+//   D = q S (C_D0(M) + K(M) C_L^2), W constant, throttle 1,
+//   H = lambda_E V (T - D)/W + lambda_h V sin(gamma)
+//       + lambda_gamma (g/V)(L/W - cos(gamma)) - V cos(gamma),
+//   C_L = lambda_gamma g / (2 K lambda_E V^2), clamped to [-C_Lmax, C_Lmax]
+//   (minimum of H over C_L; needs lambda_E < 0).
+// With C_L substituted, H*(y) is the minimized Hamiltonian of y = (x, lambda);
+//   dx/dt = dH*/dlambda, dlambda/dt = -dH*/dx
+// (the total derivative is right both on and off the C_Lmax bound), and the
+// Jacobian of the system is built from the Hessian of H*. Both come from
+// forward automatic differentiation of the one templated function H*.
+// Valid while E > h (V > 0); callers check Valid() first.
+// Thread-safe: const methods only; the aircraft must outlive the system.
+#ifndef GTGEN_CORE_DYNAMICS_H_
+#define GTGEN_CORE_DYNAMICS_H_
+
+#include <cmath>
+
+#include "core/aircraft.h"
+#include "core/atmosphere.h"
+#include "core/autodiff.h"
+#include "core/units.h"
+
+namespace gtgen::core {
+
+// Layout of the 6-vector y (units per slot).
+enum StateIndex : int {
+  kEnergy = 0,       // E [ft]
+  kAltitude = 1,     // h [ft]
+  kPathAngle = 2,    // gamma [rad]
+  kLambdaE = 3,      // lambda_E [range ft / energy ft]
+  kLambdaH = 4,      // lambda_h [1]  (range ft / ft)
+  kLambdaGamma = 5,  // lambda_gamma [ft/rad]
+};
+
+// Point-mass flight quantities at one state for a given C_L.
+template <typename T>
+struct FlightPoint {
+  T speed_ft_s, rho_slug_ft3, a_ft_s, mach, qbar_psf, cd0, k, cl_max, thrust_lbf;
+};
+
+class StateEulerSystem {
+ public:
+  explicit StateEulerSystem(const Aircraft& aircraft)
+      : aircraft_(&aircraft), atmosphere_(&Atmosphere::Standard1976()) {}
+
+  const Aircraft& aircraft() const { return *aircraft_; }
+
+  template <typename T>
+  FlightPoint<T> Flight(const T& energy_ft, const T& altitude_ft) const {
+    using std::exp;
+    using std::sqrt;
+    FlightPoint<T> p;
+    p.speed_ft_s = sqrt(2.0 * kGravityFtPerS2 * (energy_ft - altitude_ft));
+    p.rho_slug_ft3 = exp(atmosphere_->LnDensity(altitude_ft));
+    p.a_ft_s = atmosphere_->SpeedOfSound(altitude_ft);
+    p.mach = p.speed_ft_s / p.a_ft_s;
+    p.qbar_psf = 0.5 * p.rho_slug_ft3 * p.speed_ft_s * p.speed_ft_s;
+    p.cd0 = aircraft_->Cd0(p.mach);
+    p.k = aircraft_->InducedDragFactor(p.mach);
+    p.cl_max = aircraft_->ClMax(p.mach);
+    p.thrust_lbf = aircraft_->Thrust(p.mach, altitude_ft, p.rho_slug_ft3, p.a_ft_s);
+    return p;
+  }
+
+  // The minimizing C_L (clamped to +-C_Lmax) at y.
+  template <typename T>
+  T OptimalCl(const T* y, const FlightPoint<T>& p) const {
+    T cl = y[kLambdaGamma] * kGravityFtPerS2 /
+           (2.0 * p.k * y[kLambdaE] * p.speed_ft_s * p.speed_ft_s);
+    if (Value(cl) > Value(p.cl_max)) cl = p.cl_max;
+    if (Value(cl) < -Value(p.cl_max)) cl = -p.cl_max;
+    return cl;
+  }
+
+  // H(x, lambda, C_L) for a given C_L.
+  template <typename T>
+  T HamiltonianAt(const T* y, const FlightPoint<T>& p, const T& cl) const {
+    using std::cos;
+    using std::sin;
+    const double w = aircraft_->weight_lbf();
+    const double s = aircraft_->wing_area_ft2();
+    const T drag = p.qbar_psf * s * (p.cd0 + p.k * cl * cl);
+    const T lift = p.qbar_psf * s * cl;
+    const T& v = p.speed_ft_s;
+    return y[kLambdaE] * v * (p.thrust_lbf - drag) / w + y[kLambdaH] * v * sin(y[kPathAngle]) +
+           y[kLambdaGamma] * (kGravityFtPerS2 / v) * (lift / w - cos(y[kPathAngle])) -
+           v * cos(y[kPathAngle]);
+  }
+
+  // The minimized Hamiltonian H*(y).
+  template <typename T>
+  T Hamiltonian(const T* y) const {
+    const FlightPoint<T> p = Flight(y[kEnergy], y[kAltitude]);
+    return HamiltonianAt(y, p, OptimalCl(y, p));
+  }
+
+  double Hamiltonian(const Vec6& y) const { return Hamiltonian<double>(y.data()); }
+  double Cl(const Vec6& y) const;
+  // Load factor n = L / W with the optimal C_L.
+  double LoadFactor(const Vec6& y) const;
+  // d C_L / d y (6-vector) with the optimal C_L.
+  Vec6 ClGradient(const Vec6& y) const;
+
+  // dy/dt. Thread-safe.
+  Vec6 Rhs(const Vec6& y) const;
+  // dy/dt and its Jacobian d(dy/dt)/dy.
+  void RhsAndJacobian(const Vec6& y, Vec6* rhs, Mat6* jacobian) const;
+
+  // E - h > 1 ft, all components finite.
+  static bool Valid(const Vec6& y);
+
+ private:
+  const Aircraft* aircraft_;
+  const Atmosphere* atmosphere_;
+};
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_DYNAMICS_H_

@@ -1,0 +1,91 @@
+// The gain table: the five functions stored on board (DESIGN.md §5),
+//   C_L*(E), h*(E), gamma*(E), dC_L/dh(E), dC_L/dgamma(E),
+// at the grid points and as natural cubic splines in s = ln(E_d - E) [ln ft],
+// with the agreement digits of the one-sided quotients and the exact gains.
+// The guidance law is
+//   C_L = C_L*(E) + dC_L/dh(E) (h - h*(E)) + dC_L/dgamma(E) (gamma - gamma*(E)).
+// Thread-safe: immutable after construction.
+#ifndef GTGEN_CORE_GAIN_TABLE_H_
+#define GTGEN_CORE_GAIN_TABLE_H_
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/status/statusor.h"
+#include "core/envelope.h"
+#include "core/spline.h"
+
+namespace gtgen::core {
+
+struct GridPoint {
+  int index = 0;
+  double energy_ft = 0.0;
+  double energy_to_go_ft = 0.0;
+  double time_s = 0.0;              // on the nominal
+  double h_ft = 0.0;
+  double gamma_rad = 0.0;
+  double cl = 0.0;
+  double dcl_dh_per_ft = 0.0;       // central difference quotient
+  double dcl_dgamma_per_rad = 0.0;
+  double agreement_digits_h = 0.0;  // -log10 |q+ - q-| / |q| of the one-sided quotients
+  double agreement_digits_gamma = 0.0;
+  double exact_dcl_dh_per_ft = 0.0;       // implicit-function theorem
+  double exact_dcl_dgamma_per_rad = 0.0;
+};
+
+// One query answer: the five functions and the two exact gains interpolated.
+struct GainQuery {
+  double energy_to_go_ft = 0.0;
+  double heading_to_go_deg = 0.0;
+  double energy_ft = 0.0;
+  double h_ft = 0.0;
+  double gamma_rad = 0.0;
+  double cl = 0.0;
+  double dcl_dh_per_ft = 0.0;
+  double dcl_dgamma_per_rad = 0.0;
+  double exact_dcl_dh_per_ft = 0.0;
+  double exact_dcl_dgamma_per_rad = 0.0;
+  double agreement_digits_h = 0.0;      // at the nearest grid point
+  double agreement_digits_gamma = 0.0;
+};
+
+class GainTable {
+ public:
+  GainTable() = default;
+  // Builds the splines; INVALID_ARGUMENT if fewer than 3 points or the
+  // energies-to-go are not strictly decreasing along the grid.
+  static absl::StatusOr<GainTable> Create(const DashPoint& dash, std::vector<GridPoint> points,
+                                          nlohmann::json metadata);
+
+  // Spline evaluation at energy-to-go [ft]; OUT_OF_RANGE (message gives the
+  // valid range in ft) outside [min, max] grid energy-to-go, or for a heading-to-go
+  // other than the table's (0 deg for a symmetric table).
+  absl::StatusOr<GainQuery> Query(double energy_to_go_ft, double heading_to_go_deg = 0.0) const;
+
+  const DashPoint& dash() const { return dash_; }
+  const std::vector<GridPoint>& points() const { return points_; }
+  double min_energy_to_go_ft() const;
+  double max_energy_to_go_ft() const;
+  // Everything else of the document (aircraft, options, nominal summary, solve
+  // statistics): kept as JSON so the file and the export are the same document.
+  const nlohmann::json& metadata() const { return metadata_; }
+
+  // The table document (`gtgen local --out`, `gtgen export --format json`).
+  nlohmann::json ToJson() const;
+  static absl::StatusOr<GainTable> FromJson(const nlohmann::json& j);
+  // One header line and one row per grid point.
+  std::string ToCsv() const;
+
+ private:
+  DashPoint dash_;
+  std::vector<GridPoint> points_;
+  nlohmann::json metadata_;
+  // Splines in s = ln(energy_to_go_ft), knots increasing in s.
+  CubicSpline cl_, h_, gamma_, dcl_dh_, dcl_dgamma_, exact_dh_, exact_dgamma_;
+};
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_GAIN_TABLE_H_

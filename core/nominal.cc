@@ -1,0 +1,465 @@
+#include "core/nominal.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "absl/strings/str_format.h"
+
+namespace gtgen::core {
+
+namespace {
+
+constexpr double kMinStepS = 0.02;       // smallest backward-extension step
+constexpr double kMaxStepS = 8.0;        // largest backward-extension step
+constexpr double kLoadFactorTol = 1e-7;  // |n(0) - 1| at the lift-off energy
+
+// Everything one continuation needs.
+struct Context {
+  const StateEulerSystem* system;
+  ShootingSolver* solver;
+  NominalOptions options;
+  NominalPath* path;
+  std::function<void(const std::string&, double)> progress;
+  double terrain_ft;
+
+  void Log(const std::string& line) { path->log.push_back(line); }
+
+  // Solves in place; on success updates statistics. Returns the report.
+  SolveReport Solve(const ShootingProblem& p, ShootingSolution* s) {
+    SolveReport r = solver->Solve(p, s);
+    path->statistics.solves += 1;
+    path->statistics.newton_iterations.push_back(r.iterations);
+    return r;
+  }
+
+  Vec6 Initial(const ShootingProblem& p, const ShootingSolution& s) const {
+    Vec6 y = s.nodes[0];
+    y.head<3>() = p.x0;
+    return y;
+  }
+
+  absl::StatusOr<Vec6> Final(const ShootingSolution& s) {
+    const int n = s.arcs();
+    Vec6 y;
+    absl::Status st = solver->IntegrateArc(s.node_times_s[n - 1], s.nodes[n - 1],
+                                           s.node_times_s[n], &y, nullptr);
+    if (!st.ok()) return st;
+    return y;
+  }
+};
+
+std::string Describe(const SolveReport& r) {
+  return absl::StrFormat("%s after %d iterations, residual %.3e (worst node %d): %s",
+                         TerminationName(r.termination), r.iterations, r.residual_norm,
+                         r.worst_node, r.message);
+}
+
+// A guess on new node times from an old solution whose times are mapped by
+// `map_old_time(new_time)`.
+absl::Status Resample(ShootingSolver& solver, const ShootingSolution& old,
+                      const std::vector<double>& new_times,
+                      const std::function<double(double)>& old_time_of,
+                      ShootingSolution* out) {
+  out->node_times_s = new_times;
+  out->nodes.resize(new_times.size() - 1);
+  for (size_t k = 0; k + 1 < new_times.size(); ++k) {
+    auto y = solver.StateAt(old, old_time_of(new_times[k]));
+    if (!y.ok()) return y.status();
+    out->nodes[k] = *y;
+  }
+  return absl::OkStatus();
+}
+
+// Lengthens the horizon to t_f_new with the guess stretched over the last
+// `tail_s` seconds (the climb before it is kept).
+absl::Status StretchTail(Context& c, const ShootingProblem& problem, double tf_new, double tail_s,
+                         ShootingSolution* solution, SolveReport* report) {
+  const double tf = solution->node_times_s.back();
+  const double t_keep = std::max(0.0, tf - tail_s);
+  const double ratio = (tf_new - t_keep) / (tf - t_keep);
+  std::vector<double> times;
+  for (double t : solution->node_times_s) {
+    if (t <= t_keep) times.push_back(t);
+  }
+  const std::vector<double> tail = UniformNodeTimes(t_keep, tf_new, c.options.max_arc_s);
+  for (size_t k = (times.empty() || times.back() < t_keep ? 0 : 1); k < tail.size(); ++k) {
+    times.push_back(tail[k]);
+  }
+  ShootingSolution guess;
+  absl::Status st = Resample(
+      *c.solver, *solution, times,
+      [&](double t) { return t <= t_keep ? t : t_keep + (t - t_keep) / ratio; }, &guess);
+  if (!st.ok()) return st;
+  *report = c.Solve(problem, &guess);
+  if (!report->converged()) {
+    return absl::InternalError(absl::StrFormat("final-time stretch to %.3f s: %s", tf_new,
+                                               Describe(*report)));
+  }
+  *solution = std::move(guess);
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+Vec6 ShootingScale(const DashPoint& dash) {
+  Vec6 s;
+  s << std::max(dash.energy_ft, 1e4), std::max(dash.altitude_ft, 1e4), 1.0,
+      std::abs(dash.lambda_e), std::abs(dash.lambda_e), std::max(std::abs(dash.lambda_gamma), 1.0);
+  return s;
+}
+
+std::vector<double> UniformNodeTimes(double t0, double tf, double max_arc_s) {
+  const int n = std::max(1, static_cast<int>(std::ceil((tf - t0) / max_arc_s - 1e-9)));
+  std::vector<double> t(n + 1);
+  for (int k = 0; k <= n; ++k) t[k] = t0 + (tf - t0) * k / n;
+  t[n] = tf;
+  return t;
+}
+
+absl::StatusOr<NominalPath> ComputeNominal(
+    const StateEulerSystem& system, const DashPoint& dash, const NominalOptions& options,
+    const std::function<void(const std::string&, double)>& progress,
+    std::vector<std::string>* log) {
+  const auto start = std::chrono::steady_clock::now();
+  NominalPath path;
+  struct LogCopy {
+    NominalPath* path;
+    std::vector<std::string>* out;
+    ~LogCopy() {
+      if (out) *out = path->log;
+    }
+  } log_copy{&path, log};
+  path.dash = dash;
+  ShootingOptions so;
+  so.rtol = options.rtol;
+  so.scale = ShootingScale(dash);
+  auto solver_or = ShootingSolver::Create(system, so);
+  if (!solver_or.ok()) return solver_or.status();
+  ShootingSolver& solver = **solver_or;
+  Context c{&system, &solver, options, &path, progress,
+            system.aircraft().limits().terrain_altitude_ft};
+  auto report_progress = [&](const std::string& stage, double f) {
+    if (progress) progress(stage, f);
+  };
+
+  // ---- 1. Short problem along the slow stable eigenvector.
+  Vec6 yd;
+  yd << dash.energy_ft, dash.altitude_ft, 0.0, dash.lambda_e, dash.lambda_h, dash.lambda_gamma;
+  Vec6 fd;
+  Mat6 a;
+  system.RhsAndJacobian(yd, &fd, &a);
+  Eigen::EigenSolver<Mat6> eig(a);
+  int slow = -1;
+  for (int i = 0; i < 6; ++i) {
+    const auto ev = eig.eigenvalues()[i];
+    if (ev.real() < 0.0 && std::abs(ev.imag()) < 1e-12 &&
+        (slow < 0 || std::abs(ev.real()) < std::abs(eig.eigenvalues()[slow].real()))) {
+      slow = i;
+    }
+  }
+  if (slow < 0) {
+    return absl::InternalError(
+        "nominal: the linearized state-Euler system at the dash point has no real stable "
+        "eigenvalue to approach along");
+  }
+  Vec6 v = eig.eigenvectors().col(slow).real();
+  v *= -options.initial_energy_deficit_ft / v[kEnergy];
+  c.Log(absl::StrFormat("dash eigenvalue %.6g s^-1 chosen for the approach",
+                        eig.eigenvalues()[slow].real()));
+  ShootingProblem problem;
+  problem.xf = yd.head<3>();
+  problem.x0 = (yd + v).head<3>();
+  double horizon = options.initial_horizon_s;
+  ShootingSolution solution;
+  {
+    // Linear boundary-value solution: dx(T) = 0.
+    const Mat6 phi = (a * horizon).exp();
+    const Eigen::Vector3d dx0 = v.head<3>();
+    const Eigen::Vector3d dl0 =
+        -phi.topRightCorner<3, 3>().fullPivLu().solve(phi.topLeftCorner<3, 3>() * dx0);
+    Vec6 dy0;
+    dy0 << dx0, dl0;
+    solution.node_times_s = UniformNodeTimes(0.0, horizon, options.max_arc_s);
+    for (int k = 0; k < solution.arcs(); ++k) {
+      const Mat6 pk = (a * solution.node_times_s[k]).exp();
+      solution.nodes.push_back(yd + pk * dy0);
+    }
+  }
+  SolveReport r = c.Solve(problem, &solution);
+  if (!r.converged()) {
+    return absl::InternalError(absl::StrFormat(
+        "nominal stage 1 (%.0f ft below the dash point, t_f = %.1f s): %s",
+        options.initial_energy_deficit_ft, horizon, Describe(r)));
+  }
+  c.Log(absl::StrFormat("stage 1: t_f = %.2f s, %d iterations", horizon, r.iterations));
+  // Lengthen the horizon until the final load factor is close to 1 (half the
+  // tolerance, to leave room for the rest of the continuation).
+  auto final_n = [&](const ShootingSolution& s) -> absl::StatusOr<double> {
+    auto yf = c.Final(s);
+    if (!yf.ok()) return yf.status();
+    return system.LoadFactor(*yf);
+  };
+  if (options.fixed_final_time_s <= 0.0) {
+    for (int k = 0; k < 60; ++k) {
+      auto n = final_n(solution);
+      if (!n.ok()) return n.status();
+      c.Log(absl::StrFormat("stage 1: t_f = %.2f s, final load factor %.6f", horizon, *n));
+      if (std::abs(*n - 1.0) < 0.5 * options.final_load_factor_tolerance) break;
+      const double new_horizon = horizon * 1.25;
+      absl::Status st = StretchTail(c, problem, new_horizon, new_horizon, &solution, &r);
+      if (!st.ok()) return st;
+      horizon = new_horizon;
+    }
+  }
+  report_progress("nominal", 0.05);
+
+  // ---- 2. Homotopy of the initial state at a fixed, long horizon: from the
+  // stage-1 start to level flight at the terrain at the energy where the
+  // energy-climb schedule leaves the terrain. The horizon allows the climb
+  // (1.5 x the energy-climb time) plus the stage-1 approach.
+  {
+    const auto climb = EnergyClimbSchedule(system.aircraft(), c.terrain_ft + 1000.0,
+                                           dash.energy_ft - options.initial_energy_deficit_ft, 60);
+    double e_target = c.terrain_ft + 0.2 * (dash.energy_ft - c.terrain_ft);
+    double climb_time = 0.0;
+    for (size_t k = 0; k + 1 < climb.size(); ++k) {
+      if (climb[k].altitude_ft <= c.terrain_ft + 100.0) e_target = climb[k].energy_ft;
+      const double ps = 0.5 * (climb[k].specific_excess_power_ft_s +
+                               climb[k + 1].specific_excess_power_ft_s);
+      if (climb[k].energy_ft >= e_target && ps > 0.0) {
+        climb_time += (climb[k + 1].energy_ft - climb[k].energy_ft) / ps;
+      }
+    }
+    const double horizon_h = horizon + 1.5 * climb_time;
+    absl::Status st = StretchTail(c, problem, horizon_h, horizon_h, &solution, &r);
+    if (!st.ok()) return st;
+    horizon = horizon_h;
+    c.Log(absl::StrFormat("stage 2: horizon %.2f s (energy-climb time %.2f s from %.1f ft)",
+                          horizon, climb_time, e_target));
+    const Eigen::Vector3d x_start = problem.x0;
+    const Eigen::Vector3d x_end(e_target, c.terrain_ft, 0.0);
+    double s_done = 0.0, ds = 0.02;
+    while (s_done < 1.0) {
+      if (ds < 1e-5) {
+        return absl::InternalError(absl::StrFormat(
+            "nominal stage 2 (initial-state homotopy) stalled at s = %.5f, E0 = %.1f ft, "
+            "h0 = %.1f ft, gamma0 = %.5f rad: %s",
+            s_done, problem.x0[0], problem.x0[1], problem.x0[2], Describe(r)));
+      }
+      const double s_new = std::min(1.0, s_done + ds);
+      ShootingProblem trial = problem;
+      trial.x0 = (1.0 - s_new) * x_start + s_new * x_end;
+      ShootingSolution guess = solution;
+      SolveReport tr = c.Solve(trial, &guess);
+      if (!tr.converged()) {
+        c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, Describe(tr)));
+        ds *= 0.5;
+        continue;
+      }
+      problem = trial;
+      solution = std::move(guess);
+      r = tr;
+      s_done = s_new;
+      c.Log(absl::StrFormat("stage 2: s = %.5f, E0 = %.1f ft, h0 = %.1f ft, n(0) = %.4f, "
+                            "%d iterations",
+                            s_done, problem.x0[0], problem.x0[1],
+                            system.LoadFactor(c.Initial(problem, solution)), tr.iterations));
+      if (tr.iterations <= 4) ds = std::min(ds * 1.5, 0.1);
+      report_progress("nominal", 0.05 + 0.6 * s_done);
+    }
+  }
+
+  // ---- 3a. Level start at the terrain: gamma(0) -> 0.
+  {
+    const double gamma_start = problem.x0[2];
+    double s = 0.0, ds = 1.0;
+    while (s < 1.0) {
+      if (ds < 1e-4) {
+        return absl::InternalError(absl::StrFormat(
+            "nominal stage 3 (level start at the terrain, gamma0 %.5f -> 0 rad) stalled at "
+            "s = %.4f: %s",
+            gamma_start, s, Describe(r)));
+      }
+      const double s_new = std::min(1.0, s + ds);
+      ShootingProblem trial = problem;
+      trial.x0[2] = gamma_start * (1.0 - s_new);
+      ShootingSolution guess = solution;
+      SolveReport tr = c.Solve(trial, &guess);
+      if (!tr.converged()) {
+        ds *= 0.5;
+        continue;
+      }
+      problem = trial;
+      solution = std::move(guess);
+      r = tr;
+      s = s_new;
+      if (tr.iterations <= 4) ds *= 2.0;
+    }
+    c.Log(absl::StrFormat("stage 3: level start at E0 = %.1f ft, n(0) = %.6f", problem.x0[0],
+                          system.LoadFactor(c.Initial(problem, solution))));
+  }
+  report_progress("nominal", 0.7);
+
+  // ---- 3b. Lift-off energy: n(0) = 1 along (E, terrain, 0).
+  auto n0_of = [&](const ShootingProblem& p, const ShootingSolution& s) {
+    return system.LoadFactor(c.Initial(p, s));
+  };
+  // Moves the start to energy e_new at the same horizon (guess: current path).
+  auto move_to_energy = [&](double e_new, ShootingProblem* p, ShootingSolution* s,
+                            SolveReport* rep) -> bool {
+    ShootingProblem trial = *p;
+    trial.x0 = Eigen::Vector3d(e_new, c.terrain_ft, 0.0);
+    ShootingSolution guess = *s;
+    *rep = c.Solve(trial, &guess);
+    if (!rep->converged()) return false;
+    *p = trial;
+    *s = std::move(guess);
+    return true;
+  };
+  // Walk in energy until n(0) - 1 changes sign, then secant.
+  double n_cur = n0_of(problem, solution);
+  double de = -std::copysign(std::min(2000.0, 0.05 * problem.x0[0]), n_cur - 1.0);
+  ShootingProblem p_prev = problem;
+  ShootingSolution s_prev = solution;
+  double n_prev = n_cur;
+  bool bracketed = std::abs(n_cur - 1.0) < kLoadFactorTol;
+  for (int k = 0; k < 200 && !bracketed; ++k) {
+    ShootingProblem p = problem;
+    ShootingSolution s = solution;
+    SolveReport rep;
+    if (!move_to_energy(problem.x0[0] + de, &p, &s, &rep)) {
+      de *= 0.5;
+      if (std::abs(de) < 0.1) {
+        return absl::InternalError(absl::StrFormat(
+            "nominal stage 3 (lift-off energy search) stalled at E0 = %.1f ft, n(0) = %.6f: %s",
+            problem.x0[0], n_cur, Describe(rep)));
+      }
+      continue;
+    }
+    p_prev = problem;
+    s_prev = solution;
+    n_prev = n_cur;
+    problem = p;
+    solution = std::move(s);
+    r = rep;
+    n_cur = n0_of(problem, solution);
+    c.Log(absl::StrFormat("stage 3: E0 = %.1f ft, n(0) = %.8f, t_f = %.2f s", problem.x0[0], n_cur,
+                          solution.node_times_s.back()));
+    if ((n_cur - 1.0) * (n_prev - 1.0) <= 0.0) bracketed = true;
+    if (rep.iterations <= 4) de *= 1.5;
+  }
+  if (!bracketed) {
+    return absl::InternalError(absl::StrFormat(
+        "nominal stage 3: no energy with initial load factor 1 found (last E0 = %.1f ft, "
+        "n(0) = %.6f)",
+        problem.x0[0], n_cur));
+  }
+  // Secant (regula falsi, Illinois) between the two bracketing solutions.
+  {
+    double e_a = p_prev.x0[0], n_a = n_prev - 1.0;
+    double e_b = problem.x0[0], n_b = n_cur - 1.0;
+    for (int k = 0; k < 60 && std::abs(n_b) > kLoadFactorTol; ++k) {
+      const double e_new = e_b - n_b * (e_b - e_a) / (n_b - n_a);
+      SolveReport rep;
+      if (!move_to_energy(e_new, &problem, &solution, &rep)) {
+        return absl::InternalError(absl::StrFormat(
+            "nominal stage 3 (lift-off secant) failed at E0 = %.3f ft: %s", e_new,
+            Describe(rep)));
+      }
+      r = rep;
+      const double n_new = n0_of(problem, solution) - 1.0;
+      if (n_new * n_b < 0.0) {
+        e_a = e_b;
+        n_a = n_b;
+      } else {
+        n_a *= 0.5;
+      }
+      e_b = e_new;
+      n_b = n_new;
+      c.Log(absl::StrFormat("stage 3 secant: E0 = %.4f ft, n(0) - 1 = %.3e", e_b, n_b));
+    }
+  }
+  report_progress("nominal", 0.85);
+
+  // ---- 4. Final time: the shortest horizon with n(t_f) - 1 at 70% of the
+  // tolerance (secant in t_f on the stretched or compressed tail), unless fixed.
+  auto nf = final_n(solution);
+  if (!nf.ok()) return nf.status();
+  {
+    auto set_tf = [&](double tf_new) -> absl::Status {
+      const double tf = solution.node_times_s.back();
+      return StretchTail(c, problem, tf_new, std::min(0.5 * tf, 150.0), &solution, &r);
+    };
+    if (options.fixed_final_time_s > 0.0) {
+      absl::Status st = set_tf(options.fixed_final_time_s);
+      if (!st.ok()) return st;
+    } else {
+      const double goal = 0.7 * options.final_load_factor_tolerance;
+      double t_a = solution.node_times_s.back(), g_a = (*nf - 1.0) - goal;
+      // Second point: move 10% of the tail.
+      double t_b = t_a + (g_a > 0.0 ? 15.0 : -15.0);
+      for (int k = 0; k < 40; ++k) {
+        absl::Status st = set_tf(t_b);
+        if (!st.ok()) return st;
+        nf = final_n(solution);
+        if (!nf.ok()) return nf.status();
+        const double g_b = (*nf - 1.0) - goal;
+        c.Log(absl::StrFormat("stage 4: t_f = %.4f s, n(t_f) = %.6f", t_b, *nf));
+        if (std::abs(g_b) < 0.05 * goal) break;
+        double t_next = t_b - g_b * (t_b - t_a) / (g_b - g_a);
+        t_next = std::clamp(t_next, t_b - 40.0, t_b + 40.0);
+        t_a = t_b;
+        g_a = g_b;
+        t_b = t_next;
+      }
+    }
+  }
+  // The lift-off energy again at the final horizon (n(0) depends weakly on t_f).
+  for (int k = 0; k < 30; ++k) {
+    const double n0 = n0_of(problem, solution) - 1.0;
+    if (std::abs(n0) <= kLoadFactorTol) break;
+    // dn0/dE0 by a secant from a small step.
+    const double e0 = problem.x0[0];
+    ShootingProblem p2 = problem;
+    ShootingSolution s2 = solution;
+    SolveReport rep;
+    if (!move_to_energy(e0 - 1.0, &p2, &s2, &rep)) {
+      return absl::InternalError(
+          absl::StrFormat("nominal: lift-off refinement at E0 = %.3f ft: %s", e0, Describe(rep)));
+    }
+    const double slope = (n0 - (n0_of(p2, s2) - 1.0)) / 1.0;
+    const double e_new = e0 - n0 / slope;
+    if (!move_to_energy(e_new, &problem, &solution, &rep)) {
+      return absl::InternalError(absl::StrFormat(
+          "nominal: lift-off refinement at E0 = %.3f ft: %s", e_new, Describe(rep)));
+    }
+    r = rep;
+    c.Log(absl::StrFormat("lift-off refinement: E0 = %.4f ft, n(0) - 1 = %.3e", e_new,
+                          n0_of(problem, solution) - 1.0));
+  }
+  // Polish with one more solve (also gives the final report).
+  r = c.Solve(problem, &solution);
+  if (!r.converged()) {
+    return absl::InternalError(absl::StrFormat("nominal final solve: %s", Describe(r)));
+  }
+  nf = final_n(solution);
+  if (!nf.ok()) return nf.status();
+  path.problem = problem;
+  path.solution = solution;
+  path.report = r;
+  path.liftoff_energy_ft = problem.x0[0];
+  path.final_time_s = solution.node_times_s.back();
+  path.initial_load_factor = n0_of(problem, solution);
+  path.final_load_factor = *nf;
+  path.statistics.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report_progress("nominal", 1.0);
+  return path;
+}
+
+}  // namespace gtgen::core

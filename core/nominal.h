@@ -1,0 +1,70 @@
+// The nominal climb-dash path (DESIGN.md §4, report §2.5-2.7): the
+// range-optimal path at fixed final time from level flight at the terrain
+// altitude and the lift-off energy to the dash point.
+//
+// Route (every solve warm-started from the last):
+//  1. a short problem from a state just below the dash point along the slow
+//     stable eigenvector of the linearized state-Euler system, with the linear
+//     boundary-value solution as guess; its horizon is lengthened until the
+//     final load factor is within `final_load_factor_tolerance` of 1;
+//  2. backward extension: the state-Euler system is integrated backwards from
+//     the initial node, and the new initial state is put back on the skeletal
+//     path (h and gamma extrapolated from the forward solution), step by step
+//     down to the terrain;
+//  3. at the terrain, gamma(0) is brought to 0 and the energy lowered until the
+//     initial load factor is 1 (the lift-off energy, report §2.7);
+//  4. the final load factor is checked and the tail stretched if needed.
+// Non-convergence is an error whose message names the stage, the step and the
+// solve diagnostics.
+#ifndef GTGEN_CORE_NOMINAL_H_
+#define GTGEN_CORE_NOMINAL_H_
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/dynamics.h"
+#include "core/envelope.h"
+#include "core/shooting.h"
+
+namespace gtgen::core {
+
+struct NominalOptions {
+  double rtol = 1e-11;
+  double max_arc_s = 10.0;                    // longest shooting arc
+  double initial_energy_deficit_ft = 200.0;   // start of step 1 below E_d
+  double initial_horizon_s = 40.0;
+  double final_load_factor_tolerance = 0.01;  // |n(t_f) - 1|
+  double fixed_final_time_s = 0.0;            // > 0: use this t_f instead of the n(t_f) rule
+  int max_continuation_steps = 400;
+  bool project_onto_skeleton = false;         // stage 2: extrapolate h, gamma at each step
+};
+
+struct NominalPath {
+  DashPoint dash;
+  ShootingProblem problem;
+  ShootingSolution solution;
+  SolveReport report;            // of the last solve
+  double liftoff_energy_ft = 0.0;
+  double final_time_s = 0.0;
+  double initial_load_factor = 0.0;
+  double final_load_factor = 0.0;
+  SolveStatistics statistics;
+  std::vector<std::string> log;  // one line per continuation step
+};
+
+// Shooting scales derived from the dash point (atol = rtol * scale).
+Vec6 ShootingScale(const DashPoint& dash);
+
+absl::StatusOr<NominalPath> ComputeNominal(
+    const StateEulerSystem& system, const DashPoint& dash, const NominalOptions& options,
+    const std::function<void(const std::string&, double)>& progress = nullptr,
+    std::vector<std::string>* log = nullptr);  // continuation log, also on failure
+
+// Node times 0 = t_0 < ... < t_N = t_f with arcs of at most max_arc_s.
+std::vector<double> UniformNodeTimes(double t0, double tf, double max_arc_s);
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_NOMINAL_H_

@@ -1,0 +1,111 @@
+// The one planner of a gain-table job (issue: "one planner, two executors").
+//
+// A job is split into tasks:
+//   1. the nominal task: dash point, lift-off energy, final time, the nominal
+//      path (indirect multiple shooting with continuation) and the grid of
+//      energies along it;
+//   2. one task per grid point and perturbation: kCenter (the unperturbed tail
+//      problem, which gives the exact implicit-function gains), kPlusH,
+//      kMinusH, kPlusGamma, kMinusGamma (the neighbor solves);
+//   3. the reduction of all task results into the gain table and its splines.
+// Every stage is a pure function of its inputs, so `gtgen local` (threads in
+// one process) and the coordinator (workers over gRPC) produce the same table
+// by construction. Results serialize to JSON (ToJson/FromJson below); the
+// service treats them as opaque documents.
+// Thread-safe: all functions are reentrant; each solve owns its CVODES memory.
+#ifndef GTGEN_CORE_PIPELINE_H_
+#define GTGEN_CORE_PIPELINE_H_
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/aircraft.h"
+#include "core/gain_table.h"
+#include "core/shooting.h"
+
+namespace gtgen::core {
+
+// Options of a generation job (the flags of `gtgen local` / `gtgen submit`).
+struct ProblemOptions {
+  double final_time_s = 0.0;        // 0: chosen so that the final load factor is within 1% of 1
+  int grid_points = 40;             // energy grid points, uniform in ln(E_d - E)
+  double delta_h_ft = 0.05;         // altitude perturbation of the neighbor solves
+  double delta_gamma_rad = 1e-7;    // path-angle perturbation of the neighbor solves
+  double integration_rtol = 1e-11;  // CVODES relative tolerance of every arc
+  std::vector<double> heading_to_go_deg = {0.0};  // symmetric flight: one value, 0
+};
+
+// INVALID_ARGUMENT naming the field: grid_points < 2 or > 2000, delta_h_ft or
+// delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),
+// integration_rtol outside [1e-14, 1e-6], heading_to_go_deg other than {0}.
+absl::Status ValidateOptions(const ProblemOptions& options);
+
+enum class Perturbation { kCenter = 0, kPlusH = 1, kMinusH = 2, kPlusGamma = 3, kMinusGamma = 4 };
+const char* PerturbationName(Perturbation p);
+
+struct NeighborTask {
+  int grid_index = 0;
+  Perturbation perturbation = Perturbation::kCenter;
+};
+
+// Result of the nominal task. `solution` is the converged nominal; `grid`
+// holds the grid points (energy, time and state on the nominal).
+struct NominalResult {
+  DashPoint dash;
+  double liftoff_energy_ft = 0.0;
+  double final_time_s = 0.0;
+  double final_load_factor = 0.0;
+  double range_ft = 0.0;
+  double hamiltonian_drift = 0.0;    // max |H - H(0)| / |H(0)| along the nominal
+  double table_end_energy_to_go_ft = 0.0;  // smallest valid energy-to-go (monotone energy)
+  std::string table_end_reason;
+  ShootingSolution solution;
+  std::vector<GridPoint> grid;       // without gains (filled by Reduce)
+  SolveStatistics statistics;        // of the whole nominal stage (continuation)
+};
+
+struct NeighborResult {
+  NeighborTask task;
+  SolveReport report;                // termination, iterations, residuals, wall time
+  ShootingSolution solution;         // converged (or last) solution of this solve
+  double cl0 = 0.0;                  // C_L at the start of the solve
+  // kCenter only: exact gains from the implicit-function theorem.
+  double exact_dcl_dh_per_ft = 0.0;
+  double exact_dcl_dgamma_per_rad = 0.0;
+};
+
+using ProgressFn = std::function<void(const std::string& stage, double fraction)>;
+
+absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
+                                           const ProgressFn& progress = nullptr);
+std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal);
+// Never fails with a Status for non-convergence: that is in result.report.
+NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
+                             const NominalResult& nominal, const NeighborTask& task);
+// FAILED_PRECONDITION if a task result is missing or did not converge (the
+// message names the grid point and perturbation and gives the diagnostics).
+absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions& options,
+                                 const NominalResult& nominal,
+                                 const std::vector<NeighborResult>& results);
+
+// The in-process executor: all stages on `threads` threads.
+absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOptions& options,
+                                   int threads, const ProgressFn& progress = nullptr);
+
+nlohmann::json ToJson(const ProblemOptions& options);
+absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j);
+nlohmann::json ToJson(const NominalResult& nominal);
+absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j);
+nlohmann::json ToJson(const NeighborTask& task);
+absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j);
+nlohmann::json ToJson(const NeighborResult& result);
+absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j);
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_PIPELINE_H_

@@ -1,0 +1,321 @@
+#include "core/shooting.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <Eigen/LU>
+
+#include "absl/strings/str_format.h"
+
+namespace gtgen::core {
+
+const char* TerminationName(Termination t) {
+  switch (t) {
+    case Termination::kConverged: return "converged";
+    case Termination::kMaxIterations: return "max_iterations";
+    case Termination::kIntegratorFailure: return "integrator_failure";
+    case Termination::kNanDetected: return "nan_detected";
+    case Termination::kInfeasible: return "infeasible";
+    case Termination::kLineSearchFailed: return "line_search_failed";
+  }
+  return "unknown";
+}
+
+absl::StatusOr<std::unique_ptr<ShootingSolver>> ShootingSolver::Create(
+    const StateEulerSystem& system, ShootingOptions options) {
+  std::unique_ptr<ShootingSolver> solver(new ShootingSolver());
+  solver->system_ = &system;
+  solver->options_ = options;
+  IntegratorOptions io;
+  io.rtol = options.rtol;
+  io.atol.resize(6);
+  for (int i = 0; i < 6; ++i) io.atol[i] = options.rtol * options.scale[i];
+  io.sensitivities = 6;
+  const StateEulerSystem* sys = &system;
+  auto rhs = [sys](double, const double* y, double* ydot) -> int {
+    Eigen::Map<const Vec6> yv(y);
+    if (!StateEulerSystem::Valid(yv)) return 1;
+    Eigen::Map<Vec6> out(ydot);
+    out = sys->Rhs(yv);
+    return out.allFinite() ? 0 : 1;
+  };
+  auto jac = [sys](double, const double* y, double* j) -> int {
+    Eigen::Map<const Vec6> yv(y);
+    if (!StateEulerSystem::Valid(yv)) return 1;
+    Vec6 f;
+    Mat6 m;
+    sys->RhsAndJacobian(yv, &f, &m);
+    Eigen::Map<Mat6> out(j);
+    out = m;  // column-major
+    return m.allFinite() ? 0 : 1;
+  };
+  auto integrator = OdeIntegrator::Create(6, rhs, jac, io);
+  if (!integrator.ok()) return integrator.status();
+  solver->integrator_ = std::move(*integrator);
+  return solver;
+}
+
+const IntegratorStats& ShootingSolver::integrator_stats() const { return integrator_->stats(); }
+
+absl::Status ShootingSolver::IntegrateArc(double t0, const Vec6& y0, double t1, Vec6* y1,
+                                          Mat6* phi) {
+  Eigen::VectorXd out;
+  if (phi) {
+    Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(6, 6), s1;
+    absl::Status st = integrator_->Integrate(t0, y0, t1, &out, &s0, &s1);
+    if (!st.ok()) return st;
+    *phi = s1;
+  } else {
+    absl::Status st = integrator_->Integrate(t0, y0, t1, &out);
+    if (!st.ok()) return st;
+  }
+  *y1 = out;
+  return absl::OkStatus();
+}
+
+absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
+                                      const ShootingSolution& solution, Eigen::VectorXd* residual,
+                                      Eigen::MatrixXd* jac, std::vector<Mat6>* phis) {
+  const int n_arcs = solution.arcs();
+  const int size = 6 * (n_arcs - 1) + 3;
+  const Vec6& sc = options_.scale;
+  residual->resize(size);
+  if (jac) jac->setZero(size, size);
+  if (phis) phis->assign(n_arcs, Mat6::Zero());
+  for (int j = 0; j < n_arcs; ++j) {
+    Vec6 y0 = solution.nodes[j];
+    if (j == 0) y0.head<3>() = problem.x0;
+    Vec6 y1;
+    Mat6 phi;
+    absl::Status st = IntegrateArc(solution.node_times_s[j], y0, solution.node_times_s[j + 1], &y1,
+                                   jac ? &phi : nullptr);
+    if (!st.ok()) {
+      return absl::Status(st.code(), absl::StrFormat("arc %d: %s", j, st.message()));
+    }
+    if (phis && jac) (*phis)[j] = phi;
+    const int row = 6 * j;
+    if (j < n_arcs - 1) {
+      residual->segment<6>(row) = (y1 - solution.nodes[j + 1]).cwiseQuotient(sc);
+    } else {
+      residual->segment<3>(row) = (y1.head<3>() - problem.xf).cwiseQuotient(sc.head<3>());
+    }
+    if (!jac) continue;
+    // Columns: unknown block of node j (j = 0: lambda only, 3 columns at 0).
+    const int rows = (j < n_arcs - 1) ? 6 : 3;
+    if (j == 0) {
+      for (int r = 0; r < rows; ++r) {
+        for (int c = 0; c < 3; ++c) (*jac)(row + r, c) = phi(r, 3 + c) * sc[3 + c] / sc[r];
+      }
+    } else {
+      const int col = 3 + 6 * (j - 1);
+      for (int r = 0; r < rows; ++r) {
+        for (int c = 0; c < 6; ++c) (*jac)(row + r, col + c) = phi(r, c) * sc[c] / sc[r];
+      }
+    }
+    if (j < n_arcs - 1) {
+      const int col = 3 + 6 * j;
+      for (int r = 0; r < 6; ++r) (*jac)(row + r, col + r) = -1.0;
+    }
+  }
+  return absl::OkStatus();
+}
+
+namespace {
+
+// Unknown vector z (scaled) <-> solution nodes.
+Eigen::VectorXd Pack(const ShootingSolution& s, const Vec6& sc) {
+  const int n_arcs = s.arcs();
+  Eigen::VectorXd z(6 * (n_arcs - 1) + 3);
+  z.head<3>() = s.nodes[0].tail<3>().cwiseQuotient(sc.tail<3>());
+  for (int j = 1; j < n_arcs; ++j) z.segment<6>(3 + 6 * (j - 1)) = s.nodes[j].cwiseQuotient(sc);
+  return z;
+}
+
+void Unpack(const Eigen::VectorXd& z, const Vec6& sc, ShootingSolution* s) {
+  const int n_arcs = s->arcs();
+  s->nodes[0].tail<3>() = z.head<3>().cwiseProduct(sc.tail<3>());
+  for (int j = 1; j < n_arcs; ++j) s->nodes[j] = z.segment<6>(3 + 6 * (j - 1)).cwiseProduct(sc);
+}
+
+int WorstNode(const Eigen::VectorXd& residual) {
+  Eigen::Index idx = 0;
+  residual.cwiseAbs().maxCoeff(&idx);
+  return static_cast<int>(idx / 6) + 1;
+}
+
+}  // namespace
+
+SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSolution* solution) {
+  const auto start = std::chrono::steady_clock::now();
+  const IntegratorStats stats0 = integrator_->stats();
+  SolveReport report;
+  auto finish = [&](Termination t, std::string message) {
+    report.termination = t;
+    report.message = std::move(message);
+    report.wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const IntegratorStats& s = integrator_->stats();
+    report.rhs_evaluations = s.rhs_evaluations - stats0.rhs_evaluations;
+    report.jacobian_evaluations = s.jacobian_evaluations - stats0.jacobian_evaluations;
+    report.integration_steps = s.steps - stats0.steps;
+    // Hamiltonian drift over the nodes.
+    double h0 = 0.0, drift = 0.0;
+    for (int j = 0; j < solution->arcs(); ++j) {
+      Vec6 y = solution->nodes[j];
+      if (j == 0) y.head<3>() = problem.x0;
+      if (!StateEulerSystem::Valid(y)) continue;
+      const double h = system_->Hamiltonian(y);
+      if (j == 0) h0 = h;
+      drift = std::max(drift, std::abs(h - h0));
+    }
+    report.hamiltonian_drift = drift / std::max(1.0, std::abs(h0));
+    return report;
+  };
+  const int n_arcs = solution->arcs();
+  if (n_arcs < 1 || static_cast<int>(solution->nodes.size()) != n_arcs) {
+    return finish(Termination::kNanDetected, "solution has no arcs or a node count mismatch");
+  }
+  solution->nodes[0].head<3>() = problem.x0;
+  const Vec6& sc = options_.scale;
+  Eigen::VectorXd f, f_trial;
+  Eigen::MatrixXd jac, jac_trial;
+  absl::Status st = Evaluate(problem, *solution, &f, &jac);
+  if (!st.ok()) {
+    return finish(Termination::kIntegratorFailure,
+                  absl::StrFormat("initial guess: %s", st.message()));
+  }
+  double norm = f.lpNorm<Eigen::Infinity>();
+  report.residual_history.push_back(norm);
+  report.residual_norm = norm;
+  report.worst_node = WorstNode(f);
+  double last_step = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < options_.max_iterations; ++it) {
+    if (!std::isfinite(norm)) {
+      return finish(Termination::kNanDetected, "residual is not finite");
+    }
+    if (norm <= options_.tolerance && last_step <= 1e-6) break;
+    Eigen::PartialPivLU<Eigen::MatrixXd> lu(jac);
+    Eigen::VectorXd dz = lu.solve(-f);
+    if (!dz.allFinite()) {
+      return finish(Termination::kInfeasible,
+                    absl::StrFormat("singular shooting Jacobian at iteration %d", it));
+    }
+    const Eigen::VectorXd z = Pack(*solution, sc);
+    double alpha = 1.0;
+    bool accepted = false;
+    const double f2 = f.squaredNorm();
+    while (alpha >= options_.min_damping) {
+      ShootingSolution trial = *solution;
+      Unpack(z + alpha * dz, sc, &trial);
+      absl::Status ts = Evaluate(problem, trial, &f_trial, &jac_trial);
+      if (ts.ok() && f_trial.allFinite() &&
+          (f_trial.squaredNorm() <= (1.0 - 0.5 * alpha) * f2 || f_trial.squaredNorm() < 1e-24 ||
+           (norm <= options_.tolerance * 10.0 &&
+            f_trial.lpNorm<Eigen::Infinity>() <= options_.tolerance * 10.0))) {
+        *solution = std::move(trial);
+        f = f_trial;
+        jac = jac_trial;
+        accepted = true;
+        break;
+      }
+      alpha *= 0.5;
+    }
+    report.iterations = it + 1;
+    if (!accepted) {
+      report.residual_norm = norm;
+      report.worst_node = WorstNode(f);
+      return finish(Termination::kLineSearchFailed,
+                    absl::StrFormat("no decrease along the Newton step at iteration %d "
+                                    "(residual %.3e, worst node %d)",
+                                    it + 1, norm, WorstNode(f)));
+    }
+    last_step = alpha * dz.lpNorm<Eigen::Infinity>();
+    norm = f.lpNorm<Eigen::Infinity>();
+    report.residual_history.push_back(norm);
+    report.residual_norm = norm;
+    report.worst_node = WorstNode(f);
+  }
+  if (!(norm <= options_.tolerance)) {
+    return finish(Termination::kMaxIterations,
+                  absl::StrFormat("residual %.3e > tolerance %.1e after %d iterations (worst node %d)",
+                                  norm, options_.tolerance, report.iterations, report.worst_node));
+  }
+  for (int j = 0; j < n_arcs; ++j) {
+    if (!(solution->nodes[j][kLambdaE] < 0.0)) {
+      return finish(Termination::kInfeasible,
+                    absl::StrFormat("lambda_E = %.6g >= 0 at node %d: C_L does not minimize H",
+                                    solution->nodes[j][kLambdaE], j));
+    }
+  }
+  return finish(Termination::kConverged, "converged");
+}
+
+absl::StatusOr<Eigen::Matrix3d> ShootingSolver::CostateSensitivity(
+    const ShootingProblem& problem, const ShootingSolution& solution) {
+  Eigen::VectorXd f;
+  Eigen::MatrixXd jac;
+  std::vector<Mat6> phis;
+  absl::Status st = Evaluate(problem, solution, &f, &jac, &phis);
+  if (!st.ok()) return st;
+  const Vec6& sc = options_.scale;
+  const int size = static_cast<int>(f.size());
+  // Scaled F_x0: rows of arc 0 (6 or 3 rows), columns x0 scaled by sc[0..2].
+  Eigen::MatrixXd fx = Eigen::MatrixXd::Zero(size, 3);
+  const int rows = solution.arcs() > 1 ? 6 : 3;
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < 3; ++c) fx(r, c) = phis[0](r, c) * sc[c] / sc[r];
+  }
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu(jac);
+  const Eigen::MatrixXd dz = -lu.solve(fx);
+  if (!dz.allFinite()) return absl::InternalError("singular shooting Jacobian");
+  Eigen::Matrix3d out;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) out(r, c) = dz(r, c) * sc[3 + r] / sc[c];
+  }
+  return out;
+}
+
+absl::StatusOr<Vec6> ShootingSolver::StateAt(const ShootingSolution& solution, double t_s) {
+  const auto& t = solution.node_times_s;
+  int j = static_cast<int>(std::upper_bound(t.begin(), t.end(), t_s) - t.begin()) - 1;
+  j = std::clamp(j, 0, solution.arcs() - 1);
+  if (t_s == t[j]) return solution.nodes[j];
+  Vec6 y;
+  absl::Status st = IntegrateArc(t[j], solution.nodes[j], t_s, &y, nullptr);
+  if (!st.ok()) return st;
+  return y;
+}
+
+absl::Status ShootingSolver::Trajectory(const ShootingSolution& solution,
+                                        std::vector<std::pair<double, Vec6>>* samples) {
+  samples->clear();
+  for (int j = 0; j < solution.arcs(); ++j) {
+    std::vector<std::pair<double, Eigen::VectorXd>> arc;
+    Eigen::VectorXd y1;
+    absl::Status st = integrator_->Integrate(solution.node_times_s[j], solution.nodes[j],
+                                             solution.node_times_s[j + 1], &y1, nullptr, nullptr,
+                                             &arc);
+    if (!st.ok()) return st;
+    for (size_t k = (j == 0 ? 0 : 1); k < arc.size(); ++k) {
+      samples->emplace_back(arc[k].first, Vec6(arc[k].second));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Remesh(ShootingSolver& solver, const std::vector<double>& node_times,
+                    ShootingSolution* solution) {
+  ShootingSolution out;
+  out.node_times_s = node_times;
+  out.nodes.resize(node_times.size() - 1);
+  for (size_t k = 0; k + 1 < node_times.size(); ++k) {
+    auto y = solver.StateAt(*solution, node_times[k]);
+    if (!y.ok()) return y.status();
+    out.nodes[k] = *y;
+  }
+  *solution = std::move(out);
+  return absl::OkStatus();
+}
+
+}  // namespace gtgen::core
