@@ -51,6 +51,9 @@ struct GainQuery {
   double agreement_digits_gamma = 0.0;
 };
 
+nlohmann::json DashPointToJson(const DashPoint& dash);
+absl::StatusOr<DashPoint> DashPointFromJson(const nlohmann::json& j);
+
 class GainTable {
  public:
   GainTable() = default;

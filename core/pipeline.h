@@ -66,6 +66,7 @@ struct NominalResult {
   std::string table_end_reason;
   ShootingSolution solution;
   std::vector<GridPoint> grid;       // without gains (filled by Reduce)
+  std::vector<Vec6> grid_states;     // y = (x, lambda) on the nominal at each grid point
   SolveStatistics statistics;        // of the whole nominal stage (continuation)
 };
 
@@ -97,6 +98,9 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
 absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOptions& options,
                                    int threads, const ProgressFn& progress = nullptr);
 
+nlohmann::json ToJson(const SolveReport& report);
+nlohmann::json ToJson(const ShootingSolution& solution);
+absl::StatusOr<ShootingSolution> ShootingSolutionFromJson(const nlohmann::json& j);
 nlohmann::json ToJson(const ProblemOptions& options);
 absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j);
 nlohmann::json ToJson(const NominalResult& nominal);

@@ -1,0 +1,228 @@
+#include "core/gain_table.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "absl/strings/str_format.h"
+
+namespace gtgen::core {
+
+namespace {
+
+nlohmann::json DashToJson(const DashPoint& d) {
+  return {{"energy_ft", d.energy_ft},     {"altitude_ft", d.altitude_ft},
+          {"speed_ft_s", d.speed_ft_s},   {"mach", d.mach},
+          {"cl", d.cl},                   {"lambda_e", d.lambda_e},
+          {"lambda_h", d.lambda_h},       {"lambda_gamma", d.lambda_gamma},
+          {"newton_iterations", d.newton_iterations}};
+}
+
+nlohmann::json PointToJson(const GridPoint& p) {
+  return {{"index", p.index},
+          {"energy_ft", p.energy_ft},
+          {"energy_to_go_ft", p.energy_to_go_ft},
+          {"time_s", p.time_s},
+          {"h_ft", p.h_ft},
+          {"gamma_rad", p.gamma_rad},
+          {"cl", p.cl},
+          {"dcl_dh_per_ft", p.dcl_dh_per_ft},
+          {"dcl_dgamma_per_rad", p.dcl_dgamma_per_rad},
+          {"agreement_digits_h", p.agreement_digits_h},
+          {"agreement_digits_gamma", p.agreement_digits_gamma},
+          {"exact_dcl_dh_per_ft", p.exact_dcl_dh_per_ft},
+          {"exact_dcl_dgamma_per_rad", p.exact_dcl_dgamma_per_rad}};
+}
+
+nlohmann::json SplineToJson(const CubicSpline& s) {
+  return {{"values", s.y()}, {"second_derivatives", s.second_derivatives()}};
+}
+
+}  // namespace
+
+nlohmann::json DashPointToJson(const DashPoint& d) { return DashToJson(d); }
+
+absl::StatusOr<DashPoint> DashPointFromJson(const nlohmann::json& j) {
+  try {
+    DashPoint d;
+    d.energy_ft = j.at("energy_ft").get<double>();
+    d.altitude_ft = j.at("altitude_ft").get<double>();
+    d.speed_ft_s = j.at("speed_ft_s").get<double>();
+    d.mach = j.at("mach").get<double>();
+    d.cl = j.at("cl").get<double>();
+    d.lambda_e = j.at("lambda_e").get<double>();
+    d.lambda_h = j.at("lambda_h").get<double>();
+    d.lambda_gamma = j.at("lambda_gamma").get<double>();
+    d.newton_iterations = j.value("newton_iterations", 0);
+    return d;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("dash point: %s", e.what()));
+  }
+}
+
+absl::StatusOr<GainTable> GainTable::Create(const DashPoint& dash, std::vector<GridPoint> points,
+                                            nlohmann::json metadata) {
+  if (points.size() < 3) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("gain table: %d grid points, at least 3 needed", points.size()));
+  }
+  for (size_t k = 0; k < points.size(); ++k) {
+    if (!(points[k].energy_to_go_ft > 0.0)) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "gain table: grid point %d: energy_to_go_ft = %.6g must be positive", k,
+          points[k].energy_to_go_ft));
+    }
+    if (k > 0 && !(points[k].energy_to_go_ft < points[k - 1].energy_to_go_ft)) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "gain table: grid point %d: energy_to_go_ft = %.6g is not below the previous %.6g", k,
+          points[k].energy_to_go_ft, points[k - 1].energy_to_go_ft));
+    }
+  }
+  GainTable t;
+  t.dash_ = dash;
+  t.points_ = std::move(points);
+  t.metadata_ = std::move(metadata);
+  // Knots increasing in s = ln(energy-to-go): reverse grid order.
+  std::vector<double> s;
+  std::vector<double> cl, h, g, kh, kg, eh, eg;
+  for (auto it = t.points_.rbegin(); it != t.points_.rend(); ++it) {
+    s.push_back(std::log(it->energy_to_go_ft));
+    cl.push_back(it->cl);
+    h.push_back(it->h_ft);
+    g.push_back(it->gamma_rad);
+    kh.push_back(it->dcl_dh_per_ft);
+    kg.push_back(it->dcl_dgamma_per_rad);
+    eh.push_back(it->exact_dcl_dh_per_ft);
+    eg.push_back(it->exact_dcl_dgamma_per_rad);
+  }
+  auto make = [&](std::vector<double> y, const char* name, CubicSpline* out) -> absl::Status {
+    auto sp = CubicSpline::Create(s, std::move(y), name);
+    if (!sp.ok()) return sp.status();
+    *out = std::move(*sp);
+    return absl::OkStatus();
+  };
+  for (auto st : {make(cl, "cl", &t.cl_), make(h, "h_ft", &t.h_),
+                  make(g, "gamma_rad", &t.gamma_), make(kh, "dcl_dh_per_ft", &t.dcl_dh_),
+                  make(kg, "dcl_dgamma_per_rad", &t.dcl_dgamma_),
+                  make(eh, "exact_dcl_dh_per_ft", &t.exact_dh_),
+                  make(eg, "exact_dcl_dgamma_per_rad", &t.exact_dgamma_)}) {
+    if (!st.ok()) return st;
+  }
+  return t;
+}
+
+double GainTable::min_energy_to_go_ft() const { return points_.back().energy_to_go_ft; }
+double GainTable::max_energy_to_go_ft() const { return points_.front().energy_to_go_ft; }
+
+absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double heading_to_go_deg) const {
+  if (!std::isfinite(energy_to_go_ft) || energy_to_go_ft < min_energy_to_go_ft() ||
+      energy_to_go_ft > max_energy_to_go_ft()) {
+    return absl::OutOfRangeError(absl::StrFormat(
+        "energy_to_go_ft = %.6g outside the table's range [%.6g, %.6g] ft", energy_to_go_ft,
+        min_energy_to_go_ft(), max_energy_to_go_ft()));
+  }
+  if (heading_to_go_deg != 0.0) {
+    return absl::OutOfRangeError(absl::StrFormat(
+        "heading_to_go_deg = %.6g outside the table's range [0, 0] deg (symmetric-flight table)",
+        heading_to_go_deg));
+  }
+  const double s = std::log(energy_to_go_ft);
+  GainQuery q;
+  q.energy_to_go_ft = energy_to_go_ft;
+  q.heading_to_go_deg = heading_to_go_deg;
+  q.energy_ft = dash_.energy_ft - energy_to_go_ft;
+  q.cl = cl_(s);
+  q.h_ft = h_(s);
+  q.gamma_rad = gamma_(s);
+  q.dcl_dh_per_ft = dcl_dh_(s);
+  q.dcl_dgamma_per_rad = dcl_dgamma_(s);
+  q.exact_dcl_dh_per_ft = exact_dh_(s);
+  q.exact_dcl_dgamma_per_rad = exact_dgamma_(s);
+  const GridPoint* nearest = &points_.front();
+  for (const GridPoint& p : points_) {
+    if (std::abs(std::log(p.energy_to_go_ft) - s) <
+        std::abs(std::log(nearest->energy_to_go_ft) - s)) {
+      nearest = &p;
+    }
+  }
+  q.agreement_digits_h = nearest->agreement_digits_h;
+  q.agreement_digits_gamma = nearest->agreement_digits_gamma;
+  return q;
+}
+
+nlohmann::json GainTable::ToJson() const {
+  nlohmann::json j = metadata_;
+  j["format"] = "gtgen-gain-table";
+  j["format_version"] = 1;
+  j["dash"] = DashToJson(dash_);
+  nlohmann::json gains = nlohmann::json::array();
+  for (const GridPoint& p : points_) gains.push_back(PointToJson(p));
+  j["gains"] = gains;
+  j["splines"] = {
+      {"variable", "s = ln(energy_to_go_ft)"},
+      {"kind", "natural cubic spline, linear extrapolation"},
+      {"knots", cl_.x()},
+      {"cl", SplineToJson(cl_)},
+      {"h_ft", SplineToJson(h_)},
+      {"gamma_rad", SplineToJson(gamma_)},
+      {"dcl_dh_per_ft", SplineToJson(dcl_dh_)},
+      {"dcl_dgamma_per_rad", SplineToJson(dcl_dgamma_)},
+      {"exact_dcl_dh_per_ft", SplineToJson(exact_dh_)},
+      {"exact_dcl_dgamma_per_rad", SplineToJson(exact_dgamma_)},
+  };
+  j["valid_energy_to_go_ft"] = {min_energy_to_go_ft(), max_energy_to_go_ft()};
+  return j;
+}
+
+absl::StatusOr<GainTable> GainTable::FromJson(const nlohmann::json& j) {
+  try {
+    if (j.value("format", std::string()) != "gtgen-gain-table") {
+      return absl::InvalidArgumentError("gain table: 'format' is not gtgen-gain-table");
+    }
+    auto dash = DashPointFromJson(j.at("dash"));
+    if (!dash.ok()) return dash.status();
+    std::vector<GridPoint> points;
+    for (const auto& g : j.at("gains")) {
+      GridPoint p;
+      p.index = g.at("index").get<int>();
+      p.energy_ft = g.at("energy_ft").get<double>();
+      p.energy_to_go_ft = g.at("energy_to_go_ft").get<double>();
+      p.time_s = g.at("time_s").get<double>();
+      p.h_ft = g.at("h_ft").get<double>();
+      p.gamma_rad = g.at("gamma_rad").get<double>();
+      p.cl = g.at("cl").get<double>();
+      p.dcl_dh_per_ft = g.at("dcl_dh_per_ft").get<double>();
+      p.dcl_dgamma_per_rad = g.at("dcl_dgamma_per_rad").get<double>();
+      p.agreement_digits_h = g.at("agreement_digits_h").get<double>();
+      p.agreement_digits_gamma = g.at("agreement_digits_gamma").get<double>();
+      p.exact_dcl_dh_per_ft = g.at("exact_dcl_dh_per_ft").get<double>();
+      p.exact_dcl_dgamma_per_rad = g.at("exact_dcl_dgamma_per_rad").get<double>();
+      points.push_back(p);
+    }
+    nlohmann::json meta = j;
+    for (const char* k : {"format", "format_version", "dash", "gains", "splines",
+                          "valid_energy_to_go_ft"}) {
+      meta.erase(k);
+    }
+    return Create(*dash, std::move(points), std::move(meta));
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("gain table: %s", e.what()));
+  }
+}
+
+std::string GainTable::ToCsv() const {
+  std::ostringstream out;
+  out << "index,energy_ft,energy_to_go_ft,time_s,h_ft,gamma_rad,cl,dcl_dh_per_ft,"
+         "dcl_dgamma_per_rad,agreement_digits_h,agreement_digits_gamma,exact_dcl_dh_per_ft,"
+         "exact_dcl_dgamma_per_rad\n";
+  for (const GridPoint& p : points_) {
+    out << absl::StrFormat("%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.4f,%.4f,%.17g,%.17g\n",
+                           p.index, p.energy_ft, p.energy_to_go_ft, p.time_s, p.h_ft,
+                           p.gamma_rad, p.cl, p.dcl_dh_per_ft, p.dcl_dgamma_per_rad,
+                           p.agreement_digits_h, p.agreement_digits_gamma,
+                           p.exact_dcl_dh_per_ft, p.exact_dcl_dgamma_per_rad);
+  }
+  return out.str();
+}
+
+}  // namespace gtgen::core

@@ -1,0 +1,629 @@
+#include "core/pipeline.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_format.h"
+#include "core/nominal.h"
+
+namespace gtgen::core {
+
+namespace {
+
+constexpr double kMaxAgreementDigits = 16.0;
+
+double Digits(double a, double b) {
+  const double ref = std::max(std::abs(a), std::abs(b));
+  const double diff = std::abs(a - b);
+  if (ref == 0.0) return 0.0;
+  if (diff == 0.0) return kMaxAgreementDigits;
+  return std::clamp(-std::log10(diff / ref), 0.0, kMaxAgreementDigits);
+}
+
+double Median(std::vector<int> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+nlohmann::json Vec6ToJson(const Vec6& y) { return {y[0], y[1], y[2], y[3], y[4], y[5]}; }
+
+Vec6 Vec6FromJson(const nlohmann::json& j) {
+  Vec6 y;
+  for (int i = 0; i < 6; ++i) y[i] = j.at(i).get<double>();
+  return y;
+}
+
+Termination TerminationFromName(const std::string& name) {
+  for (int t = 0; t <= static_cast<int>(Termination::kLineSearchFailed); ++t) {
+    if (name == TerminationName(static_cast<Termination>(t))) return static_cast<Termination>(t);
+  }
+  return Termination::kMaxIterations;
+}
+
+SolveReport SolveReportFromJson(const nlohmann::json& j) {
+  SolveReport r;
+  r.termination = TerminationFromName(j.at("termination").get<std::string>());
+  r.message = j.value("message", "");
+  r.iterations = j.value("iterations", 0);
+  r.residual_norm = j.value("residual_norm", 0.0);
+  r.residual_history = j.value("residual_history", std::vector<double>());
+  r.worst_node = j.value("worst_node", -1);
+  r.hamiltonian_drift = j.value("hamiltonian_drift", 0.0);
+  r.wall_s = j.value("wall_s", 0.0);
+  r.rhs_evaluations = j.value("rhs_evaluations", 0L);
+  r.jacobian_evaluations = j.value("jacobian_evaluations", 0L);
+  r.integration_steps = j.value("integration_steps", 0L);
+  return r;
+}
+
+nlohmann::json GridPointJson(const GridPoint& p) {
+  return {{"index", p.index},         {"energy_ft", p.energy_ft},
+          {"energy_to_go_ft", p.energy_to_go_ft}, {"time_s", p.time_s},
+          {"h_ft", p.h_ft},           {"gamma_rad", p.gamma_rad},
+          {"cl", p.cl}};
+}
+
+// Range [ft] along a shooting solution: x_r' = V cos(gamma) integrated with the
+// state-Euler system, arc by arc.
+absl::StatusOr<double> RangeAlong(const StateEulerSystem& sys, const ShootingSolution& s,
+                                  const Eigen::Vector3d& x0, double rtol, const Vec6& scale) {
+  auto rhs = [&sys](double, const double* y, double* ydot) -> int {
+    Eigen::Map<const Vec6> yv(y);
+    if (!StateEulerSystem::Valid(yv)) return 1;
+    Eigen::Map<Vec6> out(ydot);
+    out = sys.Rhs(yv);
+    const double v = std::sqrt(2.0 * kGravityFtPerS2 * (y[kEnergy] - y[kAltitude]));
+    ydot[6] = v * std::cos(y[kPathAngle]);
+    return 0;
+  };
+  auto jac = [&sys](double, const double* y, double* j) -> int {
+    Eigen::Map<const Vec6> yv(y);
+    if (!StateEulerSystem::Valid(yv)) return 1;
+    Vec6 f;
+    Mat6 m;
+    sys.RhsAndJacobian(yv, &f, &m);
+    Eigen::Map<Eigen::Matrix<double, 7, 7>> out(j);
+    out.setZero();
+    out.topLeftCorner<6, 6>() = m;
+    const double v = std::sqrt(2.0 * kGravityFtPerS2 * (y[kEnergy] - y[kAltitude]));
+    out(6, kEnergy) = kGravityFtPerS2 / v * std::cos(y[kPathAngle]);
+    out(6, kAltitude) = -kGravityFtPerS2 / v * std::cos(y[kPathAngle]);
+    out(6, kPathAngle) = -v * std::sin(y[kPathAngle]);
+    return 0;
+  };
+  IntegratorOptions io;
+  io.rtol = rtol;
+  io.atol.resize(7);
+  for (int i = 0; i < 6; ++i) io.atol[i] = rtol * scale[i];
+  io.atol[6] = rtol * 1e5;
+  auto integ = OdeIntegrator::Create(7, rhs, jac, io);
+  if (!integ.ok()) return integ.status();
+  double range = 0.0;
+  for (int j = 0; j < s.arcs(); ++j) {
+    Eigen::VectorXd y0(7), y1;
+    y0.head<6>() = s.nodes[j];
+    if (j == 0) y0.head<3>() = x0;
+    y0[6] = 0.0;
+    absl::Status st = (*integ)->Integrate(s.node_times_s[j], y0, s.node_times_s[j + 1], &y1);
+    if (!st.ok()) return st;
+    range += y1[6];
+  }
+  return range;
+}
+
+}  // namespace
+
+const char* PerturbationName(Perturbation p) {
+  switch (p) {
+    case Perturbation::kCenter: return "center";
+    case Perturbation::kPlusH: return "plus_h";
+    case Perturbation::kMinusH: return "minus_h";
+    case Perturbation::kPlusGamma: return "plus_gamma";
+    case Perturbation::kMinusGamma: return "minus_gamma";
+  }
+  return "unknown";
+}
+
+absl::Status ValidateOptions(const ProblemOptions& o) {
+  if (!std::isfinite(o.final_time_s) || o.final_time_s < 0.0) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "final_time_s = %g: must be > 0 (or omitted to choose it from the final load factor)",
+        o.final_time_s));
+  }
+  if (o.grid_points < 2 || o.grid_points > 2000) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("grid_points = %d: must be between 2 and 2000", o.grid_points));
+  }
+  if (!std::isfinite(o.delta_h_ft) || o.delta_h_ft <= 0.0 || o.delta_h_ft > 1000.0) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("delta_h_ft = %g: must be > 0 and <= 1000 ft", o.delta_h_ft));
+  }
+  if (!std::isfinite(o.delta_gamma_rad) || o.delta_gamma_rad <= 0.0 || o.delta_gamma_rad > 0.1) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "delta_gamma_rad = %g: must be > 0 and <= 0.1 rad", o.delta_gamma_rad));
+  }
+  if (!std::isfinite(o.integration_rtol) || o.integration_rtol < 1e-14 ||
+      o.integration_rtol > 1e-6) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "integration_rtol = %g: must be in [1e-14, 1e-6]", o.integration_rtol));
+  }
+  if (o.heading_to_go_deg.size() != 1 || o.heading_to_go_deg[0] != 0.0) {
+    return absl::InvalidArgumentError(
+        "heading_to_go_deg: only the symmetric-flight grid {0} is implemented");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
+                                           const ProgressFn& progress) {
+  if (absl::Status st = ValidateOptions(options); !st.ok()) return st;
+  const auto start = std::chrono::steady_clock::now();
+  auto dash = FindDashPoint(aircraft);
+  if (!dash.ok()) return dash.status();
+  StateEulerSystem sys(aircraft);
+  NominalOptions no;
+  no.rtol = options.integration_rtol;
+  no.fixed_final_time_s = options.final_time_s;
+  auto path = ComputeNominal(sys, *dash, no, progress);
+  if (!path.ok()) return path.status();
+  NominalResult out;
+  out.dash = *dash;
+  out.liftoff_energy_ft = path->liftoff_energy_ft;
+  out.final_time_s = path->final_time_s;
+  out.final_load_factor = path->final_load_factor;
+  out.hamiltonian_drift = path->report.hamiltonian_drift;
+  out.solution = path->solution;
+  out.statistics = path->statistics;
+  ShootingOptions so;
+  so.rtol = options.integration_rtol;
+  so.scale = ShootingScale(*dash);
+  auto solver_or = ShootingSolver::Create(sys, so);
+  if (!solver_or.ok()) return solver_or.status();
+  ShootingSolver& solver = **solver_or;
+  auto range = RangeAlong(sys, path->solution, path->problem.x0, options.integration_rtol, so.scale);
+  if (!range.ok()) return range.status();
+  out.range_ft = *range;
+  // Energy along the nominal: the table ends where energy stops rising, or at
+  // the start of the last arc, whichever comes first (report §2.8.2).
+  std::vector<std::pair<double, Vec6>> samples;
+  if (absl::Status st = solver.Trajectory(path->solution, &samples); !st.ok()) return st;
+  double hmax = 0.0;
+  for (const auto& [t, y] : samples) {
+    hmax = std::max(hmax, std::abs(sys.Hamiltonian(y) - sys.Hamiltonian(samples[0].second)));
+  }
+  out.hamiltonian_drift =
+      std::max(out.hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
+  size_t mono_end = samples.size() - 1;
+  for (size_t k = 1; k < samples.size(); ++k) {
+    if (!(samples[k].second[kEnergy] > samples[k - 1].second[kEnergy])) {
+      mono_end = k - 1;
+      break;
+    }
+  }
+  const double t_last_arc = path->solution.node_times_s[path->solution.arcs() - 1];
+  double t_end = samples[mono_end].first;
+  out.table_end_reason = mono_end + 1 < samples.size()
+                             ? absl::StrFormat("energy stops rising at t = %.3f s", t_end)
+                             : "energy rises monotonically to the final time";
+  if (t_last_arc < t_end) {
+    t_end = t_last_arc;
+    out.table_end_reason += absl::StrFormat("; table ends at the start of the last arc, t = %.3f s",
+                                            t_end);
+  }
+  auto y_end = solver.StateAt(path->solution, t_end);
+  if (!y_end.ok()) return y_end.status();
+  const double e_d = dash->energy_ft;
+  const double delta_max = e_d - path->liftoff_energy_ft;
+  const double delta_min = e_d - (*y_end)[kEnergy];
+  if (!(delta_min > 0.0) || !(delta_min < delta_max)) {
+    return absl::InternalError(absl::StrFormat(
+        "nominal: no valid energy-to-go range (end %.6g ft, start %.6g ft): %s", delta_min,
+        delta_max, out.table_end_reason));
+  }
+  out.table_end_energy_to_go_ft = delta_min;
+  // Grid uniform in ln(energy-to-go); times by Newton on E(t) = E_k.
+  const int n = options.grid_points;
+  double t_prev = 0.0;
+  size_t k_sample = 0;
+  for (int k = 0; k < n; ++k) {
+    const double s = std::log(delta_max) + (std::log(delta_min) - std::log(delta_max)) * k / (n - 1);
+    const double e_k = (k == 0) ? path->liftoff_energy_ft : e_d - std::exp(s);
+    double t = (k == 0) ? 0.0 : t_prev;
+    Vec6 y = path->solution.nodes[0];
+    y.head<3>() = path->problem.x0;
+    if (k > 0) {
+      while (k_sample + 1 <= mono_end && samples[k_sample + 1].second[kEnergy] < e_k) ++k_sample;
+      // Linear guess inside the bracketing step, then Newton with E' = V (T - D)/W.
+      const auto& a = samples[k_sample];
+      const auto& b = samples[std::min(k_sample + 1, mono_end)];
+      t = a.first;
+      if (b.second[kEnergy] > a.second[kEnergy]) {
+        t += (b.first - a.first) * (e_k - a.second[kEnergy]) /
+             (b.second[kEnergy] - a.second[kEnergy]);
+      }
+      for (int it = 0; it < 20; ++it) {
+        auto yt = solver.StateAt(path->solution, t);
+        if (!yt.ok()) return yt.status();
+        y = *yt;
+        const double edot = sys.Rhs(y)[kEnergy];
+        const double dt = (e_k - y[kEnergy]) / edot;
+        t += dt;
+        if (std::abs(dt) < 1e-12 * std::max(1.0, t)) {
+          auto yf = solver.StateAt(path->solution, t);
+          if (!yf.ok()) return yf.status();
+          y = *yf;
+          break;
+        }
+      }
+    }
+    t_prev = t;
+    GridPoint g;
+    g.index = k;
+    g.energy_ft = y[kEnergy];
+    g.energy_to_go_ft = e_d - y[kEnergy];
+    g.time_s = t;
+    g.h_ft = y[kAltitude];
+    g.gamma_rad = y[kPathAngle];
+    g.cl = sys.Cl(y);
+    out.grid.push_back(g);
+    out.grid_states.push_back(y);
+  }
+  out.statistics.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal) {
+  std::vector<NeighborTask> tasks;
+  for (const GridPoint& g : nominal.grid) {
+    for (int p = 0; p <= static_cast<int>(Perturbation::kMinusGamma); ++p) {
+      tasks.push_back({g.index, static_cast<Perturbation>(p)});
+    }
+  }
+  return tasks;
+}
+
+NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
+                             const NominalResult& nominal, const NeighborTask& task) {
+  NeighborResult out;
+  out.task = task;
+  auto fail = [&](std::string message) {
+    out.report.termination = Termination::kIntegratorFailure;
+    out.report.message = std::move(message);
+    return out;
+  };
+  if (task.grid_index < 0 || task.grid_index >= static_cast<int>(nominal.grid.size()) ||
+      nominal.grid_states.size() != nominal.grid.size()) {
+    return fail(absl::StrFormat("grid index %d outside the nominal's %d grid points",
+                                task.grid_index, nominal.grid.size()));
+  }
+  StateEulerSystem sys(aircraft);
+  ShootingOptions so;
+  so.rtol = options.integration_rtol;
+  so.scale = ShootingScale(nominal.dash);
+  auto solver_or = ShootingSolver::Create(sys, so);
+  if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
+  ShootingSolver& solver = **solver_or;
+  const GridPoint& g = nominal.grid[task.grid_index];
+  const Vec6& yk = nominal.grid_states[task.grid_index];
+  // Warm start: the nominal's tail from t_k.
+  ShootingSolution guess;
+  guess.node_times_s.push_back(0.0);
+  guess.nodes.push_back(yk);
+  const auto& nt = nominal.solution.node_times_s;
+  const double min_arc = 0.25;
+  for (size_t j = 1; j + 1 < nt.size(); ++j) {
+    if (nt[j] - g.time_s < min_arc || nominal.final_time_s - nt[j] < min_arc) continue;
+    guess.node_times_s.push_back(nt[j] - g.time_s);
+    guess.nodes.push_back(nominal.solution.nodes[j]);
+  }
+  guess.node_times_s.push_back(nominal.final_time_s - g.time_s);
+  ShootingProblem problem;
+  problem.x0 = yk.head<3>();
+  problem.xf = Eigen::Vector3d(nominal.dash.energy_ft, nominal.dash.altitude_ft, 0.0);
+  switch (task.perturbation) {
+    case Perturbation::kCenter: break;
+    case Perturbation::kPlusH: problem.x0[1] += options.delta_h_ft; break;
+    case Perturbation::kMinusH: problem.x0[1] -= options.delta_h_ft; break;
+    case Perturbation::kPlusGamma: problem.x0[2] += options.delta_gamma_rad; break;
+    case Perturbation::kMinusGamma: problem.x0[2] -= options.delta_gamma_rad; break;
+  }
+  out.report = solver.Solve(problem, &guess);
+  out.solution = guess;
+  Vec6 y0 = guess.nodes[0];
+  y0.head<3>() = problem.x0;
+  out.cl0 = sys.Cl(y0);
+  if (out.report.converged() && task.perturbation == Perturbation::kCenter) {
+    auto dl = solver.CostateSensitivity(problem, guess);
+    if (!dl.ok()) return fail(std::string(dl.status().message()));
+    const Vec6 grad = sys.ClGradient(y0);
+    const Eigen::Vector3d dcl_dl = grad.tail<3>();
+    out.exact_dcl_dh_per_ft = grad[kAltitude] + dcl_dl.dot(dl->col(1));
+    out.exact_dcl_dgamma_per_rad = grad[kPathAngle] + dcl_dl.dot(dl->col(2));
+  }
+  return out;
+}
+
+absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions& options,
+                                 const NominalResult& nominal,
+                                 const std::vector<NeighborResult>& results) {
+  const int n = static_cast<int>(nominal.grid.size());
+  std::vector<std::array<const NeighborResult*, 5>> by_point(n);
+  for (auto& a : by_point) a.fill(nullptr);
+  std::vector<int> iterations = nominal.statistics.newton_iterations;
+  double wall = nominal.statistics.wall_s;
+  for (const NeighborResult& r : results) {
+    const int k = r.task.grid_index;
+    const int p = static_cast<int>(r.task.perturbation);
+    if (k < 0 || k >= n || p < 0 || p > 4) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("task result for grid point %d, perturbation %d is outside the plan", k, p));
+    }
+    by_point[k][p] = &r;
+    iterations.push_back(r.report.iterations);
+    wall += r.report.wall_s;
+  }
+  std::vector<GridPoint> points;
+  for (int k = 0; k < n; ++k) {
+    for (int p = 0; p < 5; ++p) {
+      const NeighborResult* r = by_point[k][p];
+      if (r == nullptr) {
+        return absl::FailedPreconditionError(absl::StrFormat(
+            "grid point %d, %s: no result", k, PerturbationName(static_cast<Perturbation>(p))));
+      }
+      if (!r->report.converged()) {
+        return absl::FailedPreconditionError(absl::StrFormat(
+            "grid point %d (energy-to-go %.6g ft), %s: %s after %d iterations, residual %.3e, "
+            "worst node %d: %s",
+            k, nominal.grid[k].energy_to_go_ft, PerturbationName(static_cast<Perturbation>(p)),
+            TerminationName(r->report.termination), r->report.iterations,
+            r->report.residual_norm, r->report.worst_node, r->report.message));
+      }
+    }
+    GridPoint g = nominal.grid[k];
+    const double c0 = by_point[k][0]->cl0;
+    const double ph = by_point[k][1]->cl0, mh = by_point[k][2]->cl0;
+    const double pg = by_point[k][3]->cl0, mg = by_point[k][4]->cl0;
+    g.cl = c0;
+    g.dcl_dh_per_ft = (ph - mh) / (2.0 * options.delta_h_ft);
+    g.dcl_dgamma_per_rad = (pg - mg) / (2.0 * options.delta_gamma_rad);
+    g.agreement_digits_h = Digits((ph - c0) / options.delta_h_ft, (c0 - mh) / options.delta_h_ft);
+    g.agreement_digits_gamma =
+        Digits((pg - c0) / options.delta_gamma_rad, (c0 - mg) / options.delta_gamma_rad);
+    g.exact_dcl_dh_per_ft = by_point[k][0]->exact_dcl_dh_per_ft;
+    g.exact_dcl_dgamma_per_rad = by_point[k][0]->exact_dcl_dgamma_per_rad;
+    points.push_back(g);
+  }
+  nlohmann::json meta;
+  meta["aircraft"] = {{"name", aircraft.name()},
+                      {"json", aircraft.document().json},
+                      {"files", aircraft.document().files}};
+  meta["options"] = ToJson(options);
+  meta["liftoff_energy_ft"] = nominal.liftoff_energy_ft;
+  meta["final_time_s"] = nominal.final_time_s;
+  meta["final_load_factor"] = nominal.final_load_factor;
+  meta["range_ft"] = nominal.range_ft;
+  meta["hamiltonian_drift"] = nominal.hamiltonian_drift;
+  meta["table_end"] = {{"energy_to_go_ft", nominal.table_end_energy_to_go_ft},
+                       {"reason", nominal.table_end_reason}};
+  meta["nominal"] = {{"solution", ToJson(nominal.solution)},
+                     {"solves", nominal.statistics.solves},
+                     {"wall_s", nominal.statistics.wall_s}};
+  meta["solves"] = {{"count", static_cast<int>(iterations.size())},
+                    {"newton_iterations_median", Median(iterations)},
+                    {"wall_s", wall},
+                    {"neighbor_tasks", static_cast<int>(results.size())}};
+  return GainTable::Create(nominal.dash, std::move(points), std::move(meta));
+}
+
+absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOptions& options,
+                                   int threads, const ProgressFn& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  auto nominal = SolveNominal(aircraft, options, progress);
+  if (!nominal.ok()) return nominal.status();
+  const std::vector<NeighborTask> tasks = PlanNeighborTasks(*nominal);
+  std::vector<NeighborResult> results(tasks.size());
+  std::atomic<size_t> next{0};
+  std::atomic<size_t> done{0};
+  std::mutex progress_mutex;
+  auto worker = [&]() {
+    for (size_t i = next++; i < tasks.size(); i = next++) {
+      results[i] = SolveNeighbor(aircraft, options, *nominal, tasks[i]);
+      const size_t d = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        progress("neighbors", static_cast<double>(d) / tasks.size());
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < std::max(1, threads); ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& th : pool) th.join();
+  auto table = Reduce(aircraft, options, *nominal, results);
+  if (!table.ok()) return table.status();
+  nlohmann::json meta = table->metadata();
+  meta["solves"]["wall_s"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return GainTable::Create(table->dash(), table->points(), meta);
+}
+
+// ---- JSON.
+
+nlohmann::json ToJson(const SolveReport& r) {
+  return {{"termination", TerminationName(r.termination)},
+          {"message", r.message},
+          {"iterations", r.iterations},
+          {"residual_norm", r.residual_norm},
+          {"residual_history", r.residual_history},
+          {"worst_node", r.worst_node},
+          {"hamiltonian_drift", r.hamiltonian_drift},
+          {"wall_s", r.wall_s},
+          {"rhs_evaluations", r.rhs_evaluations},
+          {"jacobian_evaluations", r.jacobian_evaluations},
+          {"integration_steps", r.integration_steps}};
+}
+
+nlohmann::json ToJson(const ShootingSolution& s) {
+  nlohmann::json nodes = nlohmann::json::array();
+  for (const Vec6& y : s.nodes) nodes.push_back(Vec6ToJson(y));
+  return {{"node_times_s", s.node_times_s}, {"nodes", nodes}};
+}
+
+absl::StatusOr<ShootingSolution> ShootingSolutionFromJson(const nlohmann::json& j) {
+  try {
+    ShootingSolution s;
+    s.node_times_s = j.at("node_times_s").get<std::vector<double>>();
+    for (const auto& y : j.at("nodes")) s.nodes.push_back(Vec6FromJson(y));
+    if (s.node_times_s.size() < 2 || s.nodes.size() + 1 != s.node_times_s.size()) {
+      return absl::InvalidArgumentError("solution: node count does not match node times");
+    }
+    return s;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("solution: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const ProblemOptions& o) {
+  return {{"final_time_s", o.final_time_s},
+          {"grid_points", o.grid_points},
+          {"delta_h_ft", o.delta_h_ft},
+          {"delta_gamma_rad", o.delta_gamma_rad},
+          {"integration_rtol", o.integration_rtol},
+          {"heading_to_go_deg", o.heading_to_go_deg}};
+}
+
+absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
+  try {
+    ProblemOptions o;
+    o.final_time_s = j.value("final_time_s", 0.0);
+    o.grid_points = j.value("grid_points", 40);
+    o.delta_h_ft = j.value("delta_h_ft", 0.05);
+    o.delta_gamma_rad = j.value("delta_gamma_rad", 1e-7);
+    o.integration_rtol = j.value("integration_rtol", 1e-11);
+    o.heading_to_go_deg = j.value("heading_to_go_deg", std::vector<double>{0.0});
+    if (absl::Status st = ValidateOptions(o); !st.ok()) return st;
+    return o;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("options: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const NominalResult& n) {
+  nlohmann::json grid = nlohmann::json::array();
+  for (size_t k = 0; k < n.grid.size(); ++k) {
+    nlohmann::json g = GridPointJson(n.grid[k]);
+    g["state"] = Vec6ToJson(n.grid_states[k]);
+    grid.push_back(g);
+  }
+  return {{"dash", DashPointToJson(n.dash)},
+          {"liftoff_energy_ft", n.liftoff_energy_ft},
+          {"final_time_s", n.final_time_s},
+          {"final_load_factor", n.final_load_factor},
+          {"range_ft", n.range_ft},
+          {"hamiltonian_drift", n.hamiltonian_drift},
+          {"table_end_energy_to_go_ft", n.table_end_energy_to_go_ft},
+          {"table_end_reason", n.table_end_reason},
+          {"solution", ToJson(n.solution)},
+          {"grid", grid},
+          {"statistics",
+           {{"solves", n.statistics.solves},
+            {"newton_iterations", n.statistics.newton_iterations},
+            {"wall_s", n.statistics.wall_s}}}};
+}
+
+absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
+  try {
+    NominalResult n;
+    auto dash = DashPointFromJson(j.at("dash"));
+    if (!dash.ok()) return dash.status();
+    n.dash = *dash;
+    n.liftoff_energy_ft = j.at("liftoff_energy_ft").get<double>();
+    n.final_time_s = j.at("final_time_s").get<double>();
+    n.final_load_factor = j.at("final_load_factor").get<double>();
+    n.range_ft = j.at("range_ft").get<double>();
+    n.hamiltonian_drift = j.at("hamiltonian_drift").get<double>();
+    n.table_end_energy_to_go_ft = j.at("table_end_energy_to_go_ft").get<double>();
+    n.table_end_reason = j.at("table_end_reason").get<std::string>();
+    auto s = ShootingSolutionFromJson(j.at("solution"));
+    if (!s.ok()) return s.status();
+    n.solution = *s;
+    for (const auto& g : j.at("grid")) {
+      GridPoint p;
+      p.index = g.at("index").get<int>();
+      p.energy_ft = g.at("energy_ft").get<double>();
+      p.energy_to_go_ft = g.at("energy_to_go_ft").get<double>();
+      p.time_s = g.at("time_s").get<double>();
+      p.h_ft = g.at("h_ft").get<double>();
+      p.gamma_rad = g.at("gamma_rad").get<double>();
+      p.cl = g.at("cl").get<double>();
+      n.grid.push_back(p);
+      n.grid_states.push_back(Vec6FromJson(g.at("state")));
+    }
+    const auto& st = j.at("statistics");
+    n.statistics.solves = st.value("solves", 0);
+    n.statistics.newton_iterations = st.value("newton_iterations", std::vector<int>());
+    n.statistics.wall_s = st.value("wall_s", 0.0);
+    return n;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("nominal result: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const NeighborTask& t) {
+  return {{"grid_index", t.grid_index},
+          {"perturbation", PerturbationName(t.perturbation)}};
+}
+
+absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j) {
+  try {
+    NeighborTask t;
+    t.grid_index = j.at("grid_index").get<int>();
+    const std::string p = j.at("perturbation").get<std::string>();
+    for (int k = 0; k <= 4; ++k) {
+      if (p == PerturbationName(static_cast<Perturbation>(k))) {
+        t.perturbation = static_cast<Perturbation>(k);
+        return t;
+      }
+    }
+    return absl::InvalidArgumentError(absl::StrFormat("task: unknown perturbation '%s'", p));
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("task: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const NeighborResult& r) {
+  return {{"task", ToJson(r.task)},
+          {"report", ToJson(r.report)},
+          {"solution", ToJson(r.solution)},
+          {"cl0", r.cl0},
+          {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
+          {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad}};
+}
+
+absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j) {
+  try {
+    NeighborResult r;
+    auto t = NeighborTaskFromJson(j.at("task"));
+    if (!t.ok()) return t.status();
+    r.task = *t;
+    r.report = SolveReportFromJson(j.at("report"));
+    auto s = ShootingSolutionFromJson(j.at("solution"));
+    if (!s.ok()) return s.status();
+    r.solution = *s;
+    r.cl0 = j.at("cl0").get<double>();
+    r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
+    r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);
+    return r;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("task result: %s", e.what()));
+  }
+}
+
+}  // namespace gtgen::core
