@@ -1,5 +1,9 @@
 // The in-process commands of gtgen: local, envelope, simulate.
+#include <unistd.h>
+
+#include <algorithm>
 #include <cstdio>
+#include <thread>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -12,6 +16,7 @@
 #include "client/flags.h"
 #include "core/aircraft.h"
 #include "core/envelope.h"
+#include "core/pipeline.h"
 
 namespace gtgen::client {
 
@@ -66,9 +71,119 @@ int RunEnvelope(const std::vector<std::string>& args) {
   return 0;
 }
 
-int RunLocal(const std::vector<std::string>&) {
-  std::cerr << "gtgen local: not built yet\n";
-  return 1;
+namespace {
+
+// A progress bar on stderr, only when stderr is a terminal.
+class ProgressBar {
+ public:
+  ProgressBar() : enabled_(isatty(2)) {}
+  ~ProgressBar() {
+    if (enabled_ && drawn_) std::cerr << "\n";
+  }
+  void Update(const std::string& stage, double fraction) {
+    if (!enabled_) return;
+    const int width = 40;
+    const int filled = static_cast<int>(std::clamp(fraction, 0.0, 1.0) * width);
+    std::cerr << "\r" << stage << std::string(12 - std::min<size_t>(12, stage.size()), ' ') << " ["
+              << std::string(filled, '#') << std::string(width - filled, '.') << "] "
+              << static_cast<int>(100.0 * fraction) << "%   " << std::flush;
+    drawn_ = true;
+  }
+
+ private:
+  bool enabled_;
+  bool drawn_ = false;
+};
+
+}  // namespace
+
+absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
+  core::ProblemOptions o;
+  auto tf = flags.GetDouble("final-time", 0.0);
+  if (!tf.ok()) return tf.status();
+  if (flags.Has("final-time") && !(*tf > 0.0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--final-time = ", *flags.Get("final-time"), ": final_time_s must be > 0"));
+  }
+  o.final_time_s = *tf;
+  auto grid = flags.GetInt("grid", 40);
+  if (!grid.ok()) return grid.status();
+  o.grid_points = *grid;
+  auto dh = flags.GetDouble("delta-h", 0.05);
+  if (!dh.ok()) return dh.status();
+  o.delta_h_ft = *dh;
+  auto dg = flags.GetDouble("delta-gamma", 1e-7);
+  if (!dg.ok()) return dg.status();
+  o.delta_gamma_rad = *dg;
+  auto rtol = flags.GetDouble("rtol", 1e-11);
+  if (!rtol.ok()) return rtol.status();
+  o.integration_rtol = *rtol;
+  if (absl::Status st = core::ValidateOptions(o); !st.ok()) return st;
+  return o;
+}
+
+nlohmann::json SummaryJson(const core::GainTable& table) {
+  const nlohmann::json doc = table.ToJson();
+  nlohmann::json out;
+  out["aircraft"] = doc["aircraft"]["name"];
+  out["dash"] = {{"energy_ft", table.dash().energy_ft},
+                 {"altitude_ft", table.dash().altitude_ft},
+                 {"speed_ft_s", table.dash().speed_ft_s},
+                 {"mach", table.dash().mach}};
+  for (const char* k : {"liftoff_energy_ft", "final_time_s", "final_load_factor", "range_ft",
+                        "hamiltonian_drift", "table_end", "solves", "options"}) {
+    out[k] = doc[k];
+  }
+  out["gains"] = doc["gains"];
+  return out;
+}
+
+int RunLocal(const std::vector<std::string>& args) {
+  auto flags = Flags::Parse(args,
+                            {"aircraft", "final-time", "grid", "threads", "out", "delta-h",
+                             "delta-gamma", "rtol"},
+                            {"json"});
+  if (!flags.ok()) return Fail(flags.status());
+  auto options = OptionsFromFlags(*flags);
+  if (!options.ok()) return Fail(options.status());
+  auto threads = flags->GetInt("threads", static_cast<int>(std::thread::hardware_concurrency()));
+  if (!threads.ok()) return Fail(threads.status());
+  if (*threads < 1 || *threads > 256) {
+    return Fail(absl::InvalidArgumentError(
+        absl::StrCat("--threads = ", *threads, ": must be between 1 and 256")));
+  }
+  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+  if (!aircraft.ok()) return Fail(aircraft.status());
+  ProgressBar bar;
+  auto table = core::RunLocal(*aircraft, *options, *threads,
+                              [&](const std::string& stage, double f) { bar.Update(stage, f); });
+  if (!table.ok()) return Fail(table.status());
+  if (auto out = flags->Get("out")) {
+    std::ofstream file(*out);
+    file << table->ToJson().dump(1) << "\n";
+    if (!file) {
+      return Fail(absl::UnavailableError(absl::StrCat("--out ", *out, ": cannot write the file")));
+    }
+  }
+  if (flags->Has("json")) {
+    std::cout << SummaryJson(*table).dump(2) << "\n";
+  } else {
+    const auto& d = table->dash();
+    const nlohmann::json doc = table->ToJson();
+    std::printf("dash point: E = %.1f ft, h = %.1f ft, V = %.2f ft/s, M = %.4f\n", d.energy_ft,
+                d.altitude_ft, d.speed_ft_s, d.mach);
+    std::printf("lift-off energy %.2f ft, final time %.2f s, final load factor %.5f\n",
+                doc["liftoff_energy_ft"].get<double>(), doc["final_time_s"].get<double>(),
+                doc["final_load_factor"].get<double>());
+    std::printf("%-12s %-10s %-12s %-14s %-14s %-6s %-6s\n", "E_to_go_ft", "h_ft", "cl",
+                "dcl_dh", "dcl_dgamma", "dig_h", "dig_g");
+    for (const auto& p : table->points()) {
+      std::printf("%-12.4g %-10.1f %-12.6f %-14.6e %-14.6e %-6.2f %-6.2f\n", p.energy_to_go_ft,
+                  p.h_ft, p.cl, p.dcl_dh_per_ft, p.dcl_dgamma_per_rad, p.agreement_digits_h,
+                  p.agreement_digits_gamma);
+    }
+  }
+  return 0;
 }
 
 int RunSimulate(const std::vector<std::string>&) {

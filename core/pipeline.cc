@@ -15,6 +15,8 @@ namespace gtgen::core {
 namespace {
 
 constexpr double kMaxAgreementDigits = 16.0;
+constexpr double kTableEndMarginS = 10.0;   // table end before the energy-to-go limit
+constexpr double kMinEnergyToGoFt = 0.1;     // smallest tabulated energy-to-go
 
 double Digits(double a, double b) {
   const double ref = std::max(std::abs(a), std::abs(b));
@@ -199,28 +201,40 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
   }
   out.hamiltonian_drift =
       std::max(out.hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
+  // Energy-to-go is a valid index while energy rises and stays below E_d.
+  // The table ends kTableEndMarginS before that limit (report §2.8.2 ended
+  // at the start of its last panel, 12 s before t_f), at most at
+  // kMinEnergyToGoFt.
   size_t mono_end = samples.size() - 1;
   for (size_t k = 1; k < samples.size(); ++k) {
-    if (!(samples[k].second[kEnergy] > samples[k - 1].second[kEnergy])) {
+    if (!(samples[k].second[kEnergy] > samples[k - 1].second[kEnergy]) ||
+        samples[k].second[kEnergy] >= dash->energy_ft) {
       mono_end = k - 1;
       break;
     }
   }
-  const double t_last_arc = path->solution.node_times_s[path->solution.arcs() - 1];
-  double t_end = samples[mono_end].first;
-  out.table_end_reason = mono_end + 1 < samples.size()
-                             ? absl::StrFormat("energy stops rising at t = %.3f s", t_end)
-                             : "energy rises monotonically to the final time";
-  if (t_last_arc < t_end) {
-    t_end = t_last_arc;
-    out.table_end_reason += absl::StrFormat("; table ends at the start of the last arc, t = %.3f s",
-                                            t_end);
+  const double t_limit = samples[mono_end].first;
+  if (mono_end + 1 < samples.size()) {
+    out.table_end_reason = samples[mono_end + 1].second[kEnergy] >= dash->energy_ft
+                               ? absl::StrFormat("energy reaches E_d at t = %.3f s (overshoot)",
+                                                 t_limit)
+                               : absl::StrFormat("energy stops rising at t = %.3f s", t_limit);
+  } else {
+    out.table_end_reason = "energy rises monotonically to the final time";
   }
+  double t_end = std::max(0.0, t_limit - kTableEndMarginS);
   auto y_end = solver.StateAt(path->solution, t_end);
   if (!y_end.ok()) return y_end.status();
   const double e_d = dash->energy_ft;
   const double delta_max = e_d - path->liftoff_energy_ft;
-  const double delta_min = e_d - (*y_end)[kEnergy];
+  double delta_min = e_d - (*y_end)[kEnergy];
+  if (delta_min < kMinEnergyToGoFt) {
+    delta_min = kMinEnergyToGoFt;
+    out.table_end_reason += absl::StrFormat("; table ends at energy-to-go %.3g ft", delta_min);
+  } else {
+    out.table_end_reason += absl::StrFormat("; table ends %.1f s earlier, t = %.3f s",
+                                            kTableEndMarginS, t_end);
+  }
   if (!(delta_min > 0.0) || !(delta_min < delta_max)) {
     return absl::InternalError(absl::StrFormat(
         "nominal: no valid energy-to-go range (end %.6g ft, start %.6g ft): %s", delta_min,
