@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <thread>
 #include <fstream>
+#include <map>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -17,6 +18,7 @@
 #include "core/aircraft.h"
 #include "core/envelope.h"
 #include "core/pipeline.h"
+#include "core/simulate.h"
 
 namespace gtgen::client {
 
@@ -186,9 +188,76 @@ int RunLocal(const std::vector<std::string>& args) {
   return 0;
 }
 
-int RunSimulate(const std::vector<std::string>&) {
-  std::cerr << "gtgen simulate: not built yet\n";
-  return 1;
+int RunSimulate(const std::vector<std::string>& args) {
+  auto flags = Flags::Parse(args, {"table", "altitude-offset", "gamma-offset", "energy"}, {"json"});
+  if (!flags.ok()) return Fail(flags.status());
+  auto path = flags->Get("table");
+  if (!path) return Fail(absl::InvalidArgumentError("--table: missing (a gtgen local --out file)"));
+  std::ifstream in(*path);
+  if (!in) return Fail(absl::NotFoundError(absl::StrCat("--table ", *path, ": cannot open")));
+  nlohmann::json doc = nlohmann::json::parse(in, nullptr, false);
+  if (doc.is_discarded()) {
+    return Fail(absl::InvalidArgumentError(absl::StrCat("--table ", *path, ": not valid JSON")));
+  }
+  auto table = core::GainTable::FromJson(doc);
+  if (!table.ok()) return Fail(table.status());
+  core::AircraftDocument ad;
+  try {
+    ad.json = doc.at("aircraft").at("json").get<std::string>();
+    ad.files = doc.at("aircraft").at("files").get<std::map<std::string, std::string>>();
+  } catch (const std::exception& e) {
+    return Fail(absl::InvalidArgumentError(absl::StrCat("--table ", *path, ": aircraft: ", e.what())));
+  }
+  auto aircraft = core::Aircraft::FromDocument(ad);
+  if (!aircraft.ok()) return Fail(aircraft.status());
+  core::SimulationOptions o;
+  auto dh = flags->GetDouble("altitude-offset", 0.0);
+  if (!dh.ok()) return Fail(dh.status());
+  auto dg = flags->GetDouble("gamma-offset", 0.0);
+  if (!dg.ok()) return Fail(dg.status());
+  auto e = flags->GetDouble("energy", 0.0);
+  if (!e.ok()) return Fail(e.status());
+  o.altitude_offset_ft = *dh;
+  o.gamma_offset_rad = *dg;
+  o.energy_ft = *e;
+  auto r = core::SimulateClosedLoop(*aircraft, *table, o);
+  if (!r.ok()) return Fail(r.status());
+  auto samples = [](const std::vector<core::SimulationSample>& v) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& s : v) {
+      a.push_back({{"time_s", s.time_s}, {"energy_ft", s.energy_ft}, {"h_ft", s.h_ft},
+                   {"gamma_rad", s.gamma_rad}, {"cl", s.cl}});
+    }
+    return a;
+  };
+  nlohmann::json out = {{"start", {{"energy_ft", r->start_energy_ft},
+                                   {"h_ft", r->start_h_ft},
+                                   {"gamma_rad", r->start_gamma_rad},
+                                   {"time_on_nominal_s", r->start_time_s},
+                                   {"remaining_time_s", r->remaining_time_s}}},
+                        {"altitude_offset_ft", o.altitude_offset_ft},
+                        {"gamma_offset_rad", o.gamma_offset_rad},
+                        {"guided_range_ft", r->guided_range_ft},
+                        {"optimal_range_ft", r->optimal_range_ft},
+                        {"range_deficit_ft", r->range_deficit_ft},
+                        {"range_deficit_fraction", r->range_deficit_ft / r->optimal_range_ft},
+                        {"max_altitude_difference_ft", r->max_altitude_difference_ft},
+                        {"guided_final", {{"energy_to_go_ft", r->guided_final_energy_to_go_ft},
+                                          {"h_ft", r->guided_final_h_ft},
+                                          {"gamma_rad", r->guided_final_gamma_rad}}},
+                        {"homotopy_steps", r->homotopy_steps},
+                        {"guided", samples(r->guided)},
+                        {"optimal", samples(r->optimal)}};
+  if (flags->Has("json")) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::printf("start E = %.1f ft, h = %.1f ft (offset %.1f ft), remaining %.2f s\n",
+                r->start_energy_ft, r->start_h_ft, o.altitude_offset_ft, r->remaining_time_s);
+    std::printf("guided range %.2f ft, optimal %.2f ft, deficit %.2f ft (%.4f%%), max |dh| %.2f ft\n",
+                r->guided_range_ft, r->optimal_range_ft, r->range_deficit_ft,
+                100.0 * r->range_deficit_ft / r->optimal_range_ft, r->max_altitude_difference_ft);
+  }
+  return 0;
 }
 
 }  // namespace gtgen::client

@@ -31,7 +31,9 @@ T ExcessThrust(const Aircraft& ac, const T& v, const T& h) {
   return ac.Thrust(mach, h, rho, a) - drag;
 }
 
-double StallSpeed(const Aircraft& ac, double h) {
+}  // namespace
+
+double StallSpeedFtS(const Aircraft& ac, double h) {
   const Atmosphere& atm = Atmosphere::Standard1976();
   const double rho = std::exp(atm.LnDensity(h));
   const double a = atm.SpeedOfSound(h);
@@ -45,10 +47,12 @@ double StallSpeed(const Aircraft& ac, double h) {
   return v;
 }
 
+namespace {
+
 // Largest level-flight speed at altitude h (T = D root with T - D < 0 above),
 // or a negative value if no positive excess thrust above stall.
 double MaxLevelSpeed(const Aircraft& ac, double h, double v_top) {
-  const double v_stall = StallSpeed(ac, h);
+  const double v_stall = StallSpeedFtS(ac, h);
   double v_hi = v_top;
   if (ExcessThrust<double>(ac, v_hi, h) > 0.0) return -1.0;  // beyond the scan
   const double dv = 10.0;
@@ -178,7 +182,7 @@ std::vector<EnvelopeSample> LevelFlightEnvelope(const Aircraft& aircraft, int co
     const double h = h_lo + (h_hi - h_lo) * i / (count - 1);
     const double v_max = MaxLevelSpeed(aircraft, h, v_top);
     if (v_max <= 0.0) continue;
-    const double v_stall = StallSpeed(aircraft, h);
+    const double v_stall = StallSpeedFtS(aircraft, h);
     double v_min = v_stall;
     if (ExcessThrust<double>(aircraft, v_stall, h) < 0.0) {
       double lo = v_stall, hi = v_max;  // thrust-limited low-speed boundary
@@ -203,7 +207,7 @@ std::vector<EnergyClimbPoint> EnergyClimbSchedule(const Aircraft& aircraft, doub
     const double e = min_energy_ft + (max_energy_ft - min_energy_ft) * i / (count - 1);
     auto ps = [&](double h) {
       const double v = std::sqrt(2.0 * kGravityFtPerS2 * std::max(e - h, 0.0));
-      if (v < 1.05 * StallSpeed(aircraft, h)) return -1e300;
+      if (v < 1.05 * StallSpeedFtS(aircraft, h)) return -1e300;
       return SpecificExcessPowerFtS(aircraft, v, h);
     };
     const int scan = 400;

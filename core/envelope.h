@@ -27,6 +27,9 @@ struct DashPoint {
   int newton_iterations = 0;
 };
 
+// 1-g stall speed [ft/s] at altitude_ft: L = W at C_Lmax(M) (fixed point in M).
+double StallSpeedFtS(const Aircraft& aircraft, double altitude_ft);
+
 // Level-flight excess thrust T - D [lbf] and specific excess power
 // P_s = V (T - D) / W [ft/s] at (speed_ft_s, altitude_ft).
 double LevelExcessThrustLbf(const Aircraft& aircraft, double speed_ft_s, double altitude_ft);

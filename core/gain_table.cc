@@ -150,6 +150,13 @@ absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double headin
   return q;
 }
 
+double GainTable::GuidanceCl(double energy_ft, double h_ft, double gamma_rad) const {
+  const double delta =
+      std::clamp(dash_.energy_ft - energy_ft, min_energy_to_go_ft(), max_energy_to_go_ft());
+  const double s = std::log(delta);
+  return cl_(s) + dcl_dh_(s) * (h_ft - h_(s)) + dcl_dgamma_(s) * (gamma_rad - gamma_(s));
+}
+
 nlohmann::json GainTable::ToJson() const {
   nlohmann::json j = metadata_;
   j["format"] = "gtgen-gain-table";

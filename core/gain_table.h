@@ -67,6 +67,11 @@ class GainTable {
   // other than the table's (0 deg for a symmetric table).
   absl::StatusOr<GainQuery> Query(double energy_to_go_ft, double heading_to_go_deg = 0.0) const;
 
+  // The guidance law's C_L at (energy_ft, h_ft, gamma_rad). Outside the
+  // table's energy-to-go range the five functions are held at the nearest end
+  // (no extrapolation of the gains). Not clamped to C_Lmax (the caller's job).
+  double GuidanceCl(double energy_ft, double h_ft, double gamma_rad) const;
+
   const DashPoint& dash() const { return dash_; }
   const std::vector<GridPoint>& points() const { return points_; }
   double min_energy_to_go_ft() const;

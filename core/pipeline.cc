@@ -71,6 +71,8 @@ nlohmann::json GridPointJson(const GridPoint& p) {
           {"cl", p.cl}};
 }
 
+}  // namespace
+
 // Range [ft] along a shooting solution: x_r' = V cos(gamma) integrated with the
 // state-Euler system, arc by arc.
 absl::StatusOr<double> RangeAlong(const StateEulerSystem& sys, const ShootingSolution& s,
@@ -119,7 +121,6 @@ absl::StatusOr<double> RangeAlong(const StateEulerSystem& sys, const ShootingSol
   return range;
 }
 
-}  // namespace
 
 const char* PerturbationName(Perturbation p) {
   switch (p) {

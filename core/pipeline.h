@@ -98,6 +98,11 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
 absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOptions& options,
                                    int threads, const ProgressFn& progress = nullptr);
 
+// Range [ft] x_r(t_N) - x_r(t_0) along a solution: x_r' = V cos(gamma)
+// integrated beside the state-Euler system, arc by arc (CVODES, rtol).
+absl::StatusOr<double> RangeAlong(const StateEulerSystem& system, const ShootingSolution& solution,
+                                  const Eigen::Vector3d& x0, double rtol, const Vec6& scale);
+
 nlohmann::json ToJson(const SolveReport& report);
 nlohmann::json ToJson(const ShootingSolution& solution);
 absl::StatusOr<ShootingSolution> ShootingSolutionFromJson(const nlohmann::json& j);
