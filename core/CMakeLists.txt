@@ -26,5 +26,11 @@ target_link_libraries(gtgen_core
 file(GLOB GTGEN_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
 foreach(test_source ${GTGEN_CORE_TESTS})
   get_filename_component(test_name ${test_source} NAME_WE)
-  gtgen_add_test(NAME core_${test_name} SOURCES ${test_source} LABELS unit DEPS gtgen::core gtgen::testing)
+  # Suites sharing one nominal solve run in one process.
+  if(test_name MATCHES "^(pipeline|simulate)_test$")
+    gtgen_add_test(NAME core_${test_name} SOURCES ${test_source} LABELS unit DEPS gtgen::core gtgen::testing
+                   ONE_PROCESS)
+  else()
+    gtgen_add_test(NAME core_${test_name} SOURCES ${test_source} LABELS unit DEPS gtgen::core gtgen::testing)
+  endif()
 endforeach()

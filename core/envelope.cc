@@ -72,8 +72,10 @@ double MaxLevelSpeed(const Aircraft& ac, double h, double v_top) {
 }
 
 double MaxMachInData(const Aircraft& ac) {
+  // The Mach limit when there is one (beyond it the fairing removes the
+  // thrust and the extrapolated data mean nothing), else the data's top.
   const double data_top = ac.thrust_lattice().x().back();
-  return ac.limits().mach_max > 0.0 ? std::max(ac.limits().mach_max, data_top) : data_top;
+  return ac.limits().mach_max > 0.0 ? std::min(ac.limits().mach_max, data_top) : data_top;
 }
 
 }  // namespace
@@ -91,7 +93,7 @@ absl::StatusOr<DashPoint> FindDashPoint(const Aircraft& aircraft) {
   const Atmosphere& atm = Atmosphere::Standard1976();
   const double h_lo = aircraft.limits().terrain_altitude_ft;
   const double h_hi = aircraft.thrust_lattice().y().back();
-  const double v_top = 1.5 * MaxMachInData(aircraft) * 1120.0;
+  const double v_top = 1.25 * MaxMachInData(aircraft) * 1120.0;  // a <= 1120 ft/s
   // Scan the envelope for the fastest altitude.
   double best_v = -1.0, best_h = 0.0;
   for (double h = h_lo; h <= h_hi; h += 250.0) {
@@ -107,7 +109,22 @@ absl::StatusOr<DashPoint> FindDashPoint(const Aircraft& aircraft) {
                         "and %.0f ft",
                         aircraft.name(), h_lo, h_hi));
   }
-  // Newton on g = (T - D, d(T - D)/dh|_V) = 0 in (V, h).
+  // Golden-section refinement of max_h V_max(h) (robust near sharp fairings),
+  // then Newton on g = (T - D, d(T - D)/dh|_V) = 0 in (V, h).
+  {
+    double a = std::max(h_lo, best_h - 250.0), b = std::min(h_hi, best_h + 250.0);
+    const double gr = 0.5 * (std::sqrt(5.0) - 1.0);
+    for (int k = 0; k < 80 && b - a > 1e-6; ++k) {
+      const double c1 = b - gr * (b - a), c2 = a + gr * (b - a);
+      if (MaxLevelSpeed(aircraft, c1, v_top) > MaxLevelSpeed(aircraft, c2, v_top)) {
+        b = c2;
+      } else {
+        a = c1;
+      }
+    }
+    best_h = 0.5 * (a + b);
+    best_v = MaxLevelSpeed(aircraft, best_h, v_top);
+  }
   Eigen::Vector2d z(best_v, best_h);
   int it = 0;
   double res = 0.0;
@@ -124,7 +141,8 @@ absl::StatusOr<DashPoint> FindDashPoint(const Aircraft& aircraft) {
     j.row(1) = g.derivatives()(1).derivatives().transpose();
     const Eigen::Vector2d dz = j.fullPivLu().solve(-r);
     double step = 1.0;
-    if (std::abs(dz[1]) > 2000.0) step = 2000.0 / std::abs(dz[1]);
+    if (std::abs(dz[1]) > 500.0) step = 500.0 / std::abs(dz[1]);
+    if (std::abs(dz[0]) * step > 50.0) step = 50.0 / std::abs(dz[0]);
     z += step * dz;
     res = std::abs(r[0]) / aircraft.weight_lbf();
     if (std::abs(dz[0]) < 1e-10 * z[0] && std::abs(dz[1]) < 1e-7) {
@@ -176,7 +194,7 @@ std::vector<EnvelopeSample> LevelFlightEnvelope(const Aircraft& aircraft, int co
   std::vector<EnvelopeSample> out;
   const double h_lo = aircraft.limits().terrain_altitude_ft;
   const double h_hi = aircraft.thrust_lattice().y().back();
-  const double v_top = 1.5 * MaxMachInData(aircraft) * 1120.0;
+  const double v_top = 1.25 * MaxMachInData(aircraft) * 1120.0;  // a <= 1120 ft/s
   count = std::max(count, 2);
   for (int i = 0; i < count; ++i) {
     const double h = h_lo + (h_hi - h_lo) * i / (count - 1);

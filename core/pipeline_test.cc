@@ -1,0 +1,187 @@
+// End-to-end checks of the numerical core on the F-4 default: the nominal
+// path, the gains and the closed loop (issue "numerical core", Done means).
+#include "core/pipeline.h"
+
+#include <cmath>
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "core/nominal.h"
+
+namespace gtgen::core {
+namespace {
+
+constexpr int kGridPoints = 16;                 // small grid: the test budget
+constexpr double kTerminalRelTol = 1e-8;        // terminal conditions (issue)
+constexpr double kHamiltonianRelTol = 1e-8;     // constancy of H (issue)
+constexpr double kFinalLoadFactorTol = 0.01;    // |n(t_f) - 1| (issue)
+constexpr double kLiftoffLoadFactorTol = 1e-6;  // |n(0) - 1| at the lift-off energy
+constexpr double kMinAgreementDigits = 4.0;     // one-sided quotients (issue)
+constexpr double kMinExactDigits = 6.0;         // central vs implicit-function gain (issue)
+constexpr double kFractionOfPoints = 0.9;       // "at least 90% of grid points"
+
+struct Fixture {
+  Aircraft aircraft;
+  ProblemOptions options;
+  NominalResult nominal;
+  std::vector<NeighborResult> results;
+  GainTable table;
+};
+
+const Fixture& F4() {
+  static const Fixture* fixture = [] {
+    auto* f = new Fixture;
+    auto ac = Aircraft::Load("f4");
+    EXPECT_TRUE(ac.ok()) << ac.status();
+    f->aircraft = *ac;
+    f->options.grid_points = kGridPoints;
+    auto nominal = SolveNominal(f->aircraft, f->options);
+    EXPECT_TRUE(nominal.ok()) << nominal.status();
+    f->nominal = *nominal;
+    for (const NeighborTask& t : PlanNeighborTasks(f->nominal)) {
+      f->results.push_back(SolveNeighbor(f->aircraft, f->options, f->nominal, t));
+    }
+    auto table = Reduce(f->aircraft, f->options, f->nominal, f->results);
+    EXPECT_TRUE(table.ok()) << table.status();
+    f->table = *table;
+    return f;
+  }();
+  return *fixture;
+}
+
+double Digits(double a, double b) { return -std::log10(std::abs(a - b) / std::abs(b)); }
+
+TEST(Nominal, MeetsTerminalConditionsAndKeepsHamiltonianConstant) {
+  const Fixture& f = F4();
+  StateEulerSystem sys(f.aircraft);
+  ShootingOptions so;
+  so.scale = ShootingScale(f.nominal.dash);
+  auto solver = ShootingSolver::Create(sys, so);
+  ASSERT_TRUE(solver.ok());
+  const ShootingSolution& s = f.nominal.solution;
+  // Integrate every arc independently and check continuity and the end.
+  Vec6 y0 = s.nodes[0];
+  y0.head<3>() = Eigen::Vector3d(f.nominal.liftoff_energy_ft, 0.0, 0.0);
+  const double h0 = sys.Hamiltonian(y0);
+  for (int j = 0; j < s.arcs(); ++j) {
+    Vec6 start = (j == 0) ? y0 : s.nodes[j];
+    Vec6 end;
+    ASSERT_TRUE((*solver)->IntegrateArc(s.node_times_s[j], start, s.node_times_s[j + 1], &end,
+                                        nullptr)
+                    .ok());
+    EXPECT_LT(std::abs(sys.Hamiltonian(start) - h0), kHamiltonianRelTol * std::abs(h0));
+    if (j + 1 < s.arcs()) continue;
+    EXPECT_LT(std::abs(end[kEnergy] - f.nominal.dash.energy_ft),
+              kTerminalRelTol * f.nominal.dash.energy_ft);
+    EXPECT_LT(std::abs(end[kAltitude] - f.nominal.dash.altitude_ft),
+              kTerminalRelTol * f.nominal.dash.altitude_ft);
+    EXPECT_LT(std::abs(end[kPathAngle]), kTerminalRelTol);
+    EXPECT_LT(std::abs(sys.LoadFactor(end) - 1.0), kFinalLoadFactorTol);
+  }
+  EXPECT_LT(f.nominal.hamiltonian_drift, kHamiltonianRelTol);
+  EXPECT_LT(std::abs(sys.LoadFactor(y0) - 1.0), kLiftoffLoadFactorTol);
+  EXPECT_LT(std::abs(f.nominal.final_load_factor - 1.0), kFinalLoadFactorTol);
+}
+
+TEST(Nominal, RangeExceedsDashSpeedTimesTimeLessClimbLoss) {
+  const Fixture& f = F4();
+  // The range is at most V_d t_f (the dash speed is the highest sustained
+  // speed) and, since the climb is slower, clearly less.
+  EXPECT_LT(f.nominal.range_ft, f.nominal.dash.speed_ft_s * f.nominal.final_time_s);
+  EXPECT_GT(f.nominal.range_ft, 0.5 * f.nominal.dash.speed_ft_s * f.nominal.final_time_s);
+}
+
+TEST(Gains, OneSidedQuotientsAgreeAndCentralMatchesExact) {
+  const Fixture& f = F4();
+  int good = 0;
+  for (const GridPoint& g : f.table.points()) {
+    const bool agree = g.agreement_digits_h >= kMinAgreementDigits &&
+                       g.agreement_digits_gamma >= kMinAgreementDigits;
+    const bool exact = Digits(g.dcl_dh_per_ft, g.exact_dcl_dh_per_ft) >= kMinExactDigits &&
+                       Digits(g.dcl_dgamma_per_rad, g.exact_dcl_dgamma_per_rad) >= kMinExactDigits;
+    if (agree && exact) ++good;
+  }
+  EXPECT_GE(good, kFractionOfPoints * f.table.points().size());
+}
+
+TEST(Gains, GridIsUniformInLogEnergyToGoAndEndsBeforeOvershoot) {
+  const Fixture& f = F4();
+  const auto& p = f.table.points();
+  ASSERT_EQ(p.size(), static_cast<size_t>(kGridPoints));
+  const double step = std::log(p[1].energy_to_go_ft) - std::log(p[0].energy_to_go_ft);
+  for (size_t k = 1; k < p.size(); ++k) {
+    EXPECT_NEAR(std::log(p[k].energy_to_go_ft) - std::log(p[k - 1].energy_to_go_ft), step,
+                1e-6 * std::abs(step));
+    EXPECT_GT(p[k].time_s, p[k - 1].time_s);
+  }
+  EXPECT_NEAR(p.front().energy_ft, f.nominal.liftoff_energy_ft, 1e-9 * p.front().energy_ft);
+  EXPECT_NEAR(p.back().energy_to_go_ft, f.nominal.table_end_energy_to_go_ft, 1e-6);
+  EXPECT_GT(p.back().energy_to_go_ft, 0.0);
+}
+
+TEST(GainTable, JsonRoundTripGivesTheSameQueries) {
+  const Fixture& f = F4();
+  auto back = GainTable::FromJson(f.table.ToJson());
+  ASSERT_TRUE(back.ok()) << back.status();
+  for (double frac : {0.0, 0.13, 0.5, 0.77, 1.0}) {
+    const double e = std::exp(std::log(f.table.min_energy_to_go_ft()) +
+                              frac * (std::log(f.table.max_energy_to_go_ft()) -
+                                      std::log(f.table.min_energy_to_go_ft())));
+    auto a = f.table.Query(e);
+    auto b = back->Query(e);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_DOUBLE_EQ(a->cl, b->cl);
+    EXPECT_DOUBLE_EQ(a->dcl_dh_per_ft, b->dcl_dh_per_ft);
+    EXPECT_DOUBLE_EQ(a->dcl_dgamma_per_rad, b->dcl_dgamma_per_rad);
+  }
+  auto out = f.table.Query(0.5 * f.table.min_energy_to_go_ft());
+  EXPECT_EQ(out.status().code(), absl::StatusCode::kOutOfRange);
+  EXPECT_NE(out.status().message().find("range"), std::string::npos);
+}
+
+TEST(Pipeline, NeighborResultsSurviveJsonRoundTrip) {
+  const Fixture& f = F4();
+  auto nominal = NominalResultFromJson(ToJson(f.nominal));
+  ASSERT_TRUE(nominal.ok()) << nominal.status();
+  std::vector<NeighborResult> results;
+  for (const NeighborResult& r : f.results) {
+    auto back = NeighborResultFromJson(ToJson(r));
+    ASSERT_TRUE(back.ok()) << back.status();
+    results.push_back(*back);
+  }
+  auto table = Reduce(f.aircraft, f.options, *nominal, results);
+  ASSERT_TRUE(table.ok()) << table.status();
+  for (size_t k = 0; k < table->points().size(); ++k) {
+    EXPECT_EQ(table->points()[k].dcl_dh_per_ft, f.table.points()[k].dcl_dh_per_ft);
+    EXPECT_EQ(table->points()[k].exact_dcl_dgamma_per_rad,
+              f.table.points()[k].exact_dcl_dgamma_per_rad);
+  }
+}
+
+TEST(Pipeline, ReduceRefusesAnUnconvergedSolve) {
+  const Fixture& f = F4();
+  std::vector<NeighborResult> results = f.results;
+  results[3].report.termination = Termination::kMaxIterations;
+  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  EXPECT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(table.status().message().find("grid point"), std::string::npos);
+}
+
+TEST(Options, BadValuesNameTheField) {
+  ProblemOptions o;
+  o.grid_points = 1;
+  EXPECT_NE(ValidateOptions(o).message().find("grid_points"), std::string::npos);
+  o = ProblemOptions();
+  o.delta_h_ft = 0.0;
+  EXPECT_NE(ValidateOptions(o).message().find("delta_h_ft"), std::string::npos);
+  o = ProblemOptions();
+  o.delta_gamma_rad = -1e-7;
+  EXPECT_NE(ValidateOptions(o).message().find("delta_gamma_rad"), std::string::npos);
+  o = ProblemOptions();
+  o.final_time_s = std::nan("");
+  EXPECT_NE(ValidateOptions(o).message().find("final_time_s"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace gtgen::core

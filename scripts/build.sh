@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Configures and builds gtgen into ${GTGEN_BUILD_DIR:-build} (Release, -Werror
+# when CI is set).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build_dir=${GTGEN_BUILD_DIR:-build}
+werror=OFF
+[ -n "${CI:-}" ] && werror=ON
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DGTGEN_WERROR=$werror
+cmake --build "$build_dir" -j"$(nproc)"
