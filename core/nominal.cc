@@ -17,6 +17,7 @@ namespace {
 constexpr double kMinStepS = 0.02;       // smallest backward-extension step
 constexpr double kMaxStepS = 8.0;        // largest backward-extension step
 constexpr double kLoadFactorTol = 1e-7;  // |n(0) - 1| at the lift-off energy
+constexpr double kCoarseRtol = 1e-9;     // integration tolerance of the continuation
 
 // Everything one continuation needs.
 struct Context {
@@ -135,12 +136,20 @@ absl::StatusOr<NominalPath> ComputeNominal(
     }
   } log_copy{&path, log};
   path.dash = dash;
+  // Continuation runs at a looser tolerance (kCoarseRtol); the last solves,
+  // the lift-off refinement and the final polish at options.rtol.
   ShootingOptions so;
-  so.rtol = options.rtol;
+  so.rtol = std::max(options.rtol, kCoarseRtol);
+  so.tolerance = std::max(so.tolerance, 10.0 * so.rtol);
   so.scale = ShootingScale(dash);
   auto solver_or = ShootingSolver::Create(system, so);
   if (!solver_or.ok()) return solver_or.status();
   ShootingSolver& solver = **solver_or;
+  ShootingOptions fine_options = so;
+  fine_options.rtol = options.rtol;
+  fine_options.tolerance = ShootingOptions().tolerance;
+  auto fine_or = ShootingSolver::Create(system, fine_options);
+  if (!fine_or.ok()) return fine_or.status();
   Context c{&system, &solver, options, &path, progress,
             system.aircraft().limits().terrain_altitude_ft};
   auto report_progress = [&](const std::string& stage, double f) {
@@ -419,7 +428,14 @@ absl::StatusOr<NominalPath> ComputeNominal(
       }
     }
   }
-  // The lift-off energy again at the final horizon (n(0) depends weakly on t_f).
+  // Switch to the fine tolerance: polish, then the lift-off energy again at
+  // the final horizon (n(0) depends weakly on t_f and on the tolerance).
+  c.solver = fine_or->get();
+  r = c.Solve(problem, &solution);
+  if (!r.converged()) {
+    return absl::InternalError(absl::StrFormat(
+        "nominal: polish at rtol %.1e: %s", options.rtol, Describe(r)));
+  }
   for (int k = 0; k < 30; ++k) {
     const double n0 = n0_of(problem, solution) - 1.0;
     if (std::abs(n0) <= kLoadFactorTol) break;

@@ -204,6 +204,7 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     const Eigen::VectorXd z = Pack(*solution, sc);
     double alpha = 1.0;
     bool accepted = false;
+    std::string last_trial;
     const double f2 = f.squaredNorm();
     while (alpha >= options_.min_damping) {
       ShootingSolution trial = *solution;
@@ -219,6 +220,9 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
         accepted = true;
         break;
       }
+      last_trial = ts.ok() ? absl::StrFormat("residual %.3e at damping %.3g", 
+                                             f_trial.lpNorm<Eigen::Infinity>(), alpha)
+                           : std::string(ts.message());
       alpha *= 0.5;
     }
     report.iterations = it + 1;
@@ -227,8 +231,8 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
       report.worst_node = WorstNode(f);
       return finish(Termination::kLineSearchFailed,
                     absl::StrFormat("no decrease along the Newton step at iteration %d "
-                                    "(residual %.3e, worst node %d)",
-                                    it + 1, norm, WorstNode(f)));
+                                    "(residual %.3e, worst node %d; last trial: %s)",
+                                    it + 1, norm, WorstNode(f), last_trial));
     }
     last_step = alpha * dz.lpNorm<Eigen::Infinity>();
     norm = f.lpNorm<Eigen::Infinity>();

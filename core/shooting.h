@@ -78,7 +78,7 @@ struct ShootingOptions {
   Vec6 scale = Vec6::Ones();    // typical magnitude of each component (atol = rtol * scale)
   int max_iterations = 30;
   double tolerance = 1e-10;     // scaled residual max-norm for convergence
-  double min_damping = 1.0 / 1024.0;
+  double min_damping = 1.0 / 1048576.0;
 };
 
 // Damped Newton on the multiple-shooting system. Not thread-safe (owns one

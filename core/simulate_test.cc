@@ -49,7 +49,9 @@ TEST_P(ClosedLoop, GuidedFlightRejoinsTheOptimalPath) {
   EXPECT_GE(r->range_deficit_ft, -1.0) << "guided flight cannot beat the optimum";
   EXPECT_LT(r->range_deficit_ft, kMaxRangeDeficitFraction * r->optimal_range_ft);
   EXPECT_LT(std::abs(r->guided.back().h_ft - f.table.dash().altitude_ft), kRejoinAltitudeFt);
-  if (GetParam() == 15000.0) EXPECT_LT(r->range_deficit_ft, kReportDeficitFt);
+  if (GetParam() == 15000.0) {
+    EXPECT_LT(r->range_deficit_ft, kReportDeficitFt);
+  }
   std::printf("offset %+.0f ft: start E %.1f ft, deficit %.2f ft of %.1f ft, max |dh| %.1f ft\n",
               GetParam(), r->start_energy_ft, r->range_deficit_ft, r->optimal_range_ft,
               r->max_altitude_difference_ft);
