@@ -125,9 +125,10 @@ TEST(GainTable, JsonRoundTripGivesTheSameQueries) {
   auto back = GainTable::FromJson(f.table.ToJson());
   ASSERT_TRUE(back.ok()) << back.status();
   for (double frac : {0.0, 0.13, 0.5, 0.77, 1.0}) {
-    const double e = std::exp(std::log(f.table.min_energy_to_go_ft()) +
-                              frac * (std::log(f.table.max_energy_to_go_ft()) -
-                                      std::log(f.table.min_energy_to_go_ft())));
+    const double lo = f.table.min_energy_to_go_ft(), hi = f.table.max_energy_to_go_ft();
+    const double e = frac == 0.0   ? lo
+                     : frac == 1.0 ? hi
+                                   : std::exp(std::log(lo) + frac * (std::log(hi) - std::log(lo)));
     auto a = f.table.Query(e);
     auto b = back->Query(e);
     ASSERT_TRUE(a.ok() && b.ok());

@@ -2,3 +2,13 @@ add_library(gtgen_testing INTERFACE)
 add_library(gtgen::testing ALIAS gtgen_testing)
 target_include_directories(gtgen_testing INTERFACE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(gtgen_testing INTERFACE GTGEN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(GTGEN_BUILD_SERVICE)
+  add_subdirectory(integration)
+  add_subdirectory(cluster)
+endif()
+
+# Command-line checks of `gtgen local` input validation.
+add_test(NAME cli_local_bad_input
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/local_bad_input_test.sh $<TARGET_FILE:gtgen>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_local_bad_input PROPERTIES LABELS unit TIMEOUT 300)

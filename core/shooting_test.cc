@@ -1,0 +1,306 @@
+// Tests of the multiple-shooting solver (core/shooting.h) on the F-4
+// state-Euler system, with the scales and node times of core/nominal.h:
+//  (a) known answer: dash point to dash point over 30 s is solved by the
+//      constant equilibrium (costates of FindDashPoint);
+//  (b) manufactured solution: the end state of a 40-s forward integration from
+//      a perturbed dash state is the target; the solver must recover the
+//      initial costates of that integration;
+//  (c) CostateSensitivity (implicit-function theorem) against central
+//      differences of re-solved initial costates;
+//  (d) hopeless guesses end in a non-converged report, not a crash.
+#include "core/shooting.h"
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/aircraft.h"
+#include "core/dynamics.h"
+#include "core/envelope.h"
+#include "core/nominal.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace gtgen::core {
+namespace {
+
+using ::testing::HasSubstr;
+
+// (a) Horizon [s], longest arc [s] and relative costate perturbation of the
+// guess (lambda_h, zero at the dash, gets this fraction of |lambda_E|).
+constexpr double kDashHorizon_s = 30.0;
+constexpr double kMaxArc_s = 10.0;
+constexpr double kDashGuessPerturbation = 0.01;
+// Converged nodes vs the equilibrium, per component relative to the shooting
+// scale: Newton stops at a scaled residual of 1e-10 (observed 4e-13).
+constexpr double kEquilibriumTolerance = 1e-9;
+// (b) Manufactured problem: energy offset below the dash point [ft], costate
+// offsets of the true initial vector, horizon [s], arcs, and the relative
+// perturbation of all guessed costates.
+constexpr double kManufacturedEnergyOffset_ft = -300.0;
+constexpr double kManufacturedCostateOffset = 5e-4;
+constexpr double kManufacturedHorizon_s = 40.0;
+constexpr int kManufacturedArcs = 4;
+constexpr double kManufacturedGuessPerturbation = 0.005;
+// Recovered lambda(0) vs the truth, relative to the shooting scale: Newton
+// tolerance 1e-10 times the conditioning of the 40-s problem (observed 2e-9).
+constexpr double kRecoveredCostateTolerance = 1e-7;
+// The same for the interior nodes (states and costates).
+constexpr double kRecoveredNodeTolerance = 1e-7;
+// Newton from a 0.5% guess: the report says 3-4 iterations; allow margin.
+constexpr int kMaxNewtonIterations = 8;
+// |H(t_j) - H(t_0)| / max(1, |H|) over the nodes: integration at rtol 1e-11.
+constexpr double kHamiltonianDriftTolerance = 1e-8;
+// (c) Central-difference steps of x0 = (E [ft], h [ft], gamma [rad]): the
+// quotient's truncation is ~1e-7 relative at these steps, ~1e-5 at 10x larger;
+// re-solves converge to a scaled residual ~1e-11, whose noise in the quotient
+// is ~1e-6 of the scaled entries.
+constexpr double kSensitivityStepEnergy_ft = 1.0;
+constexpr double kSensitivityStepAltitude_ft = 1.0;
+constexpr double kSensitivityStepPathAngle_rad = 1e-4;
+// Scaled sensitivity entries (diag(1/s_lambda) S diag(s_x)) vs the quotients,
+// relative to the largest scaled entry (~27; observed error <= 1.2e-6).
+constexpr double kSensitivityTolerance = 1e-5;
+// d lambda0 / d x0 is the Hessian of the optimal return function, so it is
+// symmetric; relative to the largest unscaled entry: solve accuracy only.
+constexpr double kSymmetryTolerance = 1e-8;
+
+class ShootingTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    absl::StatusOr<Aircraft> aircraft = Aircraft::Load("f4");
+    ASSERT_TRUE(aircraft.ok()) << aircraft.status();
+    aircraft_ = std::make_unique<Aircraft>(*aircraft);
+    absl::StatusOr<DashPoint> dash = FindDashPoint(*aircraft_);
+    ASSERT_TRUE(dash.ok()) << dash.status();
+    dash_ = *dash;
+    system_ = std::make_unique<StateEulerSystem>(*aircraft_);
+    options_.scale = ShootingScale(dash_);
+    ASSERT_NO_FATAL_FAILURE(MakeSolver(options_, &solver_));
+    equilibrium_ << dash_.energy_ft, dash_.altitude_ft, 0.0, dash_.lambda_e, dash_.lambda_h,
+        dash_.lambda_gamma;
+  }
+
+  void MakeSolver(const ShootingOptions& options, std::unique_ptr<ShootingSolver>* out) {
+    absl::StatusOr<std::unique_ptr<ShootingSolver>> solver =
+        ShootingSolver::Create(*system_, options);
+    ASSERT_TRUE(solver.ok()) << solver.status();
+    *out = std::move(*solver);
+  }
+
+  // The manufactured problem of (b): the true initial vector, the true node
+  // vectors at UniformNodeTimes, the problem and the perturbed guess.
+  void MakeManufactured(Vec6* y0, ShootingSolution* truth, ShootingProblem* problem,
+                        ShootingSolution* guess) {
+    *y0 = equilibrium_;
+    (*y0)[kEnergy] += kManufacturedEnergyOffset_ft;
+    (*y0)[kLambdaE] *= 1.0 + kManufacturedCostateOffset;
+    (*y0)[kLambdaH] = kManufacturedCostateOffset * std::abs(dash_.lambda_e);
+    (*y0)[kLambdaGamma] *= 1.0 - kManufacturedCostateOffset;
+    truth->node_times_s =
+        UniformNodeTimes(0.0, kManufacturedHorizon_s, kManufacturedHorizon_s / kManufacturedArcs);
+    ASSERT_EQ(truth->arcs(), kManufacturedArcs);
+    truth->nodes.clear();
+    Vec6 y = *y0;
+    for (int j = 0; j < truth->arcs(); ++j) {
+      truth->nodes.push_back(y);
+      Vec6 y1;
+      ASSERT_TRUE(
+          solver_->IntegrateArc(truth->node_times_s[j], y, truth->node_times_s[j + 1], &y1, nullptr)
+              .ok());
+      y = y1;
+    }
+    problem->x0 = y0->head<3>();
+    problem->xf = y.head<3>();
+    *guess = *truth;
+    for (Vec6& node : guess->nodes) node.tail<3>() *= 1.0 + kManufacturedGuessPerturbation;
+  }
+
+  std::unique_ptr<Aircraft> aircraft_;
+  DashPoint dash_;
+  std::unique_ptr<StateEulerSystem> system_;
+  ShootingOptions options_;
+  std::unique_ptr<ShootingSolver> solver_;
+  Vec6 equilibrium_;
+};
+
+void ExpectReportFilled(const SolveReport& report, int arcs) {
+  EXPECT_FALSE(report.message.empty());
+  EXPECT_EQ(static_cast<int>(report.residual_history.size()), report.iterations + 1);
+  if (!report.residual_history.empty()) {
+    EXPECT_EQ(report.residual_norm, report.residual_history.back());
+  }
+  EXPECT_GE(report.worst_node, 1);
+  EXPECT_LE(report.worst_node, arcs);
+  EXPECT_GT(report.integration_steps, 0);
+  EXPECT_GT(report.rhs_evaluations, 0);
+  EXPECT_GE(report.wall_s, 0.0);
+}
+
+TEST_F(ShootingTest, DashToDashConvergesToTheConstantEquilibrium) {
+  ShootingProblem problem;
+  problem.x0 = equilibrium_.head<3>();
+  problem.xf = equilibrium_.head<3>();
+  ShootingSolution solution;
+  solution.node_times_s = UniformNodeTimes(0.0, kDashHorizon_s, kMaxArc_s);
+  Vec6 guess = equilibrium_;
+  guess[kLambdaE] *= 1.0 + kDashGuessPerturbation;
+  guess[kLambdaH] = kDashGuessPerturbation * std::abs(dash_.lambda_e);
+  guess[kLambdaGamma] *= 1.0 + kDashGuessPerturbation;
+  solution.nodes.assign(solution.arcs(), guess);
+  const SolveReport report = solver_->Solve(problem, &solution);
+  ASSERT_TRUE(report.converged()) << TerminationName(report.termination) << ": " << report.message;
+  EXPECT_LE(report.iterations, kMaxNewtonIterations);
+  EXPECT_LE(report.residual_norm, options_.tolerance);
+  const Vec6& s = options_.scale;
+  for (int j = 0; j < solution.arcs(); ++j) {
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_NEAR(solution.nodes[j][i] / s[i], equilibrium_[i] / s[i], kEquilibriumTolerance)
+          << "node " << j << ", component " << i;
+    }
+  }
+  EXPECT_LT(report.hamiltonian_drift, kHamiltonianDriftTolerance);
+  Vec6 y0 = solution.nodes[0];
+  EXPECT_NEAR(system_->Hamiltonian(y0), -dash_.speed_ft_s,
+              kEquilibriumTolerance * dash_.speed_ft_s);
+}
+
+TEST_F(ShootingTest, ManufacturedProblemRecoversTheInitialCostates) {
+  Vec6 y0;
+  ShootingSolution truth, solution;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &solution));
+  const SolveReport report = solver_->Solve(problem, &solution);
+  ASSERT_TRUE(report.converged()) << TerminationName(report.termination) << ": " << report.message;
+  EXPECT_LE(report.iterations, kMaxNewtonIterations);
+  EXPECT_LE(report.residual_norm, options_.tolerance);
+  EXPECT_EQ(static_cast<int>(report.residual_history.size()), report.iterations + 1);
+  EXPECT_LT(report.hamiltonian_drift, kHamiltonianDriftTolerance);
+  const Vec6& s = options_.scale;
+  // Node 0: the state is x0 exactly, the costates are recovered.
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(solution.nodes[0][i], y0[i]) << "component " << i;
+  for (int i = 3; i < 6; ++i) {
+    EXPECT_NEAR(solution.nodes[0][i] / s[i], y0[i] / s[i], kRecoveredCostateTolerance)
+        << "lambda component " << i;
+  }
+  for (int j = 1; j < solution.arcs(); ++j) {
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_NEAR(solution.nodes[j][i] / s[i], truth.nodes[j][i] / s[i], kRecoveredNodeTolerance)
+          << "node " << j << ", component " << i;
+    }
+  }
+}
+
+TEST_F(ShootingTest, CostateSensitivityMatchesCentralDifferencesOfResolvedCostates) {
+  Vec6 y0;
+  ShootingSolution truth, solution;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &solution));
+  const SolveReport report = solver_->Solve(problem, &solution);
+  ASSERT_TRUE(report.converged()) << report.message;
+  const absl::StatusOr<Eigen::Matrix3d> sens = solver_->CostateSensitivity(problem, solution);
+  ASSERT_TRUE(sens.ok()) << sens.status();
+  const double steps[3] = {kSensitivityStepEnergy_ft, kSensitivityStepAltitude_ft,
+                           kSensitivityStepPathAngle_rad};
+  Eigen::Matrix3d fd;
+  for (int c = 0; c < 3; ++c) {
+    ShootingProblem plus = problem, minus = problem;
+    plus.x0[c] += steps[c];
+    minus.x0[c] -= steps[c];
+    ShootingSolution solution_plus = solution, solution_minus = solution;
+    const SolveReport report_plus = solver_->Solve(plus, &solution_plus);
+    const SolveReport report_minus = solver_->Solve(minus, &solution_minus);
+    ASSERT_TRUE(report_plus.converged()) << "x0[" << c << "] + step: " << report_plus.message;
+    ASSERT_TRUE(report_minus.converged()) << "x0[" << c << "] - step: " << report_minus.message;
+    fd.col(c) =
+        (solution_plus.nodes[0].tail<3>() - solution_minus.nodes[0].tail<3>()) / (2.0 * steps[c]);
+  }
+  const Vec6& s = options_.scale;
+  const Eigen::Matrix3d row_scale = s.tail<3>().cwiseInverse().asDiagonal();
+  const Eigen::Matrix3d col_scale = s.head<3>().asDiagonal();
+  const Eigen::Matrix3d scaled = row_scale * (*sens) * col_scale;
+  const Eigen::Matrix3d scaled_fd = row_scale * fd * col_scale;
+  const double largest = scaled.cwiseAbs().maxCoeff();
+  ASSERT_GT(largest, 0.0);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(scaled(r, c), scaled_fd(r, c), kSensitivityTolerance * largest)
+          << "d lambda_" << r << "(0) / d x0_" << c;
+    }
+  }
+  const double size = sens->cwiseAbs().maxCoeff();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = r + 1; c < 3; ++c) {
+      EXPECT_NEAR((*sens)(r, c), (*sens)(c, r), kSymmetryTolerance * size)
+          << "entries (" << r << ", " << c << ") and (" << c << ", " << r << ")";
+    }
+  }
+}
+
+TEST_F(ShootingTest, OneIterationFromAPerturbedGuessReportsMaxIterationsWithDiagnostics) {
+  Vec6 y0;
+  ShootingSolution truth, solution;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &solution));
+  ShootingOptions options = options_;
+  options.max_iterations = 1;
+  std::unique_ptr<ShootingSolver> solver;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(options, &solver));
+  const SolveReport report = solver->Solve(problem, &solution);
+  EXPECT_FALSE(report.converged());
+  EXPECT_EQ(report.termination, Termination::kMaxIterations) << report.message;
+  EXPECT_EQ(report.iterations, 1);
+  ASSERT_EQ(report.residual_history.size(), 2u);
+  EXPECT_LT(report.residual_history[1], report.residual_history[0]);
+  EXPECT_GT(report.residual_norm, options.tolerance);
+  ExpectReportFilled(report, solution.arcs());
+}
+
+TEST_F(ShootingTest, WrongSignLambdaEGuessGivesANonConvergedReportWithDiagnostics) {
+  // lambda_E > 0 everywhere: C_L maximizes H instead of minimizing it. (One
+  // Newton iteration only: from this guess the line search later meets arcs on
+  // which lambda_E crosses 0, each taking CVODES tens of seconds.)
+  ShootingProblem problem;
+  problem.x0 = equilibrium_.head<3>();
+  problem.xf = equilibrium_.head<3>();
+  ShootingSolution solution;
+  solution.node_times_s = UniformNodeTimes(0.0, kDashHorizon_s, kMaxArc_s);
+  Vec6 guess = equilibrium_;
+  guess[kLambdaE] = -guess[kLambdaE];
+  solution.nodes.assign(solution.arcs(), guess);
+  ShootingOptions options = options_;
+  options.max_iterations = 1;
+  std::unique_ptr<ShootingSolver> solver;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(options, &solver));
+  const SolveReport report = solver->Solve(problem, &solution);
+  EXPECT_FALSE(report.converged());
+  EXPECT_GE(report.iterations, 1);
+  EXPECT_GT(report.residual_norm, options.tolerance);
+  ExpectReportFilled(report, solution.arcs());
+}
+
+TEST_F(ShootingTest, GuessThatCannotBeIntegratedGivesIntegratorFailureNamingTheArc) {
+  Vec6 y0;
+  ShootingSolution truth, solution;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &solution));
+  // Node 1 below its own energy height: V is not defined there (E < h).
+  solution.nodes[1][kAltitude] = solution.nodes[1][kEnergy] + 1000.0;
+  const SolveReport report = solver_->Solve(problem, &solution);
+  EXPECT_FALSE(report.converged());
+  EXPECT_EQ(report.termination, Termination::kIntegratorFailure) << report.message;
+  EXPECT_THAT(report.message, HasSubstr("arc 1"));
+  EXPECT_EQ(report.iterations, 0);
+  // No residual could be computed: it must not read as a small one, and the
+  // failing arc's end node is the worst.
+  EXPECT_FALSE(report.residual_norm <= options_.tolerance)
+      << "residual_norm " << report.residual_norm << " after an integrator failure";
+  EXPECT_EQ(report.worst_node, 2);
+}
+
+}  // namespace
+}  // namespace gtgen::core

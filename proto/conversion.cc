@@ -1,0 +1,80 @@
+#include "proto/conversion.h"
+
+#include "absl/strings/str_cat.h"
+
+namespace gtgen::proto {
+
+grpc::Status ToGrpcStatus(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+absl::Status FromGrpcStatus(const grpc::Status& status) {
+  if (status.ok()) return absl::OkStatus();
+  return absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message());
+}
+
+core::ProblemOptions FromProto(const v1::ProblemOptions& options) {
+  core::ProblemOptions o;
+  if (options.has_final_time_s()) o.final_time_s = options.final_time_s();
+  if (options.has_grid_points()) o.grid_points = options.grid_points();
+  if (options.has_delta_h_ft()) o.delta_h_ft = options.delta_h_ft();
+  if (options.has_delta_gamma_rad()) o.delta_gamma_rad = options.delta_gamma_rad();
+  if (options.has_integration_rtol()) o.integration_rtol = options.integration_rtol();
+  if (options.heading_to_go_deg_size() > 0) {
+    o.heading_to_go_deg.assign(options.heading_to_go_deg().begin(),
+                               options.heading_to_go_deg().end());
+  }
+  return o;
+}
+
+v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
+  v1::ProblemOptions o;
+  o.set_final_time_s(options.final_time_s);
+  o.set_grid_points(options.grid_points);
+  o.set_delta_h_ft(options.delta_h_ft);
+  o.set_delta_gamma_rad(options.delta_gamma_rad);
+  o.set_integration_rtol(options.integration_rtol);
+  for (double h : options.heading_to_go_deg) o.add_heading_to_go_deg(h);
+  return o;
+}
+
+core::AircraftDocument FromProto(const v1::AircraftDocument& document) {
+  core::AircraftDocument d;
+  d.json = document.aircraft_json();
+  for (const auto& [name, text] : document.files()) d.files[name] = text;
+  return d;
+}
+
+v1::AircraftDocument ToProto(const core::AircraftDocument& document) {
+  v1::AircraftDocument d;
+  d.set_aircraft_json(document.json);
+  for (const auto& [name, text] : document.files) (*d.mutable_files())[name] = text;
+  return d;
+}
+
+std::string JobStateName(v1::JobState state) {
+  switch (state) {
+    case v1::JOB_STATE_QUEUED: return "QUEUED";
+    case v1::JOB_STATE_RUNNING: return "RUNNING";
+    case v1::JOB_STATE_DONE: return "DONE";
+    case v1::JOB_STATE_FAILED: return "FAILED";
+    case v1::JOB_STATE_CANCELLED: return "CANCELLED";
+    default: return "UNSPECIFIED";
+  }
+}
+
+absl::StatusOr<v1::JobState> JobStateFromName(std::string_view name) {
+  for (v1::JobState s : {v1::JOB_STATE_QUEUED, v1::JOB_STATE_RUNNING, v1::JOB_STATE_DONE,
+                         v1::JOB_STATE_FAILED, v1::JOB_STATE_CANCELLED}) {
+    if (JobStateName(s) == name) return s;
+  }
+  return absl::InvalidArgumentError(absl::StrCat("job state '", std::string(name), "': not a job state"));
+}
+
+bool IsTerminal(v1::JobState state) {
+  return state == v1::JOB_STATE_DONE || state == v1::JOB_STATE_FAILED ||
+         state == v1::JOB_STATE_CANCELLED;
+}
+
+}  // namespace gtgen::proto

@@ -1,0 +1,41 @@
+// Conversions between the wire messages (proto/gtgen.proto) and the types of
+// the numerical core and of absl, used by server/, worker/ and client/.
+// Thread-safe: pure functions.
+#ifndef GTGEN_PROTO_CONVERSION_H_
+#define GTGEN_PROTO_CONVERSION_H_
+
+#include <string>
+#include <string_view>
+
+#include <grpcpp/support/status.h>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/pipeline.h"
+#include "proto/gtgen.pb.h"
+
+namespace gtgen::proto {
+
+// absl and gRPC share the canonical codes; the message is kept as is.
+grpc::Status ToGrpcStatus(const absl::Status& status);
+absl::Status FromGrpcStatus(const grpc::Status& status);
+
+// Wire options -> core options; unset fields keep the core's defaults. No
+// validation here (core::ValidateOptions does that).
+core::ProblemOptions FromProto(const v1::ProblemOptions& options);
+// Core options -> wire options with every field set.
+v1::ProblemOptions ToProto(const core::ProblemOptions& options);
+
+core::AircraftDocument FromProto(const v1::AircraftDocument& document);
+v1::AircraftDocument ToProto(const core::AircraftDocument& document);
+
+// "QUEUED", "RUNNING", "DONE", "FAILED", "CANCELLED" (the names of `gtgen
+// status --json`); "UNSPECIFIED" otherwise.
+std::string JobStateName(v1::JobState state);
+// Inverse of JobStateName; INVALID_ARGUMENT for any other text.
+absl::StatusOr<v1::JobState> JobStateFromName(std::string_view name);
+bool IsTerminal(v1::JobState state);
+
+}  // namespace gtgen::proto
+
+#endif  // GTGEN_PROTO_CONVERSION_H_

@@ -1,0 +1,63 @@
+#include "proto/conversion.h"
+
+#include <gtest/gtest.h>
+
+namespace gtgen::proto {
+namespace {
+
+TEST(Conversion, UnsetOptionsKeepCoreDefaults) {
+  const core::ProblemOptions defaults;
+  const core::ProblemOptions o = FromProto(v1::ProblemOptions());
+  EXPECT_EQ(o.grid_points, defaults.grid_points);
+  EXPECT_EQ(o.delta_h_ft, defaults.delta_h_ft);
+  EXPECT_EQ(o.delta_gamma_rad, defaults.delta_gamma_rad);
+  EXPECT_EQ(o.integration_rtol, defaults.integration_rtol);
+  EXPECT_EQ(o.final_time_s, defaults.final_time_s);
+  EXPECT_EQ(o.heading_to_go_deg, defaults.heading_to_go_deg);
+}
+
+TEST(Conversion, OptionsRoundTrip) {
+  core::ProblemOptions o;
+  o.final_time_s = 250.5;
+  o.grid_points = 6;
+  o.delta_h_ft = 0.1;
+  o.delta_gamma_rad = 2e-7;
+  o.integration_rtol = 1e-10;
+  o.heading_to_go_deg = {0.0, 30.0};
+  const core::ProblemOptions back = FromProto(ToProto(o));
+  EXPECT_EQ(back.final_time_s, o.final_time_s);
+  EXPECT_EQ(back.grid_points, o.grid_points);
+  EXPECT_EQ(back.delta_h_ft, o.delta_h_ft);
+  EXPECT_EQ(back.delta_gamma_rad, o.delta_gamma_rad);
+  EXPECT_EQ(back.integration_rtol, o.integration_rtol);
+  EXPECT_EQ(back.heading_to_go_deg, o.heading_to_go_deg);
+}
+
+TEST(Conversion, StatusCodesAndMessagesCrossUnchanged) {
+  const absl::Status s = absl::OutOfRangeError("energy_to_go_ft=5 outside [10, 20] ft");
+  const grpc::Status g = ToGrpcStatus(s);
+  EXPECT_EQ(g.error_code(), grpc::StatusCode::OUT_OF_RANGE);
+  EXPECT_EQ(g.error_message(), s.message());
+  EXPECT_EQ(FromGrpcStatus(g), s);
+  EXPECT_TRUE(ToGrpcStatus(absl::OkStatus()).ok());
+}
+
+TEST(Conversion, JobStateNamesRoundTrip) {
+  for (v1::JobState s : {v1::JOB_STATE_QUEUED, v1::JOB_STATE_RUNNING, v1::JOB_STATE_DONE,
+                         v1::JOB_STATE_FAILED, v1::JOB_STATE_CANCELLED}) {
+    auto back = JobStateFromName(JobStateName(s));
+    ASSERT_TRUE(back.ok());
+    EXPECT_EQ(*back, s);
+  }
+  EXPECT_FALSE(JobStateFromName("DONE?").ok());
+}
+
+TEST(Conversion, AircraftDocumentRoundTrip) {
+  core::AircraftDocument d{"{\"name\":\"x\"}", {{"cd0.csv", "mach,cd0\n0,0.02\n"}}};
+  const core::AircraftDocument back = FromProto(ToProto(d));
+  EXPECT_EQ(back.json, d.json);
+  EXPECT_EQ(back.files, d.files);
+}
+
+}  // namespace
+}  // namespace gtgen::proto

@@ -1,0 +1,14 @@
+# gtgen::server — the coordinator: job/task state machine, gRPC services.
+add_library(gtgen_server coordinator.cc core_pipeline.cc service.cc coordinator_cli.cc)
+add_library(gtgen::server ALIAS gtgen_server)
+target_compile_features(gtgen_server PUBLIC cxx_std_17)
+target_include_directories(gtgen_server PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(gtgen_server
+  PUBLIC gtgen::proto gtgen::storage gtgen::core gRPC::grpc++
+  PRIVATE gRPC::grpc++_reflection absl::strings nlohmann_json::nlohmann_json Threads::Threads)
+
+add_executable(gtgen-coordinator coordinator_main.cc)
+target_link_libraries(gtgen-coordinator PRIVATE gtgen::server)
+
+gtgen_add_test(NAME server_coordinator_test SOURCES coordinator_test.cc LABELS unit
+               DEPS gtgen::server gtgen::testing)

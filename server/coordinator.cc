@@ -1,0 +1,499 @@
+#include "server/coordinator.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "proto/conversion.h"
+#include "proto/status_macros.h"
+
+namespace gtgen::server {
+namespace {
+
+int64_t SystemNowMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+v1::JobState ToProtoState(storage::JobState s) {
+  switch (s) {
+    case storage::JobState::kQueued: return v1::JOB_STATE_QUEUED;
+    case storage::JobState::kRunning: return v1::JOB_STATE_RUNNING;
+    case storage::JobState::kDone: return v1::JOB_STATE_DONE;
+    case storage::JobState::kFailed: return v1::JOB_STATE_FAILED;
+    case storage::JobState::kCancelled: return v1::JOB_STATE_CANCELLED;
+  }
+  return v1::JOB_STATE_UNSPECIFIED;
+}
+
+v1::TaskKind ToProtoKind(storage::TaskKind k) {
+  return k == storage::TaskKind::kNominal ? v1::TASK_KIND_NOMINAL : v1::TASK_KIND_NEIGHBOR;
+}
+
+absl::Status CheckFinite(const char* field, double value) {
+  if (!std::isfinite(value)) {
+    return absl::InvalidArgumentError(absl::StrCat(field, "=", value, ": not a finite number"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<int64_t> ParseJobId(const std::string& job_id) {
+  char* end = nullptr;
+  const long long id = std::strtoll(job_id.c_str(), &end, 10);
+  if (job_id.empty() || *end != '\0' || id <= 0) {
+    return absl::NotFoundError(absl::StrCat("job '", job_id, "' not found"));
+  }
+  return static_cast<int64_t>(id);
+}
+
+Coordinator::Coordinator(storage::Store* store, JobPipeline* pipeline, CoordinatorOptions options)
+    : store_(store), pipeline_(pipeline), options_(std::move(options)) {
+  if (!options_.clock) options_.clock = SystemNowMs;
+}
+
+Coordinator::~Coordinator() { Stop(); }
+
+int64_t Coordinator::Now() const { return options_.clock(); }
+
+void Coordinator::NotifyChange() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++generation_;
+  }
+  changed_.notify_all();
+}
+
+void Coordinator::Start() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (reaper_.joinable()) return;
+  stopping_ = false;
+  reaper_ = std::thread([this] {
+    std::unique_lock<std::mutex> lock(mu_);
+    while (!stopping_) {
+      changed_.wait_for(lock, std::chrono::milliseconds(options_.reaper_interval_ms),
+                        [this] { return stopping_; });
+      if (stopping_) break;
+      lock.unlock();
+      if (absl::Status s = ExpireLeases(); !s.ok()) {
+        std::cerr << "gtgen-coordinator: lease reaper: " << s << "\n";
+      }
+      lock.lock();
+    }
+  });
+}
+
+void Coordinator::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  changed_.notify_all();
+  if (reaper_.joinable()) reaper_.join();
+}
+
+absl::Status Coordinator::Recover() {
+  GTGEN_RETURN_IF_ERROR(ExpireLeases());
+  GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> jobs, store_->JobsAwaitingReduce());
+  for (int64_t job_id : jobs) GTGEN_RETURN_IF_ERROR(ReduceJob(job_id));
+  return absl::OkStatus();
+}
+
+absl::Status Coordinator::ExpireLeases() {
+  GTGEN_ASSIGN_OR_RETURN(std::vector<storage::ExpiredLease> expired,
+                         store_->ExpireLeases(Now(), options_.max_attempts));
+  for (const auto& e : expired) {
+    std::cerr << "gtgen-coordinator: job " << e.job_id << ", task " << e.task_id << ": lease of "
+              << e.worker_id << " expired; " << (e.requeued ? "requeued" : "job failed") << "\n";
+  }
+  if (!expired.empty()) NotifyChange();
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& job) {
+  v1::JobStatus s;
+  s.set_job_id(std::to_string(job.id));
+  s.set_state(ToProtoState(job.state));
+  s.set_reason(job.reason);
+  s.set_aircraft_name(job.aircraft_name);
+  if (auto options = pipeline_->ParseOptions(job.options_json); options.ok()) {
+    *s.mutable_options() = proto::ToProto(*options);
+  }
+  s.set_tasks_total(job.tasks_total);
+  s.set_tasks_done(job.tasks_done);
+  s.set_tasks_failed(job.tasks_failed);
+  s.set_tasks_running(job.tasks_running);
+  s.set_created_unix_ms(job.created_unix_ms);
+  s.set_started_unix_ms(job.started_unix_ms);
+  s.set_finished_unix_ms(job.finished_unix_ms);
+  s.set_solve_wall_s(job.solve_wall_s);
+  if (!job.grid_json.empty()) {
+    const nlohmann::json grid = nlohmann::json::parse(job.grid_json, nullptr, false);
+    if (grid.is_object()) {
+      for (const auto& e : grid.value("energy_to_go_ft", nlohmann::json::array())) {
+        if (e.is_number()) s.mutable_grid()->add_energy_to_go_ft(e.get<double>());
+      }
+      for (const auto& h : grid.value("heading_to_go_deg", nlohmann::json::array())) {
+        if (h.is_number()) s.mutable_grid()->add_heading_to_go_deg(h.get<double>());
+      }
+    }
+  }
+  for (const auto& w : job.workers) {
+    v1::WorkerShare* share = s.add_workers();
+    share->set_worker_id(w.worker_id);
+    share->set_hostname(w.hostname);
+    share->set_tasks_done(w.tasks_done);
+  }
+  return s;
+}
+
+absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJobRequest& request) {
+  std::optional<std::string> builtin;
+  core::AircraftDocument document;
+  const core::AircraftDocument* document_ptr = nullptr;
+  switch (request.aircraft().source_case()) {
+    case v1::AircraftSpec::kBuiltinName:
+      builtin = request.aircraft().builtin_name();
+      break;
+    case v1::AircraftSpec::kDocument:
+      document = proto::FromProto(request.aircraft().document());
+      document_ptr = &document;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          "aircraft: missing (give aircraft.builtin_name or aircraft.document)");
+  }
+  const core::ProblemOptions options = proto::FromProto(request.options());
+  GTGEN_ASSIGN_OR_RETURN(ValidatedJob job, pipeline_->Validate(builtin, document_ptr, options));
+  GTGEN_ASSIGN_OR_RETURN(int64_t job_id,
+                         store_->CreateJob(job.aircraft, job.options_json, job.tasks_planned,
+                                           job.initial_tasks, Now()));
+  NotifyChange();
+  GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->GetJob(job_id));
+  v1::SubmitJobResponse response;
+  response.set_job_id(std::to_string(job_id));
+  GTGEN_ASSIGN_OR_RETURN(*response.mutable_status(), ToStatus(record));
+  return response;
+}
+
+absl::StatusOr<v1::JobStatus> Coordinator::GetJob(const std::string& job_id) {
+  GTGEN_ASSIGN_OR_RETURN(int64_t id, ParseJobId(job_id));
+  GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->GetJob(id));
+  return ToStatus(record);
+}
+
+absl::Status Coordinator::WatchJob(const std::string& job_id,
+                                   const std::function<bool(const v1::JobStatus&)>& send,
+                                   const std::function<bool()>& cancelled) {
+  std::string last;
+  while (true) {
+    uint64_t seen;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      seen = generation_;
+    }
+    GTGEN_ASSIGN_OR_RETURN(v1::JobStatus status, GetJob(job_id));
+    std::string bytes = status.SerializeAsString();
+    if (bytes != last) {
+      if (!send(status)) return absl::CancelledError("watch: client went away");
+      last = std::move(bytes);
+    }
+    if (proto::IsTerminal(status.state())) return absl::OkStatus();
+    std::unique_lock<std::mutex> lock(mu_);
+    changed_.wait_for(lock, std::chrono::milliseconds(options_.watch_poll_ms),
+                      [&] { return generation_ != seen || stopping_; });
+    if (stopping_) return absl::UnavailableError("coordinator shutting down");
+    if (cancelled && cancelled()) return absl::CancelledError("watch cancelled by the client");
+  }
+}
+
+absl::StatusOr<v1::JobStatus> Coordinator::CancelJob(const std::string& job_id) {
+  GTGEN_ASSIGN_OR_RETURN(int64_t id, ParseJobId(job_id));
+  GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->CancelJob(id, Now()));
+  NotifyChange();
+  return ToStatus(record);
+}
+
+absl::StatusOr<v1::ListJobsResponse> Coordinator::ListJobs(const v1::ListJobsRequest& request) {
+  if (request.limit() < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("limit=", request.limit(), ": must be >= 0"));
+  }
+  GTGEN_ASSIGN_OR_RETURN(std::vector<storage::JobRecord> jobs, store_->ListJobs(request.limit()));
+  v1::ListJobsResponse response;
+  for (const auto& job : jobs) {
+    GTGEN_ASSIGN_OR_RETURN(*response.add_jobs(), ToStatus(job));
+  }
+  return response;
+}
+
+absl::StatusOr<std::shared_ptr<const TableView>> Coordinator::Table(int64_t job_id) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (auto it = tables_.find(job_id); it != tables_.end()) return it->second;
+  }
+  GTGEN_ASSIGN_OR_RETURN(storage::JobRecord job, store_->GetJob(job_id));
+  if (job.state != storage::JobState::kDone) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "job ", job_id, " is ", storage::JobStateName(job.state), ": no table yet (",
+        job.tasks_done, " of ", job.tasks_total, " tasks done)",
+        job.reason.empty() ? "" : ": " + job.reason));
+  }
+  GTGEN_ASSIGN_OR_RETURN(std::string json, store_->GetTable(job_id));
+  GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, pipeline_->LoadTable(json));
+  std::lock_guard<std::mutex> lock(mu_);
+  tables_[job_id] = table;
+  return table;
+}
+
+absl::StatusOr<v1::GainPoint> Coordinator::QueryGains(const v1::QueryGainsRequest& request) {
+  GTGEN_ASSIGN_OR_RETURN(int64_t id, ParseJobId(request.job_id()));
+  GTGEN_RETURN_IF_ERROR(CheckFinite("energy_to_go_ft", request.energy_to_go_ft()));
+  GTGEN_RETURN_IF_ERROR(CheckFinite("heading_to_go_deg", request.heading_to_go_deg()));
+  GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, Table(id));
+  GTGEN_ASSIGN_OR_RETURN(core::GainQuery q,
+                         table->Query(request.energy_to_go_ft(), request.heading_to_go_deg()));
+  v1::GainPoint p;
+  p.set_energy_to_go_ft(q.energy_to_go_ft);
+  p.set_heading_to_go_deg(q.heading_to_go_deg);
+  p.set_energy_ft(q.energy_ft);
+  p.set_h_ft(q.h_ft);
+  p.set_gamma_rad(q.gamma_rad);
+  p.set_cl(q.cl);
+  p.set_dcl_dh_per_ft(q.dcl_dh_per_ft);
+  p.set_dcl_dgamma_per_rad(q.dcl_dgamma_per_rad);
+  p.set_agreement_digits_h(q.agreement_digits_h);
+  p.set_agreement_digits_gamma(q.agreement_digits_gamma);
+  p.set_exact_dcl_dh_per_ft(q.exact_dcl_dh_per_ft);
+  p.set_exact_dcl_dgamma_per_rad(q.exact_dcl_dgamma_per_rad);
+  return p;
+}
+
+absl::StatusOr<v1::ExportTableResponse> Coordinator::ExportTable(
+    const v1::ExportTableRequest& request) {
+  GTGEN_ASSIGN_OR_RETURN(int64_t id, ParseJobId(request.job_id()));
+  if (request.format() != v1::EXPORT_FORMAT_CSV && request.format() != v1::EXPORT_FORMAT_JSON) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "format=", request.format(), ": give EXPORT_FORMAT_CSV or EXPORT_FORMAT_JSON"));
+  }
+  GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, Table(id));
+  v1::ExportTableResponse response;
+  if (request.format() == v1::EXPORT_FORMAT_CSV) {
+    response.set_content(table->ToCsv());
+    response.set_media_type("text/csv");
+  } else {
+    GTGEN_ASSIGN_OR_RETURN(std::string json, store_->GetTable(id));
+    response.set_content(std::move(json));
+    response.set_media_type("application/json");
+  }
+  return response;
+}
+
+absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
+    const v1::RegisterWorkerRequest& request) {
+  if (request.threads() < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("threads=", request.threads(), ": must be >= 0"));
+  }
+  GTGEN_ASSIGN_OR_RETURN(std::string id,
+                         store_->RegisterWorker(request.hostname(), request.pid(),
+                                                request.threads(), Now()));
+  std::cerr << "gtgen-coordinator: registered " << id << " (" << request.hostname() << ", pid "
+            << request.pid() << ", " << request.threads() << " threads)\n";
+  v1::RegisterWorkerResponse response;
+  response.set_worker_id(id);
+  response.set_heartbeat_interval_ms(options_.heartbeat_interval_ms);
+  response.set_lease_duration_ms(static_cast<int32_t>(options_.lease_ms));
+  return response;
+}
+
+absl::Status Coordinator::CheckWorker(const std::string& worker_id) {
+  GTGEN_ASSIGN_OR_RETURN(bool exists, store_->WorkerExists(worker_id));
+  if (!exists) {
+    return absl::NotFoundError(
+        absl::StrCat("worker '", worker_id, "' not registered (call RegisterWorker)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_nominal) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (auto it = contexts_.find(job_id); it != contexts_.end()) return it->second;
+  }
+  GTGEN_ASSIGN_OR_RETURN(storage::JobInputs in, store_->LoadJobContext(job_id));
+  v1::JobContext context;
+  context.set_job_id(std::to_string(job_id));
+  context.mutable_aircraft()->set_aircraft_json(in.aircraft.document_json);
+  for (const auto& [name, text] : in.aircraft.files) {
+    (*context.mutable_aircraft()->mutable_files())[name] = text;
+  }
+  context.set_options_json(in.options_json);
+  if (!in.nominal_result_json.empty()) context.set_nominal_result_json(in.nominal_result_json[0]);
+  if (need_nominal && context.nominal_result_json().empty()) {
+    return absl::InternalError(absl::StrCat("job ", job_id, ": neighbor task leased before the nominal result was stored"));
+  }
+  if (!context.nominal_result_json().empty()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    contexts_[job_id] = context;
+  }
+  return context;
+}
+
+absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
+    const v1::LeaseTaskRequest& request, const std::function<bool()>& cancelled) {
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  if (request.wait_ms() < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("wait_ms=", request.wait_ms(), ": must be >= 0"));
+  }
+  const int wait_ms = std::min(request.wait_ms(), options_.max_lease_wait_ms);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
+  while (true) {
+    uint64_t seen;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stopping_) return absl::UnavailableError("coordinator shutting down");
+      seen = generation_;
+    }
+    GTGEN_ASSIGN_OR_RETURN(std::optional<storage::TaskRecord> task,
+                           store_->LeaseTask(request.worker_id(), Now(), options_.lease_ms));
+    if (task) {
+      NotifyChange();
+      v1::LeaseTaskResponse response;
+      v1::Task* t = response.mutable_task();
+      t->set_task_id(task->id);
+      t->set_job_id(std::to_string(task->job_id));
+      t->set_kind(ToProtoKind(task->kind));
+      t->set_attempt(task->attempts);
+      t->set_payload_json(task->payload_json);
+      t->set_lease_deadline_unix_ms(task->lease_deadline_unix_ms);
+      const bool neighbor = task->kind == storage::TaskKind::kNeighbor;
+      bool cached = false;
+      for (const auto& id : request.cached_job_ids()) cached |= id == t->job_id();
+      if (!(neighbor && cached)) {
+        GTGEN_ASSIGN_OR_RETURN(*t->mutable_context(), Context(task->job_id, neighbor));
+      }
+      return response;
+    }
+    std::unique_lock<std::mutex> lock(mu_);
+    const bool woke = changed_.wait_until(lock, deadline,
+                                          [&] { return generation_ != seen || stopping_; });
+    if (!woke) return v1::LeaseTaskResponse();
+    if (cancelled && cancelled()) return absl::CancelledError("lease request cancelled");
+  }
+}
+
+absl::StatusOr<v1::HeartbeatResponse> Coordinator::Heartbeat(const v1::HeartbeatRequest& request) {
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  const int64_t now = Now();
+  std::vector<int64_t> ids(request.task_ids().begin(), request.task_ids().end());
+  GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> lost,
+                         store_->RenewLeases(request.worker_id(), ids, now, options_.lease_ms));
+  v1::HeartbeatResponse response;
+  for (int64_t id : lost) response.add_lost_task_ids(id);
+  response.set_lease_deadline_unix_ms(now + options_.lease_ms);
+  return response;
+}
+
+absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
+    const v1::CompleteTaskRequest& request) {
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  GTGEN_ASSIGN_OR_RETURN(storage::TaskRecord task, store_->GetTask(request.task_id()));
+  v1::CompleteTaskResponse response;
+  if (task.state == storage::TaskState::kDone) {
+    response.set_accepted(false);  // duplicate: ignored
+    return response;
+  }
+  auto summary = pipeline_->Summarize(task.kind, request.result_json());
+  if (!summary.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("job ", task.job_id, ", task ", task.id,
+                                                   ": result_json: ", summary.status().message()));
+  }
+  storage::SolutionRecord solution = std::move(*summary);
+  solution.result_json = request.result_json();
+  if (solution.wall_s <= 0.0) solution.wall_s = request.wall_s();
+
+  storage::CompletionEffects effects;
+  std::string failure;  // why the job cannot go on after this completion
+  if (task.kind == storage::TaskKind::kNominal) {
+    if (!solution.converged) {
+      failure = absl::StrCat("nominal (task ", task.id, ") did not converge: ", solution.termination);
+    } else if (auto plan = pipeline_->PlanNeighbors(task, request.result_json()); plan.ok()) {
+      effects.new_tasks = std::move(plan->tasks);
+      effects.grid_json = std::move(plan->grid_json);
+      if (effects.new_tasks.empty()) failure = "planning the neighbor tasks gave no task";
+    } else {
+      failure = absl::StrCat("planning the neighbor tasks: ", plan.status().message());
+    }
+  }
+  GTGEN_ASSIGN_OR_RETURN(storage::CompleteResult result,
+                         store_->CompleteTask(request.worker_id(), task.id, solution, effects,
+                                              Now()));
+  response.set_accepted(result.outcome == storage::CompleteOutcome::kAccepted);
+  if (response.accepted() && !failure.empty()) {
+    GTGEN_RETURN_IF_ERROR(store_->FailJob(task.job_id, failure, Now()));
+  } else if (response.accepted() && result.job_ready_to_reduce) {
+    NotifyChange();
+    GTGEN_RETURN_IF_ERROR(ReduceJob(task.job_id));
+  }
+  NotifyChange();
+  return response;
+}
+
+absl::Status Coordinator::ReduceJob(int64_t job_id) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!reducing_.insert(job_id).second) return absl::OkStatus();  // another thread does it
+  }
+  struct Done {
+    Coordinator* c;
+    int64_t id;
+    ~Done() {
+      std::lock_guard<std::mutex> lock(c->mu_);
+      c->reducing_.erase(id);
+    }
+  } done{this, job_id};
+
+  GTGEN_ASSIGN_OR_RETURN(storage::JobInputs inputs, store_->LoadJobInputs(job_id));
+  const auto start = std::chrono::steady_clock::now();
+  absl::StatusOr<ReducedTable> table = pipeline_->Reduce(inputs);
+  const double reduce_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  absl::Status stored;
+  if (table.ok()) {
+    stored = store_->FinishJob(job_id, table->table_json, table->points, Now());
+    if (stored.code() == absl::StatusCode::kFailedPrecondition) stored = absl::OkStatus();  // cancelled meanwhile
+    std::cerr << "gtgen-coordinator: job " << job_id << ": reduced " << inputs.neighbor_tasks.size()
+              << " neighbor results into " << table->points.size() << " grid points in "
+              << reduce_s << " s\n";
+  } else {
+    std::cerr << "gtgen-coordinator: job " << job_id << ": reduction failed: " << table.status()
+              << "\n";
+    stored = store_->FailJob(job_id, absl::StrCat("reduction: ", table.status().message()), Now());
+  }
+  NotifyChange();
+  return stored;
+}
+
+absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskRequest& request) {
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  if (request.message().empty()) {
+    return absl::InvalidArgumentError("message: empty (say what failed)");
+  }
+  GTGEN_ASSIGN_OR_RETURN(bool requeued,
+                         store_->FailTask(request.worker_id(), request.task_id(), request.message(),
+                                          request.permanent(), options_.max_attempts, Now()));
+  std::cerr << "gtgen-coordinator: task " << request.task_id() << " failed on "
+            << request.worker_id() << ": " << request.message()
+            << (requeued ? " (requeued)" : " (job failed)") << "\n";
+  NotifyChange();
+  v1::FailTaskResponse response;
+  response.set_requeued(requeued);
+  return response;
+}
+
+}  // namespace gtgen::server

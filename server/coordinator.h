@@ -1,0 +1,115 @@
+// The coordinator's logic, independent of the transport: the job and task
+// state machine over storage::Store, with the planner behind JobPipeline.
+// The gRPC services (service.h) are thin wrappers that call these methods.
+//
+//   SubmitJob   validate (nothing stored on error) -> job QUEUED + nominal task
+//   LeaseTask   oldest queued task -> LEASED until now + lease_ms; job RUNNING
+//   Heartbeat   renews the leases of the tasks a worker is solving
+//   CompleteTask (nominal)  stores the solution and, in the same transaction,
+//               the neighbor tasks planned by core::PlanNeighborTasks
+//   CompleteTask (last)     core::Reduce -> table stored, job DONE
+//   FailTask / lease expiry -> back to the queue, or the job FAILS after
+//               max_attempts
+// Duplicate completions are ignored (accepted=false); results of tasks whose
+// lease was lost are refused with FAILED_PRECONDITION.
+// Thread-safe. `store` and `pipeline` must outlive the Coordinator.
+#ifndef GTGEN_SERVER_COORDINATOR_H_
+#define GTGEN_SERVER_COORDINATOR_H_
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "proto/gtgen.pb.h"
+#include "server/pipeline.h"
+#include "storage/store.h"
+
+namespace gtgen::server {
+
+struct CoordinatorOptions {
+  int64_t lease_ms = 30000;           // a lease not renewed for this long expires
+  int heartbeat_interval_ms = 3000;   // told to workers
+  int max_attempts = 3;               // leases per task before the job fails
+  int max_lease_wait_ms = 10000;      // cap on LeaseTaskRequest.wait_ms
+  int reaper_interval_ms = 250;       // how often expired leases are looked for
+  int watch_poll_ms = 500;            // WatchJob re-checks at least this often
+  // Milliseconds since the Unix epoch; tests substitute their own clock.
+  std::function<int64_t()> clock;
+};
+
+class Coordinator {
+ public:
+  Coordinator(storage::Store* store, JobPipeline* pipeline, CoordinatorOptions options);
+  ~Coordinator();
+
+  // Finishes what a previous process left: expired leases, and reductions of
+  // jobs whose tasks were all done. Call once before serving.
+  absl::Status Recover();
+  // Background lease reaper; Stop() joins it and wakes every waiting call.
+  void Start();
+  void Stop();
+
+  // Client-facing.
+  absl::StatusOr<v1::SubmitJobResponse> SubmitJob(const v1::SubmitJobRequest& request);
+  absl::StatusOr<v1::JobStatus> GetJob(const std::string& job_id);
+  // Calls `send` with the current status and after every change until the job
+  // is terminal (OK), `send` returns false or `cancelled()` is true (CANCELLED).
+  absl::Status WatchJob(const std::string& job_id,
+                        const std::function<bool(const v1::JobStatus&)>& send,
+                        const std::function<bool()>& cancelled);
+  absl::StatusOr<v1::JobStatus> CancelJob(const std::string& job_id);
+  absl::StatusOr<v1::ListJobsResponse> ListJobs(const v1::ListJobsRequest& request);
+  absl::StatusOr<v1::GainPoint> QueryGains(const v1::QueryGainsRequest& request);
+  absl::StatusOr<v1::ExportTableResponse> ExportTable(const v1::ExportTableRequest& request);
+
+  // Worker-facing.
+  absl::StatusOr<v1::RegisterWorkerResponse> RegisterWorker(
+      const v1::RegisterWorkerRequest& request);
+  absl::StatusOr<v1::LeaseTaskResponse> LeaseTask(const v1::LeaseTaskRequest& request,
+                                                   const std::function<bool()>& cancelled);
+  absl::StatusOr<v1::HeartbeatResponse> Heartbeat(const v1::HeartbeatRequest& request);
+  absl::StatusOr<v1::CompleteTaskResponse> CompleteTask(const v1::CompleteTaskRequest& request);
+  absl::StatusOr<v1::FailTaskResponse> FailTask(const v1::FailTaskRequest& request);
+
+  // One pass of the lease reaper (the background thread calls it).
+  absl::Status ExpireLeases();
+
+ private:
+  int64_t Now() const;
+  void NotifyChange();
+  absl::StatusOr<v1::JobStatus> ToStatus(const storage::JobRecord& job);
+  absl::Status CheckWorker(const std::string& worker_id);
+  absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
+  // Reduces a job whose tasks are all done: stores the table or fails the job.
+  absl::Status ReduceJob(int64_t job_id);
+  absl::StatusOr<std::shared_ptr<const TableView>> Table(int64_t job_id);
+
+  storage::Store* store_;
+  JobPipeline* pipeline_;
+  CoordinatorOptions options_;
+
+  std::mutex mu_;
+  std::condition_variable changed_;
+  uint64_t generation_ = 0;  // bumped on every state change
+  bool stopping_ = false;
+  std::set<int64_t> reducing_;
+  std::map<int64_t, v1::JobContext> contexts_;                       // with nominal results
+  std::map<int64_t, std::shared_ptr<const TableView>> tables_;
+  std::thread reaper_;
+};
+
+// "17" -> 17; NOT_FOUND "job 'x' not found" for anything that is not a job id.
+absl::StatusOr<int64_t> ParseJobId(const std::string& job_id);
+
+}  // namespace gtgen::server
+
+#endif  // GTGEN_SERVER_COORDINATOR_H_

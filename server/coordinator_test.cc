@@ -1,0 +1,413 @@
+// The coordinator's state machine with a fake pipeline: fabricated JSON
+// payloads stand in for the numerical core's results.
+#include "server/coordinator.h"
+
+#include <atomic>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "tests/testing/fake_pipeline.h"
+
+namespace gtgen::server {
+namespace {
+
+using ::testing::HasSubstr;
+using gtgen::testing::FakePipeline;
+
+constexpr int64_t kLeaseMs = 1000;
+
+class CoordinatorTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto store = storage::Store::Open(":memory:");
+    ASSERT_TRUE(store.ok()) << store.status();
+    store_ = std::move(*store);
+    CoordinatorOptions options;
+    options.lease_ms = kLeaseMs;
+    options.max_attempts = 2;
+    options.watch_poll_ms = 50;
+    options.clock = [this] { return now_ms_.load(); };
+    coordinator_ = std::make_unique<Coordinator>(store_.get(), &pipeline_, options);
+  }
+
+  std::string Submit(int grid_points) {
+    v1::SubmitJobRequest request;
+    request.mutable_aircraft()->set_builtin_name("f4");
+    request.mutable_options()->set_grid_points(grid_points);
+    auto response = coordinator_->SubmitJob(request);
+    EXPECT_TRUE(response.ok()) << response.status();
+    return response.ok() ? response->job_id() : "";
+  }
+
+  std::string Register(const std::string& host) {
+    v1::RegisterWorkerRequest request;
+    request.set_hostname(host);
+    request.set_threads(1);
+    auto response = coordinator_->RegisterWorker(request);
+    EXPECT_TRUE(response.ok()) << response.status();
+    return response->worker_id();
+  }
+
+  absl::StatusOr<v1::LeaseTaskResponse> Lease(const std::string& worker, int wait_ms = 0) {
+    v1::LeaseTaskRequest request;
+    request.set_worker_id(worker);
+    request.set_wait_ms(wait_ms);
+    return coordinator_->LeaseTask(request, nullptr);
+  }
+
+  absl::StatusOr<v1::CompleteTaskResponse> Complete(const std::string& worker, const v1::Task& task,
+                                                    const std::string& result) {
+    v1::CompleteTaskRequest request;
+    request.set_worker_id(worker);
+    request.set_task_id(task.task_id());
+    request.set_attempt(task.attempt());
+    request.set_result_json(result);
+    request.set_wall_s(0.5);
+    return coordinator_->CompleteTask(request);
+  }
+
+  // Leases and completes every task with `result(task)`; alternates workers.
+  void RunAll(const std::vector<std::string>& workers,
+              const std::function<std::string(const v1::Task&)>& result) {
+    for (int i = 0;; ++i) {
+      const std::string& w = workers[i % workers.size()];
+      auto lease = Lease(w);
+      ASSERT_TRUE(lease.ok()) << lease.status();
+      if (!lease->has_task()) return;
+      auto done = Complete(w, lease->task(), result(lease->task()));
+      ASSERT_TRUE(done.ok()) << done.status();
+      EXPECT_TRUE(done->accepted());
+    }
+  }
+
+  std::atomic<int64_t> now_ms_{1'000'000};
+  std::unique_ptr<storage::Store> store_;
+  FakePipeline pipeline_;
+  std::unique_ptr<Coordinator> coordinator_;
+};
+
+std::string NominalResult(int grid_points) {
+  return nlohmann::json{{"grid_points", grid_points}}.dump();
+}
+
+TEST_F(CoordinatorTest, InvalidSubmissionStoresNothing) {
+  v1::SubmitJobRequest request;
+  request.mutable_aircraft()->set_builtin_name("f4");
+  request.mutable_options()->set_grid_points(1);
+  auto response = coordinator_->SubmitJob(request);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(response.status().message()), HasSubstr("grid_points=1"));
+
+  request.mutable_options()->clear_grid_points();
+  request.mutable_aircraft()->set_builtin_name("f5");
+  EXPECT_EQ(coordinator_->SubmitJob(request).status().code(), absl::StatusCode::kNotFound);
+  request.clear_aircraft();
+  response = coordinator_->SubmitJob(request);
+  EXPECT_EQ(response.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(response.status().message()), HasSubstr("aircraft"));
+
+  auto jobs = coordinator_->ListJobs(v1::ListJobsRequest());
+  ASSERT_TRUE(jobs.ok());
+  EXPECT_EQ(jobs->jobs_size(), 0);
+}
+
+TEST_F(CoordinatorTest, UnknownJobIsNotFound) {
+  for (const char* id : {"42", "abc", "", "-1"}) {
+    EXPECT_EQ(coordinator_->GetJob(id).status().code(), absl::StatusCode::kNotFound) << id;
+    EXPECT_EQ(coordinator_->CancelJob(id).status().code(), absl::StatusCode::kNotFound) << id;
+  }
+  v1::QueryGainsRequest q;
+  q.set_job_id("42");
+  q.set_energy_to_go_ft(10);
+  EXPECT_EQ(coordinator_->QueryGains(q).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(coordinator_->GetJob("42").status().message(), "job 42 not found");
+}
+
+TEST_F(CoordinatorTest, UnregisteredWorkerIsNotFound) {
+  auto lease = Lease("worker-9");
+  EXPECT_EQ(lease.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(std::string(lease.status().message()), HasSubstr("worker-9"));
+}
+
+TEST_F(CoordinatorTest, JobRunsNominalThenNeighborsThenReduces) {
+  const std::string job = Submit(3);
+  auto status = coordinator_->GetJob(job);
+  ASSERT_TRUE(status.ok());
+  EXPECT_EQ(status->state(), v1::JOB_STATE_QUEUED);
+  EXPECT_EQ(status->tasks_total(), 16);
+  EXPECT_EQ(status->options().grid_points(), 3);
+
+  const std::string w1 = Register("a"), w2 = Register("b");
+  auto nominal = Lease(w1);
+  ASSERT_TRUE(nominal.ok() && nominal->has_task());
+  EXPECT_EQ(nominal->task().kind(), v1::TASK_KIND_NOMINAL);
+  EXPECT_EQ(nominal->task().attempt(), 1);
+  EXPECT_EQ(nominal->task().context().aircraft().aircraft_json(), "{\"name\": \"f4\"}");
+  EXPECT_TRUE(nominal->task().context().nominal_result_json().empty());
+  EXPECT_EQ(nominal->task().lease_deadline_unix_ms(), now_ms_ + kLeaseMs);
+  // Nothing else to do until the nominal is done.
+  EXPECT_FALSE(Lease(w2)->has_task());
+  EXPECT_EQ(coordinator_->GetJob(job)->state(), v1::JOB_STATE_RUNNING);
+
+  auto done = Complete(w1, nominal->task(), NominalResult(3));
+  ASSERT_TRUE(done.ok()) << done.status();
+  status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->tasks_total(), 16);
+  EXPECT_EQ(status->tasks_done(), 1);
+  EXPECT_EQ(status->grid().energy_to_go_ft_size(), 3);
+  EXPECT_EQ(status->grid().heading_to_go_deg_size(), 1);
+
+  // Neighbor tasks carry the nominal result, unless the worker has it cached.
+  v1::LeaseTaskRequest cached;
+  cached.set_worker_id(w2);
+  cached.add_cached_job_ids(job);
+  auto first = coordinator_->LeaseTask(cached, nullptr);
+  ASSERT_TRUE(first.ok() && first->has_task());
+  EXPECT_EQ(first->task().kind(), v1::TASK_KIND_NEIGHBOR);
+  EXPECT_FALSE(first->task().has_context());
+  ASSERT_TRUE(Complete(w2, first->task(), "{}").ok());
+  auto second = Lease(w1);
+  ASSERT_TRUE(second.ok() && second->has_task());
+  EXPECT_EQ(second->task().context().nominal_result_json(), NominalResult(3));
+  ASSERT_TRUE(Complete(w1, second->task(), "{}").ok());
+
+  RunAll({w1, w2}, [](const v1::Task&) { return std::string("{}"); });
+  status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_DONE) << status->reason();
+  EXPECT_EQ(status->tasks_done(), 16);
+  EXPECT_EQ(status->tasks_failed(), 0);
+  ASSERT_EQ(status->workers_size(), 2);
+  EXPECT_GT(status->workers(0).tasks_done(), 0);
+  EXPECT_GT(status->workers(1).tasks_done(), 0);
+  EXPECT_EQ(pipeline_.reductions, 1);
+
+  v1::QueryGainsRequest q;
+  q.set_job_id(job);
+  q.set_energy_to_go_ft(10.0);
+  auto gains = coordinator_->QueryGains(q);
+  ASSERT_TRUE(gains.ok()) << gains.status();
+  EXPECT_EQ(gains->cl(), 20.0);
+  q.set_energy_to_go_ft(1000.0);
+  gains = coordinator_->QueryGains(q);
+  EXPECT_EQ(gains.status().code(), absl::StatusCode::kOutOfRange);
+  EXPECT_THAT(std::string(gains.status().message()), HasSubstr("[1, 100]"));
+  q.set_energy_to_go_ft(std::nan(""));
+  EXPECT_EQ(coordinator_->QueryGains(q).status().code(), absl::StatusCode::kInvalidArgument);
+
+  v1::ExportTableRequest e;
+  e.set_job_id(job);
+  e.set_format(v1::EXPORT_FORMAT_JSON);
+  auto exported = coordinator_->ExportTable(e);
+  ASSERT_TRUE(exported.ok()) << exported.status();
+  EXPECT_EQ(nlohmann::json::parse(exported->content())["neighbors"], 15);
+  e.set_format(v1::EXPORT_FORMAT_CSV);
+  EXPECT_EQ(coordinator_->ExportTable(e)->media_type(), "text/csv");
+  e.set_format(v1::EXPORT_FORMAT_UNSPECIFIED);
+  EXPECT_EQ(coordinator_->ExportTable(e).status().code(), absl::StatusCode::kInvalidArgument);
+
+  auto points = store_->GetGainPoints(std::stoll(job));
+  ASSERT_TRUE(points.ok());
+  EXPECT_EQ(points->size(), 1u);
+  EXPECT_EQ(store_->GetSolutions(std::stoll(job))->size(), 16u);
+}
+
+TEST_F(CoordinatorTest, QueryBeforeDoneIsFailedPrecondition) {
+  const std::string job = Submit(2);
+  v1::QueryGainsRequest q;
+  q.set_job_id(job);
+  q.set_energy_to_go_ft(10.0);
+  auto gains = coordinator_->QueryGains(q);
+  EXPECT_EQ(gains.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(gains.status().message()), HasSubstr("QUEUED"));
+}
+
+TEST_F(CoordinatorTest, DuplicateCompletionIsIgnored) {
+  Submit(2);
+  const std::string w = Register("a");
+  auto nominal = Lease(w);
+  ASSERT_TRUE(Complete(w, nominal->task(), NominalResult(2))->accepted());
+  auto again = Complete(w, nominal->task(), NominalResult(2));
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_FALSE(again->accepted());
+  EXPECT_EQ(coordinator_->GetJob("1")->tasks_total(), 11);
+}
+
+TEST_F(CoordinatorTest, ExpiredLeaseIsRequeuedAndLateResultRefused) {
+  Submit(2);
+  const std::string w1 = Register("a"), w2 = Register("b");
+  auto nominal = Lease(w1);
+  ASSERT_TRUE(nominal->has_task());
+  // A heartbeat keeps it.
+  now_ms_ += kLeaseMs - 10;
+  v1::HeartbeatRequest hb;
+  hb.set_worker_id(w1);
+  hb.add_task_ids(nominal->task().task_id());
+  auto beat = coordinator_->Heartbeat(hb);
+  ASSERT_TRUE(beat.ok());
+  EXPECT_EQ(beat->lost_task_ids_size(), 0);
+  now_ms_ += kLeaseMs - 10;
+  ASSERT_TRUE(coordinator_->ExpireLeases().ok());
+  EXPECT_FALSE(Lease(w2)->has_task());
+  // Silence: the lease expires and the task goes to the other worker.
+  now_ms_ += kLeaseMs + 1;
+  ASSERT_TRUE(coordinator_->ExpireLeases().ok());
+  auto retry = Lease(w2);
+  ASSERT_TRUE(retry.ok() && retry->has_task());
+  EXPECT_EQ(retry->task().task_id(), nominal->task().task_id());
+  EXPECT_EQ(retry->task().attempt(), 2);
+  beat = coordinator_->Heartbeat(hb);
+  ASSERT_EQ(beat->lost_task_ids_size(), 1);
+
+  auto late = Complete(w1, nominal->task(), NominalResult(2));
+  EXPECT_EQ(late.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(late.status().message()), HasSubstr("lease lost"));
+  EXPECT_TRUE(Complete(w2, retry->task(), NominalResult(2))->accepted());
+}
+
+TEST_F(CoordinatorTest, LeaseExpiringTooOftenFailsTheJob) {
+  const std::string job = Submit(2);
+  const std::string w = Register("a");
+  for (int attempt = 1; attempt <= 2; ++attempt) {
+    ASSERT_TRUE(Lease(w)->has_task());
+    now_ms_ += 2 * kLeaseMs;
+    ASSERT_TRUE(coordinator_->ExpireLeases().ok());
+  }
+  auto status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(status->reason(), HasSubstr("expired"));
+  EXPECT_EQ(status->tasks_failed(), 1);
+}
+
+TEST_F(CoordinatorTest, UnconvergedNeighborFailsTheJobAtReduction) {
+  const std::string job = Submit(2);
+  const std::string w = Register("a");
+  RunAll({w}, [](const v1::Task& t) {
+    if (t.kind() == v1::TASK_KIND_NOMINAL) return NominalResult(2);
+    const auto p = nlohmann::json::parse(t.payload_json());
+    const bool bad = p["grid_index"] == 1 && p["perturbation"] == "plus_h";
+    return nlohmann::json{{"converged", !bad}}.dump();
+  });
+  auto status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(status->reason(), HasSubstr("grid point 1, plus_h: did not converge"));
+  EXPECT_EQ(status->tasks_failed(), 1);
+  EXPECT_EQ(status->tasks_done(), 11);
+}
+
+TEST_F(CoordinatorTest, PermanentFailureFailsJobRetryableRequeues) {
+  const std::string job = Submit(2);
+  const std::string w = Register("a");
+  auto t = Lease(w);
+  v1::FailTaskRequest fail;
+  fail.set_worker_id(w);
+  fail.set_task_id(t->task().task_id());
+  fail.set_message("worker ran out of memory");
+  auto r = coordinator_->FailTask(fail);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_TRUE(r->requeued());
+  t = Lease(w);
+  fail.set_message("dash point: newton did not converge (residual 1e-3)");
+  fail.set_permanent(true);
+  r = coordinator_->FailTask(fail);
+  ASSERT_TRUE(r.ok());
+  EXPECT_FALSE(r->requeued());
+  auto status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(status->reason(), HasSubstr("dash point"));
+}
+
+TEST_F(CoordinatorTest, UnparseableResultIsInvalidArgument) {
+  Submit(2);
+  const std::string w = Register("a");
+  auto t = Lease(w);
+  auto done = Complete(w, t->task(), "not json");
+  EXPECT_EQ(done.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(done.status().message()), HasSubstr("result_json"));
+}
+
+TEST_F(CoordinatorTest, CancelledJobRefusesResultsAndLosesLeases) {
+  const std::string job = Submit(2);
+  const std::string w = Register("a");
+  auto t = Lease(w);
+  auto cancelled = coordinator_->CancelJob(job);
+  ASSERT_TRUE(cancelled.ok());
+  EXPECT_EQ(cancelled->state(), v1::JOB_STATE_CANCELLED);
+  EXPECT_EQ(Complete(w, t->task(), NominalResult(2)).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  v1::HeartbeatRequest hb;
+  hb.set_worker_id(w);
+  hb.add_task_ids(t->task().task_id());
+  EXPECT_EQ(coordinator_->Heartbeat(hb)->lost_task_ids_size(), 1);
+  EXPECT_FALSE(Lease(w)->has_task());
+}
+
+TEST_F(CoordinatorTest, LongPollWakesWhenAJobArrives) {
+  const std::string w = Register("a");
+  auto empty = Lease(w, 20);
+  ASSERT_TRUE(empty.ok());
+  EXPECT_FALSE(empty->has_task());
+  absl::StatusOr<v1::LeaseTaskResponse> waited;
+  std::thread poller([&] { waited = Lease(w, 5000); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  Submit(2);
+  poller.join();
+  ASSERT_TRUE(waited.ok()) << waited.status();
+  EXPECT_TRUE(waited->has_task());
+}
+
+TEST_F(CoordinatorTest, WatchStreamsProgressUntilDone) {
+  const std::string job = Submit(2);
+  const std::string w = Register("a");
+  std::vector<v1::JobStatus> seen;
+  std::thread watcher([&] {
+    absl::Status s = coordinator_->WatchJob(
+        job, [&](const v1::JobStatus& st) { seen.push_back(st); return true; }, nullptr);
+    EXPECT_TRUE(s.ok()) << s;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  RunAll({w}, [](const v1::Task& t) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    return t.kind() == v1::TASK_KIND_NOMINAL ? NominalResult(2) : std::string("{}");
+  });
+  watcher.join();
+  ASSERT_GE(seen.size(), 2u);
+  EXPECT_EQ(seen.front().state(), v1::JOB_STATE_QUEUED);
+  EXPECT_EQ(seen.back().state(), v1::JOB_STATE_DONE);
+  for (size_t i = 1; i < seen.size(); ++i) {
+    EXPECT_GE(seen[i].tasks_done(), seen[i - 1].tasks_done());
+  }
+}
+
+TEST_F(CoordinatorTest, RecoverReducesJobsLeftUnreducedByACrash) {
+  const std::string job = Submit(2);
+  const std::string w = Register("a");
+  // A "previous process" completed every task through the store directly and
+  // died before reducing.
+  const int64_t id = std::stoll(job);
+  auto lease = store_->LeaseTask(w, now_ms_, kLeaseMs);
+  storage::SolutionRecord s;
+  s.converged = true;
+  s.result_json = NominalResult(2);
+  storage::TaskRecord nominal = **lease;
+  auto plan = pipeline_.PlanNeighbors(nominal, NominalResult(2));
+  storage::CompletionEffects effects{plan->tasks, plan->grid_json};
+  ASSERT_TRUE(store_->CompleteTask(w, nominal.id, s, effects, now_ms_).ok());
+  s.result_json = "{}";
+  while (true) {
+    auto t = store_->LeaseTask(w, now_ms_, kLeaseMs);
+    if (!t->has_value()) break;
+    ASSERT_TRUE(store_->CompleteTask(w, (*t)->id, s, {}, now_ms_).ok());
+  }
+  EXPECT_EQ(coordinator_->GetJob(job)->state(), v1::JOB_STATE_RUNNING);
+  ASSERT_TRUE(coordinator_->Recover().ok());
+  EXPECT_EQ(coordinator_->GetJob(job)->state(), v1::JOB_STATE_DONE);
+  EXPECT_TRUE(store_->GetTable(id).ok());
+}
+
+}  // namespace
+}  // namespace gtgen::server

@@ -1,0 +1,189 @@
+#include "server/core_pipeline.h"
+
+#include <numeric>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "proto/status_macros.h"
+
+namespace gtgen::server {
+namespace {
+
+absl::StatusOr<nlohmann::json> ParseJson(const std::string& text, const char* what) {
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return absl::InvalidArgumentError(absl::StrCat(what, ": not valid JSON"));
+  return j;
+}
+
+void CopyNodes(const core::ShootingSolution& s, storage::SolutionRecord* out) {
+  out->node_times_s = s.node_times_s;
+  out->nodes.clear();
+  for (const auto& node : s.nodes) {
+    out->nodes.emplace_back(node.data(), node.data() + node.size());
+  }
+}
+
+absl::Status Prefixed(const absl::Status& s, std::string_view prefix) {
+  return absl::Status(s.code(), absl::StrCat(std::string(prefix), std::string(s.message())));
+}
+
+class CoreTableView : public TableView {
+ public:
+  explicit CoreTableView(core::GainTable table) : table_(std::move(table)) {}
+  absl::StatusOr<core::GainQuery> Query(double energy_to_go_ft,
+                                        double heading_to_go_deg) const override {
+    return table_.Query(energy_to_go_ft, heading_to_go_deg);
+  }
+  std::string ToCsv() const override { return table_.ToCsv(); }
+
+ private:
+  core::GainTable table_;
+};
+
+}  // namespace
+
+absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::string>& builtin_name,
+                                                    const core::AircraftDocument* document,
+                                                    const core::ProblemOptions& options) {
+  GTGEN_RETURN_IF_ERROR(core::ValidateOptions(options));
+  core::AircraftDocument doc;
+  if (builtin_name) {
+    auto builtin = core::Aircraft::BuiltinDocument(*builtin_name);
+    if (!builtin.ok()) return Prefixed(builtin.status(), "aircraft.builtin_name: ");
+    doc = std::move(*builtin);
+  } else if (document) {
+    doc = *document;
+  } else {
+    return absl::InvalidArgumentError("aircraft: missing");
+  }
+  auto aircraft = core::Aircraft::FromDocument(doc);
+  if (!aircraft.ok()) return Prefixed(aircraft.status(), "aircraft: ");
+
+  ValidatedJob job;
+  job.aircraft.name = aircraft->name();
+  job.aircraft.document_json = doc.json;
+  job.aircraft.files = doc.files;
+  job.options_json = core::ToJson(options).dump();
+  const int headings = static_cast<int>(options.heading_to_go_deg.size());
+  job.tasks_planned = headings * (1 + 5 * options.grid_points);
+  for (int i = 0; i < headings; ++i) {
+    storage::NewTask nominal;
+    nominal.kind = storage::TaskKind::kNominal;
+    nominal.heading_index = i;
+    nominal.payload_json =
+        nlohmann::json{{"heading_index", i}, {"heading_to_go_deg", options.heading_to_go_deg[i]}}
+            .dump();
+    job.initial_tasks.push_back(std::move(nominal));
+  }
+  return job;
+}
+
+absl::StatusOr<core::ProblemOptions> CorePipeline::ParseOptions(const std::string& options_json) {
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(options_json, "options_json"));
+  return core::ProblemOptionsFromJson(j);
+}
+
+absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKind kind,
+                                                                const std::string& result_json) {
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(result_json, "result_json"));
+  storage::SolutionRecord out;
+  if (kind == storage::TaskKind::kNominal) {
+    GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
+    // SolveNominal returns a result only when the nominal converged.
+    out.converged = true;
+    out.termination = core::TerminationName(core::Termination::kConverged);
+    out.iterations = std::accumulate(nominal.statistics.newton_iterations.begin(),
+                                     nominal.statistics.newton_iterations.end(), 0);
+    out.residual_norm = 0.0;  // not reported by the continuation; see result_json
+    out.wall_s = nominal.statistics.wall_s;
+    CopyNodes(nominal.solution, &out);
+  } else {
+    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult result, core::NeighborResultFromJson(j));
+    out.converged = result.report.converged();
+    out.termination = core::TerminationName(result.report.termination);
+    out.iterations = result.report.iterations;
+    out.residual_norm = result.report.residual_norm;
+    out.wall_s = result.report.wall_s;
+    CopyNodes(result.solution, &out);
+  }
+  return out;
+}
+
+absl::StatusOr<PlannedNeighbors> CorePipeline::PlanNeighbors(const storage::TaskRecord& nominal_task,
+                                                             const std::string& nominal_json) {
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(nominal_json, "nominal result"));
+  GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
+  PlannedNeighbors plan;
+  for (const core::NeighborTask& t : core::PlanNeighborTasks(nominal)) {
+    storage::NewTask task;
+    task.kind = storage::TaskKind::kNeighbor;
+    task.heading_index = nominal_task.heading_index;
+    task.grid_index = t.grid_index;
+    task.perturbation = core::PerturbationName(t.perturbation);
+    task.payload_json = core::ToJson(t).dump();
+    plan.tasks.push_back(std::move(task));
+  }
+  nlohmann::json energies = nlohmann::json::array();
+  for (const core::GridPoint& p : nominal.grid) energies.push_back(p.energy_to_go_ft);
+  double heading_deg = 0.0;
+  if (auto payload = ParseJson(nominal_task.payload_json, "nominal payload"); payload.ok()) {
+    heading_deg = payload->value("heading_to_go_deg", 0.0);
+  }
+  plan.grid_json =
+      nlohmann::json{{"energy_to_go_ft", energies}, {"heading_to_go_deg", {heading_deg}}}.dump();
+  return plan;
+}
+
+absl::StatusOr<ReducedTable> CorePipeline::Reduce(const storage::JobInputs& inputs) {
+  core::AircraftDocument doc{inputs.aircraft.document_json, inputs.aircraft.files};
+  auto aircraft = core::Aircraft::FromDocument(doc);
+  if (!aircraft.ok()) return Prefixed(aircraft.status(), "stored aircraft: ");
+  GTGEN_ASSIGN_OR_RETURN(core::ProblemOptions options, ParseOptions(inputs.options_json));
+  if (inputs.nominal_result_json.empty() || inputs.nominal_result_json[0].empty()) {
+    return absl::FailedPreconditionError(absl::StrCat("job ", inputs.job_id, ": no nominal result"));
+  }
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json nj, ParseJson(inputs.nominal_result_json[0], "nominal result"));
+  GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(nj));
+  std::vector<core::NeighborResult> results;
+  results.reserve(inputs.neighbor_result_json.size());
+  for (size_t i = 0; i < inputs.neighbor_result_json.size(); ++i) {
+    GTGEN_ASSIGN_OR_RETURN(nlohmann::json rj,
+                           ParseJson(inputs.neighbor_result_json[i], "neighbor result"));
+    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult r, core::NeighborResultFromJson(rj));
+    results.push_back(std::move(r));
+  }
+  GTGEN_ASSIGN_OR_RETURN(core::GainTable table, core::Reduce(*aircraft, options, nominal, results));
+  ReducedTable out;
+  out.table_json = table.ToJson().dump();
+  const double heading_deg = options.heading_to_go_deg.empty() ? 0.0 : options.heading_to_go_deg[0];
+  for (const core::GridPoint& p : table.points()) {
+    storage::GainPointRecord g;
+    g.heading_index = 0;
+    g.grid_index = p.index;
+    g.heading_to_go_deg = heading_deg;
+    g.energy_ft = p.energy_ft;
+    g.energy_to_go_ft = p.energy_to_go_ft;
+    g.time_s = p.time_s;
+    g.h_ft = p.h_ft;
+    g.gamma_rad = p.gamma_rad;
+    g.cl = p.cl;
+    g.dcl_dh_per_ft = p.dcl_dh_per_ft;
+    g.dcl_dgamma_per_rad = p.dcl_dgamma_per_rad;
+    g.agreement_digits_h = p.agreement_digits_h;
+    g.agreement_digits_gamma = p.agreement_digits_gamma;
+    g.exact_dcl_dh_per_ft = p.exact_dcl_dh_per_ft;
+    g.exact_dcl_dgamma_per_rad = p.exact_dcl_dgamma_per_rad;
+    out.points.push_back(g);
+  }
+  return out;
+}
+
+absl::StatusOr<std::shared_ptr<const TableView>> CorePipeline::LoadTable(
+    const std::string& table_json) {
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(table_json, "stored table"));
+  GTGEN_ASSIGN_OR_RETURN(core::GainTable table, core::GainTable::FromJson(j));
+  return std::shared_ptr<const TableView>(std::make_shared<CoreTableView>(std::move(table)));
+}
+
+}  // namespace gtgen::server

@@ -1,0 +1,27 @@
+// JobPipeline on the numerical core (core/pipeline.h): the production planner
+// of the coordinator. Thread-safe: stateless; every call parses its inputs.
+#ifndef GTGEN_SERVER_CORE_PIPELINE_H_
+#define GTGEN_SERVER_CORE_PIPELINE_H_
+
+#include "server/pipeline.h"
+
+namespace gtgen::server {
+
+class CorePipeline : public JobPipeline {
+ public:
+  absl::StatusOr<ValidatedJob> Validate(const std::optional<std::string>& builtin_name,
+                                        const core::AircraftDocument* document,
+                                        const core::ProblemOptions& options) override;
+  absl::StatusOr<core::ProblemOptions> ParseOptions(const std::string& options_json) override;
+  absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind kind,
+                                                    const std::string& result_json) override;
+  absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
+                                                 const std::string& nominal_json) override;
+  absl::StatusOr<ReducedTable> Reduce(const storage::JobInputs& inputs) override;
+  absl::StatusOr<std::shared_ptr<const TableView>> LoadTable(
+      const std::string& table_json) override;
+};
+
+}  // namespace gtgen::server
+
+#endif  // GTGEN_SERVER_CORE_PIPELINE_H_

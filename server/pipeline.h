@@ -1,0 +1,78 @@
+// What the coordinator needs from the numerical core, behind one interface so
+// that the task state machine is tested with fabricated JSON payloads and the
+// production build plugs in the core (CorePipeline, core_pipeline.h). The
+// planner itself lives in the core (core/pipeline.h: PlanNeighborTasks,
+// Reduce): this interface only adapts its JSON documents to storage records.
+// Implementations must be thread-safe (the coordinator calls them from gRPC
+// handler threads).
+#ifndef GTGEN_SERVER_PIPELINE_H_
+#define GTGEN_SERVER_PIPELINE_H_
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/aircraft.h"
+#include "core/gain_table.h"
+#include "core/pipeline.h"
+#include "storage/store.h"
+
+namespace gtgen::server {
+
+// A submission after validation, ready to store.
+struct ValidatedJob {
+  storage::AircraftRecord aircraft;
+  std::string options_json;               // core::ToJson(ProblemOptions) of the normalized options
+  int tasks_planned = 0;                  // nominal(s) + 5 per grid point and heading
+  std::vector<storage::NewTask> initial_tasks;  // the nominal task(s)
+};
+
+struct PlannedNeighbors {
+  std::vector<storage::NewTask> tasks;
+  std::string grid_json;  // {"energy_to_go_ft": [...], "heading_to_go_deg": [...]}
+};
+
+struct ReducedTable {
+  std::string table_json;  // core::GainTable::ToJson().dump()
+  std::vector<storage::GainPointRecord> points;
+};
+
+// A parsed gain table. Thread-safe: immutable.
+class TableView {
+ public:
+  virtual ~TableView() = default;
+  // OUT_OF_RANGE with the valid range outside the table.
+  virtual absl::StatusOr<core::GainQuery> Query(double energy_to_go_ft,
+                                                double heading_to_go_deg) const = 0;
+  virtual std::string ToCsv() const = 0;
+};
+
+class JobPipeline {
+ public:
+  virtual ~JobPipeline() = default;
+  // Exactly one of builtin_name / document is set. INVALID_ARGUMENT naming the
+  // field (options) or the file and field (aircraft); NOT_FOUND for an unknown
+  // built-in aircraft.
+  virtual absl::StatusOr<ValidatedJob> Validate(const std::optional<std::string>& builtin_name,
+                                                const core::AircraftDocument* document,
+                                                const core::ProblemOptions& options) = 0;
+  virtual absl::StatusOr<core::ProblemOptions> ParseOptions(const std::string& options_json) = 0;
+  // The solutions-table row of a task result; INVALID_ARGUMENT if the JSON is
+  // not a result of that kind.
+  virtual absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind kind,
+                                                            const std::string& result_json) = 0;
+  // The neighbor tasks of a finished nominal (core::PlanNeighborTasks).
+  virtual absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
+                                                         const std::string& nominal_json) = 0;
+  // core::Reduce on the stored results; FAILED_PRECONDITION naming the grid
+  // point if a neighbor solve did not converge.
+  virtual absl::StatusOr<ReducedTable> Reduce(const storage::JobInputs& inputs) = 0;
+  virtual absl::StatusOr<std::shared_ptr<const TableView>> LoadTable(
+      const std::string& table_json) = 0;
+};
+
+}  // namespace gtgen::server
+
+#endif  // GTGEN_SERVER_PIPELINE_H_

@@ -1,0 +1,174 @@
+#include "server/service.h"
+
+#include <chrono>
+#include <cstdlib>
+#include <exception>
+#include <fstream>
+#include <iostream>
+#include <set>
+#include <vector>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+
+#include "absl/strings/str_cat.h"
+#include "proto/conversion.h"
+
+namespace gtgen::server {
+namespace {
+
+constexpr int kMaxMessageBytes = 256 << 20;
+
+// Runs `fn` (returning absl::StatusOr<Response>), copies the response and
+// turns a stray exception into INTERNAL (STYLE.md §5).
+template <typename Response, typename Fn>
+grpc::Status Handle(Response* out, Fn&& fn) {
+  try {
+    absl::StatusOr<Response> result = fn();
+    if (!result.ok()) return proto::ToGrpcStatus(result.status());
+    *out = std::move(*result);
+    return grpc::Status::OK;
+  } catch (const std::exception& e) {
+    return grpc::Status(grpc::StatusCode::INTERNAL, absl::StrCat("internal error: ", e.what()));
+  } catch (...) {
+    return grpc::Status(grpc::StatusCode::INTERNAL, "internal error");
+  }
+}
+
+}  // namespace
+
+grpc::Status GainTableServiceImpl::SubmitJob(grpc::ServerContext*, const v1::SubmitJobRequest* req,
+                                             v1::SubmitJobResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->SubmitJob(*req); });
+}
+
+grpc::Status GainTableServiceImpl::GetJob(grpc::ServerContext*, const v1::GetJobRequest* req,
+                                          v1::JobStatus* resp) {
+  return Handle(resp, [&] { return coordinator_->GetJob(req->job_id()); });
+}
+
+grpc::Status GainTableServiceImpl::WatchJob(grpc::ServerContext* ctx,
+                                            const v1::WatchJobRequest* req,
+                                            grpc::ServerWriter<v1::JobStatus>* writer) {
+  try {
+    return proto::ToGrpcStatus(coordinator_->WatchJob(
+        req->job_id(), [&](const v1::JobStatus& s) { return writer->Write(s); },
+        [&] { return ctx->IsCancelled(); }));
+  } catch (const std::exception& e) {
+    return grpc::Status(grpc::StatusCode::INTERNAL, absl::StrCat("internal error: ", e.what()));
+  }
+}
+
+grpc::Status GainTableServiceImpl::CancelJob(grpc::ServerContext*, const v1::CancelJobRequest* req,
+                                             v1::JobStatus* resp) {
+  return Handle(resp, [&] { return coordinator_->CancelJob(req->job_id()); });
+}
+
+grpc::Status GainTableServiceImpl::ListJobs(grpc::ServerContext*, const v1::ListJobsRequest* req,
+                                            v1::ListJobsResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->ListJobs(*req); });
+}
+
+grpc::Status GainTableServiceImpl::QueryGains(grpc::ServerContext*,
+                                              const v1::QueryGainsRequest* req,
+                                              v1::GainPoint* resp) {
+  return Handle(resp, [&] { return coordinator_->QueryGains(*req); });
+}
+
+grpc::Status GainTableServiceImpl::ExportTable(grpc::ServerContext*,
+                                               const v1::ExportTableRequest* req,
+                                               v1::ExportTableResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->ExportTable(*req); });
+}
+
+grpc::Status WorkerServiceImpl::RegisterWorker(grpc::ServerContext*,
+                                               const v1::RegisterWorkerRequest* req,
+                                               v1::RegisterWorkerResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->RegisterWorker(*req); });
+}
+
+grpc::Status WorkerServiceImpl::LeaseTask(grpc::ServerContext* ctx,
+                                          const v1::LeaseTaskRequest* req,
+                                          v1::LeaseTaskResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->LeaseTask(*req, [ctx] { return ctx->IsCancelled(); }); });
+}
+
+grpc::Status WorkerServiceImpl::Heartbeat(grpc::ServerContext*, const v1::HeartbeatRequest* req,
+                                          v1::HeartbeatResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->Heartbeat(*req); });
+}
+
+grpc::Status WorkerServiceImpl::CompleteTask(grpc::ServerContext*,
+                                             const v1::CompleteTaskRequest* req,
+                                             v1::CompleteTaskResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->CompleteTask(*req); });
+}
+
+grpc::Status WorkerServiceImpl::FailTask(grpc::ServerContext*, const v1::FailTaskRequest* req,
+                                         v1::FailTaskResponse* resp) {
+  return Handle(resp, [&] { return coordinator_->FailTask(*req); });
+}
+
+absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
+    const ServerConfig& config, std::unique_ptr<JobPipeline> pipeline) {
+  std::unique_ptr<CoordinatorServer> s(new CoordinatorServer());
+  const size_t colon = config.listen.rfind(':');
+  if (colon == std::string::npos || colon + 1 >= config.listen.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("listen='", config.listen, "': expected HOST:PORT"));
+  }
+  s->host_ = config.listen.substr(0, colon);
+  auto store = storage::Store::Open(config.db_path);
+  if (!store.ok()) {
+    return absl::Status(store.status().code(), absl::StrCat("db '", config.db_path, "': ",
+                                                            std::string(store.status().message())));
+  }
+  s->store_ = std::move(*store);
+  s->pipeline_ = std::move(pipeline);
+  s->coordinator_ = std::make_unique<Coordinator>(s->store_.get(), s->pipeline_.get(), config.coordinator);
+  if (absl::Status r = s->coordinator_->Recover(); !r.ok()) return r;
+  s->client_service_ = std::make_unique<GainTableServiceImpl>(s->coordinator_.get());
+  s->worker_service_ = std::make_unique<WorkerServiceImpl>(s->coordinator_.get());
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(config.listen, grpc::InsecureServerCredentials(), &s->port_);
+  builder.SetMaxReceiveMessageSize(kMaxMessageBytes);
+  builder.SetMaxSendMessageSize(kMaxMessageBytes);
+  builder.RegisterService(s->client_service_.get());
+  builder.RegisterService(s->worker_service_.get());
+  s->server_ = builder.BuildAndStart();
+  if (!s->server_ || s->port_ == 0) {
+    return absl::UnavailableError(absl::StrCat("listen='", config.listen, "': cannot bind"));
+  }
+  if (auto* health = s->server_->GetHealthCheckService()) {
+    health->SetServingStatus(true);
+    health->SetServingStatus("gtgen.v1.GainTableService", true);
+    health->SetServingStatus("gtgen.v1.WorkerService", true);
+  }
+  s->coordinator_->Start();
+  return s;
+}
+
+CoordinatorServer::~CoordinatorServer() { Shutdown(); }
+
+std::string CoordinatorServer::address() const {
+  return absl::StrCat(host_.empty() || host_ == "0.0.0.0" || host_ == "[::]" ? "127.0.0.1" : host_,
+                      ":", port_);
+}
+
+void CoordinatorServer::Shutdown() {
+  if (shut_down_) return;
+  shut_down_ = true;
+  if (server_) {
+    if (auto* health = server_->GetHealthCheckService()) health->SetServingStatus(false);
+  }
+  if (coordinator_) coordinator_->Stop();
+  if (server_) {
+    server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    server_->Wait();
+  }
+}
+
+}  // namespace gtgen::server

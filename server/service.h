@@ -1,0 +1,104 @@
+// The coordinator process: gRPC services (thin wrappers over Coordinator),
+// the standard health service and server reflection, and the runner used by
+// gtgen-coordinator and by the integration tests.
+#ifndef GTGEN_SERVER_SERVICE_H_
+#define GTGEN_SERVER_SERVICE_H_
+
+#include <memory>
+#include <string>
+
+#include <grpcpp/grpcpp.h>
+
+#include "absl/status/statusor.h"
+#include "proto/gtgen.grpc.pb.h"
+#include "server/coordinator.h"
+#include "server/pipeline.h"
+#include "storage/store.h"
+
+namespace gtgen::server {
+
+// Client-facing service. `coordinator` must outlive it.
+class GainTableServiceImpl final : public v1::GainTableService::Service {
+ public:
+  explicit GainTableServiceImpl(Coordinator* coordinator) : coordinator_(coordinator) {}
+  grpc::Status SubmitJob(grpc::ServerContext*, const v1::SubmitJobRequest*,
+                         v1::SubmitJobResponse*) override;
+  grpc::Status GetJob(grpc::ServerContext*, const v1::GetJobRequest*, v1::JobStatus*) override;
+  grpc::Status WatchJob(grpc::ServerContext*, const v1::WatchJobRequest*,
+                        grpc::ServerWriter<v1::JobStatus>*) override;
+  grpc::Status CancelJob(grpc::ServerContext*, const v1::CancelJobRequest*,
+                         v1::JobStatus*) override;
+  grpc::Status ListJobs(grpc::ServerContext*, const v1::ListJobsRequest*,
+                        v1::ListJobsResponse*) override;
+  grpc::Status QueryGains(grpc::ServerContext*, const v1::QueryGainsRequest*,
+                          v1::GainPoint*) override;
+  grpc::Status ExportTable(grpc::ServerContext*, const v1::ExportTableRequest*,
+                           v1::ExportTableResponse*) override;
+
+ private:
+  Coordinator* coordinator_;
+};
+
+// Worker-facing service. `coordinator` must outlive it.
+class WorkerServiceImpl final : public v1::WorkerService::Service {
+ public:
+  explicit WorkerServiceImpl(Coordinator* coordinator) : coordinator_(coordinator) {}
+  grpc::Status RegisterWorker(grpc::ServerContext*, const v1::RegisterWorkerRequest*,
+                              v1::RegisterWorkerResponse*) override;
+  grpc::Status LeaseTask(grpc::ServerContext*, const v1::LeaseTaskRequest*,
+                         v1::LeaseTaskResponse*) override;
+  grpc::Status Heartbeat(grpc::ServerContext*, const v1::HeartbeatRequest*,
+                         v1::HeartbeatResponse*) override;
+  grpc::Status CompleteTask(grpc::ServerContext*, const v1::CompleteTaskRequest*,
+                            v1::CompleteTaskResponse*) override;
+  grpc::Status FailTask(grpc::ServerContext*, const v1::FailTaskRequest*,
+                        v1::FailTaskResponse*) override;
+
+ private:
+  Coordinator* coordinator_;
+};
+
+struct ServerConfig {
+  std::string db_path;                     // SQLite file (":memory:" for tests)
+  std::string listen = "127.0.0.1:50051";  // HOST:PORT; port 0 = chosen by the OS
+  CoordinatorOptions coordinator;
+};
+
+// A running coordinator: store, coordinator, gRPC server. Thread-safe.
+class CoordinatorServer {
+ public:
+  // Opens the store, recovers the previous run's state, binds and serves.
+  // UNAVAILABLE if the address cannot be bound.
+  static absl::StatusOr<std::unique_ptr<CoordinatorServer>> Start(
+      const ServerConfig& config, std::unique_ptr<JobPipeline> pipeline);
+  ~CoordinatorServer();
+
+  int port() const { return port_; }
+  // "127.0.0.1:PORT" with the bound port.
+  std::string address() const;
+  Coordinator* coordinator() { return coordinator_.get(); }
+  storage::Store* store() { return store_.get(); }
+  // Stops serving: wakes long-polls and watches, waits for handlers (bounded).
+  void Shutdown();
+
+ private:
+  CoordinatorServer() = default;
+  std::string host_;
+  int port_ = 0;
+  std::unique_ptr<storage::Store> store_;
+  std::unique_ptr<JobPipeline> pipeline_;
+  std::unique_ptr<Coordinator> coordinator_;
+  std::unique_ptr<GainTableServiceImpl> client_service_;
+  std::unique_ptr<WorkerServiceImpl> worker_service_;
+  std::unique_ptr<grpc::Server> server_;
+  bool shut_down_ = false;
+};
+
+// gtgen-coordinator --db FILE [--listen HOST:PORT] [--port-file FILE]
+//   [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N]
+// Serves until SIGINT/SIGTERM. Returns the process exit code.
+int CoordinatorMain(int argc, char** argv);
+
+}  // namespace gtgen::server
+
+#endif  // GTGEN_SERVER_SERVICE_H_

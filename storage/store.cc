@@ -1,0 +1,935 @@
+#include "storage/store.h"
+
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "storage/sqlite.h"
+
+namespace gtgen::storage {
+namespace {
+
+// Each entry migrates from user_version i to i + 1; never edit a released
+// entry, append a new one.
+const char* const kMigrations[] = {
+    // 0 -> 1: the first schema.
+    R"sql(
+CREATE TABLE aircraft (
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL,
+  document_json TEXT NOT NULL,          -- aircraft.json as submitted
+  files_json TEXT NOT NULL,             -- {"cd0.csv": "<text>", ...}
+  created_unix_ms INTEGER NOT NULL
+);
+CREATE INDEX aircraft_by_name ON aircraft(name);
+
+CREATE TABLE jobs (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  aircraft_id INTEGER NOT NULL REFERENCES aircraft(id),
+  options_json TEXT NOT NULL,           -- core::ToJson(ProblemOptions)
+  state TEXT NOT NULL CHECK (state IN ('QUEUED','RUNNING','DONE','FAILED','CANCELLED')),
+  reason TEXT NOT NULL DEFAULT '',
+  tasks_planned INTEGER NOT NULL,
+  grid_json TEXT NOT NULL DEFAULT '',   -- {"energy_to_go_ft": [...], "heading_to_go_deg": [...]}
+  created_unix_ms INTEGER NOT NULL,
+  started_unix_ms INTEGER NOT NULL DEFAULT 0,
+  finished_unix_ms INTEGER NOT NULL DEFAULT 0,
+  updated_unix_ms INTEGER NOT NULL
+);
+
+CREATE TABLE workers (
+  id TEXT PRIMARY KEY,
+  hostname TEXT NOT NULL,
+  pid INTEGER NOT NULL,
+  threads INTEGER NOT NULL,
+  registered_unix_ms INTEGER NOT NULL,
+  last_seen_unix_ms INTEGER NOT NULL
+);
+
+CREATE TABLE tasks (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  kind TEXT NOT NULL CHECK (kind IN ('nominal','neighbor')),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,          -- -1 for the nominal
+  perturbation TEXT NOT NULL,           -- '' for the nominal
+  payload_json TEXT NOT NULL,
+  state TEXT NOT NULL CHECK (state IN ('QUEUED','LEASED','DONE','FAILED','CANCELLED')),
+  attempts INTEGER NOT NULL DEFAULT 0,
+  lease_owner TEXT NOT NULL DEFAULT '',
+  lease_deadline_unix_ms INTEGER NOT NULL DEFAULT 0,
+  error TEXT NOT NULL DEFAULT '',
+  created_unix_ms INTEGER NOT NULL,
+  updated_unix_ms INTEGER NOT NULL,
+  UNIQUE (job_id, kind, heading_index, grid_index, perturbation)
+);
+CREATE INDEX tasks_by_state ON tasks(state, job_id, id);
+CREATE INDEX tasks_by_job ON tasks(job_id, state);
+
+CREATE TABLE solutions (
+  task_id INTEGER PRIMARY KEY REFERENCES tasks(id),
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  worker_id TEXT NOT NULL,
+  converged INTEGER NOT NULL,
+  termination TEXT NOT NULL,
+  iterations INTEGER NOT NULL,
+  residual_norm REAL NOT NULL,
+  wall_s REAL NOT NULL,
+  node_times_s_json TEXT NOT NULL,      -- [t_0, ..., t_N] s
+  nodes_json TEXT NOT NULL,             -- [[E ft, h ft, gamma rad, lambda_E, lambda_h, lambda_gamma], ...]
+  result_json TEXT NOT NULL,            -- the core's NominalResult / NeighborResult document
+  created_unix_ms INTEGER NOT NULL
+);
+CREATE INDEX solutions_by_job ON solutions(job_id);
+
+CREATE TABLE gain_points (
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,
+  heading_to_go_deg REAL NOT NULL,
+  energy_ft REAL NOT NULL,
+  energy_to_go_ft REAL NOT NULL,
+  time_s REAL NOT NULL,
+  h_ft REAL NOT NULL,
+  gamma_rad REAL NOT NULL,
+  cl REAL NOT NULL,
+  dcl_dh_per_ft REAL NOT NULL,
+  dcl_dgamma_per_rad REAL NOT NULL,
+  agreement_digits_h REAL NOT NULL,
+  agreement_digits_gamma REAL NOT NULL,
+  exact_dcl_dh_per_ft REAL NOT NULL,
+  exact_dcl_dgamma_per_rad REAL NOT NULL,
+  PRIMARY KEY (job_id, heading_index, grid_index)
+);
+
+CREATE TABLE spline_tables (
+  job_id INTEGER PRIMARY KEY REFERENCES jobs(id),
+  table_json TEXT NOT NULL,             -- core::GainTable::ToJson()
+  created_unix_ms INTEGER NOT NULL
+);
+)sql",
+};
+constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
+static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
+
+#define GTGEN_RETURN_IF_ERROR(expr)          \
+  do {                                       \
+    if (absl::Status s_ = (expr); !s_.ok()) return s_; \
+  } while (0)
+
+#define GTGEN_ASSIGN_OR_RETURN(lhs, expr)    \
+  auto GTGEN_CONCAT_(sor_, __LINE__) = (expr);                      \
+  if (!GTGEN_CONCAT_(sor_, __LINE__).ok()) return GTGEN_CONCAT_(sor_, __LINE__).status(); \
+  lhs = std::move(*GTGEN_CONCAT_(sor_, __LINE__))
+#define GTGEN_CONCAT_(a, b) GTGEN_CONCAT_IMPL_(a, b)
+#define GTGEN_CONCAT_IMPL_(a, b) a##b
+
+JobState ParseJobState(const std::string& s) {
+  if (s == "RUNNING") return JobState::kRunning;
+  if (s == "DONE") return JobState::kDone;
+  if (s == "FAILED") return JobState::kFailed;
+  if (s == "CANCELLED") return JobState::kCancelled;
+  return JobState::kQueued;
+}
+
+TaskState ParseTaskState(const std::string& s) {
+  if (s == "LEASED") return TaskState::kLeased;
+  if (s == "DONE") return TaskState::kDone;
+  if (s == "FAILED") return TaskState::kFailed;
+  if (s == "CANCELLED") return TaskState::kCancelled;
+  return TaskState::kQueued;
+}
+
+std::string DescribeTask(const TaskRecord& t) {
+  if (t.kind == TaskKind::kNominal) {
+    return absl::StrCat("task ", t.id, " (nominal, heading index ", t.heading_index, ")");
+  }
+  return absl::StrCat("task ", t.id, " (grid point ", t.grid_index, ", ", t.perturbation, ")");
+}
+
+constexpr const char* kTaskColumns =
+    "id, job_id, kind, heading_index, grid_index, perturbation, payload_json, state, attempts, "
+    "lease_owner, lease_deadline_unix_ms, error";
+
+TaskRecord ReadTask(const Statement& st) {
+  TaskRecord t;
+  t.id = st.ColumnInt(0);
+  t.job_id = st.ColumnInt(1);
+  t.kind = st.ColumnText(2) == "neighbor" ? TaskKind::kNeighbor : TaskKind::kNominal;
+  t.heading_index = static_cast<int>(st.ColumnInt(3));
+  t.grid_index = static_cast<int>(st.ColumnInt(4));
+  t.perturbation = st.ColumnText(5);
+  t.payload_json = st.ColumnText(6);
+  t.state = ParseTaskState(st.ColumnText(7));
+  t.attempts = static_cast<int>(st.ColumnInt(8));
+  t.lease_owner = st.ColumnText(9);
+  t.lease_deadline_unix_ms = st.ColumnInt(10);
+  t.error = st.ColumnText(11);
+  return t;
+}
+
+absl::Status InsertTask(Database* db, int64_t job_id, const NewTask& task, int64_t now_ms) {
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db->Prepare("INSERT INTO tasks (job_id, kind, heading_index, grid_index, "
+                                     "perturbation, payload_json, state, created_unix_ms, "
+                                     "updated_unix_ms) VALUES (?, ?, ?, ?, ?, ?, 'QUEUED', ?, ?)"));
+  st.Bind(1, job_id)
+      .Bind(2, TaskKindName(task.kind))
+      .Bind(3, task.heading_index)
+      .Bind(4, task.grid_index)
+      .Bind(5, task.perturbation)
+      .Bind(6, task.payload_json)
+      .Bind(7, now_ms)
+      .Bind(8, now_ms);
+  return st.Run();
+}
+
+}  // namespace
+
+const char* JobStateName(JobState s) {
+  switch (s) {
+    case JobState::kQueued: return "QUEUED";
+    case JobState::kRunning: return "RUNNING";
+    case JobState::kDone: return "DONE";
+    case JobState::kFailed: return "FAILED";
+    case JobState::kCancelled: return "CANCELLED";
+  }
+  return "QUEUED";
+}
+
+const char* TaskStateName(TaskState s) {
+  switch (s) {
+    case TaskState::kQueued: return "QUEUED";
+    case TaskState::kLeased: return "LEASED";
+    case TaskState::kDone: return "DONE";
+    case TaskState::kFailed: return "FAILED";
+    case TaskState::kCancelled: return "CANCELLED";
+  }
+  return "QUEUED";
+}
+
+const char* TaskKindName(TaskKind k) { return k == TaskKind::kNeighbor ? "neighbor" : "nominal"; }
+
+bool IsTerminal(JobState s) {
+  return s == JobState::kDone || s == JobState::kFailed || s == JobState::kCancelled;
+}
+
+Store::Store(std::unique_ptr<Database> db) : db_(std::move(db)) {}
+Store::~Store() = default;
+
+absl::StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path) {
+  GTGEN_ASSIGN_OR_RETURN(std::unique_ptr<Database> db, Database::Open(path));
+  if (path != ":memory:" && !path.empty()) {
+    GTGEN_ASSIGN_OR_RETURN(Statement st, db->Prepare("PRAGMA journal_mode=WAL"));
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  GTGEN_RETURN_IF_ERROR(db->Exec("PRAGMA foreign_keys=ON"));
+  GTGEN_RETURN_IF_ERROR(db->Exec("PRAGMA synchronous=NORMAL"));
+  std::unique_ptr<Store> store(new Store(std::move(db)));
+  GTGEN_RETURN_IF_ERROR(store->Migrate());
+  return store;
+}
+
+absl::Status Store::Migrate() {
+  std::lock_guard<std::mutex> lock(mu_);
+  while (true) {
+    Transaction txn(db_.get());
+    GTGEN_RETURN_IF_ERROR(txn.status());
+    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    const int version = row ? static_cast<int>(st.ColumnInt(0)) : 0;
+    if (version > kSchemaVersion) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("database schema version ", version, " is newer than this program's ",
+                       kSchemaVersion, ": use a newer gtgen-coordinator"));
+    }
+    if (version == kSchemaVersion) return absl::OkStatus();
+    GTGEN_RETURN_IF_ERROR(db_->Exec(kMigrations[version]));
+    GTGEN_RETURN_IF_ERROR(db_->Exec(absl::StrCat("PRAGMA user_version = ", version + 1)));
+    GTGEN_RETURN_IF_ERROR(txn.Commit());
+  }
+}
+
+absl::StatusOr<int> Store::SchemaVersion() {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  return row ? static_cast<int>(st.ColumnInt(0)) : 0;
+}
+
+void Store::SetFaultInjector(std::function<absl::Status(std::string_view sql)> injector) {
+  std::lock_guard<std::mutex> lock(mu_);
+  db_->SetFaultInjector(std::move(injector));
+}
+
+absl::StatusOr<int64_t> Store::CreateJob(const AircraftRecord& aircraft,
+                                         std::string_view options_json, int tasks_planned,
+                                         const std::vector<NewTask>& tasks, int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  nlohmann::json files = nlohmann::json::object();
+  for (const auto& [name, text] : aircraft.files) files[name] = text;
+  const std::string files_json = files.dump();
+
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  int64_t aircraft_id = 0;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("SELECT id FROM aircraft WHERE name = ? AND "
+                                        "document_json = ? AND files_json = ?"));
+    st.Bind(1, aircraft.name).Bind(2, aircraft.document_json).Bind(3, files_json);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row) aircraft_id = st.ColumnInt(0);
+  }
+  if (aircraft_id == 0) {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("INSERT INTO aircraft (name, document_json, files_json, "
+                                        "created_unix_ms) VALUES (?, ?, ?, ?)"));
+    st.Bind(1, aircraft.name).Bind(2, aircraft.document_json).Bind(3, files_json).Bind(4, now_ms);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+    aircraft_id = db_->LastInsertRowId();
+  }
+  int64_t job_id = 0;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("INSERT INTO jobs (aircraft_id, options_json, state, "
+                                        "tasks_planned, created_unix_ms, updated_unix_ms) "
+                                        "VALUES (?, ?, 'QUEUED', ?, ?, ?)"));
+    st.Bind(1, aircraft_id).Bind(2, options_json).Bind(3, tasks_planned).Bind(4, now_ms).Bind(5, now_ms);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+    job_id = db_->LastInsertRowId();
+  }
+  for (const NewTask& task : tasks) GTGEN_RETURN_IF_ERROR(InsertTask(db_.get(), job_id, task, now_ms));
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return job_id;
+}
+
+absl::StatusOr<JobRecord> Store::GetJobLocked(int64_t job_id) {
+  JobRecord job;
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT j.id, a.name, j.options_json, j.state, j.reason, j.tasks_planned, "
+                     "j.created_unix_ms, j.started_unix_ms, j.finished_unix_ms, "
+                     "j.updated_unix_ms, j.grid_json FROM jobs j JOIN aircraft a ON "
+                     "a.id = j.aircraft_id WHERE j.id = ?"));
+    st.Bind(1, job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
+    job.id = st.ColumnInt(0);
+    job.aircraft_name = st.ColumnText(1);
+    job.options_json = st.ColumnText(2);
+    job.state = ParseJobState(st.ColumnText(3));
+    job.reason = st.ColumnText(4);
+    job.tasks_total = static_cast<int>(st.ColumnInt(5));
+    job.created_unix_ms = st.ColumnInt(6);
+    job.started_unix_ms = st.ColumnInt(7);
+    job.finished_unix_ms = st.ColumnInt(8);
+    job.updated_unix_ms = st.ColumnInt(9);
+    job.grid_json = st.ColumnText(10);
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT COUNT(*), TOTAL(state = 'DONE'), TOTAL(state = 'FAILED'), "
+                     "TOTAL(state = 'LEASED'), TOTAL(state = 'QUEUED') FROM tasks "
+                     "WHERE job_id = ? AND state != 'CANCELLED'"));
+    st.Bind(1, job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row) {
+      // Cancelled tasks still count toward the total (they were planned).
+      job.tasks_done = static_cast<int>(st.ColumnInt(1));
+      job.tasks_failed = static_cast<int>(st.ColumnInt(2));
+      job.tasks_running = static_cast<int>(st.ColumnInt(3));
+      job.tasks_queued = static_cast<int>(st.ColumnInt(4));
+    }
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("SELECT TOTAL(converged = 0), TOTAL(wall_s) FROM "
+                                        "solutions WHERE job_id = ?"));
+    st.Bind(1, job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row) {
+      job.tasks_failed += static_cast<int>(st.ColumnInt(0));
+      job.solve_wall_s = st.ColumnDouble(1);
+    }
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT s.worker_id, COALESCE(w.hostname, ''), COUNT(*) FROM solutions s "
+                     "LEFT JOIN workers w ON w.id = s.worker_id WHERE s.job_id = ? "
+                     "GROUP BY s.worker_id ORDER BY s.worker_id"));
+    st.Bind(1, job_id);
+    while (true) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      job.workers.push_back(
+          {st.ColumnText(0), st.ColumnText(1), static_cast<int>(st.ColumnInt(2))});
+    }
+  }
+  return job;
+}
+
+absl::StatusOr<JobRecord> Store::GetJob(int64_t job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return GetJobLocked(job_id);
+}
+
+absl::StatusOr<std::vector<JobRecord>> Store::ListJobs(int limit) {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<int64_t> ids;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT id FROM jobs ORDER BY id DESC LIMIT ?"));
+    st.Bind(1, limit > 0 ? limit : 100);
+    while (true) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      ids.push_back(st.ColumnInt(0));
+    }
+  }
+  std::vector<JobRecord> jobs;
+  for (int64_t id : ids) {
+    GTGEN_ASSIGN_OR_RETURN(JobRecord job, GetJobLocked(id));
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+absl::StatusOr<JobState> Store::JobStateLocked(int64_t job_id) {
+  GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT state FROM jobs WHERE id = ?"));
+  st.Bind(1, job_id);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
+  return ParseJobState(st.ColumnText(0));
+}
+
+absl::Status Store::CancelOpenTasksLocked(int64_t job_id, int64_t now_ms) {
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("UPDATE tasks SET state = 'CANCELLED', lease_owner = '', "
+                                      "lease_deadline_unix_ms = 0, updated_unix_ms = ? "
+                                      "WHERE job_id = ? AND state IN ('QUEUED', 'LEASED')"));
+  st.Bind(1, now_ms).Bind(2, job_id);
+  return st.Run();
+}
+
+absl::Status Store::FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms) {
+  GTGEN_ASSIGN_OR_RETURN(JobState state, JobStateLocked(job_id));
+  if (IsTerminal(state)) return absl::OkStatus();
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("UPDATE jobs SET state = 'FAILED', reason = ?, "
+                                      "finished_unix_ms = ?, updated_unix_ms = ? WHERE id = ?"));
+  st.Bind(1, reason).Bind(2, now_ms).Bind(3, now_ms).Bind(4, job_id);
+  GTGEN_RETURN_IF_ERROR(st.Run());
+  return CancelOpenTasksLocked(job_id, now_ms);
+}
+
+absl::Status Store::FailJob(int64_t job_id, std::string_view reason, int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  GTGEN_RETURN_IF_ERROR(FailJobLocked(job_id, reason, now_ms));
+  return txn.Commit();
+}
+
+absl::StatusOr<JobRecord> Store::CancelJob(int64_t job_id, int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  GTGEN_ASSIGN_OR_RETURN(JobState state, JobStateLocked(job_id));
+  if (state == JobState::kDone || state == JobState::kFailed) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("job ", job_id, " is ", JobStateName(state), ": nothing to cancel"));
+  }
+  if (state != JobState::kCancelled) {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE jobs SET state = 'CANCELLED', reason = "
+                                        "'cancelled by request', finished_unix_ms = ?, "
+                                        "updated_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, now_ms).Bind(2, now_ms).Bind(3, job_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+    GTGEN_RETURN_IF_ERROR(CancelOpenTasksLocked(job_id, now_ms));
+  }
+  GTGEN_ASSIGN_OR_RETURN(JobRecord job, GetJobLocked(job_id));
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return job;
+}
+
+absl::StatusOr<std::string> Store::RegisterWorker(std::string_view hostname, int pid, int threads,
+                                                  int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  int64_t next = 1;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT COALESCE(MAX(rowid), 0) + 1 FROM workers"));
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row) next = st.ColumnInt(0);
+  }
+  const std::string id = absl::StrCat("worker-", next);
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("INSERT INTO workers (id, hostname, pid, threads, "
+                                      "registered_unix_ms, last_seen_unix_ms) VALUES (?, ?, ?, ?, ?, ?)"));
+  st.Bind(1, id).Bind(2, hostname).Bind(3, pid).Bind(4, threads).Bind(5, now_ms).Bind(6, now_ms);
+  GTGEN_RETURN_IF_ERROR(st.Run());
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return id;
+}
+
+absl::StatusOr<bool> Store::WorkerExists(std::string_view worker_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT 1 FROM workers WHERE id = ?"));
+  st.Bind(1, worker_id);
+  return st.Step();
+}
+
+absl::StatusOr<std::optional<TaskRecord>> Store::LeaseTask(std::string_view worker_id,
+                                                           int64_t now_ms, int64_t lease_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  int64_t task_id = 0, job_id = 0;
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT t.id, t.job_id FROM tasks t JOIN jobs j ON j.id = t.job_id "
+                     "WHERE t.state = 'QUEUED' AND j.state IN ('QUEUED', 'RUNNING') "
+                     "ORDER BY t.job_id, t.id LIMIT 1"));
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return std::optional<TaskRecord>();
+    task_id = st.ColumnInt(0);
+    job_id = st.ColumnInt(1);
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
+                                        "lease_owner = ?, lease_deadline_unix_ms = ?, "
+                                        "updated_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, worker_id).Bind(2, now_ms + lease_ms).Bind(3, now_ms).Bind(4, task_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE jobs SET state = 'RUNNING', started_unix_ms = ?, "
+                                        "updated_unix_ms = ? WHERE id = ? AND state = 'QUEUED'"));
+    st.Bind(1, now_ms).Bind(2, now_ms).Bind(3, job_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, now_ms).Bind(2, worker_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return std::optional<TaskRecord>(std::move(task));
+}
+
+absl::StatusOr<std::vector<int64_t>> Store::RenewLeases(std::string_view worker_id,
+                                                        const std::vector<int64_t>& task_ids,
+                                                        int64_t now_ms, int64_t lease_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  std::vector<int64_t> lost;
+  for (int64_t id : task_ids) {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE tasks SET lease_deadline_unix_ms = ?, "
+                                        "updated_unix_ms = ? WHERE id = ? AND state = 'LEASED' "
+                                        "AND lease_owner = ?"));
+    st.Bind(1, now_ms + lease_ms).Bind(2, now_ms).Bind(3, id).Bind(4, worker_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+    if (db_->Changes() == 0) lost.push_back(id);
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, now_ms).Bind(2, worker_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return lost;
+}
+
+absl::StatusOr<TaskRecord> Store::GetTaskLocked(int64_t task_id) {
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare(absl::StrCat("SELECT ", kTaskColumns, " FROM tasks WHERE id = ?")));
+  st.Bind(1, task_id);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return absl::NotFoundError(absl::StrCat("task ", task_id, " not found"));
+  return ReadTask(st);
+}
+
+absl::StatusOr<TaskRecord> Store::GetTask(int64_t task_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return GetTaskLocked(task_id);
+}
+
+absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, int64_t task_id,
+                                                   const SolutionRecord& solution,
+                                                   const CompletionEffects& effects,
+                                                   int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
+  CompleteResult result;
+  if (task.state == TaskState::kDone) {
+    result.outcome = CompleteOutcome::kDuplicate;
+    return result;  // rolls back: nothing changed
+  }
+  GTGEN_ASSIGN_OR_RETURN(JobState job_state, JobStateLocked(task.job_id));
+  if (job_state != JobState::kRunning) {
+    return absl::FailedPreconditionError(absl::StrCat("job ", task.job_id, " is ",
+                                                      JobStateName(job_state), ": result of ",
+                                                      DescribeTask(task), " discarded"));
+  }
+  if (task.state != TaskState::kLeased || task.lease_owner != worker_id) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        DescribeTask(task), " is not leased to ", std::string(worker_id), " (state ", TaskStateName(task.state),
+        task.lease_owner.empty() ? "" : ", leased to " + task.lease_owner, "): lease lost"));
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE tasks SET state = 'DONE', lease_deadline_unix_ms = 0, "
+                                        "updated_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, now_ms).Bind(2, task_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  {
+    nlohmann::json nodes = nlohmann::json::array();
+    for (const auto& node : solution.nodes) nodes.push_back(node);
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("INSERT INTO solutions (task_id, job_id, worker_id, converged, termination, "
+                     "iterations, residual_norm, wall_s, node_times_s_json, nodes_json, "
+                     "result_json, created_unix_ms) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+    st.Bind(1, task_id)
+        .Bind(2, task.job_id)
+        .Bind(3, worker_id)
+        .Bind(4, solution.converged ? 1 : 0)
+        .Bind(5, solution.termination)
+        .Bind(6, solution.iterations)
+        .Bind(7, solution.residual_norm)
+        .Bind(8, solution.wall_s)
+        .Bind(9, nlohmann::json(solution.node_times_s).dump())
+        .Bind(10, nodes.dump())
+        .Bind(11, solution.result_json)
+        .Bind(12, now_ms);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  for (const NewTask& t : effects.new_tasks) {
+    GTGEN_RETURN_IF_ERROR(InsertTask(db_.get(), task.job_id, t, now_ms));
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("UPDATE jobs SET updated_unix_ms = ?, grid_json = CASE WHEN ? = '' THEN "
+                     "grid_json ELSE ? END, tasks_planned = CASE WHEN ? THEN (SELECT COUNT(*) "
+                     "FROM tasks WHERE job_id = ?) ELSE tasks_planned END WHERE id = ?"));
+    st.Bind(1, now_ms)
+        .Bind(2, effects.grid_json)
+        .Bind(3, effects.grid_json)
+        .Bind(4, effects.new_tasks.empty() ? 0 : 1)
+        .Bind(5, task.job_id)
+        .Bind(6, task.job_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("SELECT COUNT(*) FROM tasks WHERE job_id = ? AND state != 'DONE'"));
+    st.Bind(1, task.job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;
+  }
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return result;
+}
+
+absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id,
+                                     std::string_view message, bool permanent, int max_attempts,
+                                     int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
+  GTGEN_ASSIGN_OR_RETURN(JobState job_state, JobStateLocked(task.job_id));
+  if (job_state != JobState::kRunning) {
+    return absl::FailedPreconditionError(absl::StrCat("job ", task.job_id, " is ",
+                                                      JobStateName(job_state), ": failure of ",
+                                                      DescribeTask(task), " ignored"));
+  }
+  if (task.state != TaskState::kLeased || task.lease_owner != worker_id) {
+    return absl::FailedPreconditionError(absl::StrCat(DescribeTask(task), " is not leased to ",
+                                                      std::string(worker_id), " (state ",
+                                                      TaskStateName(task.state), "): lease lost"));
+  }
+  const bool requeue = !permanent && task.attempts < max_attempts;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE tasks SET state = ?, lease_owner = '', "
+                                        "lease_deadline_unix_ms = 0, error = ?, updated_unix_ms = ? "
+                                        "WHERE id = ?"));
+    st.Bind(1, requeue ? "QUEUED" : "FAILED").Bind(2, message).Bind(3, now_ms).Bind(4, task_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  if (!requeue) {
+    GTGEN_RETURN_IF_ERROR(FailJobLocked(
+        task.job_id,
+        absl::StrCat(DescribeTask(task), " failed on ", std::string(worker_id), " (attempt ", task.attempts,
+                     " of ", max_attempts, permanent ? ", permanent" : "", "): ", std::string(message)),
+        now_ms));
+  }
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return requeue;
+}
+
+absl::StatusOr<std::vector<ExpiredLease>> Store::ExpireLeases(int64_t now_ms, int max_attempts) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  std::vector<TaskRecord> expired;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare(absl::StrCat("SELECT ", kTaskColumns,
+                                                     " FROM tasks WHERE state = 'LEASED' AND "
+                                                     "lease_deadline_unix_ms < ? ORDER BY id")));
+    st.Bind(1, now_ms);
+    while (true) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      expired.push_back(ReadTask(st));
+    }
+  }
+  std::vector<ExpiredLease> out;
+  for (const TaskRecord& task : expired) {
+    const bool requeue = task.attempts < max_attempts;
+    const std::string message =
+        absl::StrCat("lease of ", task.lease_owner, " expired (attempt ", task.attempts, " of ",
+                     max_attempts, ")");
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE tasks SET state = ?, lease_owner = '', "
+                                        "lease_deadline_unix_ms = 0, error = ?, updated_unix_ms = ? "
+                                        "WHERE id = ?"));
+    st.Bind(1, requeue ? "QUEUED" : "FAILED").Bind(2, message).Bind(3, now_ms).Bind(4, task.id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+    if (!requeue) {
+      GTGEN_RETURN_IF_ERROR(
+          FailJobLocked(task.job_id, absl::StrCat(DescribeTask(task), ": ", message), now_ms));
+    }
+    out.push_back({task.id, task.job_id, task.lease_owner, requeue});
+  }
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return out;
+}
+
+absl::StatusOr<std::vector<int64_t>> Store::JobsAwaitingReduce() {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT j.id FROM jobs j WHERE j.state = 'RUNNING' AND NOT EXISTS "
+                   "(SELECT 1 FROM tasks t WHERE t.job_id = j.id AND t.state != 'DONE') AND "
+                   "EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = j.id) AND NOT EXISTS "
+                   "(SELECT 1 FROM spline_tables s WHERE s.job_id = j.id) ORDER BY j.id"));
+  std::vector<int64_t> ids;
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    ids.push_back(st.ColumnInt(0));
+  }
+  return ids;
+}
+
+absl::StatusOr<JobInputs> Store::LoadJobContext(int64_t job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  JobInputs in;
+  in.job_id = job_id;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("SELECT a.name, a.document_json, a.files_json, "
+                                        "j.options_json FROM jobs j JOIN aircraft a ON "
+                                        "a.id = j.aircraft_id WHERE j.id = ?"));
+    st.Bind(1, job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
+    in.aircraft.name = st.ColumnText(0);
+    in.aircraft.document_json = st.ColumnText(1);
+    const nlohmann::json files = nlohmann::json::parse(st.ColumnText(2), nullptr, false);
+    if (!files.is_object()) {
+      return absl::DataLossError(absl::StrCat("job ", job_id, ": aircraft files_json is not an object"));
+    }
+    for (const auto& [name, text] : files.items()) in.aircraft.files[name] = text.get<std::string>();
+    in.options_json = st.ColumnText(3);
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT t.heading_index, s.result_json FROM tasks t JOIN solutions s ON "
+                     "s.task_id = t.id WHERE t.job_id = ? AND t.kind = 'nominal' "
+                     "ORDER BY t.heading_index"));
+    st.Bind(1, job_id);
+    while (true) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      const size_t h = static_cast<size_t>(st.ColumnInt(0));
+      if (in.nominal_result_json.size() <= h) in.nominal_result_json.resize(h + 1);
+      in.nominal_result_json[h] = st.ColumnText(1);
+    }
+  }
+  return in;
+}
+
+absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
+  GTGEN_ASSIGN_OR_RETURN(JobInputs in, LoadJobContext(job_id));
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT t.id, t.job_id, t.kind, t.heading_index, t.grid_index, t.perturbation, "
+                   "t.payload_json, t.state, t.attempts, t.lease_owner, t.lease_deadline_unix_ms, "
+                   "t.error, COALESCE(s.result_json, '') FROM tasks t LEFT JOIN solutions s ON "
+                   "s.task_id = t.id WHERE t.job_id = ? AND t.kind = 'neighbor' ORDER BY t.id"));
+  st.Bind(1, job_id);
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    in.neighbor_tasks.push_back(ReadTask(st));
+    in.neighbor_result_json.push_back(st.ColumnText(12));
+  }
+  return in;
+}
+
+absl::Status Store::FinishJob(int64_t job_id, std::string_view table_json,
+                              const std::vector<GainPointRecord>& points, int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  GTGEN_ASSIGN_OR_RETURN(JobState state, JobStateLocked(job_id));
+  if (state != JobState::kRunning) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("job ", job_id, " is ", JobStateName(state), ": table not stored"));
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("INSERT INTO spline_tables (job_id, table_json, "
+                                        "created_unix_ms) VALUES (?, ?, ?)"));
+    st.Bind(1, job_id).Bind(2, table_json).Bind(3, now_ms);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  for (const GainPointRecord& p : points) {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("INSERT INTO gain_points (job_id, heading_index, grid_index, "
+                     "heading_to_go_deg, energy_ft, energy_to_go_ft, time_s, h_ft, gamma_rad, cl, "
+                     "dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h, "
+                     "agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad) "
+                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+    st.Bind(1, job_id)
+        .Bind(2, p.heading_index)
+        .Bind(3, p.grid_index)
+        .Bind(4, p.heading_to_go_deg)
+        .Bind(5, p.energy_ft)
+        .Bind(6, p.energy_to_go_ft)
+        .Bind(7, p.time_s)
+        .Bind(8, p.h_ft)
+        .Bind(9, p.gamma_rad)
+        .Bind(10, p.cl)
+        .Bind(11, p.dcl_dh_per_ft)
+        .Bind(12, p.dcl_dgamma_per_rad)
+        .Bind(13, p.agreement_digits_h)
+        .Bind(14, p.agreement_digits_gamma)
+        .Bind(15, p.exact_dcl_dh_per_ft)
+        .Bind(16, p.exact_dcl_dgamma_per_rad);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE jobs SET state = 'DONE', reason = '', "
+                                        "finished_unix_ms = ?, updated_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, now_ms).Bind(2, now_ms).Bind(3, job_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
+  return txn.Commit();
+}
+
+absl::StatusOr<std::string> Store::GetTable(int64_t job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("SELECT table_json FROM spline_tables WHERE job_id = ?"));
+  st.Bind(1, job_id);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return absl::NotFoundError(absl::StrCat("job ", job_id, ": no table stored"));
+  return st.ColumnText(0);
+}
+
+absl::StatusOr<std::vector<GainPointRecord>> Store::GetGainPoints(int64_t job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT heading_index, grid_index, heading_to_go_deg, energy_ft, "
+                   "energy_to_go_ft, time_s, h_ft, gamma_rad, cl, dcl_dh_per_ft, "
+                   "dcl_dgamma_per_rad, agreement_digits_h, agreement_digits_gamma, "
+                   "exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad FROM gain_points WHERE "
+                   "job_id = ? ORDER BY heading_index, grid_index"));
+  st.Bind(1, job_id);
+  std::vector<GainPointRecord> points;
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    GainPointRecord p;
+    p.heading_index = static_cast<int>(st.ColumnInt(0));
+    p.grid_index = static_cast<int>(st.ColumnInt(1));
+    p.heading_to_go_deg = st.ColumnDouble(2);
+    p.energy_ft = st.ColumnDouble(3);
+    p.energy_to_go_ft = st.ColumnDouble(4);
+    p.time_s = st.ColumnDouble(5);
+    p.h_ft = st.ColumnDouble(6);
+    p.gamma_rad = st.ColumnDouble(7);
+    p.cl = st.ColumnDouble(8);
+    p.dcl_dh_per_ft = st.ColumnDouble(9);
+    p.dcl_dgamma_per_rad = st.ColumnDouble(10);
+    p.agreement_digits_h = st.ColumnDouble(11);
+    p.agreement_digits_gamma = st.ColumnDouble(12);
+    p.exact_dcl_dh_per_ft = st.ColumnDouble(13);
+    p.exact_dcl_dgamma_per_rad = st.ColumnDouble(14);
+    points.push_back(p);
+  }
+  return points;
+}
+
+absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT task_id, worker_id, converged, termination, iterations, residual_norm, "
+                   "wall_s, node_times_s_json, nodes_json, result_json FROM solutions WHERE "
+                   "job_id = ? ORDER BY task_id"));
+  st.Bind(1, job_id);
+  std::vector<SolutionRow> rows;
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    SolutionRow r;
+    r.task_id = st.ColumnInt(0);
+    r.worker_id = st.ColumnText(1);
+    r.solution.converged = st.ColumnInt(2) != 0;
+    r.solution.termination = st.ColumnText(3);
+    r.solution.iterations = static_cast<int>(st.ColumnInt(4));
+    r.solution.residual_norm = st.ColumnDouble(5);
+    r.solution.wall_s = st.ColumnDouble(6);
+    const nlohmann::json times = nlohmann::json::parse(st.ColumnText(7), nullptr, false);
+    const nlohmann::json nodes = nlohmann::json::parse(st.ColumnText(8), nullptr, false);
+    if (!times.is_array() || !nodes.is_array()) {
+      return absl::DataLossError(absl::StrCat("solution of task ", r.task_id, ": node data is not JSON"));
+    }
+    r.solution.node_times_s = times.get<std::vector<double>>();
+    r.solution.nodes = nodes.get<std::vector<std::vector<double>>>();
+    r.solution.result_json = st.ColumnText(9);
+    rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+}  // namespace gtgen::storage

@@ -1,0 +1,269 @@
+// The coordinator's durable state in one SQLite file (DESIGN.md §7).
+//
+// Tables (schema in store.cc, versioned by PRAGMA user_version):
+//   aircraft      the aircraft document as submitted (aircraft.json + CSV texts)
+//   jobs          one row per job: options JSON, state, reason, timestamps
+//   tasks         one row per task: kind, grid point, payload JSON, state,
+//                 attempts, lease owner and lease deadline
+//   workers       registered workers
+//   solutions     every completed solve: node times and node vectors,
+//                 termination, iterations, residual norm, wall time, and the
+//                 full result JSON (enough to warm-start or audit it later)
+//   gain_points   the reduced grid points (gains, agreement digits, exact gains)
+//   spline_tables the gain-table document (core::GainTable::ToJson)
+//
+// Every method that changes state is one transaction, so a process killed at
+// any instant leaves the file at a state boundary; a coordinator that opens it
+// again carries on (expired leases go back to the queue).
+// Job and task state machines:
+//   job:  QUEUED -> RUNNING -> DONE | FAILED | CANCELLED (QUEUED -> CANCELLED too)
+//   task: QUEUED -> LEASED -> DONE, LEASED -> QUEUED (lease expired / retryable
+//         failure, attempts left), LEASED -> FAILED, QUEUED|LEASED -> CANCELLED
+// Times are milliseconds since the Unix epoch, passed in by the caller (so
+// tests control the clock). Thread-safe: one internal mutex serializes calls.
+#ifndef GTGEN_STORAGE_STORE_H_
+#define GTGEN_STORAGE_STORE_H_
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace gtgen::storage {
+
+class Database;
+
+// Version of the newest schema this code writes.
+inline constexpr int kSchemaVersion = 1;
+
+enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
+enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
+enum class TaskKind { kNominal, kNeighbor };
+
+const char* JobStateName(JobState s);   // "QUEUED", ...
+const char* TaskStateName(TaskState s); // "QUEUED", "LEASED", ...
+const char* TaskKindName(TaskKind k);   // "nominal", "neighbor"
+bool IsTerminal(JobState s);
+
+struct AircraftRecord {
+  std::string name;
+  std::string document_json;                 // aircraft.json text
+  std::map<std::string, std::string> files;  // CSV name -> text
+};
+
+// A task to create.
+struct NewTask {
+  TaskKind kind = TaskKind::kNominal;
+  int heading_index = 0;       // index into the job's heading-to-go axis
+  int grid_index = -1;         // -1 for the nominal
+  std::string perturbation;    // "" for the nominal; core::PerturbationName otherwise
+  std::string payload_json = "{}";
+};
+
+struct WorkerShare {
+  std::string worker_id;
+  std::string hostname;
+  int tasks_done = 0;
+};
+
+struct JobRecord {
+  int64_t id = 0;
+  std::string aircraft_name;
+  std::string options_json;
+  JobState state = JobState::kQueued;
+  std::string reason;
+  int tasks_total = 0;    // planned count until the neighbor tasks exist, then created
+  int tasks_done = 0;
+  int tasks_failed = 0;   // FAILED tasks plus completed solves that did not converge
+  int tasks_running = 0;  // LEASED now
+  int tasks_queued = 0;
+  int64_t created_unix_ms = 0;
+  int64_t started_unix_ms = 0;
+  int64_t finished_unix_ms = 0;
+  int64_t updated_unix_ms = 0;
+  double solve_wall_s = 0.0;  // [s] sum over completed solves
+  std::string grid_json;      // {"energy_to_go_ft": [...], "heading_to_go_deg": [...]} or ""
+  std::vector<WorkerShare> workers;  // who solved this job's tasks
+};
+
+struct TaskRecord {
+  int64_t id = 0;
+  int64_t job_id = 0;
+  TaskKind kind = TaskKind::kNominal;
+  int heading_index = 0;
+  int grid_index = -1;
+  std::string perturbation;
+  std::string payload_json;
+  TaskState state = TaskState::kQueued;
+  int attempts = 0;  // leases granted so far
+  std::string lease_owner;
+  int64_t lease_deadline_unix_ms = 0;
+  std::string error;  // last failure message
+};
+
+// What a completed solve leaves in the solutions table.
+struct SolutionRecord {
+  bool converged = false;
+  std::string termination;                  // core::TerminationName
+  int iterations = 0;                       // Newton iterations (nominal: summed)
+  double residual_norm = 0.0;               // scaled max-norm at the end
+  double wall_s = 0.0;                      // [s]
+  std::vector<double> node_times_s;         // [s]
+  std::vector<std::vector<double>> nodes;   // 6-vectors (E ft, h ft, gamma rad, lambdas)
+  std::string result_json;                  // the core's result document
+};
+
+// Side effects of a completion decided by the caller (the planner).
+struct CompletionEffects {
+  std::vector<NewTask> new_tasks;  // e.g. the neighbor tasks after the nominal
+  std::string grid_json;           // if not empty: the job's grid axes
+};
+
+enum class CompleteOutcome { kAccepted, kDuplicate };
+
+struct CompleteResult {
+  CompleteOutcome outcome = CompleteOutcome::kAccepted;
+  bool job_ready_to_reduce = false;  // every task of the job is DONE now
+};
+
+struct GainPointRecord {
+  int heading_index = 0;
+  int grid_index = 0;
+  double heading_to_go_deg = 0.0;
+  double energy_ft = 0.0;
+  double energy_to_go_ft = 0.0;
+  double time_s = 0.0;
+  double h_ft = 0.0;
+  double gamma_rad = 0.0;
+  double cl = 0.0;
+  double dcl_dh_per_ft = 0.0;
+  double dcl_dgamma_per_rad = 0.0;
+  double agreement_digits_h = 0.0;
+  double agreement_digits_gamma = 0.0;
+  double exact_dcl_dh_per_ft = 0.0;
+  double exact_dcl_dgamma_per_rad = 0.0;
+};
+
+// All a reduction needs, read in one transaction.
+struct JobInputs {
+  int64_t job_id = 0;
+  AircraftRecord aircraft;
+  std::string options_json;
+  std::vector<std::string> nominal_result_json;   // by heading index
+  std::vector<TaskRecord> neighbor_tasks;         // in task-id order
+  std::vector<std::string> neighbor_result_json;  // same order
+};
+
+struct ExpiredLease {
+  int64_t task_id = 0;
+  int64_t job_id = 0;
+  std::string worker_id;
+  bool requeued = false;  // false: attempts exhausted, task and job FAILED
+};
+
+struct SolutionRow {
+  int64_t task_id = 0;
+  std::string worker_id;
+  SolutionRecord solution;
+};
+
+class Store {
+ public:
+  // Opens (creating if needed) and migrates to kSchemaVersion. WAL mode for
+  // files. FAILED_PRECONDITION if the file's schema is newer than this code.
+  static absl::StatusOr<std::unique_ptr<Store>> Open(const std::string& path);
+  ~Store();
+
+  absl::StatusOr<int> SchemaVersion();
+
+  // Stores the aircraft (deduplicated by content), the job and its first
+  // tasks; returns the job id.
+  absl::StatusOr<int64_t> CreateJob(const AircraftRecord& aircraft, std::string_view options_json,
+                                    int tasks_planned, const std::vector<NewTask>& tasks,
+                                    int64_t now_ms);
+  // NOT_FOUND "job 7 not found".
+  absl::StatusOr<JobRecord> GetJob(int64_t job_id);
+  // Most recent first.
+  absl::StatusOr<std::vector<JobRecord>> ListJobs(int limit);
+  // CANCELLED with its open tasks; idempotent for a cancelled job;
+  // FAILED_PRECONDITION for DONE or FAILED.
+  absl::StatusOr<JobRecord> CancelJob(int64_t job_id, int64_t now_ms);
+  // FAILED with `reason` unless already terminal (then a no-op); open tasks
+  // are cancelled.
+  absl::Status FailJob(int64_t job_id, std::string_view reason, int64_t now_ms);
+
+  absl::StatusOr<std::string> RegisterWorker(std::string_view hostname, int pid, int threads,
+                                             int64_t now_ms);
+  absl::StatusOr<bool> WorkerExists(std::string_view worker_id);
+
+  // Leases the oldest queued task of the oldest active job to `worker_id` until
+  // now_ms + lease_ms; the job becomes RUNNING. nullopt: nothing queued.
+  absl::StatusOr<std::optional<TaskRecord>> LeaseTask(std::string_view worker_id, int64_t now_ms,
+                                                      int64_t lease_ms);
+  // Extends the leases of `task_ids` held by `worker_id`; returns those it no
+  // longer holds.
+  absl::StatusOr<std::vector<int64_t>> RenewLeases(std::string_view worker_id,
+                                                   const std::vector<int64_t>& task_ids,
+                                                   int64_t now_ms, int64_t lease_ms);
+  // Marks the task DONE and stores its solution plus `effects`, in one
+  // transaction. kDuplicate (nothing changes) if the task is DONE already.
+  // NOT_FOUND unknown task; FAILED_PRECONDITION if the job is not RUNNING or
+  // the task is not leased to `worker_id` (lease lost).
+  absl::StatusOr<CompleteResult> CompleteTask(std::string_view worker_id, int64_t task_id,
+                                              const SolutionRecord& solution,
+                                              const CompletionEffects& effects, int64_t now_ms);
+  // A failure reported by the worker holding the lease. The task goes back to
+  // the queue if !permanent and attempts < max_attempts; otherwise the task
+  // and its job FAIL (reason names the task and quotes `message`). Returns
+  // true if requeued. Errors as CompleteTask.
+  absl::StatusOr<bool> FailTask(std::string_view worker_id, int64_t task_id,
+                                std::string_view message, bool permanent, int max_attempts,
+                                int64_t now_ms);
+  // Leases with deadline < now_ms go back to the queue, or FAIL with their job
+  // when attempts >= max_attempts. One transaction.
+  absl::StatusOr<std::vector<ExpiredLease>> ExpireLeases(int64_t now_ms, int max_attempts);
+
+  // RUNNING jobs whose tasks are all DONE but have no table (after a crash
+  // between the last completion and the reduction).
+  absl::StatusOr<std::vector<int64_t>> JobsAwaitingReduce();
+  absl::StatusOr<JobInputs> LoadJobInputs(int64_t job_id);
+  // Context a worker needs for a job's tasks: aircraft, options, nominal
+  // results (empty strings until the nominal is done).
+  absl::StatusOr<JobInputs> LoadJobContext(int64_t job_id);
+  // Stores the table and its points; RUNNING -> DONE. FAILED_PRECONDITION if
+  // the job is no longer RUNNING (cancelled meanwhile).
+  absl::Status FinishJob(int64_t job_id, std::string_view table_json,
+                         const std::vector<GainPointRecord>& points, int64_t now_ms);
+  // NOT_FOUND if the job is unknown or has no table.
+  absl::StatusOr<std::string> GetTable(int64_t job_id);
+  absl::StatusOr<std::vector<GainPointRecord>> GetGainPoints(int64_t job_id);
+  absl::StatusOr<std::vector<SolutionRow>> GetSolutions(int64_t job_id);
+  absl::StatusOr<TaskRecord> GetTask(int64_t task_id);
+
+  // Tests: see Database::SetFaultInjector.
+  void SetFaultInjector(std::function<absl::Status(std::string_view sql)> injector);
+
+ private:
+  explicit Store(std::unique_ptr<Database> db);
+  absl::Status Migrate();
+  absl::StatusOr<JobRecord> GetJobLocked(int64_t job_id);
+  absl::StatusOr<TaskRecord> GetTaskLocked(int64_t task_id);
+  absl::StatusOr<JobState> JobStateLocked(int64_t job_id);
+  absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms);
+  absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms);
+
+  std::mutex mu_;
+  std::unique_ptr<Database> db_;
+};
+
+}  // namespace gtgen::storage
+
+#endif  // GTGEN_STORAGE_STORE_H_

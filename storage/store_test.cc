@@ -1,0 +1,410 @@
+#include "storage/store.h"
+
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace gtgen::storage {
+namespace {
+
+constexpr int kMaxAttempts = 3;
+constexpr int64_t kLeaseMs = 1000;
+
+AircraftRecord TestAircraft() {
+  return {"test-jet", R"({"name": "test-jet", "tables": {"cd0": "cd0.csv"}})",
+          {{"cd0.csv", "mach,cd0\n0.2,0.02\n"}}};
+}
+
+std::unique_ptr<Store> OpenMemory() {
+  auto store = Store::Open(":memory:");
+  EXPECT_TRUE(store.ok()) << store.status();
+  return std::move(*store);
+}
+
+int64_t CreateTestJob(Store* store, int64_t now_ms = 1000) {
+  NewTask nominal;
+  nominal.payload_json = R"({"heading_to_go_deg": 0})";
+  auto id = store->CreateJob(TestAircraft(), R"({"grid_points": 2})", 11, {nominal}, now_ms);
+  EXPECT_TRUE(id.ok()) << id.status();
+  return *id;
+}
+
+SolutionRecord FakeSolution(const std::string& result_json, bool converged = true) {
+  SolutionRecord s;
+  s.converged = converged;
+  s.termination = converged ? "converged" : "max_iterations";
+  s.iterations = 3;
+  s.residual_norm = 1e-12;
+  s.wall_s = 0.25;
+  s.node_times_s = {0.0, 1.5, 3.0};
+  s.nodes = {{1, 2, 3, 4, 5, 6}, {7, 8, 9, 10, 11, 12}};
+  s.result_json = result_json;
+  return s;
+}
+
+std::vector<NewTask> NeighborTasks(int grid_points) {
+  std::vector<NewTask> tasks;
+  const char* names[] = {"center", "plus_h", "minus_h", "plus_gamma", "minus_gamma"};
+  for (int g = 0; g < grid_points; ++g) {
+    for (const char* p : names) {
+      NewTask t;
+      t.kind = TaskKind::kNeighbor;
+      t.grid_index = g;
+      t.perturbation = p;
+      t.payload_json = std::string(R"({"grid_index": )") + std::to_string(g) + "}";
+      tasks.push_back(t);
+    }
+  }
+  return tasks;
+}
+
+TEST(Store, MemoryDatabaseIsAtCurrentSchemaVersion) {
+  auto store = OpenMemory();
+  auto version = store->SchemaVersion();
+  ASSERT_TRUE(version.ok());
+  EXPECT_EQ(*version, kSchemaVersion);
+}
+
+class TempDir : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char pattern[] = "/tmp/gtgen_store_test_XXXXXX";
+    ASSERT_NE(mkdtemp(pattern), nullptr);
+    dir_ = pattern;
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return dir_ + "/" + name; }
+  std::string dir_;
+};
+
+using StoreFile = TempDir;
+
+TEST_F(StoreFile, ReopeningKeepsJobsAndUsesWal) {
+  int64_t job_id = 0;
+  {
+    auto store = Store::Open(Path("gtgen.db"));
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+  }
+  auto store = Store::Open(Path("gtgen.db"));
+  ASSERT_TRUE(store.ok()) << store.status();
+  auto job = (*store)->GetJob(job_id);
+  ASSERT_TRUE(job.ok()) << job.status();
+  EXPECT_EQ(job->state, JobState::kQueued);
+  EXPECT_EQ(job->aircraft_name, "test-jet");
+  EXPECT_TRUE(std::filesystem::exists(Path("gtgen.db-wal")));
+}
+
+TEST_F(StoreFile, NewerSchemaIsRefused) {
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(Path("future.db").c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db, "PRAGMA user_version = 99", nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(db);
+  }
+  auto store = Store::Open(Path("future.db"));
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(store.status().message()), ::testing::HasSubstr("99"));
+}
+
+TEST(Store, UnknownJobIsNotFound) {
+  auto store = OpenMemory();
+  auto job = store->GetJob(42);
+  ASSERT_FALSE(job.ok());
+  EXPECT_EQ(job.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(job.status().message(), "job 42 not found");
+  EXPECT_EQ(store->CancelJob(42, 0).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store->GetTable(42).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(Store, AircraftIsStoredOnceAndLoadedBack) {
+  auto store = OpenMemory();
+  const int64_t a = CreateTestJob(store.get());
+  const int64_t b = CreateTestJob(store.get());
+  EXPECT_NE(a, b);
+  auto context = store->LoadJobContext(b);
+  ASSERT_TRUE(context.ok()) << context.status();
+  EXPECT_EQ(context->aircraft.document_json, TestAircraft().document_json);
+  EXPECT_EQ(context->aircraft.files, TestAircraft().files);
+  EXPECT_EQ(context->options_json, R"({"grid_points": 2})");
+  EXPECT_TRUE(context->nominal_result_json.empty());
+}
+
+TEST(Store, FullLifecycleNominalNeighborsTable) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  ASSERT_TRUE(store->RegisterWorker("host", 1, 1, 1000).ok());
+  auto w1 = store->RegisterWorker("host-a", 11, 1, 1000);
+  auto w2 = store->RegisterWorker("host-b", 12, 1, 1000);
+  ASSERT_TRUE(w1.ok() && w2.ok());
+  EXPECT_NE(*w1, *w2);
+
+  auto lease = store->LeaseTask(*w1, 2000, kLeaseMs);
+  ASSERT_TRUE(lease.ok() && lease->has_value()) << lease.status();
+  EXPECT_EQ((*lease)->kind, TaskKind::kNominal);
+  EXPECT_EQ((*lease)->attempts, 1);
+  EXPECT_EQ((*lease)->lease_deadline_unix_ms, 2000 + kLeaseMs);
+  // Only one task exists until the nominal is done.
+  auto none = store->LeaseTask(*w2, 2000, kLeaseMs);
+  ASSERT_TRUE(none.ok());
+  EXPECT_FALSE(none->has_value());
+
+  auto job = store->GetJob(job_id);
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(job->state, JobState::kRunning);
+  EXPECT_EQ(job->started_unix_ms, 2000);
+  EXPECT_EQ(job->tasks_total, 11);
+  EXPECT_EQ(job->tasks_running, 1);
+
+  CompletionEffects effects;
+  effects.new_tasks = NeighborTasks(2);
+  effects.grid_json = R"({"energy_to_go_ft": [100, 10], "heading_to_go_deg": [0]})";
+  auto done = store->CompleteTask(*w1, (*lease)->id, FakeSolution(R"({"nominal": true})"),
+                                  effects, 3000);
+  ASSERT_TRUE(done.ok()) << done.status();
+  EXPECT_EQ(done->outcome, CompleteOutcome::kAccepted);
+  EXPECT_FALSE(done->job_ready_to_reduce);
+
+  job = store->GetJob(job_id);
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(job->tasks_total, 11);
+  EXPECT_EQ(job->tasks_done, 1);
+  EXPECT_EQ(job->grid_json, effects.grid_json);
+
+  auto context = store->LoadJobContext(job_id);
+  ASSERT_TRUE(context.ok());
+  ASSERT_EQ(context->nominal_result_json.size(), 1u);
+  EXPECT_EQ(context->nominal_result_json[0], R"({"nominal": true})");
+
+  // Two workers take turns on the ten neighbor tasks.
+  bool ready = false;
+  for (int i = 0; i < 10; ++i) {
+    const std::string& worker = i % 2 ? *w2 : *w1;
+    auto t = store->LeaseTask(worker, 4000 + i, kLeaseMs);
+    ASSERT_TRUE(t.ok() && t->has_value());
+    EXPECT_EQ((*t)->kind, TaskKind::kNeighbor);
+    auto c = store->CompleteTask(worker, (*t)->id,
+                                 FakeSolution("{\"i\": " + std::to_string(i) + "}", i != 3), {},
+                                 5000 + i);
+    ASSERT_TRUE(c.ok()) << c.status();
+    ready = c->job_ready_to_reduce;
+    EXPECT_EQ(ready, i == 9);
+  }
+  EXPECT_TRUE(ready);
+  auto awaiting = store->JobsAwaitingReduce();
+  ASSERT_TRUE(awaiting.ok());
+  EXPECT_THAT(*awaiting, ::testing::ElementsAre(job_id));
+
+  job = store->GetJob(job_id);
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(job->tasks_done, 11);
+  EXPECT_EQ(job->tasks_failed, 1);  // the one that did not converge
+  EXPECT_NEAR(job->solve_wall_s, 11 * 0.25, 1e-12);
+  ASSERT_EQ(job->workers.size(), 2u);
+  EXPECT_EQ(job->workers[0].tasks_done + job->workers[1].tasks_done, 11);
+
+  auto inputs = store->LoadJobInputs(job_id);
+  ASSERT_TRUE(inputs.ok()) << inputs.status();
+  ASSERT_EQ(inputs->neighbor_tasks.size(), 10u);
+  EXPECT_EQ(inputs->neighbor_tasks[0].perturbation, "center");
+  EXPECT_EQ(inputs->neighbor_result_json[4], "{\"i\": 4}");
+
+  auto solutions = store->GetSolutions(job_id);
+  ASSERT_TRUE(solutions.ok()) << solutions.status();
+  ASSERT_EQ(solutions->size(), 11u);
+  EXPECT_EQ((*solutions)[0].solution.node_times_s, (std::vector<double>{0.0, 1.5, 3.0}));
+  EXPECT_EQ((*solutions)[0].solution.nodes[1][5], 12.0);
+  EXPECT_EQ((*solutions)[0].solution.iterations, 3);
+
+  GainPointRecord p;
+  p.grid_index = 1;
+  p.energy_to_go_ft = 10.0;
+  p.dcl_dh_per_ft = -1e-4;
+  ASSERT_TRUE(store->FinishJob(job_id, R"({"table": 1})", {p}, 9000).ok());
+  job = store->GetJob(job_id);
+  EXPECT_EQ(job->state, JobState::kDone);
+  EXPECT_EQ(job->finished_unix_ms, 9000);
+  auto table = store->GetTable(job_id);
+  ASSERT_TRUE(table.ok());
+  EXPECT_EQ(*table, R"({"table": 1})");
+  auto points = store->GetGainPoints(job_id);
+  ASSERT_TRUE(points.ok());
+  ASSERT_EQ(points->size(), 1u);
+  EXPECT_EQ((*points)[0].dcl_dh_per_ft, -1e-4);
+  EXPECT_TRUE(store->JobsAwaitingReduce()->empty());
+  EXPECT_EQ(store->CancelJob(job_id, 9500).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+}
+
+TEST(Store, DuplicateCompletionIsIgnored) {
+  auto store = OpenMemory();
+  CreateTestJob(store.get());
+  auto w = store->RegisterWorker("h", 1, 1, 0);
+  auto t = store->LeaseTask(*w, 10, kLeaseMs);
+  ASSERT_TRUE(t.ok() && t->has_value());
+  CompletionEffects effects;
+  effects.new_tasks = NeighborTasks(1);
+  ASSERT_EQ(store->CompleteTask(*w, (*t)->id, FakeSolution("{}"), effects, 20)->outcome,
+            CompleteOutcome::kAccepted);
+  auto again = store->CompleteTask(*w, (*t)->id, FakeSolution("{}"), effects, 30);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->outcome, CompleteOutcome::kDuplicate);
+  // The duplicate created no more tasks.
+  EXPECT_EQ(store->GetJob((*t)->job_id)->tasks_total, 6);
+}
+
+TEST(Store, ExpiredLeaseGoesBackToQueueAndLateResultIsRefused) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w1 = store->RegisterWorker("a", 1, 1, 0);
+  auto w2 = store->RegisterWorker("b", 2, 1, 0);
+  auto t = store->LeaseTask(*w1, 100, kLeaseMs);
+  ASSERT_TRUE(t.ok() && t->has_value());
+  // Renewed at 900: still held at 1500.
+  auto lost = store->RenewLeases(*w1, {(*t)->id}, 900, kLeaseMs);
+  ASSERT_TRUE(lost.ok());
+  EXPECT_TRUE(lost->empty());
+  EXPECT_TRUE(store->ExpireLeases(1500, kMaxAttempts)->empty());
+  auto expired = store->ExpireLeases(1901, kMaxAttempts);
+  ASSERT_TRUE(expired.ok());
+  ASSERT_EQ(expired->size(), 1u);
+  EXPECT_TRUE((*expired)[0].requeued);
+  EXPECT_EQ((*expired)[0].worker_id, *w1);
+
+  lost = store->RenewLeases(*w1, {(*t)->id}, 1950, kLeaseMs);
+  EXPECT_THAT(*lost, ::testing::ElementsAre((*t)->id));
+
+  auto t2 = store->LeaseTask(*w2, 2000, kLeaseMs);
+  ASSERT_TRUE(t2.ok() && t2->has_value());
+  EXPECT_EQ((*t2)->id, (*t)->id);
+  EXPECT_EQ((*t2)->attempts, 2);
+
+  auto late = store->CompleteTask(*w1, (*t)->id, FakeSolution("{}"), {}, 2100);
+  ASSERT_FALSE(late.ok());
+  EXPECT_EQ(late.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(late.status().message()), ::testing::HasSubstr("lease lost"));
+  EXPECT_TRUE(store->CompleteTask(*w2, (*t)->id, FakeSolution("{}"), {}, 2200).ok());
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1);
+}
+
+TEST(Store, LeaseExpiringOnLastAttemptFailsTheJob) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w = store->RegisterWorker("a", 1, 1, 0);
+  int64_t now = 0;
+  for (int attempt = 1; attempt <= kMaxAttempts; ++attempt) {
+    auto t = store->LeaseTask(*w, now, kLeaseMs);
+    ASSERT_TRUE(t.ok() && t->has_value()) << "attempt " << attempt;
+    now += 2 * kLeaseMs;
+    auto expired = store->ExpireLeases(now, kMaxAttempts);
+    ASSERT_EQ(expired->size(), 1u);
+    EXPECT_EQ((*expired)[0].requeued, attempt < kMaxAttempts);
+  }
+  auto job = store->GetJob(job_id);
+  EXPECT_EQ(job->state, JobState::kFailed);
+  EXPECT_THAT(job->reason, ::testing::HasSubstr("expired (attempt 3 of 3)"));
+  EXPECT_EQ(job->tasks_failed, 1);
+  EXPECT_FALSE(store->LeaseTask(*w, now, kLeaseMs)->has_value());
+}
+
+TEST(Store, RetryableFailureRequeuesPermanentFailureFailsJob) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w = store->RegisterWorker("a", 1, 1, 0);
+  auto t = store->LeaseTask(*w, 0, kLeaseMs);
+  auto requeued = store->FailTask(*w, (*t)->id, "worker out of memory", false, kMaxAttempts, 10);
+  ASSERT_TRUE(requeued.ok()) << requeued.status();
+  EXPECT_TRUE(*requeued);
+  t = store->LeaseTask(*w, 20, kLeaseMs);
+  ASSERT_TRUE(t->has_value());
+  requeued = store->FailTask(*w, (*t)->id, "dash point: newton did not converge", true,
+                             kMaxAttempts, 30);
+  ASSERT_TRUE(requeued.ok());
+  EXPECT_FALSE(*requeued);
+  auto job = store->GetJob(job_id);
+  EXPECT_EQ(job->state, JobState::kFailed);
+  EXPECT_THAT(job->reason, ::testing::HasSubstr("dash point: newton did not converge"));
+  EXPECT_THAT(job->reason, ::testing::HasSubstr("nominal"));
+}
+
+TEST(Store, CancelStopsLeasingAndRefusesResults) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w = store->RegisterWorker("a", 1, 1, 0);
+  auto t = store->LeaseTask(*w, 0, kLeaseMs);
+  auto cancelled = store->CancelJob(job_id, 5);
+  ASSERT_TRUE(cancelled.ok());
+  EXPECT_EQ(cancelled->state, JobState::kCancelled);
+  EXPECT_TRUE(store->CancelJob(job_id, 6).ok());  // idempotent
+  auto c = store->CompleteTask(*w, (*t)->id, FakeSolution("{}"), {}, 10);
+  EXPECT_EQ(c.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(c.status().message()), ::testing::HasSubstr("CANCELLED"));
+  auto lost = store->RenewLeases(*w, {(*t)->id}, 10, kLeaseMs);
+  EXPECT_THAT(*lost, ::testing::ElementsAre((*t)->id));
+  EXPECT_FALSE(store->LeaseTask(*w, 20, kLeaseMs)->has_value());
+  EXPECT_EQ(store->FinishJob(job_id, "{}", {}, 30).code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST(Store, FailedStatementRollsBackTheWholeStateChange) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w = store->RegisterWorker("a", 1, 1, 0);
+  auto t = store->LeaseTask(*w, 0, kLeaseMs);
+  // Fail the 4th task insert: the completion must leave no trace.
+  int inserts = 0;
+  store->SetFaultInjector([&](std::string_view sql) {
+    if (sql.find("INSERT INTO tasks") != std::string_view::npos && ++inserts == 4) {
+      return absl::UnavailableError("injected: disk busy");
+    }
+    return absl::OkStatus();
+  });
+  CompletionEffects effects;
+  effects.new_tasks = NeighborTasks(2);
+  effects.grid_json = "{\"energy_to_go_ft\": [1]}";
+  auto c = store->CompleteTask(*w, (*t)->id, FakeSolution("{}"), effects, 10);
+  ASSERT_FALSE(c.ok());
+  EXPECT_EQ(c.status().code(), absl::StatusCode::kUnavailable);
+  store->SetFaultInjector(nullptr);
+
+  auto job = store->GetJob(job_id);
+  EXPECT_EQ(job->tasks_done, 0);
+  EXPECT_EQ(job->tasks_running, 1);
+  EXPECT_EQ(job->grid_json, "");
+  EXPECT_TRUE(store->GetSolutions(job_id)->empty());
+  // The same completion succeeds once the fault is gone.
+  c = store->CompleteTask(*w, (*t)->id, FakeSolution("{}"), effects, 20);
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(store->GetJob(job_id)->tasks_total, 11);
+}
+
+TEST(Store, UnknownTaskIsNotFound) {
+  auto store = OpenMemory();
+  auto w = store->RegisterWorker("a", 1, 1, 0);
+  auto c = store->CompleteTask(*w, 99, FakeSolution("{}"), {}, 0);
+  EXPECT_EQ(c.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(c.status().message(), "task 99 not found");
+  EXPECT_FALSE(*store->WorkerExists("worker-77"));
+  EXPECT_TRUE(*store->WorkerExists(*w));
+}
+
+TEST(Store, ListJobsIsMostRecentFirst) {
+  auto store = OpenMemory();
+  const int64_t a = CreateTestJob(store.get());
+  const int64_t b = CreateTestJob(store.get());
+  auto jobs = store->ListJobs(10);
+  ASSERT_TRUE(jobs.ok());
+  ASSERT_EQ(jobs->size(), 2u);
+  EXPECT_EQ((*jobs)[0].id, b);
+  EXPECT_EQ((*jobs)[1].id, a);
+  EXPECT_EQ(store->ListJobs(1)->size(), 1u);
+}
+
+}  // namespace
+}  // namespace gtgen::storage

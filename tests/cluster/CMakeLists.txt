@@ -1,0 +1,6 @@
+# The local two-worker cluster, as users run it: deploy/local-cluster.sh starts
+# a real coordinator and two real worker processes on a free loopback port.
+gtgen_add_test(NAME cluster_test SOURCES cluster_test.cc LABELS cluster TIMEOUT 1800
+               DEPS gtgen::core gtgen::proto gtgen::testing)
+target_compile_definitions(cluster_test PRIVATE GTGEN_BINARY_DIR="${CMAKE_BINARY_DIR}")
+add_dependencies(cluster_test gtgen-coordinator gtgen-worker gtgen)

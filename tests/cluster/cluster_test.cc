@@ -1,0 +1,189 @@
+// Issue 3, "Done means": a real coordinator and two real workers started by
+// deploy/local-cluster.sh on a free loopback port; a small F-4 job watched to
+// DONE; both workers solved tasks; `gtgen query` at several energies-to-go
+// equals core::RunLocal with the same options to 1e-9 relative; `gtgen export
+// --format json` is the same table.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
+
+#include "core/aircraft.h"
+#include "core/gain_table.h"
+#include "core/pipeline.h"
+#include "proto/gtgen.grpc.pb.h"
+
+namespace gtgen {
+namespace {
+
+constexpr double kRelativeTolerance = 1e-9;
+constexpr int kGridPoints = 6;
+constexpr auto kJobTimeout = std::chrono::minutes(20);
+
+const std::string kScript = std::string(GTGEN_SOURCE_DIR) + "/deploy/local-cluster.sh";
+const std::string kGtgen = std::string(GTGEN_BINARY_DIR) + "/client/gtgen";
+
+struct ShellRun {
+  int exit_code = -1;
+  std::string out;
+};
+
+ShellRun Shell(const std::string& command) {
+  ShellRun r;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (!pipe) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) r.out.append(buf, n);
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+void ExpectRelativelyNear(double actual, double expected, const std::string& what) {
+  const double scale = std::max(std::abs(expected), std::abs(actual));
+  EXPECT_LE(std::abs(actual - expected), kRelativeTolerance * scale + 1e-300)
+      << what << ": cluster " << actual << " vs local " << expected;
+}
+
+class ClusterTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char pattern[] = "/tmp/gtgen_cluster_XXXXXX";
+    ASSERT_NE(mkdtemp(pattern), nullptr);
+    dir_ = pattern;
+    env_ = "GTGEN_CLUSTER_DIR='" + dir_ + "' GTGEN_BUILD_DIR='" + GTGEN_BINARY_DIR +
+           "' GTGEN_PORT=0 ";
+    const ShellRun start = Shell(env_ + "bash '" + kScript + "' start 2>&1");
+    ASSERT_EQ(start.exit_code, 0) << start.out;
+    std::ifstream address_file(dir_ + "/address");
+    std::getline(address_file, address_);
+    ASSERT_FALSE(address_.empty()) << start.out;
+    const ShellRun status = Shell(env_ + "bash '" + kScript + "' status 2>&1");
+    ASSERT_EQ(status.exit_code, 0) << status.out;
+  }
+
+  void TearDown() override {
+    const ShellRun stop = Shell(env_ + "bash '" + kScript + "' stop 2>&1");
+    EXPECT_EQ(stop.exit_code, 0) << stop.out;
+    if (HasFailure()) {
+      for (const char* log : {"coordinator.log", "worker-1.log", "worker-2.log"}) {
+        std::ifstream f(dir_ + "/" + log);
+        std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        if (text.size() > 4000) text = "..." + text.substr(text.size() - 4000);
+        std::cerr << "---- " << log << "\n" << text << "\n";
+      }
+    }
+    std::filesystem::remove_all(dir_);
+  }
+
+  ShellRun Gtgen(const std::string& args) {
+    return Shell("GTGEN_COORDINATOR=" + address_ + " '" + kGtgen + "' " + args);
+  }
+
+  std::string dir_, env_, address_;
+};
+
+TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
+  // Submit through the CLI, as a user does.
+  const ShellRun submitted = Gtgen("submit --aircraft f4 --grid " + std::to_string(kGridPoints) + " --json");
+  ASSERT_EQ(submitted.exit_code, 0) << submitted.out;
+  const std::string job = nlohmann::json::parse(submitted.out).at("job_id").get<std::string>();
+
+  // Meanwhile the same job in process.
+  auto aircraft = core::Aircraft::Load("f4");
+  ASSERT_TRUE(aircraft.ok()) << aircraft.status();
+  core::ProblemOptions options;
+  options.grid_points = kGridPoints;
+  auto local = core::RunLocal(*aircraft, options, 1);
+  ASSERT_TRUE(local.ok()) << local.status();
+
+  // Watch to the end through the stream.
+  auto stub = v1::GainTableService::NewStub(
+      grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+  v1::WatchJobRequest watch;
+  watch.set_job_id(job);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + kJobTimeout);
+  auto reader = stub->WatchJob(&ctx, watch);
+  v1::JobStatus status, last;
+  while (reader->Read(&status)) last = status;
+  ASSERT_TRUE(reader->Finish().ok());
+  ASSERT_EQ(last.state(), v1::JOB_STATE_DONE) << last.reason();
+  EXPECT_EQ(last.tasks_failed(), 0);
+  EXPECT_EQ(last.tasks_done(), last.tasks_total());
+
+  // Both workers solved tasks.
+  ASSERT_EQ(last.workers_size(), 2) << last.DebugString();
+  EXPECT_GT(last.workers(0).tasks_done(), 0);
+  EXPECT_GT(last.workers(1).tasks_done(), 0);
+
+  const ShellRun status_json = Gtgen("status " + job + " --json");
+  ASSERT_EQ(status_json.exit_code, 0);
+  EXPECT_EQ(nlohmann::json::parse(status_json.out)["state"], "DONE");
+
+  // Query at grid points and between them; compare with the local table.
+  const double lo = local->min_energy_to_go_ft(), hi = local->max_energy_to_go_ft();
+  std::vector<double> energies = {lo, hi};
+  for (double f : {0.1, 0.37, 0.5, 0.81}) energies.push_back(lo * std::pow(hi / lo, f));
+  for (const auto& p : local->points()) energies.push_back(p.energy_to_go_ft);
+  for (double e : energies) {
+    char arg[64];
+    std::snprintf(arg, sizeof(arg), "%.17g", e);
+    const ShellRun q = Gtgen(std::string("query ") + job + " --energy-to-go " + arg + " --json");
+    ASSERT_EQ(q.exit_code, 0) << "energy_to_go_ft=" << arg << ": " << q.out;
+    const nlohmann::json j = nlohmann::json::parse(q.out);
+    auto expected = local->Query(e);
+    ASSERT_TRUE(expected.ok()) << expected.status();
+    const std::string at = std::string(" at energy_to_go_ft=") + arg;
+    ExpectRelativelyNear(j["energy_ft"], expected->energy_ft, "energy_ft" + at);
+    ExpectRelativelyNear(j["h_ft"], expected->h_ft, "h_ft" + at);
+    ExpectRelativelyNear(j["gamma_rad"], expected->gamma_rad, "gamma_rad" + at);
+    ExpectRelativelyNear(j["cl"], expected->cl, "cl" + at);
+    ExpectRelativelyNear(j["dcl_dh_per_ft"], expected->dcl_dh_per_ft, "dcl_dh_per_ft" + at);
+    ExpectRelativelyNear(j["dcl_dgamma_per_rad"], expected->dcl_dgamma_per_rad,
+                         "dcl_dgamma_per_rad" + at);
+    ExpectRelativelyNear(j["exact_dcl_dh_per_ft"], expected->exact_dcl_dh_per_ft,
+                         "exact_dcl_dh_per_ft" + at);
+    ExpectRelativelyNear(j["exact_dcl_dgamma_per_rad"], expected->exact_dcl_dgamma_per_rad,
+                         "exact_dcl_dgamma_per_rad" + at);
+  }
+
+  // Outside the table: OUT_OF_RANGE with the range in the message.
+  const ShellRun outside = Gtgen("query " + job + " --energy-to-go " + std::to_string(hi * 10) + " 2>&1");
+  EXPECT_NE(outside.exit_code, 0);
+  EXPECT_THAT(outside.out, ::testing::HasSubstr("OUT_OF_RANGE"));
+
+  // The exported document is the local table.
+  const std::string out = dir_ + "/table.json";
+  const ShellRun exported = Gtgen("export " + job + " --format json --out '" + out + "'");
+  ASSERT_EQ(exported.exit_code, 0) << exported.out;
+  std::ifstream file(out);
+  auto table = core::GainTable::FromJson(nlohmann::json::parse(file));
+  ASSERT_TRUE(table.ok()) << table.status();
+  ASSERT_EQ(table->points().size(), local->points().size());
+  for (size_t i = 0; i < table->points().size(); ++i) {
+    const auto& a = table->points()[i];
+    const auto& b = local->points()[i];
+    const std::string at = " at grid point " + std::to_string(i);
+    ExpectRelativelyNear(a.energy_to_go_ft, b.energy_to_go_ft, "energy_to_go_ft" + at);
+    ExpectRelativelyNear(a.cl, b.cl, "cl" + at);
+    ExpectRelativelyNear(a.dcl_dh_per_ft, b.dcl_dh_per_ft, "dcl_dh_per_ft" + at);
+    ExpectRelativelyNear(a.dcl_dgamma_per_rad, b.dcl_dgamma_per_rad, "dcl_dgamma_per_rad" + at);
+  }
+}
+
+}  // namespace
+}  // namespace gtgen

@@ -1,0 +1,395 @@
+// The service end to end in one process: a CoordinatorServer on an
+// OS-chosen loopback port with its SQLite file in a temp dir, two Workers over
+// real gRPC channels, and the client commands. The numerical core is replaced
+// by fakes (tests/testing/fake_pipeline.h), so this checks the distribution:
+// task flow, leases, restarts, error codes, CLI output.
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <grpcpp/generic/generic_stub.h>
+#include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
+
+#include "client/commands.h"
+#include "proto/gtgen.grpc.pb.h"
+#include "server/service.h"
+#include "tests/testing/fake_pipeline.h"
+#include "worker/worker.h"
+
+namespace gtgen {
+namespace {
+
+using ::testing::HasSubstr;
+
+constexpr auto kJobTimeout = std::chrono::seconds(60);
+
+// Fake solves: the nominal "result" tells the fake planner the grid size.
+class FakeSolver : public worker::TaskSolver {
+ public:
+  explicit FakeSolver(int solve_ms) : solve_ms_(solve_ms) {}
+  absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override {
+    std::this_thread::sleep_for(std::chrono::milliseconds(solve_ms_));
+    ++solves;
+    if (task.kind() == v1::TASK_KIND_NOMINAL) {
+      const int n = nlohmann::json::parse(context.options_json()).at("grid_points").get<int>();
+      return nlohmann::json{{"grid_points", n}}.dump();
+    }
+    if (context.nominal_result_json().empty()) {
+      return absl::FailedPreconditionError("neighbor task without nominal");
+    }
+    return std::string("{\"converged\": true}");
+  }
+  std::atomic<int> solves{0};
+
+ private:
+  int solve_ms_;
+};
+
+class TempDir {
+ public:
+  TempDir() {
+    char pattern[] = "/tmp/gtgen_integration_XXXXXX";
+    path_ = mkdtemp(pattern);
+  }
+  ~TempDir() { std::filesystem::remove_all(path_); }
+  std::string Path(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+class ServiceTest : public ::testing::Test {
+ protected:
+  void StartServer(const std::string& listen = "127.0.0.1:0", int64_t lease_ms = 2000) {
+    server::ServerConfig config;
+    config.db_path = dir_.Path("gtgen.db");
+    config.listen = listen;
+    config.coordinator.lease_ms = lease_ms;
+    config.coordinator.heartbeat_interval_ms = static_cast<int>(lease_ms / 4);
+    config.coordinator.reaper_interval_ms = 50;
+    config.coordinator.watch_poll_ms = 100;
+    auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = std::move(*server);
+    address_ = server_->address();
+    stub_ = v1::GainTableService::NewStub(
+        grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+  }
+
+  void StartWorkers(int count, int solve_ms) {
+    for (int i = 0; i < count; ++i) {
+      solvers_.push_back(std::make_unique<FakeSolver>(solve_ms));
+      worker::WorkerOptions options;
+      options.hostname = "worker-host-" + std::to_string(i);
+      options.lease_wait_ms = 500;
+      options.verbose = false;
+      workers_.push_back(std::make_unique<worker::Worker>(
+          grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()), solvers_.back().get(),
+          options));
+      worker::Worker* w = workers_.back().get();
+      threads_.emplace_back([w] {
+        const absl::Status s = w->Run();
+        EXPECT_TRUE(s.ok()) << s;
+      });
+    }
+  }
+
+  void TearDown() override {
+    for (auto& w : workers_) w->Stop();
+    for (auto& t : threads_) t.join();
+    if (server_) server_->Shutdown();
+  }
+
+  std::string Submit(int grid_points) {
+    v1::SubmitJobRequest request;
+    request.mutable_aircraft()->set_builtin_name("f4");
+    request.mutable_options()->set_grid_points(grid_points);
+    v1::SubmitJobResponse response;
+    grpc::ClientContext ctx;
+    const grpc::Status s = stub_->SubmitJob(&ctx, request, &response);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return response.job_id();
+  }
+
+  v1::JobStatus WatchToEnd(const std::string& job_id) {
+    v1::WatchJobRequest request;
+    request.set_job_id(job_id);
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + kJobTimeout);
+    auto reader = stub_->WatchJob(&ctx, request);
+    v1::JobStatus status, last;
+    while (reader->Read(&status)) last = status;
+    const grpc::Status s = reader->Finish();
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return last;
+  }
+
+  v1::JobStatus Get(const std::string& job_id) {
+    v1::GetJobRequest request;
+    request.set_job_id(job_id);
+    v1::JobStatus status;
+    grpc::ClientContext ctx;
+    EXPECT_TRUE(stub_->GetJob(&ctx, request, &status).ok());
+    return status;
+  }
+
+  TempDir dir_;
+  std::unique_ptr<server::CoordinatorServer> server_;
+  std::string address_;
+  std::unique_ptr<v1::GainTableService::Stub> stub_;
+  std::vector<std::unique_ptr<FakeSolver>> solvers_;
+  std::vector<std::unique_ptr<worker::Worker>> workers_;
+  std::vector<std::thread> threads_;
+};
+
+TEST_F(ServiceTest, TwoWorkersRunAJobToDone) {
+  StartServer();
+  StartWorkers(2, 5);
+  const std::string job = Submit(6);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_total(), 31);
+  EXPECT_EQ(done.tasks_done(), 31);
+  EXPECT_EQ(done.grid().energy_to_go_ft_size(), 6);
+  ASSERT_EQ(done.workers_size(), 2);
+  EXPECT_GT(done.workers(0).tasks_done(), 0);
+  EXPECT_GT(done.workers(1).tasks_done(), 0);
+  EXPECT_EQ(solvers_[0]->solves + solvers_[1]->solves, 31);
+
+  v1::QueryGainsRequest q;
+  q.set_job_id(job);
+  q.set_energy_to_go_ft(50.0);
+  v1::GainPoint p;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->QueryGains(&ctx, q, &p).ok());
+    EXPECT_EQ(p.cl(), 100.0);
+  }
+  q.set_energy_to_go_ft(0.5);
+  grpc::ClientContext ctx;
+  const grpc::Status s = stub_->QueryGains(&ctx, q, &p);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::OUT_OF_RANGE);
+  EXPECT_THAT(s.error_message(), HasSubstr("[1, 100]"));
+}
+
+TEST_F(ServiceTest, ErrorsCrossTheWireWithTheirCodes) {
+  StartServer();
+  {
+    v1::GetJobRequest request;
+    request.set_job_id("999");
+    v1::JobStatus status;
+    grpc::ClientContext ctx;
+    const grpc::Status s = stub_->GetJob(&ctx, request, &status);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_EQ(s.error_message(), "job 999 not found");
+  }
+  {
+    v1::SubmitJobRequest request;
+    request.mutable_aircraft()->set_builtin_name("f4");
+    request.mutable_options()->set_grid_points(1);
+    v1::SubmitJobResponse response;
+    grpc::ClientContext ctx;
+    const grpc::Status s = stub_->SubmitJob(&ctx, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("grid_points=1"));
+  }
+  auto worker_stub = v1::WorkerService::NewStub(
+      grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+  v1::LeaseTaskRequest lease;
+  lease.set_worker_id("worker-404");
+  v1::LeaseTaskResponse response;
+  grpc::ClientContext ctx;
+  EXPECT_EQ(worker_stub->LeaseTask(&ctx, lease, &response).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(ServiceTest, LeaseOfADeadWorkerExpiresAndAnotherFinishes) {
+  StartServer("127.0.0.1:0", /*lease_ms=*/300);
+  const std::string job = Submit(2);
+  // A worker that leases the nominal and dies (no heartbeat, no result).
+  auto worker_stub = v1::WorkerService::NewStub(
+      grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+  v1::RegisterWorkerResponse reg;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(worker_stub->RegisterWorker(&ctx, v1::RegisterWorkerRequest(), &reg).ok());
+  }
+  v1::LeaseTaskRequest lease;
+  lease.set_worker_id(reg.worker_id());
+  v1::LeaseTaskResponse leased;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(worker_stub->LeaseTask(&ctx, lease, &leased).ok());
+    ASSERT_TRUE(leased.has_task());
+  }
+  StartWorkers(1, 1);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  auto task = server_->store()->GetTask(leased.task().task_id());
+  ASSERT_TRUE(task.ok());
+  EXPECT_EQ(task->attempts, 2);
+
+  // The dead worker's late result is refused.
+  v1::CompleteTaskRequest late;
+  late.set_worker_id(reg.worker_id());
+  late.set_task_id(leased.task().task_id());
+  late.set_result_json("{\"grid_points\": 2}");
+  v1::CompleteTaskResponse ignored;
+  grpc::ClientContext ctx;
+  const grpc::Status s = worker_stub->CompleteTask(&ctx, late, &ignored);
+  EXPECT_TRUE(s.ok());  // the task is DONE: a duplicate, ignored
+  EXPECT_FALSE(ignored.accepted());
+}
+
+TEST_F(ServiceTest, CoordinatorRestartCarriesOn) {
+  StartServer();
+  const std::string address = address_;
+  StartWorkers(2, 20);
+  const std::string job = Submit(8);
+  // Let some tasks finish, then restart the coordinator on the same port.
+  const auto until = std::chrono::steady_clock::now() + kJobTimeout;
+  while (Get(job).tasks_done() < 5 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  server_->Shutdown();
+  server_.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  StartServer(address);
+  ASSERT_EQ(address_, address);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_done(), 41);
+}
+
+TEST_F(ServiceTest, CancelStopsTheJob) {
+  StartServer();
+  StartWorkers(1, 50);
+  const std::string job = Submit(20);
+  while (Get(job).tasks_done() < 2) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  v1::CancelJobRequest request;
+  request.set_job_id(job);
+  v1::JobStatus status;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->CancelJob(&ctx, request, &status).ok());
+  }
+  EXPECT_EQ(status.state(), v1::JOB_STATE_CANCELLED);
+  const v1::JobStatus end = WatchToEnd(job);
+  EXPECT_EQ(end.state(), v1::JOB_STATE_CANCELLED);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_LT(Get(job).tasks_done(), 101);
+  EXPECT_EQ(Get(job).tasks_running(), 0);
+}
+
+TEST_F(ServiceTest, HealthServiceReportsServing) {
+  StartServer();
+  // grpc.health.v1.Health/Check with an empty HealthCheckRequest; the
+  // response HealthCheckResponse{status: SERVING = 1} encodes as 08 01.
+  auto channel = grpc::CreateChannel(address_, grpc::InsecureChannelCredentials());
+  grpc::GenericStub generic(channel);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  grpc::CompletionQueue cq;
+  grpc::ByteBuffer request, response;
+  grpc::Slice empty("", 0);
+  request = grpc::ByteBuffer(&empty, 1);
+  auto call = generic.PrepareUnaryCall(&ctx, "/grpc.health.v1.Health/Check", request, &cq);
+  call->StartCall();
+  grpc::Status status;
+  call->Finish(&response, &status, reinterpret_cast<void*>(1));
+  void* tag = nullptr;
+  bool ok = false;
+  ASSERT_TRUE(cq.Next(&tag, &ok));
+  ASSERT_TRUE(ok);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  std::vector<grpc::Slice> slices;
+  ASSERT_TRUE(response.Dump(&slices).ok());
+  std::string bytes;
+  for (const auto& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  EXPECT_EQ(bytes, std::string("\x08\x01", 2));
+}
+
+// The CLI against the live coordinator: the --json outputs a script reads.
+TEST_F(ServiceTest, ClientCommandsPrintMachineReadableJson) {
+  StartServer();
+  StartWorkers(2, 2);
+  setenv("GTGEN_COORDINATOR", address_.c_str(), 1);
+
+  ::testing::internal::CaptureStdout();
+  int rc = client::RunServiceCommand("submit", {"--aircraft", "f4", "--grid", "4", "--json"});
+  const std::string submitted = ::testing::internal::GetCapturedStdout();
+  ASSERT_EQ(rc, 0) << submitted;
+  const std::string job = nlohmann::json::parse(submitted).at("job_id").get<std::string>();
+
+  ::testing::internal::CaptureStdout();
+  rc = client::RunServiceCommand("watch", {job});
+  const std::string watched = ::testing::internal::GetCapturedStdout();
+  EXPECT_EQ(rc, 0) << watched;
+  EXPECT_THAT(watched, HasSubstr("DONE"));
+
+  ::testing::internal::CaptureStdout();
+  rc = client::RunServiceCommand("status", {job, "--json"});
+  const nlohmann::json status = nlohmann::json::parse(::testing::internal::GetCapturedStdout());
+  EXPECT_EQ(rc, 0);
+  EXPECT_EQ(status["job_id"], job);
+  EXPECT_EQ(status["state"], "DONE");
+  EXPECT_EQ(status["tasks_total"], 21);
+  EXPECT_EQ(status["tasks_done"], 21);
+  EXPECT_EQ(status["tasks_failed"], 0);
+
+  ::testing::internal::CaptureStdout();
+  rc = client::RunServiceCommand("query", {job, "--energy-to-go", "25", "--json"});
+  const nlohmann::json gains = nlohmann::json::parse(::testing::internal::GetCapturedStdout());
+  EXPECT_EQ(rc, 0);
+  EXPECT_EQ(gains["cl"], 50.0);
+  for (const char* key : {"energy_ft", "energy_to_go_ft", "h_ft", "gamma_rad", "cl",
+                          "dcl_dh_per_ft", "dcl_dgamma_per_rad", "agreement_digits_h",
+                          "agreement_digits_gamma", "exact_dcl_dh_per_ft",
+                          "exact_dcl_dgamma_per_rad"}) {
+    EXPECT_TRUE(gains.contains(key)) << key;
+  }
+
+  ::testing::internal::CaptureStderr();
+  rc = client::RunServiceCommand("query", {job, "--energy-to-go", "5000"});
+  const std::string out_of_range = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(rc, 1);
+  EXPECT_THAT(out_of_range, HasSubstr("OUT_OF_RANGE"));
+
+  const std::string out = dir_.Path("table.json");
+  rc = client::RunServiceCommand("export", {job, "--format", "json", "--out", out});
+  EXPECT_EQ(rc, 0);
+  std::ifstream file(out);
+  const nlohmann::json table = nlohmann::json::parse(file);
+  EXPECT_EQ(table["table"], "fake");
+
+  ::testing::internal::CaptureStderr();
+  rc = client::RunServiceCommand("status", {"12345"});
+  const std::string missing = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(missing, "gtgen status: NOT_FOUND: job 12345 not found\n");
+
+  ::testing::internal::CaptureStdout();
+  rc = client::RunServiceCommand("jobs", {"--json"});
+  const nlohmann::json jobs = nlohmann::json::parse(::testing::internal::GetCapturedStdout());
+  EXPECT_EQ(rc, 0);
+  EXPECT_EQ(jobs["jobs"].size(), 1u);
+  unsetenv("GTGEN_COORDINATOR");
+}
+
+TEST_F(ServiceTest, ClientGivesUpOnAnUnreachableCoordinatorWithUnavailable) {
+  ::testing::internal::CaptureStderr();
+  const int rc = client::RunServiceCommand("status", {"1", "--coordinator", "127.0.0.1:1"});
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(rc, 1);
+  EXPECT_THAT(err, HasSubstr("UNAVAILABLE"));
+}
+
+}  // namespace
+}  // namespace gtgen

@@ -1,0 +1,80 @@
+#include "worker/core_solver.h"
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "proto/conversion.h"
+#include "proto/status_macros.h"
+
+namespace gtgen::worker {
+namespace {
+
+constexpr size_t kMaxCachedJobs = 8;
+
+absl::StatusOr<nlohmann::json> ParseJson(const std::string& text, const std::string& what) {
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return absl::InvalidArgumentError(absl::StrCat(what, ": not valid JSON"));
+  return j;
+}
+
+}  // namespace
+
+absl::StatusOr<std::shared_ptr<CoreSolver::JobModel>> CoreSolver::Model(
+    const v1::JobContext& context, bool need_nominal) {
+  std::shared_ptr<JobModel> model;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (auto it = models_.find(context.job_id()); it != models_.end()) model = it->second;
+  }
+  if (!model) {
+    auto aircraft = core::Aircraft::FromDocument(proto::FromProto(context.aircraft()));
+    if (!aircraft.ok()) {
+      return absl::Status(aircraft.status().code(),
+                          absl::StrCat("job ", context.job_id(), ": aircraft: ",
+                                       std::string(aircraft.status().message())));
+    }
+    GTGEN_ASSIGN_OR_RETURN(nlohmann::json oj, ParseJson(context.options_json(), "options_json"));
+    GTGEN_ASSIGN_OR_RETURN(core::ProblemOptions options, core::ProblemOptionsFromJson(oj));
+    model = std::make_shared<JobModel>(JobModel{std::move(*aircraft), std::move(options), nullptr});
+  }
+  if (need_nominal && !model->nominal) {
+    if (context.nominal_result_json().empty()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("job ", context.job_id(), ": neighbor task without the nominal result"));
+    }
+    GTGEN_ASSIGN_OR_RETURN(nlohmann::json nj,
+                           ParseJson(context.nominal_result_json(), "nominal_result_json"));
+    GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(nj));
+    auto updated = std::make_shared<JobModel>(*model);
+    updated->nominal = std::make_shared<const core::NominalResult>(std::move(nominal));
+    model = updated;
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  if (models_.size() >= kMaxCachedJobs && !models_.count(context.job_id())) {
+    models_.erase(models_.begin());  // oldest job id first (ids increase)
+  }
+  auto& slot = models_[context.job_id()];
+  if (!slot || (model->nominal && !slot->nominal)) slot = model;
+  return model;
+}
+
+absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::JobContext& context) {
+  const bool neighbor = task.kind() == v1::TASK_KIND_NEIGHBOR;
+  if (!neighbor && task.kind() != v1::TASK_KIND_NOMINAL) {
+    return absl::InvalidArgumentError(absl::StrCat("task ", task.task_id(), ": kind=",
+                                                   task.kind(), " not known to this worker"));
+  }
+  GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<JobModel> model, Model(context, neighbor));
+  if (!neighbor) {
+    GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal,
+                           core::SolveNominal(model->aircraft, model->options));
+    return core::ToJson(nominal).dump();
+  }
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json pj, ParseJson(task.payload_json(), "payload_json"));
+  GTGEN_ASSIGN_OR_RETURN(core::NeighborTask neighbor_task, core::NeighborTaskFromJson(pj));
+  const core::NeighborResult result =
+      core::SolveNeighbor(model->aircraft, model->options, *model->nominal, neighbor_task);
+  return core::ToJson(result).dump();
+}
+
+}  // namespace gtgen::worker

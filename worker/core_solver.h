@@ -1,0 +1,37 @@
+// TaskSolver on the numerical core: core::SolveNominal for nominal tasks,
+// core::SolveNeighbor for neighbor tasks. Parsed aircraft models, options and
+// nominal results are cached per job. Thread-safe.
+#ifndef GTGEN_WORKER_CORE_SOLVER_H_
+#define GTGEN_WORKER_CORE_SOLVER_H_
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "core/aircraft.h"
+#include "core/pipeline.h"
+#include "worker/solver.h"
+
+namespace gtgen::worker {
+
+class CoreSolver : public TaskSolver {
+ public:
+  absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override;
+
+ private:
+  struct JobModel {
+    core::Aircraft aircraft;
+    core::ProblemOptions options;
+    std::shared_ptr<const core::NominalResult> nominal;  // null until known
+  };
+  // The parsed model of `context`'s job (parsing once per job).
+  absl::StatusOr<std::shared_ptr<JobModel>> Model(const v1::JobContext& context, bool need_nominal);
+
+  std::mutex mu_;
+  std::map<std::string, std::shared_ptr<JobModel>> models_;  // by job id
+};
+
+}  // namespace gtgen::worker
+
+#endif  // GTGEN_WORKER_CORE_SOLVER_H_

@@ -1,0 +1,321 @@
+#include "worker/worker.h"
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <exception>
+#include <iostream>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "proto/conversion.h"
+
+namespace gtgen::worker {
+namespace {
+
+constexpr size_t kMaxCachedContexts = 8;
+constexpr int kMaxMessageBytes = 256 << 20;
+constexpr int kRpcTimeoutMs = 30000;
+
+bool Retryable(grpc::StatusCode code) {
+  return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::ABORTED;
+}
+
+bool PermanentSolveError(absl::StatusCode code) {
+  return !(code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kResourceExhausted ||
+           code == absl::StatusCode::kAborted || code == absl::StatusCode::kDeadlineExceeded);
+}
+
+void SetDeadline(grpc::ClientContext* ctx, int ms) {
+  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
+}
+
+std::string Describe(const v1::Task& t) {
+  return absl::StrCat("job ", t.job_id(), " task ", t.task_id(), " (",
+                      t.kind() == v1::TASK_KIND_NOMINAL ? "nominal" : "neighbor", ", attempt ",
+                      t.attempt(), ")");
+}
+
+std::string Hostname() {
+  char buf[256] = {0};
+  if (gethostname(buf, sizeof(buf) - 1) != 0) return "unknown";
+  return buf;
+}
+
+}  // namespace
+
+Worker::Worker(std::shared_ptr<grpc::Channel> channel, TaskSolver* solver, WorkerOptions options)
+    : stub_(v1::WorkerService::NewStub(std::move(channel))),
+      solver_(solver),
+      options_(std::move(options)) {
+  if (options_.threads < 1) options_.threads = 1;
+  if (options_.hostname.empty()) options_.hostname = Hostname();
+}
+
+Worker::~Worker() { Stop(); }
+
+std::string Worker::worker_id() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return worker_id_;
+}
+
+void Worker::Stop() {
+  std::lock_guard<std::mutex> lock(mu_);
+  stopping_ = true;
+  for (grpc::ClientContext* ctx : pending_) ctx->TryCancel();
+  stop_cv_.notify_all();
+}
+
+bool Worker::Backoff(int* attempt) {
+  const int ms = std::min(100 << std::min(*attempt, 5), 3000);  // 100 ms .. 3 s
+  ++*attempt;
+  std::unique_lock<std::mutex> lock(mu_);
+  stop_cv_.wait_for(lock, std::chrono::milliseconds(ms), [this] { return stopping_; });
+  return !stopping_;
+}
+
+absl::Status Worker::Register() {
+  v1::RegisterWorkerRequest request;
+  request.set_hostname(options_.hostname);
+  request.set_pid(static_cast<int32_t>(getpid()));
+  request.set_threads(options_.threads);
+  request.set_version("gtgen-worker 0.1");
+  int attempt = 0;
+  while (true) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, kRpcTimeoutMs);
+    v1::RegisterWorkerResponse response;
+    const grpc::Status s = stub_->RegisterWorker(&ctx, request, &response);
+    if (s.ok()) {
+      std::lock_guard<std::mutex> lock(mu_);
+      worker_id_ = response.worker_id();
+      heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
+      std::cerr << "gtgen-worker: registered as " << worker_id_ << " (" << options_.threads
+                << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
+      return absl::OkStatus();
+    }
+    if (!Retryable(s.error_code()) && s.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED) {
+      return proto::FromGrpcStatus(s);
+    }
+    if (attempt == 0) {
+      std::cerr << "gtgen-worker: coordinator unavailable (" << s.error_message()
+                << "); retrying\n";
+    }
+    if (!Backoff(&attempt)) return absl::CancelledError("stopped before registering");
+  }
+}
+
+absl::Status Worker::Run() {
+  if (absl::Status s = Register(); !s.ok()) {
+    if (s.code() == absl::StatusCode::kCancelled) return absl::OkStatus();
+    return s;
+  }
+  std::vector<std::thread> threads;
+  for (int i = 0; i < options_.threads; ++i) threads.emplace_back([this, i] { SolveLoop(i); });
+  std::thread heartbeat([this] { HeartbeatLoop(); });
+  for (auto& t : threads) t.join();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+    stop_cv_.notify_all();
+  }
+  heartbeat.join();
+  return absl::OkStatus();
+}
+
+std::vector<std::string> Worker::CachedJobIds() {
+  std::lock_guard<std::mutex> lock(mu_);
+  return {context_order_.begin(), context_order_.end()};
+}
+
+void Worker::CacheContext(const v1::JobContext& context) {
+  if (context.nominal_result_json().empty()) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (contexts_.count(context.job_id())) return;
+  contexts_[context.job_id()] = context;
+  context_order_.push_back(context.job_id());
+  while (context_order_.size() > kMaxCachedContexts) {
+    contexts_.erase(context_order_.front());
+    context_order_.pop_front();
+  }
+}
+
+void Worker::SolveLoop(int thread_index) {
+  (void)thread_index;
+  int attempt = 0;
+  while (true) {
+    v1::LeaseTaskRequest request;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stopping_) return;
+      request.set_worker_id(worker_id_);
+    }
+    request.set_wait_ms(options_.lease_wait_ms);
+    for (const std::string& id : CachedJobIds()) request.add_cached_job_ids(id);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, options_.lease_wait_ms + kRpcTimeoutMs);
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stopping_) return;
+      pending_.insert(&ctx);
+    }
+    v1::LeaseTaskResponse response;
+    const grpc::Status s = stub_->LeaseTask(&ctx, request, &response);
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      pending_.erase(&ctx);
+      if (stopping_) return;
+    }
+    if (!s.ok()) {
+      if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+        std::cerr << "gtgen-worker: " << s.error_message() << "; registering again\n";
+        if (!Register().ok()) return;
+        continue;
+      }
+      if (attempt == 0) {
+        std::cerr << "gtgen-worker: LeaseTask: " << absl::StatusCodeToString(
+                         static_cast<absl::StatusCode>(s.error_code()))
+                  << ": " << s.error_message() << "; retrying\n";
+      }
+      if (!Backoff(&attempt)) return;
+      continue;
+    }
+    attempt = 0;
+    if (!response.has_task()) continue;
+    const v1::Task& task = response.task();
+    v1::JobContext context;
+    if (task.has_context()) {
+      context = task.context();
+      CacheContext(context);
+    } else {
+      std::lock_guard<std::mutex> lock(mu_);
+      auto it = contexts_.find(task.job_id());
+      if (it != contexts_.end()) context = it->second;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      active_.insert(task.task_id());
+    }
+    const auto start = std::chrono::steady_clock::now();
+    absl::StatusOr<std::string> result;
+    try {
+      if (context.job_id().empty()) {
+        result = absl::InternalError(absl::StrCat("no context for job ", task.job_id()));
+      } else {
+        result = solver_->Solve(task, context);
+      }
+    } catch (const std::exception& e) {
+      result = absl::ResourceExhaustedError(absl::StrCat("exception in solve: ", e.what()));
+    }
+    const double wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    Report(task, result, wall_s);
+  }
+}
+
+void Worker::Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
+                    double wall_s) {
+  bool lost;
+  std::string worker_id;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    lost = lost_.erase(task.task_id()) > 0;
+    active_.erase(task.task_id());
+    worker_id = worker_id_;
+  }
+  if (lost) {
+    std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
+              << ": lease lost while solving; result discarded\n";
+    return;
+  }
+  absl::StatusOr<std::string> to_send = result;
+  int attempt = 0;
+  while (true) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, kRpcTimeoutMs);
+    grpc::Status s;
+    if (to_send.ok()) {
+      v1::CompleteTaskRequest request;
+      request.set_worker_id(worker_id);
+      request.set_task_id(task.task_id());
+      request.set_attempt(task.attempt());
+      request.set_result_json(*to_send);
+      request.set_wall_s(wall_s);
+      v1::CompleteTaskResponse response;
+      s = stub_->CompleteTask(&ctx, request, &response);
+      if (s.ok()) {
+        ++tasks_completed_;
+        if (options_.verbose) {
+          std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " done in "
+                    << wall_s << " s" << (response.accepted() ? "" : " (duplicate, ignored)")
+                    << "\n";
+        }
+        return;
+      }
+      if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
+        // The coordinator could not read the result: report it as a failure.
+        to_send = absl::InternalError(absl::StrCat("result refused: ", s.error_message()));
+        continue;
+      }
+    } else {
+      v1::FailTaskRequest request;
+      request.set_worker_id(worker_id);
+      request.set_task_id(task.task_id());
+      request.set_attempt(task.attempt());
+      request.set_message(std::string(to_send.status().message()));
+      request.set_diagnostics_json(
+          absl::StrCat("{\"code\": \"", absl::StatusCodeToString(to_send.status().code()),
+                       "\", \"wall_s\": ", wall_s, "}"));
+      request.set_permanent(PermanentSolveError(to_send.status().code()));
+      v1::FailTaskResponse response;
+      s = stub_->FailTask(&ctx, request, &response);
+      if (s.ok()) {
+        ++tasks_failed_;
+        std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: "
+                  << to_send.status() << (response.requeued() ? " (requeued)" : "") << "\n";
+        return;
+      }
+    }
+    if (!Retryable(s.error_code()) || attempt >= 8) {
+      std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << ": report refused: "
+                << absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code())) << ": "
+                << s.error_message() << "\n";
+      return;
+    }
+    int backoff = attempt;
+    if (!Backoff(&backoff)) return;
+    ++attempt;
+  }
+}
+
+void Worker::HeartbeatLoop() {
+  while (true) {
+    v1::HeartbeatRequest request;
+    int interval_ms;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      interval_ms = heartbeat_interval_ms_;
+      stop_cv_.wait_for(lock, std::chrono::milliseconds(interval_ms), [this] { return stopping_; });
+      if (stopping_ && active_.empty()) return;
+      request.set_worker_id(worker_id_);
+      for (int64_t id : active_) request.add_task_ids(id);
+    }
+    if (request.task_ids_size() == 0) continue;
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, std::max(interval_ms, 1000));
+    v1::HeartbeatResponse response;
+    const grpc::Status s = stub_->Heartbeat(&ctx, request, &response);
+    if (!s.ok()) continue;  // the next beat retries; the lease has slack
+    if (response.lost_task_ids_size() > 0) {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (int64_t id : response.lost_task_ids()) {
+        if (active_.count(id)) lost_.insert(id);
+      }
+    }
+  }
+}
+
+}  // namespace gtgen::worker

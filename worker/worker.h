@@ -1,0 +1,86 @@
+// The worker loop: registers with the coordinator, then `threads` loops each
+// lease a task (long-poll), solve it with a TaskSolver and report CompleteTask
+// or FailTask; one heartbeat thread renews the leases of the tasks being
+// solved and drops those the coordinator says are lost (cancelled job,
+// expired lease). UNAVAILABLE and ABORTED are retried with exponential
+// backoff; NOT_FOUND for the worker id (a coordinator with a new database)
+// re-registers. Thread-safe: Stop() may be called from any thread.
+// `solver` must outlive the Worker.
+#ifndef GTGEN_WORKER_WORKER_H_
+#define GTGEN_WORKER_WORKER_H_
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+
+#include <grpcpp/grpcpp.h>
+
+#include "absl/status/status.h"
+#include "proto/gtgen.grpc.pb.h"
+#include "worker/solver.h"
+
+namespace gtgen::worker {
+
+struct WorkerOptions {
+  int threads = 1;            // tasks solved at once
+  int lease_wait_ms = 2000;   // long-poll of LeaseTask
+  std::string hostname;       // reported to the coordinator; default: gethostname()
+  bool verbose = true;        // one log line per task on stderr
+};
+
+class Worker {
+ public:
+  Worker(std::shared_ptr<grpc::Channel> channel, TaskSolver* solver, WorkerOptions options);
+  ~Worker();
+
+  // Registers, then serves until Stop(). Returns OK after Stop(), or the error
+  // that made registration impossible (other than UNAVAILABLE, which is retried).
+  absl::Status Run();
+  // Asks Run() to return: stops leasing and cancels pending long-polls; tasks
+  // being solved finish first and are reported.
+  void Stop();
+
+  std::string worker_id() const;
+  int tasks_completed() const { return tasks_completed_.load(); }
+  int tasks_failed() const { return tasks_failed_.load(); }
+
+ private:
+  absl::Status Register();
+  void SolveLoop(int thread_index);
+  void HeartbeatLoop();
+  // Sleeps with backoff; false if stopping.
+  bool Backoff(int* attempt);
+  void Report(const v1::Task& task, const absl::StatusOr<std::string>& result, double wall_s);
+  std::vector<std::string> CachedJobIds();
+  void CacheContext(const v1::JobContext& context);
+
+  std::unique_ptr<v1::WorkerService::Stub> stub_;
+  TaskSolver* solver_;
+  WorkerOptions options_;
+
+  mutable std::mutex mu_;
+  std::condition_variable stop_cv_;
+  bool stopping_ = false;
+  std::string worker_id_;
+  int heartbeat_interval_ms_ = 3000;
+  std::set<int64_t> active_;                     // tasks being solved
+  std::set<int64_t> lost_;                       // of those, lost per the coordinator
+  std::map<std::string, v1::JobContext> contexts_;  // job id -> context with nominal
+  std::deque<std::string> context_order_;
+  std::set<grpc::ClientContext*> pending_;       // in-flight long-polls, cancelled by Stop()
+  std::atomic<int> tasks_completed_{0};
+  std::atomic<int> tasks_failed_{0};
+};
+
+// gtgen-worker --coordinator HOST:PORT [--threads N]: serves until SIGINT or
+// SIGTERM. Returns the process exit code.
+int WorkerMain(int argc, char** argv);
+
+}  // namespace gtgen::worker
+
+#endif  // GTGEN_WORKER_WORKER_H_

@@ -1,0 +1,93 @@
+// WorkerMain: flags, signals, and the production solver (CoreSolver).
+#include <signal.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "worker/core_solver.h"
+#include "worker/worker.h"
+
+namespace gtgen::worker {
+
+constexpr int kCliMaxMessageBytes = 256 << 20;
+
+namespace {
+
+int Usage(const std::string& error) {
+  if (!error.empty()) std::cerr << "gtgen-worker: " << error << "\n";
+  std::cerr << "usage: gtgen-worker --coordinator HOST:PORT (default $GTGEN_COORDINATOR or "
+               "127.0.0.1:50051) [--threads N]\n";
+  return 2;
+}
+
+}  // namespace
+
+int WorkerMain(int argc, char** argv) {
+  const char* env = std::getenv("GTGEN_COORDINATOR");
+  std::string coordinator = env && *env ? env : "127.0.0.1:50051";
+  WorkerOptions options;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg == "--help" || arg == "-h") return Usage(""), 0;
+    std::string name = arg, value;
+    if (const size_t eq = arg.find('='); eq != std::string::npos) {
+      name = arg.substr(0, eq);
+      value = arg.substr(eq + 1);
+    } else if (name == "--coordinator" || name == "--threads" || name == "--hostname") {
+      if (i + 1 >= argc) return Usage(name + ": missing value");
+      value = argv[++i];
+    }
+    if (name == "--coordinator") {
+      coordinator = value;
+    } else if (name == "--hostname") {
+      options.hostname = value;
+    } else if (name == "--threads") {
+      char* end = nullptr;
+      const long n = std::strtol(value.c_str(), &end, 10);
+      if (value.empty() || *end != '\0' || n < 1 || n > 256) {
+        return Usage("--threads='" + value + "': expected an integer in [1, 256]");
+      }
+      options.threads = static_cast<int>(n);
+    } else {
+      return Usage("unknown flag " + name);
+    }
+  }
+
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(kCliMaxMessageBytes);
+  args.SetMaxSendMessageSize(kCliMaxMessageBytes);
+  auto channel = grpc::CreateCustomChannel(coordinator, grpc::InsecureChannelCredentials(), args);
+  CoreSolver solver;
+  Worker worker(channel, &solver, options);
+  std::cerr << "gtgen-worker: coordinator " << coordinator << "\n";
+
+  std::thread signals([&] {
+    int signal_number = 0;
+    sigwait(&stop_signals, &signal_number);
+    std::cerr << "gtgen-worker: signal " << signal_number << ", stopping\n";
+    worker.Stop();
+    // Solves cannot be interrupted; do not hold the process for them. The
+    // coordinator re-queues their leases when they expire.
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    std::_Exit(0);
+  });
+  signals.detach();
+  const absl::Status s = worker.Run();
+  if (!s.ok()) {
+    std::cerr << "gtgen-worker: " << absl::StatusCodeToString(s.code()) << ": " << s.message()
+              << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace gtgen::worker
