@@ -59,6 +59,14 @@ class Aircraft {
   // files it names (NOT_FOUND if the name is unknown).
   static absl::StatusOr<AircraftDocument> BuiltinDocument(std::string_view name);
 
+  // A copy with other limits (e.g. softer fairings for a continuation). The
+  // document is unchanged: the copy is for computation, not for storage.
+  Aircraft WithLimits(const AircraftLimits& limits) const {
+    Aircraft copy = *this;
+    copy.limits_ = limits;
+    return copy;
+  }
+
   const AircraftDocument& document() const { return document_; }
   const std::string& name() const { return name_; }
   double weight_lbf() const { return weight_lbf_; }

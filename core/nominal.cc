@@ -125,7 +125,7 @@ std::vector<double> UniformNodeTimes(double t0, double tf, double max_arc_s) {
 absl::StatusOr<NominalPath> ComputeNominal(
     const StateEulerSystem& system, const DashPoint& dash, const NominalOptions& options,
     const std::function<void(const std::string&, double)>& progress,
-    std::vector<std::string>* log) {
+    std::vector<std::string>* log, const NominalPath* warm) {
   const auto start = std::chrono::steady_clock::now();
   NominalPath path;
   struct LogCopy {
@@ -156,163 +156,180 @@ absl::StatusOr<NominalPath> ComputeNominal(
     if (progress) progress(stage, f);
   };
 
-  // ---- 1. Short problem along the slow stable eigenvector.
-  Vec6 yd;
-  yd << dash.energy_ft, dash.altitude_ft, 0.0, dash.lambda_e, dash.lambda_h, dash.lambda_gamma;
-  Vec6 fd;
-  Mat6 a;
-  system.RhsAndJacobian(yd, &fd, &a);
-  Eigen::EigenSolver<Mat6> eig(a);
-  int slow = -1;
-  for (int i = 0; i < 6; ++i) {
-    const auto ev = eig.eigenvalues()[i];
-    if (ev.real() < 0.0 && std::abs(ev.imag()) < 1e-12 &&
-        (slow < 0 || std::abs(ev.real()) < std::abs(eig.eigenvalues()[slow].real()))) {
-      slow = i;
-    }
-  }
-  if (slow < 0) {
-    return absl::InternalError(
-        "nominal: the linearized state-Euler system at the dash point has no real stable "
-        "eigenvalue to approach along");
-  }
-  Vec6 v = eig.eigenvectors().col(slow).real();
-  v *= -options.initial_energy_deficit_ft / v[kEnergy];
-  c.Log(absl::StrFormat("dash eigenvalue %.6g s^-1 chosen for the approach",
-                        eig.eigenvalues()[slow].real()));
   ShootingProblem problem;
-  problem.xf = yd.head<3>();
-  problem.x0 = (yd + v).head<3>();
-  double horizon = options.initial_horizon_s;
   ShootingSolution solution;
-  {
-    // Linear boundary-value solution: dx(T) = 0.
-    const Mat6 phi = (a * horizon).exp();
-    const Eigen::Vector3d dx0 = v.head<3>();
-    const Eigen::Vector3d dl0 =
-        -phi.topRightCorner<3, 3>().fullPivLu().solve(phi.topLeftCorner<3, 3>() * dx0);
-    Vec6 dy0;
-    dy0 << dx0, dl0;
-    solution.node_times_s = UniformNodeTimes(0.0, horizon, options.max_arc_s);
-    for (int k = 0; k < solution.arcs(); ++k) {
-      const Mat6 pk = (a * solution.node_times_s[k]).exp();
-      solution.nodes.push_back(yd + pk * dy0);
-    }
-  }
-  SolveReport r = c.Solve(problem, &solution);
-  if (!r.converged()) {
-    return absl::InternalError(absl::StrFormat(
-        "nominal stage 1 (%.0f ft below the dash point, t_f = %.1f s): %s",
-        options.initial_energy_deficit_ft, horizon, Describe(r)));
-  }
-  c.Log(absl::StrFormat("stage 1: t_f = %.2f s, %d iterations", horizon, r.iterations));
-  // Lengthen the horizon until the final load factor is close to 1 (half the
-  // tolerance, to leave room for the rest of the continuation).
+  SolveReport r;
+  double horizon = 0.0;
   auto final_n = [&](const ShootingSolution& s) -> absl::StatusOr<double> {
     auto yf = c.Final(s);
     if (!yf.ok()) return yf.status();
     return system.LoadFactor(*yf);
   };
-  if (options.fixed_final_time_s <= 0.0) {
-    for (int k = 0; k < 60; ++k) {
-      auto n = final_n(solution);
-      if (!n.ok()) return n.status();
-      c.Log(absl::StrFormat("stage 1: t_f = %.2f s, final load factor %.6f", horizon, *n));
-      if (std::abs(*n - 1.0) < 0.5 * options.final_load_factor_tolerance) break;
-      const double new_horizon = horizon * 1.25;
-      absl::Status st = StretchTail(c, problem, new_horizon, new_horizon, &solution, &r);
+  Vec6 yd;
+  yd << dash.energy_ft, dash.altitude_ft, 0.0, dash.lambda_e, dash.lambda_h, dash.lambda_gamma;
+  if (warm != nullptr) {
+    // Warm start from a converged path of a nearby model (a fairing
+    // continuation): same start and horizon, this model's dash point.
+    problem = warm->problem;
+    problem.xf = yd.head<3>();
+    solution = warm->solution;
+    horizon = solution.node_times_s.back();
+    r = c.Solve(problem, &solution);
+    if (!r.converged()) {
+      return absl::InternalError(absl::StrFormat(
+          "nominal: warm start from the neighboring model: %s", Describe(r)));
+    }
+    c.Log(absl::StrFormat("warm start: %d iterations", r.iterations));
+  } else {
+    // ---- 1. Short problem along the slow stable eigenvector.
+    Vec6 fd;
+    Mat6 a;
+    system.RhsAndJacobian(yd, &fd, &a);
+    Eigen::EigenSolver<Mat6> eig(a);
+    int slow = -1;
+    for (int i = 0; i < 6; ++i) {
+      const auto ev = eig.eigenvalues()[i];
+      if (ev.real() < 0.0 && std::abs(ev.imag()) < 1e-12 &&
+          (slow < 0 || std::abs(ev.real()) < std::abs(eig.eigenvalues()[slow].real()))) {
+        slow = i;
+      }
+    }
+    if (slow < 0) {
+      return absl::InternalError(
+          "nominal: the linearized state-Euler system at the dash point has no real stable "
+          "eigenvalue to approach along");
+    }
+    Vec6 v = eig.eigenvectors().col(slow).real();
+    v *= -options.initial_energy_deficit_ft / v[kEnergy];
+    c.Log(absl::StrFormat("dash eigenvalue %.6g s^-1 chosen for the approach",
+                          eig.eigenvalues()[slow].real()));
+    problem.xf = yd.head<3>();
+    problem.x0 = (yd + v).head<3>();
+    horizon = options.initial_horizon_s;
+    {
+      // Linear boundary-value solution: dx(T) = 0.
+      const Mat6 phi = (a * horizon).exp();
+      const Eigen::Vector3d dx0 = v.head<3>();
+      const Eigen::Vector3d dl0 =
+          -phi.topRightCorner<3, 3>().fullPivLu().solve(phi.topLeftCorner<3, 3>() * dx0);
+      Vec6 dy0;
+      dy0 << dx0, dl0;
+      solution.node_times_s = UniformNodeTimes(0.0, horizon, options.max_arc_s);
+      for (int k = 0; k < solution.arcs(); ++k) {
+        const Mat6 pk = (a * solution.node_times_s[k]).exp();
+        solution.nodes.push_back(yd + pk * dy0);
+      }
+    }
+    r = c.Solve(problem, &solution);
+    if (!r.converged()) {
+      return absl::InternalError(absl::StrFormat(
+          "nominal stage 1 (%.0f ft below the dash point, t_f = %.1f s): %s",
+          options.initial_energy_deficit_ft, horizon, Describe(r)));
+    }
+    c.Log(absl::StrFormat("stage 1: t_f = %.2f s, %d iterations", horizon, r.iterations));
+    // Lengthen the horizon until the final load factor is close to 1 (half the
+    // tolerance, to leave room for the rest of the continuation).
+    if (options.fixed_final_time_s <= 0.0) {
+      for (int k = 0; k < 60; ++k) {
+        auto n = final_n(solution);
+        if (!n.ok()) return n.status();
+        c.Log(absl::StrFormat("stage 1: t_f = %.2f s, final load factor %.6f", horizon, *n));
+        if (std::abs(*n - 1.0) < 0.5 * options.final_load_factor_tolerance) break;
+        const double new_horizon = horizon * 1.25;
+        absl::Status st = StretchTail(c, problem, new_horizon, new_horizon, &solution, &r);
+        if (!st.ok()) return st;
+        horizon = new_horizon;
+      }
+    }
+    report_progress("nominal", 0.05);
+
+    // ---- 2. Homotopy of the initial state at a fixed, long horizon: from the
+    // stage-1 start to level flight at the terrain at the energy where the
+    // energy-climb schedule leaves the terrain. The horizon allows the climb
+    // (1.5 x the energy-climb time) plus the stage-1 approach.
+    {
+      const auto climb = EnergyClimbSchedule(system.aircraft(), c.terrain_ft + 1000.0,
+                                             dash.energy_ft - options.initial_energy_deficit_ft, 60);
+      double e_target = c.terrain_ft + 0.2 * (dash.energy_ft - c.terrain_ft);
+      double climb_time = 0.0;
+      for (size_t k = 0; k + 1 < climb.size(); ++k) {
+        if (climb[k].altitude_ft <= c.terrain_ft + 100.0) e_target = climb[k].energy_ft;
+        const double ps = 0.5 * (climb[k].specific_excess_power_ft_s +
+                                 climb[k + 1].specific_excess_power_ft_s);
+        if (climb[k].energy_ft >= e_target && ps > 0.0) {
+          climb_time += (climb[k + 1].energy_ft - climb[k].energy_ft) / ps;
+        }
+      }
+      const double horizon_h = horizon + 1.5 * climb_time;
+      absl::Status st = StretchTail(c, problem, horizon_h, horizon_h, &solution, &r);
       if (!st.ok()) return st;
-      horizon = new_horizon;
+      horizon = horizon_h;
+      c.Log(absl::StrFormat("stage 2: horizon %.2f s (energy-climb time %.2f s from %.1f ft)",
+                            horizon, climb_time, e_target));
+      const Eigen::Vector3d x_start = problem.x0;
+      const Eigen::Vector3d x_end(e_target, c.terrain_ft, 0.0);
+      double s_done = 0.0, ds = 0.02;
+      while (s_done < 1.0) {
+        if (ds < 1e-5) {
+          return absl::InternalError(absl::StrFormat(
+              "nominal stage 2 (initial-state homotopy) stalled at s = %.5f, E0 = %.1f ft, "
+              "h0 = %.1f ft, gamma0 = %.5f rad: %s",
+              s_done, problem.x0[0], problem.x0[1], problem.x0[2], Describe(r)));
+        }
+        const double s_new = std::min(1.0, s_done + ds);
+        ShootingProblem trial = problem;
+        trial.x0 = (1.0 - s_new) * x_start + s_new * x_end;
+        ShootingSolution guess = solution;
+        SolveReport tr = c.Solve(trial, &guess);
+        if (!tr.converged()) {
+          c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, Describe(tr)));
+          ds *= 0.5;
+          continue;
+        }
+        problem = trial;
+        solution = std::move(guess);
+        r = tr;
+        s_done = s_new;
+        c.Log(absl::StrFormat("stage 2: s = %.5f, E0 = %.1f ft, h0 = %.1f ft, n(0) = %.4f, "
+                              "%d iterations",
+                              s_done, problem.x0[0], problem.x0[1],
+                              system.LoadFactor(c.Initial(problem, solution)), tr.iterations));
+        if (tr.iterations <= 4) ds = std::min(ds * 1.5, 0.1);
+        report_progress("nominal", 0.05 + 0.6 * s_done);
+      }
     }
-  }
-  report_progress("nominal", 0.05);
 
-  // ---- 2. Homotopy of the initial state at a fixed, long horizon: from the
-  // stage-1 start to level flight at the terrain at the energy where the
-  // energy-climb schedule leaves the terrain. The horizon allows the climb
-  // (1.5 x the energy-climb time) plus the stage-1 approach.
-  {
-    const auto climb = EnergyClimbSchedule(system.aircraft(), c.terrain_ft + 1000.0,
-                                           dash.energy_ft - options.initial_energy_deficit_ft, 60);
-    double e_target = c.terrain_ft + 0.2 * (dash.energy_ft - c.terrain_ft);
-    double climb_time = 0.0;
-    for (size_t k = 0; k + 1 < climb.size(); ++k) {
-      if (climb[k].altitude_ft <= c.terrain_ft + 100.0) e_target = climb[k].energy_ft;
-      const double ps = 0.5 * (climb[k].specific_excess_power_ft_s +
-                               climb[k + 1].specific_excess_power_ft_s);
-      if (climb[k].energy_ft >= e_target && ps > 0.0) {
-        climb_time += (climb[k + 1].energy_ft - climb[k].energy_ft) / ps;
+    // ---- 3a. Level start at the terrain: gamma(0) -> 0.
+    {
+      const double gamma_start = problem.x0[2];
+      double s = 0.0, ds = 1.0;
+      while (s < 1.0) {
+        if (ds < 1e-4) {
+          return absl::InternalError(absl::StrFormat(
+              "nominal stage 3 (level start at the terrain, gamma0 %.5f -> 0 rad) stalled at "
+              "s = %.4f: %s",
+              gamma_start, s, Describe(r)));
+        }
+        const double s_new = std::min(1.0, s + ds);
+        ShootingProblem trial = problem;
+        trial.x0[2] = gamma_start * (1.0 - s_new);
+        ShootingSolution guess = solution;
+        SolveReport tr = c.Solve(trial, &guess);
+        if (!tr.converged()) {
+          ds *= 0.5;
+          continue;
+        }
+        problem = trial;
+        solution = std::move(guess);
+        r = tr;
+        s = s_new;
+        if (tr.iterations <= 4) ds *= 2.0;
       }
+      c.Log(absl::StrFormat("stage 3: level start at E0 = %.1f ft, n(0) = %.6f", problem.x0[0],
+                            system.LoadFactor(c.Initial(problem, solution))));
     }
-    const double horizon_h = horizon + 1.5 * climb_time;
-    absl::Status st = StretchTail(c, problem, horizon_h, horizon_h, &solution, &r);
-    if (!st.ok()) return st;
-    horizon = horizon_h;
-    c.Log(absl::StrFormat("stage 2: horizon %.2f s (energy-climb time %.2f s from %.1f ft)",
-                          horizon, climb_time, e_target));
-    const Eigen::Vector3d x_start = problem.x0;
-    const Eigen::Vector3d x_end(e_target, c.terrain_ft, 0.0);
-    double s_done = 0.0, ds = 0.02;
-    while (s_done < 1.0) {
-      if (ds < 1e-5) {
-        return absl::InternalError(absl::StrFormat(
-            "nominal stage 2 (initial-state homotopy) stalled at s = %.5f, E0 = %.1f ft, "
-            "h0 = %.1f ft, gamma0 = %.5f rad: %s",
-            s_done, problem.x0[0], problem.x0[1], problem.x0[2], Describe(r)));
-      }
-      const double s_new = std::min(1.0, s_done + ds);
-      ShootingProblem trial = problem;
-      trial.x0 = (1.0 - s_new) * x_start + s_new * x_end;
-      ShootingSolution guess = solution;
-      SolveReport tr = c.Solve(trial, &guess);
-      if (!tr.converged()) {
-        c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, Describe(tr)));
-        ds *= 0.5;
-        continue;
-      }
-      problem = trial;
-      solution = std::move(guess);
-      r = tr;
-      s_done = s_new;
-      c.Log(absl::StrFormat("stage 2: s = %.5f, E0 = %.1f ft, h0 = %.1f ft, n(0) = %.4f, "
-                            "%d iterations",
-                            s_done, problem.x0[0], problem.x0[1],
-                            system.LoadFactor(c.Initial(problem, solution)), tr.iterations));
-      if (tr.iterations <= 4) ds = std::min(ds * 1.5, 0.1);
-      report_progress("nominal", 0.05 + 0.6 * s_done);
-    }
+    report_progress("nominal", 0.7);
   }
-
-  // ---- 3a. Level start at the terrain: gamma(0) -> 0.
-  {
-    const double gamma_start = problem.x0[2];
-    double s = 0.0, ds = 1.0;
-    while (s < 1.0) {
-      if (ds < 1e-4) {
-        return absl::InternalError(absl::StrFormat(
-            "nominal stage 3 (level start at the terrain, gamma0 %.5f -> 0 rad) stalled at "
-            "s = %.4f: %s",
-            gamma_start, s, Describe(r)));
-      }
-      const double s_new = std::min(1.0, s + ds);
-      ShootingProblem trial = problem;
-      trial.x0[2] = gamma_start * (1.0 - s_new);
-      ShootingSolution guess = solution;
-      SolveReport tr = c.Solve(trial, &guess);
-      if (!tr.converged()) {
-        ds *= 0.5;
-        continue;
-      }
-      problem = trial;
-      solution = std::move(guess);
-      r = tr;
-      s = s_new;
-      if (tr.iterations <= 4) ds *= 2.0;
-    }
-    c.Log(absl::StrFormat("stage 3: level start at E0 = %.1f ft, n(0) = %.6f", problem.x0[0],
-                          system.LoadFactor(c.Initial(problem, solution))));
-  }
-  report_progress("nominal", 0.7);
 
   // ---- 3b. Lift-off energy: n(0) = 1 along (E, terrain, 0).
   auto n0_of = [&](const ShootingProblem& p, const ShootingSolution& s) {
@@ -412,9 +429,19 @@ absl::StatusOr<NominalPath> ComputeNominal(
       double t_a = solution.node_times_s.back(), g_a = (*nf - 1.0) - goal;
       // Second point: move 10% of the tail.
       double t_b = t_a + (g_a > 0.0 ? 15.0 : -15.0);
-      for (int k = 0; k < 40; ++k) {
+      for (int k = 0; k < 40 && options.adjust_final_time; ++k) {
         absl::Status st = set_tf(t_b);
-        if (!st.ok()) return st;
+        if (!st.ok()) {
+          // A shorter horizon can make the terminal manoeuvre leave the
+          // model (lambda_E -> 0, report §2.2.4): keep the last converged
+          // horizon if it meets the load-factor rule.
+          if (std::abs(*nf - 1.0) < options.final_load_factor_tolerance) {
+            c.Log(absl::StrFormat("stage 4: t_f = %.4f s not solvable (%s); keeping t_f = %.4f s",
+                                  t_b, st.message(), solution.node_times_s.back()));
+            break;
+          }
+          return st;
+        }
         nf = final_n(solution);
         if (!nf.ok()) return nf.status();
         const double g_b = (*nf - 1.0) - goal;
@@ -475,6 +502,74 @@ absl::StatusOr<NominalPath> ComputeNominal(
   path.statistics.wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   report_progress("nominal", 1.0);
+  return path;
+}
+
+absl::StatusOr<NominalPath> ComputeNominalForAircraft(
+    const Aircraft& aircraft, const NominalOptions& options,
+    const std::function<void(const std::string&, double)>& progress) {
+  auto dash = FindDashPoint(aircraft);
+  if (!dash.ok()) return dash.status();
+  StateEulerSystem system(aircraft);
+  std::vector<std::string> log;
+  auto direct = ComputeNominal(system, *dash, options, progress, &log);
+  const AircraftLimits target = aircraft.limits();
+  const bool fairings = target.mach_max > 0.0 || target.dynamic_pressure_max_psf > 0.0;
+  if (direct.ok() || !fairings) return direct;
+  // Continuation in the fairing gains, from a third of their values.
+  constexpr double kSoftening = 3.0;
+  constexpr double kMaxGainStep = 1.25;
+  std::vector<std::string> history = {
+      absl::StrFormat("direct route failed: %s", direct.status().message())};
+  AircraftLimits soft = target;
+  soft.mach_fairing_gain /= kSoftening;
+  soft.dynamic_pressure_fairing_gain /= kSoftening;
+  auto model = std::make_unique<Aircraft>(aircraft.WithLimits(soft));
+  auto model_dash = FindDashPoint(*model);
+  if (!model_dash.ok()) return model_dash.status();
+  auto model_system = std::make_unique<StateEulerSystem>(*model);
+  auto path = ComputeNominal(*model_system, *model_dash, options, nullptr);
+  if (!path.ok()) {
+    return absl::InternalError(absl::StrFormat(
+        "nominal: %s; with fairing gains / %.0f: %s", history[0], kSoftening,
+        path.status().message()));
+  }
+  double scale = 1.0 / kSoftening;
+  double step = kMaxGainStep;
+  while (scale < 1.0) {
+    const double next = std::min(1.0, scale * step);
+    NominalOptions step_options = options;
+    step_options.adjust_final_time = next >= 1.0;  // t_f chosen for the aircraft's own model
+    AircraftLimits l = target;
+    l.mach_fairing_gain = target.mach_fairing_gain * next;
+    l.dynamic_pressure_fairing_gain = target.dynamic_pressure_fairing_gain * next;
+    auto next_model = std::make_unique<Aircraft>(aircraft.WithLimits(l));
+    auto next_dash = FindDashPoint(*next_model);
+    if (!next_dash.ok()) return next_dash.status();
+    auto next_system = std::make_unique<StateEulerSystem>(*next_model);
+    auto next_path =
+        ComputeNominal(*next_system, *next_dash, step_options, nullptr, nullptr, &*path);
+    if (!next_path.ok()) {
+      step = std::sqrt(step);
+      if (step < 1.01) {
+        return absl::InternalError(absl::StrFormat(
+            "nominal: fairing-gain continuation stalled at %.3f of the gains: %s", scale,
+            next_path.status().message()));
+      }
+      continue;
+    }
+    history.push_back(absl::StrFormat("fairing gains x %.4f: E0 = %.3f ft, t_f = %.3f s",
+                                      next, next_path->liftoff_energy_ft,
+                                      next_path->final_time_s));
+    path = std::move(next_path);
+    model = std::move(next_model);
+    model_system = std::move(next_system);
+    scale = next;
+    if (progress) progress("nominal", scale);
+  }
+  // The last model has the aircraft's own gains: its dash point is *dash.
+  path->dash = *dash;
+  path->log.insert(path->log.begin(), history.begin(), history.end());
   return path;
 }
 

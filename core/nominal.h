@@ -38,7 +38,7 @@ struct NominalOptions {
   double final_load_factor_tolerance = 0.01;  // |n(t_f) - 1|
   double fixed_final_time_s = 0.0;            // > 0: use this t_f instead of the n(t_f) rule
   int max_continuation_steps = 400;
-  bool project_onto_skeleton = false;         // stage 2: extrapolate h, gamma at each step
+  bool adjust_final_time = true;              // stage 4 (off: keep the horizon)
 };
 
 struct NominalPath {
@@ -60,7 +60,18 @@ Vec6 ShootingScale(const DashPoint& dash);
 absl::StatusOr<NominalPath> ComputeNominal(
     const StateEulerSystem& system, const DashPoint& dash, const NominalOptions& options,
     const std::function<void(const std::string&, double)>& progress = nullptr,
-    std::vector<std::string>* log = nullptr);  // continuation log, also on failure
+    std::vector<std::string>* log = nullptr,  // continuation log, also on failure
+    const NominalPath* warm = nullptr);       // skip stages 1-3: start from this path
+
+// ComputeNominal for an aircraft, with a continuation in the fairing gains
+// when the direct route fails (a dash point on a steep Mach or dynamic-
+// pressure fairing, report §2.5.4-2.5.6): the nominal of the same aircraft
+// with fairing gains a third of the given ones is computed first, and the
+// gains are raised step by step to their values, each nominal warm-started
+// from the last. Returns the dash point used (the aircraft's own).
+absl::StatusOr<NominalPath> ComputeNominalForAircraft(
+    const Aircraft& aircraft, const NominalOptions& options,
+    const std::function<void(const std::string&, double)>& progress = nullptr);
 
 // Node times 0 = t_0 < ... < t_N = t_f with arcs of at most max_arc_s.
 std::vector<double> UniformNodeTimes(double t0, double tf, double max_arc_s);

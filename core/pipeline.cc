@@ -173,7 +173,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
   NominalOptions no;
   no.rtol = options.integration_rtol;
   no.fixed_final_time_s = options.final_time_s;
-  auto path = ComputeNominal(sys, *dash, no, progress);
+  auto path = ComputeNominalForAircraft(aircraft, no, progress);
   if (!path.ok()) return path.status();
   NominalResult out;
   out.dash = *dash;

@@ -3,12 +3,22 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include <Eigen/LU>
 
 #include "absl/strings/str_format.h"
 
 namespace gtgen::core {
+
+namespace {
+// A normal shooting arc takes 50-5000 steps at rtol 1e-11; more means the
+// trial left the domain where the model is smooth.
+constexpr long kMaxStepsPerArc = 50000;
+// Newton stagnating below this multiple of the tolerance has reached the
+// accuracy of the integrated residual (see Solve).
+constexpr double kNoiseFloorFactor = 50.0;
+}  // namespace
 
 const char* TerminationName(Termination t) {
   switch (t) {
@@ -32,10 +42,15 @@ absl::StatusOr<std::unique_ptr<ShootingSolver>> ShootingSolver::Create(
   io.atol.resize(6);
   for (int i = 0; i < 6; ++i) io.atol[i] = options.rtol * options.scale[i];
   io.sensitivities = 6;
+  io.max_steps = kMaxStepsPerArc;
   const StateEulerSystem* sys = &system;
   auto rhs = [sys](double, const double* y, double* ydot) -> int {
     Eigen::Map<const Vec6> yv(y);
     if (!StateEulerSystem::Valid(yv)) return 1;
+    // lambda_E >= 0: the C_L formula maximizes H and the clamped C_L jumps
+    // between the bounds; no extremal of this problem goes there, so stop
+    // the arc at once (the Newton trial is rejected) instead of grinding.
+    if (!(y[kLambdaE] < 0.0)) return -1;
     Eigen::Map<Vec6> out(ydot);
     out = sys->Rhs(yv);
     return out.allFinite() ? 0 : 1;
@@ -91,6 +106,7 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
     absl::Status st = IntegrateArc(solution.node_times_s[j], y0, solution.node_times_s[j + 1], &y1,
                                    jac ? &phi : nullptr);
     if (!st.ok()) {
+      last_failed_arc_ = j;
       return absl::Status(st.code(), absl::StrFormat("arc %d: %s", j, st.message()));
     }
     if (phis && jac) (*phis)[j] = phi;
@@ -182,6 +198,10 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
   Eigen::MatrixXd jac, jac_trial;
   absl::Status st = Evaluate(problem, *solution, &f, &jac);
   if (!st.ok()) {
+    // No residual exists: report it as infinite, the failing arc's end node worst.
+    report.residual_norm = std::numeric_limits<double>::infinity();
+    report.residual_history.push_back(report.residual_norm);
+    report.worst_node = last_failed_arc_ + 1;
     return finish(Termination::kIntegratorFailure,
                   absl::StrFormat("initial guess: %s", st.message()));
   }
@@ -190,11 +210,22 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
   report.residual_norm = norm;
   report.worst_node = WorstNode(f);
   double last_step = std::numeric_limits<double>::infinity();
+  bool noise_floor = false;
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (!std::isfinite(norm)) {
       return finish(Termination::kNanDetected, "residual is not finite");
     }
     if (norm <= options_.tolerance && last_step <= 1e-6) break;
+    // Stagnation at the integration noise floor: the residual cannot be
+    // computed more accurately than the arcs are integrated (rtol times the
+    // growth along an arc). Accept when it is within kNoiseFloorFactor of the
+    // tolerance and two iterations gained less than a factor 2.
+    const size_t nh = report.residual_history.size();
+    if (nh >= 3 && norm <= kNoiseFloorFactor * options_.tolerance &&
+        norm > 0.5 * report.residual_history[nh - 3]) {
+      noise_floor = true;
+      break;
+    }
     Eigen::PartialPivLU<Eigen::MatrixXd> lu(jac);
     Eigen::VectorXd dz = lu.solve(-f);
     if (!dz.allFinite()) {
@@ -240,7 +271,7 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     report.residual_norm = norm;
     report.worst_node = WorstNode(f);
   }
-  if (!(norm <= options_.tolerance)) {
+  if (!(norm <= options_.tolerance) && !noise_floor) {
     return finish(Termination::kMaxIterations,
                   absl::StrFormat("residual %.3e > tolerance %.1e after %d iterations (worst node %d)",
                                   norm, options_.tolerance, report.iterations, report.worst_node));
@@ -252,7 +283,11 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
                                     solution->nodes[j][kLambdaE], j));
     }
   }
-  return finish(Termination::kConverged, "converged");
+  return finish(Termination::kConverged,
+                noise_floor ? absl::StrFormat("converged at the integration noise floor "
+                                              "(residual %.3e, tolerance %.1e)",
+                                              norm, options_.tolerance)
+                            : std::string("converged"));
 }
 
 absl::StatusOr<Eigen::Matrix3d> ShootingSolver::CostateSensitivity(

@@ -9,7 +9,10 @@
 // block-bordered system (dense LU).
 // Tolerances: integration rtol (default 1e-11) with atol = rtol * scale of each
 // component; Newton stops when the scaled residual max-norm is < 1e-10 and the
-// last step is < 1e-10 (scaled), at most 30 iterations.
+// last damped step is <= 1e-6 (scaled, so that the quadratic convergence puts
+// the next change near 1e-12), at most 30 iterations; or when it stagnates
+// within 50x of the tolerance (the accuracy of the integrated residual on
+// strongly growing arcs), which the report's message says.
 #ifndef GTGEN_CORE_SHOOTING_H_
 #define GTGEN_CORE_SHOOTING_H_
 
@@ -119,6 +122,7 @@ class ShootingSolver {
   const StateEulerSystem* system_ = nullptr;
   ShootingOptions options_;
   std::unique_ptr<OdeIntegrator> integrator_;
+  int last_failed_arc_ = -1;  // arc of the last integration failure in Evaluate
 };
 
 // Moves nodes to `node_times` (t_0 and t_N kept): each new node is the
