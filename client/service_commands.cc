@@ -32,6 +32,7 @@
 #include "core/aircraft.h"
 #include "proto/conversion.h"
 #include "proto/gtgen.grpc.pb.h"
+#include "proto/transport.h"
 
 namespace gtgen::client {
 namespace {
@@ -81,10 +82,11 @@ grpc::Status CallWithRetry(const std::function<grpc::Status(grpc::ClientContext*
   }
 }
 
-// Parses the flags of a command plus the common --coordinator and --json.
+// Parses the flags of a command plus the common --coordinator, --json,
+// --token-file (default $GTGEN_TOKEN_FILE) and --tls-ca/--tls-cert/--tls-key.
 absl::StatusOr<Flags> ParseFlags(const std::vector<std::string>& args, std::set<std::string> values,
                                  std::set<std::string> booleans, Context* ctx) {
-  values.insert("coordinator");
+  values.insert({"coordinator", "token-file", "tls-ca", "tls-cert", "tls-key"});
   booleans.insert("json");
   auto flags = Flags::Parse(args, values, booleans);
   if (!flags.ok()) return flags.status();
@@ -94,8 +96,15 @@ absl::StatusOr<Flags> ParseFlags(const std::vector<std::string>& args, std::set<
   grpc::ChannelArguments channel_args;
   channel_args.SetMaxReceiveMessageSize(kMaxMessageBytes);
   channel_args.SetMaxSendMessageSize(kMaxMessageBytes);
-  ctx->stub = v1::GainTableService::NewStub(
-      grpc::CreateCustomChannel(ctx->coordinator, grpc::InsecureChannelCredentials(), channel_args));
+  proto::ClientTransportOptions transport;
+  const char* token_env = std::getenv("GTGEN_TOKEN_FILE");
+  transport.token_file = flags->Get("token-file").value_or(token_env ? token_env : "");
+  transport.tls_ca = flags->Get("tls-ca").value_or("");
+  transport.tls_cert = flags->Get("tls-cert").value_or("");
+  transport.tls_key = flags->Get("tls-key").value_or("");
+  auto channel = proto::MakeClientChannel(ctx->coordinator, transport, channel_args);
+  if (!channel.ok()) return channel.status();
+  ctx->stub = v1::GainTableService::NewStub(*channel);
   return flags;
 }
 
@@ -547,7 +556,9 @@ std::string ServiceUsage() {
          "  query     JOB --energy-to-go FT [--heading-to-go-deg DEG] [--json]\n"
          "  export    JOB --format csv|json [--out FILE] [--json]\n"
          "  (service commands: --coordinator HOST:PORT, default $GTGEN_COORDINATOR or "
-         "127.0.0.1:50051)\n";
+         "127.0.0.1:50051;\n"
+         "   --token-file FILE, default $GTGEN_TOKEN_FILE; --tls-ca FILE [--tls-cert FILE "
+         "--tls-key FILE])\n";
 }
 
 }  // namespace gtgen::client

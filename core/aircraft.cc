@@ -257,6 +257,10 @@ absl::StatusOr<Table1d> ParseTable1d(absl::string_view file, absl::string_view t
       return absl::InvalidArgumentError(
           absl::StrCat(where, ": ", table.value_name, " = ", value, ": must be positive"));
     }
+    if (!positive && value < 0.0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, ": ", table.value_name, " = ", value, ": must not be negative"));
+    }
     table.mach.push_back(mach);
     table.value.push_back(value);
   }

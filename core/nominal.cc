@@ -536,6 +536,7 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
   }
   double scale = 1.0 / kSoftening;
   double step = kMaxGainStep;
+  SolveStatistics total = path->statistics;
   while (scale < 1.0) {
     const double next = std::min(1.0, scale * step);
     NominalOptions step_options = options;
@@ -561,6 +562,11 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
     history.push_back(absl::StrFormat("fairing gains x %.4f: E0 = %.3f ft, t_f = %.3f s",
                                       next, next_path->liftoff_energy_ft,
                                       next_path->final_time_s));
+    total.solves += next_path->statistics.solves;
+    total.newton_iterations.insert(total.newton_iterations.end(),
+                                   next_path->statistics.newton_iterations.begin(),
+                                   next_path->statistics.newton_iterations.end());
+    total.wall_s += next_path->statistics.wall_s;
     path = std::move(next_path);
     model = std::move(next_model);
     model_system = std::move(next_system);
@@ -569,6 +575,7 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
   }
   // The last model has the aircraft's own gains: its dash point is *dash.
   path->dash = *dash;
+  path->statistics = total;
   path->log.insert(path->log.begin(), history.begin(), history.end());
   return path;
 }

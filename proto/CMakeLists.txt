@@ -38,7 +38,7 @@ add_custom_command(
   COMMENT "protoc: proto/gtgen.proto"
   VERBATIM)
 
-add_library(gtgen_proto ${GTGEN_PROTO_GENERATED} conversion.cc)
+add_library(gtgen_proto ${GTGEN_PROTO_GENERATED} conversion.cc transport.cc)
 add_library(gtgen::proto ALIAS gtgen_proto)
 target_compile_features(gtgen_proto PUBLIC cxx_std_17)
 # Generated code is included as "proto/gtgen.pb.h".

@@ -42,6 +42,77 @@ absl::Status CheckFinite(const char* field, double value) {
   return absl::OkStatus();
 }
 
+// Bounds on a submission, checked before the pipeline looks at it. gRPC itself
+// accepts messages up to 256 MiB (service.cc); a job needs far less.
+constexpr size_t kMaxSubmitBytes = 16u << 20;       // the whole SubmitJobRequest
+constexpr size_t kMaxAircraftJsonBytes = 1u << 20;  // aircraft.document.aircraft_json
+constexpr size_t kMaxAircraftFileBytes = 4u << 20;  // each aircraft.document.files entry
+constexpr int kMaxAircraftFiles = 32;
+constexpr int kMaxHeadings = 360;
+
+// What the pipeline does not check: sizes, and options the wire can express
+// but the core reads differently (an explicit final_time_s of 0 is "auto" to
+// the core, an error on the wire, as for `gtgen local --final-time 0`).
+absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
+  const size_t bytes = request.ByteSizeLong();
+  if (bytes > kMaxSubmitBytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("request: ", bytes, " bytes exceeds the limit of ", kMaxSubmitBytes,
+                     " bytes"));
+  }
+  if (request.aircraft().has_builtin_name() && request.aircraft().builtin_name().empty()) {
+    return absl::InvalidArgumentError("aircraft.builtin_name: empty");
+  }
+  if (request.aircraft().has_document()) {
+    const v1::AircraftDocument& d = request.aircraft().document();
+    if (d.aircraft_json().empty()) {
+      return absl::InvalidArgumentError("aircraft.document.aircraft_json: empty");
+    }
+    if (d.aircraft_json().size() > kMaxAircraftJsonBytes) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("aircraft.document.aircraft_json: ", d.aircraft_json().size(),
+                       " bytes exceeds the limit of ", kMaxAircraftJsonBytes, " bytes"));
+    }
+    if (d.files_size() > kMaxAircraftFiles) {
+      return absl::InvalidArgumentError(absl::StrCat("aircraft.document.files: ", d.files_size(),
+                                                     " files exceeds the limit of ",
+                                                     kMaxAircraftFiles));
+    }
+    for (const auto& [name, text] : d.files()) {
+      if (name.empty() || name.size() > 255 || name.find('/') != std::string::npos ||
+          name.find('\0') != std::string::npos || name == "." || name == "..") {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "aircraft.document.files: name '", name.substr(0, 64),
+            "' must be a plain file name of 1 to 255 characters"));
+      }
+      if (text.size() > kMaxAircraftFileBytes) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("aircraft.document.files[", name, "]: ", text.size(),
+                         " bytes exceeds the limit of ", kMaxAircraftFileBytes, " bytes"));
+      }
+    }
+  }
+  const v1::ProblemOptions& o = request.options();
+  if (o.has_final_time_s() && !(std::isfinite(o.final_time_s()) && o.final_time_s() > 0.0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "options.final_time_s=", o.final_time_s(),
+        " s: must be > 0 (omit it to choose it from the final load factor)"));
+  }
+  if (o.heading_to_go_deg_size() > kMaxHeadings) {
+    return absl::InvalidArgumentError(absl::StrCat("options.heading_to_go_deg: ",
+                                                   o.heading_to_go_deg_size(),
+                                                   " entries exceeds the limit of ", kMaxHeadings));
+  }
+  for (int i = 0; i < o.heading_to_go_deg_size(); ++i) {
+    if (!std::isfinite(o.heading_to_go_deg(i))) {
+      return absl::InvalidArgumentError(absl::StrCat("options.heading_to_go_deg[", i,
+                                                     "]=", o.heading_to_go_deg(i),
+                                                     ": not a finite number"));
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<int64_t> ParseJobId(const std::string& job_id) {
@@ -154,6 +225,7 @@ absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& jo
 }
 
 absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJobRequest& request) {
+  GTGEN_RETURN_IF_ERROR(CheckSubmission(request));
   std::optional<std::string> builtin;
   core::AircraftDocument document;
   const core::AircraftDocument* document_ptr = nullptr;
@@ -170,7 +242,16 @@ absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJob
           "aircraft: missing (give aircraft.builtin_name or aircraft.document)");
   }
   const core::ProblemOptions options = proto::FromProto(request.options());
-  GTGEN_ASSIGN_OR_RETURN(ValidatedJob job, pipeline_->Validate(builtin, document_ptr, options));
+  absl::StatusOr<ValidatedJob> validated = pipeline_->Validate(builtin, document_ptr, options);
+  if (!validated.ok()) {
+    // A submission is self-contained: an unknown built-in aircraft or a table
+    // file missing from the document is bad input, not a missing resource.
+    if (validated.status().code() == absl::StatusCode::kNotFound) {
+      return absl::InvalidArgumentError(validated.status().message());
+    }
+    return validated.status();
+  }
+  ValidatedJob job = std::move(*validated);
   GTGEN_ASSIGN_OR_RETURN(int64_t job_id,
                          store_->CreateJob(job.aircraft, job.options_json, job.tasks_planned,
                                            job.initial_tasks, Now()));

@@ -24,7 +24,9 @@ struct MainFlags {
 int Usage(const std::string& error) {
   if (!error.empty()) std::cerr << "gtgen-coordinator: " << error << "\n";
   std::cerr << "usage: gtgen-coordinator --db FILE [--listen HOST:PORT (default 127.0.0.1:50051)]\n"
-               "         [--port-file FILE] [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N]\n";
+               "         [--port-file FILE] [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N]\n"
+               "         [--token-file FILE]\n"
+               "         [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]\n";
   return 2;
 }
 
@@ -45,7 +47,8 @@ bool ParseInt(const std::string& flag, const std::string& text, long min, long m
 int CoordinatorMain(int argc, char** argv) {
   MainFlags flags;
   const std::set<std::string> with_value = {"db", "listen", "port-file", "lease-ms",
-                                            "heartbeat-ms", "max-attempts"};
+                                            "heartbeat-ms", "max-attempts", "token-file",
+                                            "tls-cert", "tls-key", "tls-client-ca"};
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
     if (arg == "--help" || arg == "-h") return Usage(""), 0;
@@ -63,6 +66,10 @@ int CoordinatorMain(int argc, char** argv) {
     if (name == "db") flags.config.db_path = value;
     else if (name == "listen") flags.config.listen = value;
     else if (name == "port-file") flags.port_file = value;
+    else if (name == "token-file") flags.config.transport.token_file = value;
+    else if (name == "tls-cert") flags.config.transport.tls_cert = value;
+    else if (name == "tls-key") flags.config.transport.tls_key = value;
+    else if (name == "tls-client-ca") flags.config.transport.tls_client_ca = value;
     else if (name == "lease-ms") {
       if (!ParseInt(name, value, 100, 3600000, &n)) return 2;
       flags.config.coordinator.lease_ms = n;
@@ -94,7 +101,10 @@ int CoordinatorMain(int argc, char** argv) {
     return 1;
   }
   std::cerr << "gtgen-coordinator: listening on " << (*server)->address() << " (db "
-            << flags.config.db_path << ")\n";
+            << flags.config.db_path
+            << (flags.config.transport.tls_cert.empty() ? ", plaintext" : ", TLS")
+            << (flags.config.transport.tls_client_ca.empty() ? "" : " with client certificates")
+            << (flags.config.transport.token_file.empty() ? "" : ", token required") << ")\n";
   if (!flags.port_file.empty()) {
     const std::string tmp = flags.port_file + ".tmp";
     std::ofstream(tmp) << (*server)->port() << "\n";

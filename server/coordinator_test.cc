@@ -105,7 +105,7 @@ TEST_F(CoordinatorTest, InvalidSubmissionStoresNothing) {
 
   request.mutable_options()->clear_grid_points();
   request.mutable_aircraft()->set_builtin_name("f5");
-  EXPECT_EQ(coordinator_->SubmitJob(request).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(coordinator_->SubmitJob(request).status().code(), absl::StatusCode::kInvalidArgument);
   request.clear_aircraft();
   response = coordinator_->SubmitJob(request);
   EXPECT_EQ(response.status().code(), absl::StatusCode::kInvalidArgument);

@@ -41,6 +41,41 @@ class CoreTableView : public TableView {
   core::GainTable table_;
 };
 
+// The file a table of the document comes from ("tables.cd0" if not a string).
+std::string TableFile(const core::AircraftDocument& doc, const char* key) {
+  const nlohmann::json j = nlohmann::json::parse(doc.json, nullptr, /*allow_exceptions=*/false);
+  if (j.is_object() && j.contains("tables") && j["tables"].is_object() &&
+      j["tables"].contains(key) && j["tables"][key].is_string()) {
+    return j["tables"][key].get<std::string>();
+  }
+  return absl::StrCat("tables.", key);
+}
+
+// Signs the core's parser does not check (it does check cdcl2 and cl_max):
+// cd0 and thrust may not be negative.
+absl::Status CheckCoefficients(const core::Aircraft& aircraft, const core::AircraftDocument& doc) {
+  const core::CubicSpline& cd0 = aircraft.cd0_spline();
+  for (size_t i = 0; i < cd0.y().size(); ++i) {
+    if (!(cd0.y()[i] >= 0.0)) {
+      return absl::InvalidArgumentError(absl::StrCat("aircraft: ", TableFile(doc, "cd0"),
+                                                     ": cd0 = ", cd0.y()[i], " at mach ",
+                                                     cd0.x()[i], ": must be non-negative"));
+    }
+  }
+  const core::BicubicSpline& thrust = aircraft.thrust_lattice();
+  for (const double mach : thrust.x()) {
+    for (const double h : thrust.y()) {
+      const double v = thrust(mach, h);
+      if (!(v >= 0.0)) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("aircraft: ", TableFile(doc, "thrust_lb"), ": thrust = ", v,
+                         " lbf at mach ", mach, ", altitude_ft ", h, ": must be non-negative"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::string>& builtin_name,
@@ -59,6 +94,7 @@ absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::str
   }
   auto aircraft = core::Aircraft::FromDocument(doc);
   if (!aircraft.ok()) return Prefixed(aircraft.status(), "aircraft: ");
+  GTGEN_RETURN_IF_ERROR(CheckCoefficients(*aircraft, doc));
 
   ValidatedJob job;
   job.aircraft.name = aircraft->name();

@@ -54,7 +54,7 @@ class JobPipeline {
   virtual ~JobPipeline() = default;
   // Exactly one of builtin_name / document is set. INVALID_ARGUMENT naming the
   // field (options) or the file and field (aircraft); NOT_FOUND for an unknown
-  // built-in aircraft.
+  // built-in aircraft (Coordinator::SubmitJob answers INVALID_ARGUMENT for it).
   virtual absl::StatusOr<ValidatedJob> Validate(const std::optional<std::string>& builtin_name,
                                                 const core::AircraftDocument* document,
                                                 const core::ProblemOptions& options) = 0;

@@ -35,21 +35,54 @@ grpc::Status Handle(Response* out, Fn&& fn) {
   }
 }
 
+grpc::Status Authorize(const TokenCheck* auth, const grpc::ServerContext* ctx) {
+  return auth ? auth->Check(ctx) : grpc::Status::OK;
+}
+
+// Compares in time independent of where the strings differ.
+bool ConstantTimeEquals(const std::string& a, const std::string& b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  const std::string& c = a.size() == b.size() ? b : a;
+  for (size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ c[i]);
+  return diff == 0;
+}
+
 }  // namespace
 
-grpc::Status GainTableServiceImpl::SubmitJob(grpc::ServerContext*, const v1::SubmitJobRequest* req,
+grpc::Status TokenCheck::Check(const grpc::ServerContext* ctx) const {
+  if (token_.empty()) return grpc::Status::OK;
+  const auto& metadata = ctx->client_metadata();
+  const auto it = metadata.find(proto::kAuthorizationKey);
+  if (it == metadata.end()) {
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                        "missing authorization metadata (give the client --token-file)");
+  }
+  const std::string value(it->second.data(), it->second.size());
+  const std::string prefix = proto::kBearerPrefix;
+  if (value.compare(0, prefix.size(), prefix) != 0 ||
+      !ConstantTimeEquals(value.substr(prefix.size()), token_)) {
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "authorization: wrong bearer token");
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status GainTableServiceImpl::SubmitJob(grpc::ServerContext* ctx,
+                                             const v1::SubmitJobRequest* req,
                                              v1::SubmitJobResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->SubmitJob(*req); });
 }
 
-grpc::Status GainTableServiceImpl::GetJob(grpc::ServerContext*, const v1::GetJobRequest* req,
+grpc::Status GainTableServiceImpl::GetJob(grpc::ServerContext* ctx, const v1::GetJobRequest* req,
                                           v1::JobStatus* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->GetJob(req->job_id()); });
 }
 
 grpc::Status GainTableServiceImpl::WatchJob(grpc::ServerContext* ctx,
                                             const v1::WatchJobRequest* req,
                                             grpc::ServerWriter<v1::JobStatus>* writer) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   try {
     return proto::ToGrpcStatus(coordinator_->WatchJob(
         req->job_id(), [&](const v1::JobStatus& s) { return writer->Write(s); },
@@ -59,53 +92,64 @@ grpc::Status GainTableServiceImpl::WatchJob(grpc::ServerContext* ctx,
   }
 }
 
-grpc::Status GainTableServiceImpl::CancelJob(grpc::ServerContext*, const v1::CancelJobRequest* req,
+grpc::Status GainTableServiceImpl::CancelJob(grpc::ServerContext* ctx,
+                                             const v1::CancelJobRequest* req,
                                              v1::JobStatus* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->CancelJob(req->job_id()); });
 }
 
-grpc::Status GainTableServiceImpl::ListJobs(grpc::ServerContext*, const v1::ListJobsRequest* req,
+grpc::Status GainTableServiceImpl::ListJobs(grpc::ServerContext* ctx,
+                                            const v1::ListJobsRequest* req,
                                             v1::ListJobsResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->ListJobs(*req); });
 }
 
-grpc::Status GainTableServiceImpl::QueryGains(grpc::ServerContext*,
+grpc::Status GainTableServiceImpl::QueryGains(grpc::ServerContext* ctx,
                                               const v1::QueryGainsRequest* req,
                                               v1::GainPoint* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->QueryGains(*req); });
 }
 
-grpc::Status GainTableServiceImpl::ExportTable(grpc::ServerContext*,
+grpc::Status GainTableServiceImpl::ExportTable(grpc::ServerContext* ctx,
                                                const v1::ExportTableRequest* req,
                                                v1::ExportTableResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->ExportTable(*req); });
 }
 
-grpc::Status WorkerServiceImpl::RegisterWorker(grpc::ServerContext*,
+grpc::Status WorkerServiceImpl::RegisterWorker(grpc::ServerContext* ctx,
                                                const v1::RegisterWorkerRequest* req,
                                                v1::RegisterWorkerResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->RegisterWorker(*req); });
 }
 
 grpc::Status WorkerServiceImpl::LeaseTask(grpc::ServerContext* ctx,
                                           const v1::LeaseTaskRequest* req,
                                           v1::LeaseTaskResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->LeaseTask(*req, [ctx] { return ctx->IsCancelled(); }); });
 }
 
-grpc::Status WorkerServiceImpl::Heartbeat(grpc::ServerContext*, const v1::HeartbeatRequest* req,
+grpc::Status WorkerServiceImpl::Heartbeat(grpc::ServerContext* ctx, const v1::HeartbeatRequest* req,
                                           v1::HeartbeatResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->Heartbeat(*req); });
 }
 
-grpc::Status WorkerServiceImpl::CompleteTask(grpc::ServerContext*,
+grpc::Status WorkerServiceImpl::CompleteTask(grpc::ServerContext* ctx,
                                              const v1::CompleteTaskRequest* req,
                                              v1::CompleteTaskResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->CompleteTask(*req); });
 }
 
-grpc::Status WorkerServiceImpl::FailTask(grpc::ServerContext*, const v1::FailTaskRequest* req,
+grpc::Status WorkerServiceImpl::FailTask(grpc::ServerContext* ctx, const v1::FailTaskRequest* req,
                                          v1::FailTaskResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
   return Handle(resp, [&] { return coordinator_->FailTask(*req); });
 }
 
@@ -118,6 +162,15 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
         absl::StrCat("listen='", config.listen, "': expected HOST:PORT"));
   }
   s->host_ = config.listen.substr(0, colon);
+  // Transport files first: a bad flag is reported before the database is touched.
+  std::string token;
+  if (!config.transport.token_file.empty()) {
+    auto read = proto::ReadTokenFile("token-file", config.transport.token_file);
+    if (!read.ok()) return read.status();
+    token = std::move(*read);
+  }
+  auto credentials = proto::MakeServerCredentials(config.transport);
+  if (!credentials.ok()) return credentials.status();
   auto store = storage::Store::Open(config.db_path);
   if (!store.ok()) {
     return absl::Status(store.status().code(), absl::StrCat("db '", config.db_path, "': ",
@@ -127,13 +180,15 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
   s->pipeline_ = std::move(pipeline);
   s->coordinator_ = std::make_unique<Coordinator>(s->store_.get(), s->pipeline_.get(), config.coordinator);
   if (absl::Status r = s->coordinator_->Recover(); !r.ok()) return r;
-  s->client_service_ = std::make_unique<GainTableServiceImpl>(s->coordinator_.get());
-  s->worker_service_ = std::make_unique<WorkerServiceImpl>(s->coordinator_.get());
+  s->auth_ = std::make_unique<TokenCheck>(std::move(token));
+  s->client_service_ =
+      std::make_unique<GainTableServiceImpl>(s->coordinator_.get(), s->auth_.get());
+  s->worker_service_ = std::make_unique<WorkerServiceImpl>(s->coordinator_.get(), s->auth_.get());
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(config.listen, grpc::InsecureServerCredentials(), &s->port_);
+  builder.AddListeningPort(config.listen, *credentials, &s->port_);
   builder.SetMaxReceiveMessageSize(kMaxMessageBytes);
   builder.SetMaxSendMessageSize(kMaxMessageBytes);
   builder.RegisterService(s->client_service_.get());

@@ -11,16 +11,32 @@
 
 #include "absl/status/statusor.h"
 #include "proto/gtgen.grpc.pb.h"
+#include "proto/transport.h"
 #include "server/coordinator.h"
 #include "server/pipeline.h"
 #include "storage/store.h"
 
 namespace gtgen::server {
 
+// The bearer-token check at the top of every handler of both services (the
+// standard health service stays open for probes). An empty token admits
+// every call. Thread-safe: immutable.
+class TokenCheck {
+ public:
+  explicit TokenCheck(std::string token = "") : token_(std::move(token)) {}
+  // OK, or UNAUTHENTICATED if the call lacks `authorization: Bearer <token>`.
+  grpc::Status Check(const grpc::ServerContext* ctx) const;
+  bool enabled() const { return !token_.empty(); }
+
+ private:
+  std::string token_;
+};
+
 // Client-facing service. `coordinator` must outlive it.
 class GainTableServiceImpl final : public v1::GainTableService::Service {
  public:
-  explicit GainTableServiceImpl(Coordinator* coordinator) : coordinator_(coordinator) {}
+  explicit GainTableServiceImpl(Coordinator* coordinator, const TokenCheck* auth = nullptr)
+      : coordinator_(coordinator), auth_(auth) {}
   grpc::Status SubmitJob(grpc::ServerContext*, const v1::SubmitJobRequest*,
                          v1::SubmitJobResponse*) override;
   grpc::Status GetJob(grpc::ServerContext*, const v1::GetJobRequest*, v1::JobStatus*) override;
@@ -37,12 +53,14 @@ class GainTableServiceImpl final : public v1::GainTableService::Service {
 
  private:
   Coordinator* coordinator_;
+  const TokenCheck* auth_;  // may be null: no check
 };
 
 // Worker-facing service. `coordinator` must outlive it.
 class WorkerServiceImpl final : public v1::WorkerService::Service {
  public:
-  explicit WorkerServiceImpl(Coordinator* coordinator) : coordinator_(coordinator) {}
+  explicit WorkerServiceImpl(Coordinator* coordinator, const TokenCheck* auth = nullptr)
+      : coordinator_(coordinator), auth_(auth) {}
   grpc::Status RegisterWorker(grpc::ServerContext*, const v1::RegisterWorkerRequest*,
                               v1::RegisterWorkerResponse*) override;
   grpc::Status LeaseTask(grpc::ServerContext*, const v1::LeaseTaskRequest*,
@@ -56,12 +74,15 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
 
  private:
   Coordinator* coordinator_;
+  const TokenCheck* auth_;  // may be null: no check
 };
 
 struct ServerConfig {
   std::string db_path;                     // SQLite file (":memory:" for tests)
   std::string listen = "127.0.0.1:50051";  // HOST:PORT; port 0 = chosen by the OS
   CoordinatorOptions coordinator;
+  // --token-file, --tls-cert, --tls-key, --tls-client-ca (empty = off).
+  proto::ServerTransportOptions transport;
 };
 
 // A running coordinator: store, coordinator, gRPC server. Thread-safe.
@@ -88,6 +109,7 @@ class CoordinatorServer {
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<JobPipeline> pipeline_;
   std::unique_ptr<Coordinator> coordinator_;
+  std::unique_ptr<TokenCheck> auth_;
   std::unique_ptr<GainTableServiceImpl> client_service_;
   std::unique_ptr<WorkerServiceImpl> worker_service_;
   std::unique_ptr<grpc::Server> server_;
@@ -95,7 +117,8 @@ class CoordinatorServer {
 };
 
 // gtgen-coordinator --db FILE [--listen HOST:PORT] [--port-file FILE]
-//   [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N]
+//   [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N] [--token-file FILE]
+//   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]
 // Serves until SIGINT/SIGTERM. Returns the process exit code.
 int CoordinatorMain(int argc, char** argv);
 

@@ -5,6 +5,7 @@ target_compile_definitions(gtgen_testing INTERFACE GTGEN_SOURCE_DIR="${PROJECT_S
 if(GTGEN_BUILD_SERVICE)
   add_subdirectory(integration)
   add_subdirectory(cluster)
+  add_subdirectory(faults)
 endif()
 
 # Command-line checks of `gtgen local` input validation.

@@ -7,6 +7,7 @@
 #include <string>
 #include <thread>
 
+#include "proto/transport.h"
 #include "worker/core_solver.h"
 #include "worker/worker.h"
 
@@ -19,7 +20,9 @@ namespace {
 int Usage(const std::string& error) {
   if (!error.empty()) std::cerr << "gtgen-worker: " << error << "\n";
   std::cerr << "usage: gtgen-worker --coordinator HOST:PORT (default $GTGEN_COORDINATOR or "
-               "127.0.0.1:50051) [--threads N]\n";
+               "127.0.0.1:50051) [--threads N]\n"
+               "         [--token-file FILE (default $GTGEN_TOKEN_FILE)]\n"
+               "         [--tls-ca FILE [--tls-cert FILE --tls-key FILE]]\n";
   return 2;
 }
 
@@ -29,6 +32,9 @@ int WorkerMain(int argc, char** argv) {
   const char* env = std::getenv("GTGEN_COORDINATOR");
   std::string coordinator = env && *env ? env : "127.0.0.1:50051";
   WorkerOptions options;
+  proto::ClientTransportOptions transport;
+  const char* token_env = std::getenv("GTGEN_TOKEN_FILE");
+  if (token_env && *token_env) transport.token_file = token_env;
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
     if (arg == "--help" || arg == "-h") return Usage(""), 0;
@@ -36,12 +42,22 @@ int WorkerMain(int argc, char** argv) {
     if (const size_t eq = arg.find('='); eq != std::string::npos) {
       name = arg.substr(0, eq);
       value = arg.substr(eq + 1);
-    } else if (name == "--coordinator" || name == "--threads" || name == "--hostname") {
+    } else if (name == "--coordinator" || name == "--threads" || name == "--hostname" ||
+               name == "--token-file" || name == "--tls-ca" || name == "--tls-cert" ||
+               name == "--tls-key") {
       if (i + 1 >= argc) return Usage(name + ": missing value");
       value = argv[++i];
     }
     if (name == "--coordinator") {
       coordinator = value;
+    } else if (name == "--token-file") {
+      transport.token_file = value;
+    } else if (name == "--tls-ca") {
+      transport.tls_ca = value;
+    } else if (name == "--tls-cert") {
+      transport.tls_cert = value;
+    } else if (name == "--tls-key") {
+      transport.tls_key = value;
     } else if (name == "--hostname") {
       options.hostname = value;
     } else if (name == "--threads") {
@@ -65,9 +81,14 @@ int WorkerMain(int argc, char** argv) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(kCliMaxMessageBytes);
   args.SetMaxSendMessageSize(kCliMaxMessageBytes);
-  auto channel = grpc::CreateCustomChannel(coordinator, grpc::InsecureChannelCredentials(), args);
+  auto channel = proto::MakeClientChannel(coordinator, transport, args);
+  if (!channel.ok()) {
+    std::cerr << "gtgen-worker: " << absl::StatusCodeToString(channel.status().code()) << ": "
+              << channel.status().message() << "\n";
+    return 2;
+  }
   CoreSolver solver;
-  Worker worker(channel, &solver, options);
+  Worker worker(*channel, &solver, options);
   std::cerr << "gtgen-worker: coordinator " << coordinator << "\n";
 
   std::thread signals([&] {

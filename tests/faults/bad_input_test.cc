@@ -1,0 +1,379 @@
+// Bad input: each case is a SubmitJobRequest sent over real gRPC to a
+// coordinator running the production validation (server::CorePipeline, so
+// core::ValidateOptions and core::Aircraft::FromDocument), and must answer
+// INVALID_ARGUMENT with a message naming the field, leaving every table of
+// the database as it was. Queries of unknown jobs answer NOT_FOUND. A few
+// cases go through the `gtgen` client commands as well.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "client/commands.h"
+#include "core/aircraft.h"
+#include "proto/conversion.h"
+#include "server/core_pipeline.h"
+#include "server/service.h"
+#include "tests/faults/faults_testing.h"
+
+namespace gtgen::faults {
+namespace {
+
+using ::testing::HasSubstr;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct BadInput {
+  std::string name;
+  std::function<void(v1::SubmitJobRequest*)> mutate;  // applied to a valid f4 request
+  std::string field;                                  // must appear in the message
+};
+
+// gtest prints the case by name, not as bytes.
+void PrintTo(const BadInput& c, std::ostream* os) { *os << c.name; }
+
+// The f4 data as a user's own document (so that files can be broken).
+v1::AircraftDocument F4Document() {
+  auto doc = core::Aircraft::BuiltinDocument("f4");
+  EXPECT_TRUE(doc.ok()) << doc.status();
+  return proto::ToProto(*doc);
+}
+
+std::function<void(v1::SubmitJobRequest*)> Json(std::function<void(nlohmann::json*)> edit) {
+  return [edit](v1::SubmitJobRequest* r) {
+    *r->mutable_aircraft()->mutable_document() = F4Document();
+    nlohmann::json j = nlohmann::json::parse(r->aircraft().document().aircraft_json());
+    edit(&j);
+    r->mutable_aircraft()->mutable_document()->set_aircraft_json(j.dump());
+  };
+}
+
+// Replaces `from` by `to` (first occurrence) in the file `file` of the document.
+std::function<void(v1::SubmitJobRequest*)> Csv(const std::string& file, const std::string& from,
+                                               const std::string& to) {
+  return [=](v1::SubmitJobRequest* r) {
+    *r->mutable_aircraft()->mutable_document() = F4Document();
+    auto& files = *r->mutable_aircraft()->mutable_document()->mutable_files();
+    ASSERT_TRUE(files.count(file)) << file;
+    std::string& text = files[file];
+    const size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << file << ": no '" << from << "'";
+    text.replace(at, from.size(), to);
+  };
+}
+
+std::function<void(v1::SubmitJobRequest*)> File(const std::string& file, const std::string& text) {
+  return [=](v1::SubmitJobRequest* r) {
+    *r->mutable_aircraft()->mutable_document() = F4Document();
+    (*r->mutable_aircraft()->mutable_document()->mutable_files())[file] = text;
+  };
+}
+
+std::vector<BadInput> Cases() {
+  using R = v1::SubmitJobRequest;
+  return {
+      // Problem options.
+      {"FinalTimeNaN", [](R* r) { r->mutable_options()->set_final_time_s(kNaN); }, "final_time_s"},
+      {"FinalTimeInf", [](R* r) { r->mutable_options()->set_final_time_s(kInf); }, "final_time_s"},
+      {"FinalTimeZero", [](R* r) { r->mutable_options()->set_final_time_s(0); }, "final_time_s"},
+      {"FinalTimeNegative", [](R* r) { r->mutable_options()->set_final_time_s(-10); },
+       "final_time_s"},
+      {"GridZero", [](R* r) { r->mutable_options()->set_grid_points(0); }, "grid_points"},
+      {"GridOne", [](R* r) { r->mutable_options()->set_grid_points(1); }, "grid_points"},
+      {"GridNegative", [](R* r) { r->mutable_options()->set_grid_points(-5); }, "grid_points"},
+      {"GridAbsurd", [](R* r) { r->mutable_options()->set_grid_points(1000000); }, "grid_points"},
+      {"GridIntMax",
+       [](R* r) { r->mutable_options()->set_grid_points(std::numeric_limits<int32_t>::max()); },
+       "grid_points"},
+      {"DeltaHZero", [](R* r) { r->mutable_options()->set_delta_h_ft(0); }, "delta_h_ft"},
+      {"DeltaHNegative", [](R* r) { r->mutable_options()->set_delta_h_ft(-0.05); }, "delta_h_ft"},
+      {"DeltaHNaN", [](R* r) { r->mutable_options()->set_delta_h_ft(kNaN); }, "delta_h_ft"},
+      {"DeltaHInf", [](R* r) { r->mutable_options()->set_delta_h_ft(kInf); }, "delta_h_ft"},
+      {"DeltaGammaZero", [](R* r) { r->mutable_options()->set_delta_gamma_rad(0); },
+       "delta_gamma_rad"},
+      {"DeltaGammaNegative", [](R* r) { r->mutable_options()->set_delta_gamma_rad(-1e-4); },
+       "delta_gamma_rad"},
+      {"DeltaGammaNaN", [](R* r) { r->mutable_options()->set_delta_gamma_rad(kNaN); },
+       "delta_gamma_rad"},
+      {"RtolNaN", [](R* r) { r->mutable_options()->set_integration_rtol(kNaN); },
+       "integration_rtol"},
+      {"RtolHuge", [](R* r) { r->mutable_options()->set_integration_rtol(0.5); },
+       "integration_rtol"},
+      {"RtolZero", [](R* r) { r->mutable_options()->set_integration_rtol(0); }, "integration_rtol"},
+      {"HeadingNaN", [](R* r) { r->mutable_options()->add_heading_to_go_deg(kNaN); },
+       "heading_to_go_deg"},
+      {"HeadingTooMany",
+       [](R* r) {
+         for (int i = 0; i < 1000; ++i) r->mutable_options()->add_heading_to_go_deg(0);
+       },
+       "heading_to_go_deg"},
+      // Which aircraft.
+      {"UnknownBuiltin", [](R* r) { r->mutable_aircraft()->set_builtin_name("no-such-aircraft"); },
+       "no-such-aircraft"},
+      {"EmptyBuiltin", [](R* r) { r->mutable_aircraft()->set_builtin_name(""); }, "builtin_name"},
+      {"NoAircraft", [](R* r) { r->clear_aircraft(); }, "aircraft"},
+      // aircraft.json.
+      {"BadJson",
+       [](R* r) {
+         *r->mutable_aircraft()->mutable_document() = F4Document();
+         r->mutable_aircraft()->mutable_document()->set_aircraft_json("{\"name\": \"x\", ");
+       },
+       "not valid JSON"},
+      {"JsonNotAnObject",
+       [](R* r) {
+         *r->mutable_aircraft()->mutable_document() = F4Document();
+         r->mutable_aircraft()->mutable_document()->set_aircraft_json("[1, 2]");
+       },
+       "aircraft.json"},
+      {"EmptyJson",
+       [](R* r) {
+         *r->mutable_aircraft()->mutable_document() = F4Document();
+         r->mutable_aircraft()->mutable_document()->set_aircraft_json("");
+       },
+       "aircraft_json"},
+      {"WeightZero", Json([](nlohmann::json* j) { (*j)["weight_lb"] = 0.0; }), "weight_lb"},
+      {"WeightNegative", Json([](nlohmann::json* j) { (*j)["weight_lb"] = -42000.0; }),
+       "weight_lb"},
+      {"WeightNotANumber", Json([](nlohmann::json* j) { (*j)["weight_lb"] = "heavy"; }),
+       "weight_lb"},
+      {"WeightMissing", Json([](nlohmann::json* j) { j->erase("weight_lb"); }), "weight_lb"},
+      {"WingAreaZero", Json([](nlohmann::json* j) { (*j)["wing_area_ft2"] = 0.0; }),
+       "wing_area_ft2"},
+      {"WingAreaNegative", Json([](nlohmann::json* j) { (*j)["wing_area_ft2"] = -530.0; }),
+       "wing_area_ft2"},
+      {"WingAreaMissing", Json([](nlohmann::json* j) { j->erase("wing_area_ft2"); }),
+       "wing_area_ft2"},
+      {"MachMaxNegative", Json([](nlohmann::json* j) { (*j)["limits"]["mach_max"] = -1.8; }),
+       "mach_max"},
+      {"TableNotInFiles",
+       [](R* r) {
+         *r->mutable_aircraft()->mutable_document() = F4Document();
+         r->mutable_aircraft()->mutable_document()->mutable_files()->erase("cd0.csv");
+       },
+       "cd0.csv"},
+      // The CSV tables.
+      {"NaNInCd0", Csv("cd0.csv", "0.4,0.013", "0.4,nan"), "cd0.csv"},
+      {"InfInThrust", Csv("thrust.csv", "24200", "inf"), "thrust.csv"},
+      {"NonIncreasingMachInCd0", Csv("cd0.csv", "0.8,0.013", "0.3,0.013"), "cd0.csv"},
+      {"RepeatedMachInClMax", Csv("cl_max.csv", "0.8,", "0.4,"), "cl_max.csv"},
+      {"NonIncreasingMachHeaderInThrust", Csv("thrust.csv", "M0.4,", "M0.1,"), "thrust.csv"},
+      {"NonIncreasingAltitudeInThrust", Csv("thrust.csv", "\n10000,", "\n4000,"), "thrust.csv"},
+      {"WrongColumnCountInThrust", Csv("thrust.csv", ",28000,", ","), "thrust.csv"},
+      {"NonNumericCellInDrag", Csv("induced_drag_factor.csv", "0.1569767442", "abc"),
+       "induced_drag_factor.csv"},
+      {"EmptyCellInCd0", Csv("cd0.csv", "0.4,0.013", "0.4,"), "cd0.csv"},
+      {"EmptyCd0File", File("cd0.csv", ""), "cd0.csv"},
+      {"Cd0TooSmallForASpline", File("cd0.csv", "mach,cd0\n0,0.013\n0.9,0.014\n"), "cd0.csv"},
+      {"ThrustTooSmallForASpline",
+       File("thrust.csv", "altitude_ft,M0.0,M0.9,M1.8\n0,24200,30000,36000\n"), "thrust.csv"},
+      {"Cd0WrongHeader", File("cd0.csv", "speed,cd0\n0,0.013\n0.4,0.013\n0.9,0.014\n"), "cd0.csv"},
+      // Signs the core parser lets through; checked by server::CorePipeline.
+      {"NegativeCd0", Csv("cd0.csv", "0.4,0.013", "0.4,-5"), "cd0.csv"},
+      {"NegativeInducedDrag", Csv("induced_drag_factor.csv", "0.1569767442", "-0.15"),
+       "induced_drag_factor.csv"},
+      {"ZeroClMax", Csv("cl_max.csv", "1.200786525", "0"), "cl_max.csv"},
+      {"NegativeThrust", Csv("thrust.csv", "24200", "-24200"), "thrust.csv"},
+      // Sizes.
+      {"OversizeRequest", File("padding.csv", std::string(17u << 20, 'x')), "request"},
+      {"OversizeFile", File("cd0.csv", std::string(5u << 20, '0')), "cd0.csv"},
+      {"OversizeAircraftJson",
+       [](R* r) {
+         *r->mutable_aircraft()->mutable_document() = F4Document();
+         auto* d = r->mutable_aircraft()->mutable_document();
+         d->set_aircraft_json(d->aircraft_json() + std::string(2u << 20, ' '));
+       },
+       "aircraft_json"},
+      {"TooManyFiles",
+       [](R* r) {
+         *r->mutable_aircraft()->mutable_document() = F4Document();
+         for (int i = 0; i < 100; ++i) {
+           (*r->mutable_aircraft()->mutable_document()->mutable_files())[absl::StrCat(
+               "extra", i, ".csv")] = "a,b\n";
+         }
+       },
+       "files"},
+      {"FileNameWithSlash", File("../cd0.csv", "mach,cd0\n"), "files"},
+  };
+}
+
+class BadInputTest : public ::testing::TestWithParam<BadInput> {
+ protected:
+  void SetUp() override {
+    server::ServerConfig config;
+    config.db_path = dir_.Path("gtgen.db");
+    config.listen = "127.0.0.1:0";
+    auto server =
+        server::CoordinatorServer::Start(config, std::make_unique<server::CorePipeline>());
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = std::move(*server);
+    stub_ = v1::GainTableService::NewStub(grpc::CreateCustomChannel(
+        server_->address(), grpc::InsecureChannelCredentials(), BigMessages()));
+  }
+  void TearDown() override {
+    if (server_) server_->Shutdown();
+  }
+
+  grpc::Status Submit(const v1::SubmitJobRequest& request, v1::SubmitJobResponse* out) {
+    grpc::ClientContext c;
+    SetDeadline(&c, 30000);
+    return stub_->SubmitJob(&c, request, out);
+  }
+
+  static v1::SubmitJobRequest Valid() {
+    v1::SubmitJobRequest r;
+    r.mutable_aircraft()->set_builtin_name("f4");
+    r.mutable_options()->set_grid_points(4);
+    return r;
+  }
+
+  TempDir dir_;
+  std::unique_ptr<server::CoordinatorServer> server_;
+  std::unique_ptr<v1::GainTableService::Stub> stub_;
+};
+
+TEST_P(BadInputTest, IsInvalidArgumentNamingTheFieldAndStoresNothing) {
+  // One valid job first, so that "unchanged" is not just "empty".
+  v1::SubmitJobResponse first;
+  ASSERT_TRUE(Submit(Valid(), &first).ok());
+  const auto before = DbFingerprint(dir_.Path("gtgen.db"));
+  ASSERT_EQ(before.at("jobs"), 1);
+
+  v1::SubmitJobRequest request = Valid();
+  GetParam().mutate(&request);
+  ASSERT_FALSE(::testing::Test::HasFatalFailure());
+  v1::SubmitJobResponse response;
+  const grpc::Status s = Submit(request, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  EXPECT_THAT(s.error_message(), HasSubstr(GetParam().field));
+  EXPECT_LT(s.error_message().size(), 400u) << "messages stay one short line";
+  EXPECT_EQ(s.error_message().find('\n'), std::string::npos) << s.error_message();
+  EXPECT_TRUE(response.job_id().empty());
+  EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")), before);
+  std::cerr << "  " << GetParam().name << ": " << s.error_message() << "\n";
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, BadInputTest, ::testing::ValuesIn(Cases()),
+                         [](const ::testing::TestParamInfo<BadInput>& info) {
+                           return info.param.name;
+                         });
+
+TEST(BadInputTableTest, HasAtLeastThirtyCases) { EXPECT_GE(Cases().size(), 30u); }
+
+using BadInputServiceTest = BadInputTest;
+
+TEST_F(BadInputServiceTest, TheUnmodifiedRequestsAreValid) {
+  // The table's base requests pass, so each case fails for its own reason.
+  v1::SubmitJobResponse response;
+  EXPECT_TRUE(Submit(Valid(), &response).ok());
+  v1::SubmitJobRequest document = Valid();
+  *document.mutable_aircraft()->mutable_document() = F4Document();
+  const grpc::Status s = Submit(document, &response);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  v1::SubmitJobRequest other = Valid();
+  other.mutable_aircraft()->set_builtin_name("seed-interceptor");
+  const grpc::Status t = Submit(other, &response);
+  EXPECT_TRUE(t.ok()) << t.error_message();
+  EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")).at("jobs"), 3);
+}
+
+TEST_F(BadInputServiceTest, UnknownJobsAreNotFound) {
+  v1::SubmitJobResponse created;
+  ASSERT_TRUE(Submit(Valid(), &created).ok());
+  const auto before = DbFingerprint(dir_.Path("gtgen.db"));
+  for (const std::string id : {"424242", "0", "-1", "abc", "", "1x", "99999999999999999999"}) {
+    SCOPED_TRACE("job id '" + id + "'");
+    {
+      v1::GetJobRequest r;
+      r.set_job_id(id);
+      v1::JobStatus out;
+      grpc::ClientContext c;
+      SetDeadline(&c);
+      EXPECT_EQ(stub_->GetJob(&c, r, &out).error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+    {
+      v1::QueryGainsRequest r;
+      r.set_job_id(id);
+      r.set_energy_to_go_ft(1000);
+      v1::GainPoint out;
+      grpc::ClientContext c;
+      SetDeadline(&c);
+      EXPECT_EQ(stub_->QueryGains(&c, r, &out).error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+    {
+      v1::ExportTableRequest r;
+      r.set_job_id(id);
+      r.set_format(v1::EXPORT_FORMAT_JSON);
+      v1::ExportTableResponse out;
+      grpc::ClientContext c;
+      SetDeadline(&c);
+      EXPECT_EQ(stub_->ExportTable(&c, r, &out).error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+    {
+      v1::CancelJobRequest r;
+      r.set_job_id(id);
+      v1::JobStatus out;
+      grpc::ClientContext c;
+      SetDeadline(&c);
+      EXPECT_EQ(stub_->CancelJob(&c, r, &out).error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+    {
+      v1::WatchJobRequest r;
+      r.set_job_id(id);
+      grpc::ClientContext c;
+      SetDeadline(&c);
+      auto reader = stub_->WatchJob(&c, r);
+      v1::JobStatus out;
+      EXPECT_FALSE(reader->Read(&out));
+      EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+  }
+  {
+    v1::GetJobRequest r;
+    r.set_job_id("424242");
+    v1::JobStatus out;
+    grpc::ClientContext c;
+    SetDeadline(&c);
+    EXPECT_EQ(stub_->GetJob(&c, r, &out).error_message(), "job 424242 not found");
+  }
+  EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")), before);
+}
+
+TEST_F(BadInputServiceTest, ThroughTheClientCommands) {
+  const std::string address = server_->address();
+  struct Case {
+    std::string command;
+    std::vector<std::string> args;
+    std::string expect;
+  };
+  const std::vector<Case> cases = {
+      {"submit", {"--grid", "0"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
+      {"submit", {"--grid", "5000000"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
+      {"submit", {"--final-time", "0"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s"},
+      {"submit", {"--final-time", "-3"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s"},
+      {"submit", {"--delta-h", "0"}, "gtgen submit: INVALID_ARGUMENT: delta_h_ft"},
+      {"submit", {"--delta-gamma", "-1"}, "gtgen submit: INVALID_ARGUMENT: delta_gamma_rad"},
+      {"submit", {"--rtol", "1"}, "gtgen submit: INVALID_ARGUMENT: integration_rtol"},
+      {"status", {"424242"}, "gtgen status: NOT_FOUND: job 424242 not found"},
+      {"query", {"424242", "--energy-to-go", "100"}, "gtgen query: NOT_FOUND"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> args = c.args;
+    args.insert(args.end(), {"--coordinator", address});
+    ::testing::internal::CaptureStderr();
+    const int rc = client::RunServiceCommand(c.command, args);
+    const std::string err = ::testing::internal::GetCapturedStderr();
+    EXPECT_EQ(rc, 1) << c.command << " " << c.args[0] << ": " << err;
+    EXPECT_THAT(err, HasSubstr(c.expect));
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  }
+  EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")).at("jobs"), 0);
+}
+
+}  // namespace
+}  // namespace gtgen::faults

@@ -1,0 +1,100 @@
+// Helpers of the fault tests: a temp dir, a fake worker solver, and a
+// fingerprint of the coordinator's SQLite file (row counts of every table)
+// read over a separate connection, to show that a refused call changed
+// nothing.
+#ifndef GTGEN_TESTS_FAULTS_FAULTS_TESTING_H_
+#define GTGEN_TESTS_FAULTS_FAULTS_TESTING_H_
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <stdlib.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+
+#include "proto/gtgen.grpc.pb.h"
+#include "worker/solver.h"
+
+namespace gtgen::faults {
+
+class TempDir {
+ public:
+  TempDir() {
+    char pattern[] = "/tmp/gtgen_faults_XXXXXX";
+    const char* made = mkdtemp(pattern);
+    path_ = made ? made : "";
+  }
+  ~TempDir() {
+    std::error_code ignored;
+    if (!path_.empty()) std::filesystem::remove_all(path_, ignored);
+  }
+  std::string Path(const std::string& name) const { return path_ + "/" + name; }
+  std::string Write(const std::string& name, const std::string& text) const {
+    std::ofstream(Path(name), std::ios::binary) << text;
+    return Path(name);
+  }
+
+ private:
+  std::string path_;
+};
+
+// Solves instantly; the nominal "result" tells FakePipeline the grid size.
+class FakeSolver : public worker::TaskSolver {
+ public:
+  absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override {
+    ++solves;
+    if (task.kind() == v1::TASK_KIND_NOMINAL) {
+      const int n = nlohmann::json::parse(context.options_json()).at("grid_points").get<int>();
+      return nlohmann::json{{"grid_points", n}}.dump();
+    }
+    return std::string("{\"converged\": true}");
+  }
+  std::atomic<int> solves{0};
+};
+
+// Table name -> row count, over its own read-only connection.
+inline std::map<std::string, int64_t> DbFingerprint(const std::string& db_path) {
+  std::map<std::string, int64_t> counts;
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    ADD_FAILURE() << "cannot open " << db_path;
+    sqlite3_close(db);
+    return counts;
+  }
+  sqlite3_busy_timeout(db, 5000);
+  for (const char* table :
+       {"aircraft", "jobs", "workers", "tasks", "solutions", "gain_points", "spline_tables"}) {
+    sqlite3_stmt* stmt = nullptr;
+    const std::string sql = std::string("SELECT count(*) FROM ") + table;
+    if (sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr) == SQLITE_OK &&
+        sqlite3_step(stmt) == SQLITE_ROW) {
+      counts[table] = sqlite3_column_int64(stmt, 0);
+    } else {
+      ADD_FAILURE() << sql << ": " << sqlite3_errmsg(db);
+    }
+    sqlite3_finalize(stmt);
+  }
+  sqlite3_close(db);
+  return counts;
+}
+
+inline grpc::ChannelArguments BigMessages() {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(256 << 20);
+  args.SetMaxSendMessageSize(256 << 20);
+  return args;
+}
+
+inline void SetDeadline(grpc::ClientContext* ctx, int ms = 10000) {
+  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
+}
+
+}  // namespace gtgen::faults
+
+#endif  // GTGEN_TESTS_FAULTS_FAULTS_TESTING_H_
