@@ -232,7 +232,15 @@ absl::Status OdeIntegrator::Integrate(double t0, const Eigen::VectorXd& y0, doub
   if (t1 != t0) {
     while (true) {
       const int flag = CVode(impl->mem, t1, impl->y, &t, samples ? CV_ONE_STEP : CV_NORMAL);
-      if (flag < 0) return Check(flag, "CVode", impl, t);
+      if (flag < 0) {
+        long steps = 0, nfe = 0;  // count the work of a failed integration too
+        CVodeGetNumSteps(impl->mem, &steps);
+        CVodeGetNumRhsEvals(impl->mem, &nfe);
+        stats_.steps += steps;
+        stats_.rhs_evaluations += nfe;
+        stats_.jacobian_evaluations = impl->jacobian_evaluations;
+        return Check(flag, "CVode", impl, t);
+      }
       if (samples) {
         Eigen::VectorXd yv(n);
         for (int i = 0; i < n; ++i) yv[i] = NV_Ith_S(impl->y, i);

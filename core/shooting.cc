@@ -193,6 +193,17 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     return finish(Termination::kNanDetected, "solution has no arcs or a node count mismatch");
   }
   solution->nodes[0].head<3>() = problem.x0;
+  for (int j = 0; j < n_arcs; ++j) {
+    if (!(solution->nodes[j][kLambdaE] < 0.0)) {
+      report.residual_norm = std::numeric_limits<double>::infinity();
+      report.residual_history.push_back(report.residual_norm);
+      report.worst_node = j + 1;
+      return finish(Termination::kInfeasible,
+                    absl::StrFormat("guess has lambda_E = %.6g >= 0 at node %d: C_L would not "
+                                    "minimize H (the arcs stop where lambda_E >= 0)",
+                                    solution->nodes[j][kLambdaE], j));
+    }
+  }
   const Vec6& sc = options_.scale;
   Eigen::VectorXd f, f_trial;
   Eigen::MatrixXd jac, jac_trial;

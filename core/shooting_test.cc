@@ -260,10 +260,10 @@ TEST_F(ShootingTest, OneIterationFromAPerturbedGuessReportsMaxIterationsWithDiag
   ExpectReportFilled(report, solution.arcs());
 }
 
-TEST_F(ShootingTest, WrongSignLambdaEGuessGivesANonConvergedReportWithDiagnostics) {
-  // lambda_E > 0 everywhere: C_L maximizes H instead of minimizing it. (One
-  // Newton iteration only: from this guess the line search later meets arcs on
-  // which lambda_E crosses 0, each taking CVODES tens of seconds.)
+TEST_F(ShootingTest, WrongSignLambdaEGuessIsRefusedAtOnceAsInfeasible) {
+  // lambda_E > 0 everywhere: C_L would maximize H instead of minimizing it.
+  // The solver refuses such a guess before integrating (default options: no
+  // line search grinding through arcs on which the clamped C_L jumps).
   ShootingProblem problem;
   problem.x0 = equilibrium_.head<3>();
   problem.xf = equilibrium_.head<3>();
@@ -272,15 +272,14 @@ TEST_F(ShootingTest, WrongSignLambdaEGuessGivesANonConvergedReportWithDiagnostic
   Vec6 guess = equilibrium_;
   guess[kLambdaE] = -guess[kLambdaE];
   solution.nodes.assign(solution.arcs(), guess);
-  ShootingOptions options = options_;
-  options.max_iterations = 1;
-  std::unique_ptr<ShootingSolver> solver;
-  ASSERT_NO_FATAL_FAILURE(MakeSolver(options, &solver));
-  const SolveReport report = solver->Solve(problem, &solution);
+  const SolveReport report = solver_->Solve(problem, &solution);
   EXPECT_FALSE(report.converged());
-  EXPECT_GE(report.iterations, 1);
-  EXPECT_GT(report.residual_norm, options.tolerance);
-  ExpectReportFilled(report, solution.arcs());
+  EXPECT_EQ(report.termination, Termination::kInfeasible) << report.message;
+  EXPECT_THAT(report.message, HasSubstr("lambda_E"));
+  EXPECT_EQ(report.iterations, 0);
+  EXPECT_FALSE(report.residual_norm <= options_.tolerance);
+  EXPECT_GE(report.worst_node, 1);
+  EXPECT_LT(report.wall_s, 1.0);
 }
 
 TEST_F(ShootingTest, GuessThatCannotBeIntegratedGivesIntegratorFailureNamingTheArc) {
