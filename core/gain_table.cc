@@ -18,7 +18,9 @@ nlohmann::json DashToJson(const DashPoint& d) {
           {"newton_iterations", d.newton_iterations}};
 }
 
-nlohmann::json PointToJson(const GridPoint& p) {
+}  // namespace
+
+nlohmann::json GridPointToJson(const GridPoint& p) {
   return {{"index", p.index},
           {"energy_ft", p.energy_ft},
           {"energy_to_go_ft", p.energy_to_go_ft},
@@ -33,6 +35,26 @@ nlohmann::json PointToJson(const GridPoint& p) {
           {"exact_dcl_dh_per_ft", p.exact_dcl_dh_per_ft},
           {"exact_dcl_dgamma_per_rad", p.exact_dcl_dgamma_per_rad}};
 }
+
+GridPoint GridPointFromJsonOrThrow(const nlohmann::json& g) {
+  GridPoint p;
+  p.index = g.at("index").get<int>();
+  p.energy_ft = g.at("energy_ft").get<double>();
+  p.energy_to_go_ft = g.at("energy_to_go_ft").get<double>();
+  p.time_s = g.at("time_s").get<double>();
+  p.h_ft = g.at("h_ft").get<double>();
+  p.gamma_rad = g.at("gamma_rad").get<double>();
+  p.cl = g.at("cl").get<double>();
+  p.dcl_dh_per_ft = g.value("dcl_dh_per_ft", 0.0);
+  p.dcl_dgamma_per_rad = g.value("dcl_dgamma_per_rad", 0.0);
+  p.agreement_digits_h = g.value("agreement_digits_h", 0.0);
+  p.agreement_digits_gamma = g.value("agreement_digits_gamma", 0.0);
+  p.exact_dcl_dh_per_ft = g.value("exact_dcl_dh_per_ft", 0.0);
+  p.exact_dcl_dgamma_per_rad = g.value("exact_dcl_dgamma_per_rad", 0.0);
+  return p;
+}
+
+namespace {
 
 nlohmann::json SplineToJson(const CubicSpline& s) {
   return {{"values", s.y()}, {"second_derivatives", s.second_derivatives()}};
@@ -163,7 +185,7 @@ nlohmann::json GainTable::ToJson() const {
   j["format_version"] = 1;
   j["dash"] = DashToJson(dash_);
   nlohmann::json gains = nlohmann::json::array();
-  for (const GridPoint& p : points_) gains.push_back(PointToJson(p));
+  for (const GridPoint& p : points_) gains.push_back(GridPointToJson(p));
   j["gains"] = gains;
   j["splines"] = {
       {"variable", "s = ln(energy_to_go_ft)"},
@@ -189,23 +211,7 @@ absl::StatusOr<GainTable> GainTable::FromJson(const nlohmann::json& j) {
     auto dash = DashPointFromJson(j.at("dash"));
     if (!dash.ok()) return dash.status();
     std::vector<GridPoint> points;
-    for (const auto& g : j.at("gains")) {
-      GridPoint p;
-      p.index = g.at("index").get<int>();
-      p.energy_ft = g.at("energy_ft").get<double>();
-      p.energy_to_go_ft = g.at("energy_to_go_ft").get<double>();
-      p.time_s = g.at("time_s").get<double>();
-      p.h_ft = g.at("h_ft").get<double>();
-      p.gamma_rad = g.at("gamma_rad").get<double>();
-      p.cl = g.at("cl").get<double>();
-      p.dcl_dh_per_ft = g.at("dcl_dh_per_ft").get<double>();
-      p.dcl_dgamma_per_rad = g.at("dcl_dgamma_per_rad").get<double>();
-      p.agreement_digits_h = g.at("agreement_digits_h").get<double>();
-      p.agreement_digits_gamma = g.at("agreement_digits_gamma").get<double>();
-      p.exact_dcl_dh_per_ft = g.at("exact_dcl_dh_per_ft").get<double>();
-      p.exact_dcl_dgamma_per_rad = g.at("exact_dcl_dgamma_per_rad").get<double>();
-      points.push_back(p);
-    }
+    for (const auto& g : j.at("gains")) points.push_back(GridPointFromJsonOrThrow(g));
     nlohmann::json meta = j;
     for (const char* k : {"format", "format_version", "dash", "gains", "splines",
                           "valid_energy_to_go_ft"}) {

@@ -52,6 +52,10 @@ struct GainQuery {
 };
 
 nlohmann::json DashPointToJson(const DashPoint& dash);
+nlohmann::json GridPointToJson(const GridPoint& point);
+// Throws nlohmann::json exceptions on missing keys (callers catch them);
+// the gain fields default to 0 when absent (a nominal's grid has none yet).
+GridPoint GridPointFromJsonOrThrow(const nlohmann::json& j);
 absl::StatusOr<DashPoint> DashPointFromJson(const nlohmann::json& j);
 
 class GainTable {

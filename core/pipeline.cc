@@ -64,12 +64,6 @@ SolveReport SolveReportFromJson(const nlohmann::json& j) {
   return r;
 }
 
-nlohmann::json GridPointJson(const GridPoint& p) {
-  return {{"index", p.index},         {"energy_ft", p.energy_ft},
-          {"energy_to_go_ft", p.energy_to_go_ft}, {"time_s", p.time_s},
-          {"h_ft", p.h_ft},           {"gamma_rad", p.gamma_rad},
-          {"cl", p.cl}};
-}
 
 }  // namespace
 
@@ -533,7 +527,7 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
 nlohmann::json ToJson(const NominalResult& n) {
   nlohmann::json grid = nlohmann::json::array();
   for (size_t k = 0; k < n.grid.size(); ++k) {
-    nlohmann::json g = GridPointJson(n.grid[k]);
+    nlohmann::json g = GridPointToJson(n.grid[k]);
     g["state"] = Vec6ToJson(n.grid_states[k]);
     grid.push_back(g);
   }
@@ -570,15 +564,7 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
     if (!s.ok()) return s.status();
     n.solution = *s;
     for (const auto& g : j.at("grid")) {
-      GridPoint p;
-      p.index = g.at("index").get<int>();
-      p.energy_ft = g.at("energy_ft").get<double>();
-      p.energy_to_go_ft = g.at("energy_to_go_ft").get<double>();
-      p.time_s = g.at("time_s").get<double>();
-      p.h_ft = g.at("h_ft").get<double>();
-      p.gamma_rad = g.at("gamma_rad").get<double>();
-      p.cl = g.at("cl").get<double>();
-      n.grid.push_back(p);
+      n.grid.push_back(GridPointFromJsonOrThrow(g));
       n.grid_states.push_back(Vec6FromJson(g.at("state")));
     }
     const auto& st = j.at("statistics");
