@@ -14,6 +14,7 @@ void PrintUsage() {
                "  envelope  --aircraft f4|PATH --json\n"
                "  simulate  --table table.json --altitude-offset FT [--gamma-offset RAD]\n"
                "            [--energy FT] --json\n"
+               "  bench     [--aircraft f4|PATH] [--grid N] [--threads N] [--json]\n"
             << gtgen::client::ServiceUsage();
 }
 
@@ -29,6 +30,7 @@ int main(int argc, char** argv) {
   if (command == "local") return gtgen::client::RunLocal(args);
   if (command == "envelope") return gtgen::client::RunEnvelope(args);
   if (command == "simulate") return gtgen::client::RunSimulate(args);
+  if (command == "bench") return gtgen::client::RunBench(args);
   if (command == "--help" || command == "-h" || command == "help") {
     PrintUsage();
     return 0;

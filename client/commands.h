@@ -14,6 +14,7 @@ namespace gtgen::client {
 int RunLocal(const std::vector<std::string>& args);
 int RunEnvelope(const std::vector<std::string>& args);
 int RunSimulate(const std::vector<std::string>& args);
+int RunBench(const std::vector<std::string>& args);
 
 // Returns -1 if `command` is not a service command.
 int RunServiceCommand(const std::string& command, const std::vector<std::string>& args);

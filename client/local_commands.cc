@@ -2,6 +2,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <thread>
 #include <fstream>
@@ -17,7 +18,9 @@
 #include "client/flags.h"
 #include "core/aircraft.h"
 #include "core/envelope.h"
+#include "core/nominal.h"
 #include "core/pipeline.h"
+#include "core/shooting.h"
 #include "core/simulate.h"
 
 namespace gtgen::client {
@@ -256,6 +259,91 @@ int RunSimulate(const std::vector<std::string>& args) {
     std::printf("guided range %.2f ft, optimal %.2f ft, deficit %.2f ft (%.4f%%), max |dh| %.2f ft\n",
                 r->guided_range_ft, r->optimal_range_ft, r->range_deficit_ft,
                 100.0 * r->range_deficit_ft / r->optimal_range_ft, r->max_altitude_difference_ft);
+  }
+  return 0;
+}
+
+int RunBench(const std::vector<std::string>& args) {
+  auto flags = Flags::Parse(args, {"aircraft", "grid", "threads"}, {"json"});
+  if (!flags.ok()) return Fail(flags.status());
+  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+  if (!aircraft.ok()) return Fail(aircraft.status());
+  core::ProblemOptions o;
+  auto grid = flags->GetInt("grid", 40);
+  if (!grid.ok()) return Fail(grid.status());
+  o.grid_points = *grid;
+  if (absl::Status st = core::ValidateOptions(o); !st.ok()) return Fail(st);
+  auto threads = flags->GetInt("threads", 2);
+  if (!threads.ok()) return Fail(threads.status());
+  using Clock = std::chrono::steady_clock;
+  auto seconds = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double>(b - a).count();
+  };
+  // 1. The nominal from cold (dash point, continuation, lift-off, final time).
+  const auto t0 = Clock::now();
+  auto nominal = core::SolveNominal(*aircraft, o);
+  const auto t1 = Clock::now();
+  if (!nominal.ok()) return Fail(nominal.status());
+  // 2. Every neighbor solve on one thread, each against a plain integration
+  //    (no sensitivities) of the same arcs: the floor of any shooting method.
+  core::StateEulerSystem sys(*aircraft);
+  core::ShootingOptions so;
+  so.rtol = o.integration_rtol;
+  so.scale = core::ShootingScale(nominal->dash);
+  auto solver = core::ShootingSolver::Create(sys, so);
+  if (!solver.ok()) return Fail(solver.status());
+  std::vector<double> wall, ratio, rhs, jac;
+  std::vector<int> iterations;
+  for (const core::NeighborTask& task : core::PlanNeighborTasks(*nominal)) {
+    if (task.perturbation == core::Perturbation::kCenter) continue;
+    const core::NeighborResult r = core::SolveNeighbor(*aircraft, o, *nominal, task);
+    if (!r.report.converged()) {
+      return Fail(absl::InternalError(absl::StrCat("bench: neighbor solve did not converge: ",
+                                                   r.report.message)));
+    }
+    const auto p0 = Clock::now();
+    for (int j = 0; j < r.solution.arcs(); ++j) {
+      core::Vec6 y1;
+      absl::Status st = (*solver)->IntegrateArc(r.solution.node_times_s[j], r.solution.nodes[j],
+                                                r.solution.node_times_s[j + 1], &y1, nullptr);
+      if (!st.ok()) return Fail(st);
+    }
+    const double plain = seconds(p0, Clock::now());
+    wall.push_back(r.report.wall_s);
+    ratio.push_back(r.report.wall_s / plain);
+    iterations.push_back(r.report.iterations);
+    rhs.push_back(static_cast<double>(r.report.rhs_evaluations));
+    jac.push_back(static_cast<double>(r.report.jacobian_evaluations));
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n == 0 ? 0.0 : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
+  };
+  std::vector<double> it_d(iterations.begin(), iterations.end());
+  // 3. The whole table in process.
+  const auto t2 = Clock::now();
+  auto table = core::RunLocal(*aircraft, o, *threads);
+  const auto t3 = Clock::now();
+  if (!table.ok()) return Fail(table.status());
+  nlohmann::json out = {
+      {"aircraft", aircraft->name()},
+      {"grid_points", o.grid_points},
+      {"neighbor_solves", wall.size()},
+      {"neighbor_solve_median_s", median(wall)},
+      {"neighbor_solve_max_s", wall.empty() ? 0.0 : *std::max_element(wall.begin(), wall.end())},
+      {"neighbor_newton_iterations_median", median(it_d)},
+      {"neighbor_rhs_evaluations_median", median(rhs)},
+      {"neighbor_jacobian_evaluations_median", median(jac)},
+      {"neighbor_integration_equivalents", median(ratio)},
+      {"nominal_s", seconds(t0, t1)},
+      {"nominal_solves", nominal->statistics.solves},
+      {"table_local_s", seconds(t2, t3)},
+      {"table_local_threads", *threads}};
+  if (flags->Has("json")) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    for (auto it = out.begin(); it != out.end(); ++it) std::cout << it.key() << " " << *it << "\n";
   }
   return 0;
 }

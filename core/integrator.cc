@@ -168,6 +168,10 @@ absl::StatusOr<std::unique_ptr<OdeIntegrator>> OdeIntegrator::Create(int n, RhsF
 
 OdeIntegrator::~OdeIntegrator() = default;
 
+void OdeIntegrator::set_sensitivity_error_control(bool on) {
+  impl_->options.sensitivity_error_control = on;
+}
+
 absl::Status OdeIntegrator::Integrate(double t0, const Eigen::VectorXd& y0, double t1,
                                       Eigen::VectorXd* y1, const Eigen::MatrixXd* s0,
                                       Eigen::MatrixXd* s1,
@@ -209,20 +213,20 @@ absl::Status OdeIntegrator::Integrate(double t0, const Eigen::VectorXd& y0, doub
       for (int i = 0; i < n; ++i) NV_Ith_S(impl->ys[k], i) = (*s0)(i, k);
     }
     if (!impl->sens_initialized) {
-      absl::Status st = Check(CVodeSensInit(impl->mem, impl->ns, CV_SIMULTANEOUS, SensCallback,
+      absl::Status st = Check(CVodeSensInit(impl->mem, impl->ns, CV_STAGGERED, SensCallback,
                                             impl->ys),
                               "CVodeSensInit", impl, t0);
       if (!st.ok()) return st;
       st = Check(CVodeSensSVtolerances(impl->mem, impl->options.rtol, impl->atol_s),
                  "CVodeSensSVtolerances", impl, t0);
       if (!st.ok()) return st;
-      CVodeSetSensErrCon(impl->mem, SUNTRUE);
       impl->sens_initialized = true;
     } else {
-      absl::Status st = Check(CVodeSensReInit(impl->mem, CV_SIMULTANEOUS, impl->ys),
+      absl::Status st = Check(CVodeSensReInit(impl->mem, CV_STAGGERED, impl->ys),
                               "CVodeSensReInit", impl, t0);
       if (!st.ok()) return st;
     }
+    CVodeSetSensErrCon(impl->mem, impl->options.sensitivity_error_control ? SUNTRUE : SUNFALSE);
   } else if (impl->sens_initialized) {
     CVodeSensToggleOff(impl->mem);
   }

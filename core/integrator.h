@@ -26,6 +26,10 @@ struct IntegratorOptions {
   long max_steps = 500000;    // per Integrate call
   int sensitivities = 0;      // number of columns of the sensitivity matrix (0: none)
   int max_order = 12;
+  // Include the sensitivities in the local error test. Off, the step sizes
+  // follow the state alone (2-3x cheaper; Newton needs only a good Jacobian);
+  // on for derivatives that are results (the implicit-function gains).
+  bool sensitivity_error_control = true;
 };
 
 struct IntegratorStats {
@@ -58,6 +62,9 @@ class OdeIntegrator {
   absl::Status Integrate(double t0, const Eigen::VectorXd& y0, double t1, Eigen::VectorXd* y1,
                          const Eigen::MatrixXd* s0 = nullptr, Eigen::MatrixXd* s1 = nullptr,
                          std::vector<std::pair<double, Eigen::VectorXd>>* samples = nullptr);
+
+  // Changes IntegratorOptions::sensitivity_error_control for later calls.
+  void set_sensitivity_error_control(bool on);
 
   const IntegratorStats& stats() const { return stats_; }
   int size() const { return n_; }

@@ -43,6 +43,11 @@ absl::StatusOr<std::unique_ptr<ShootingSolver>> ShootingSolver::Create(
   for (int i = 0; i < 6; ++i) io.atol[i] = options.rtol * options.scale[i];
   io.sensitivities = 6;
   io.max_steps = kMaxStepsPerArc;
+  // Sensitivities in the error test: without it Newton's Jacobian is less
+  // accurate, convergence turns linear and the final control loses the digits
+  // the difference quotients need (measured: 12 instead of 16 of 16 grid
+  // points with 6 digits between central and exact gains).
+  io.sensitivity_error_control = true;
   const StateEulerSystem* sys = &system;
   auto rhs = [sys](double, const double* y, double* ydot) -> int {
     Eigen::Map<const Vec6> yv(y);
