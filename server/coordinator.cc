@@ -513,7 +513,7 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   }
   GTGEN_ASSIGN_OR_RETURN(storage::CompleteResult result,
                          store_->CompleteTask(request.worker_id(), task.id, solution, effects,
-                                              Now()));
+                                              Now(), request.attempt()));
   response.set_accepted(result.outcome == storage::CompleteOutcome::kAccepted);
   if (response.accepted() && !failure.empty()) {
     GTGEN_RETURN_IF_ERROR(store_->FailJob(task.job_id, failure, Now()));
@@ -567,7 +567,8 @@ absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskReq
   }
   GTGEN_ASSIGN_OR_RETURN(bool requeued,
                          store_->FailTask(request.worker_id(), request.task_id(), request.message(),
-                                          request.permanent(), options_.max_attempts, Now()));
+                                          request.permanent(), options_.max_attempts, Now(),
+                                          request.attempt()));
   std::cerr << "gtgen-coordinator: task " << request.task_id() << " failed on "
             << request.worker_id() << ": " << request.message()
             << (requeued ? " (requeued)" : " (job failed)") << "\n";

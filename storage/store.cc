@@ -571,7 +571,7 @@ absl::StatusOr<TaskRecord> Store::GetTask(int64_t task_id) {
 absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, int64_t task_id,
                                                    const SolutionRecord& solution,
                                                    const CompletionEffects& effects,
-                                                   int64_t now_ms) {
+                                                   int64_t now_ms, int attempt) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
@@ -591,6 +591,11 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
     return absl::FailedPreconditionError(absl::StrCat(
         DescribeTask(task), " is not leased to ", std::string(worker_id), " (state ", TaskStateName(task.state),
         task.lease_owner.empty() ? "" : ", leased to " + task.lease_owner, "): lease lost"));
+  }
+  if (attempt > 0 && attempt != task.attempts) {
+    return absl::FailedPreconditionError(absl::StrCat(DescribeTask(task), ": result of attempt ",
+                                                      attempt, " is stale (current attempt ",
+                                                      task.attempts, ")"));
   }
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
@@ -651,7 +656,7 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
 
 absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id,
                                      std::string_view message, bool permanent, int max_attempts,
-                                     int64_t now_ms) {
+                                     int64_t now_ms, int attempt) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
@@ -666,6 +671,11 @@ absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id
     return absl::FailedPreconditionError(absl::StrCat(DescribeTask(task), " is not leased to ",
                                                       std::string(worker_id), " (state ",
                                                       TaskStateName(task.state), "): lease lost"));
+  }
+  if (attempt > 0 && attempt != task.attempts) {
+    return absl::FailedPreconditionError(absl::StrCat(DescribeTask(task), ": failure of attempt ",
+                                                      attempt, " is stale (current attempt ",
+                                                      task.attempts, ")"));
   }
   const bool requeue = !permanent && task.attempts < max_attempts;
   {

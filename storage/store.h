@@ -217,16 +217,19 @@ class Store {
   // transaction. kDuplicate (nothing changes) if the task is DONE already.
   // NOT_FOUND unknown task; FAILED_PRECONDITION if the job is not RUNNING or
   // the task is not leased to `worker_id` (lease lost).
+  // `attempt` > 0 must equal the task's current attempt: a late result of an
+  // earlier lease of the same worker is refused as stale (FAILED_PRECONDITION).
   absl::StatusOr<CompleteResult> CompleteTask(std::string_view worker_id, int64_t task_id,
                                               const SolutionRecord& solution,
-                                              const CompletionEffects& effects, int64_t now_ms);
+                                              const CompletionEffects& effects, int64_t now_ms,
+                                              int attempt = 0);
   // A failure reported by the worker holding the lease. The task goes back to
   // the queue if !permanent and attempts < max_attempts; otherwise the task
   // and its job FAIL (reason names the task and quotes `message`). Returns
   // true if requeued. Errors as CompleteTask.
   absl::StatusOr<bool> FailTask(std::string_view worker_id, int64_t task_id,
                                 std::string_view message, bool permanent, int max_attempts,
-                                int64_t now_ms);
+                                int64_t now_ms, int attempt = 0);
   // Leases with deadline < now_ms go back to the queue, or FAIL with their job
   // when attempts >= max_attempts. One transaction.
   absl::StatusOr<std::vector<ExpiredLease>> ExpireLeases(int64_t now_ms, int max_attempts);

@@ -294,6 +294,33 @@ TEST(Store, ExpiredLeaseGoesBackToQueueAndLateResultIsRefused) {
   EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1);
 }
 
+TEST(Store, StaleAttemptOfTheSameWorkerIsRefused) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w = store->RegisterWorker("a", 1, 1, 0);
+  ASSERT_TRUE(w.ok());
+  auto first = store->LeaseTask(*w, 1000, kLeaseMs);
+  ASSERT_TRUE(first.ok() && first->has_value());
+  EXPECT_EQ((*first)->attempts, 1);
+  ASSERT_TRUE(store->ExpireLeases(1000 + kLeaseMs + 1, kMaxAttempts).ok());
+  auto second = store->LeaseTask(*w, 1000 + kLeaseMs + 2, kLeaseMs);
+  ASSERT_TRUE(second.ok() && second->has_value());
+  ASSERT_EQ((*second)->id, (*first)->id);
+  EXPECT_EQ((*second)->attempts, 2);
+  // The late result of attempt 1 arrives while attempt 2 is leased.
+  auto stale = store->CompleteTask(*w, (*first)->id, FakeSolution("{}"), {}, 1000 + kLeaseMs + 3, 1);
+  ASSERT_FALSE(stale.ok());
+  EXPECT_EQ(stale.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(stale.status().message()), ::testing::HasSubstr("stale"));
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 0);
+  auto stale_failure = store->FailTask(*w, (*first)->id, "late", false, kMaxAttempts,
+                                       1000 + kLeaseMs + 4, 1);
+  EXPECT_EQ(stale_failure.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(
+      store->CompleteTask(*w, (*first)->id, FakeSolution("{}"), {}, 1000 + kLeaseMs + 5, 2).ok());
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1);
+}
+
 TEST(Store, LeaseExpiringOnLastAttemptFailsTheJob) {
   auto store = OpenMemory();
   const int64_t job_id = CreateTestJob(store.get());
