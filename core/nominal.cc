@@ -14,8 +14,6 @@ namespace gtgen::core {
 
 namespace {
 
-constexpr double kMinStepS = 0.02;       // smallest backward-extension step
-constexpr double kMaxStepS = 8.0;        // largest backward-extension step
 constexpr double kLoadFactorTol = 1e-7;  // |n(0) - 1| at the lift-off energy
 constexpr double kCoarseRtol = 1e-9;     // integration tolerance of the continuation
 
@@ -299,35 +297,10 @@ absl::StatusOr<NominalPath> ComputeNominal(
       }
     }
 
-    // ---- 3a. Level start at the terrain: gamma(0) -> 0.
-    {
-      const double gamma_start = problem.x0[2];
-      double s = 0.0, ds = 1.0;
-      while (s < 1.0) {
-        if (ds < 1e-4) {
-          return absl::InternalError(absl::StrFormat(
-              "nominal stage 3 (level start at the terrain, gamma0 %.5f -> 0 rad) stalled at "
-              "s = %.4f: %s",
-              gamma_start, s, Describe(r)));
-        }
-        const double s_new = std::min(1.0, s + ds);
-        ShootingProblem trial = problem;
-        trial.x0[2] = gamma_start * (1.0 - s_new);
-        ShootingSolution guess = solution;
-        SolveReport tr = c.Solve(trial, &guess);
-        if (!tr.converged()) {
-          ds *= 0.5;
-          continue;
-        }
-        problem = trial;
-        solution = std::move(guess);
-        r = tr;
-        s = s_new;
-        if (tr.iterations <= 4) ds *= 2.0;
-      }
-      c.Log(absl::StrFormat("stage 3: level start at E0 = %.1f ft, n(0) = %.6f", problem.x0[0],
-                            system.LoadFactor(c.Initial(problem, solution))));
-    }
+    // Stage 2 ends at level flight at the terrain (gamma0 = 0): no separate
+    // path-angle homotopy is needed.
+    c.Log(absl::StrFormat("stage 3: level start at E0 = %.1f ft, n(0) = %.6f", problem.x0[0],
+                          system.LoadFactor(c.Initial(problem, solution))));
     report_progress("nominal", 0.7);
   }
 

@@ -7,13 +7,16 @@
 //     stable eigenvector of the linearized state-Euler system, with the linear
 //     boundary-value solution as guess; its horizon is lengthened until the
 //     final load factor is within `final_load_factor_tolerance` of 1;
-//  2. backward extension: the state-Euler system is integrated backwards from
-//     the initial node, and the new initial state is put back on the skeletal
-//     path (h and gamma extrapolated from the forward solution), step by step
-//     down to the terrain;
-//  3. at the terrain, gamma(0) is brought to 0 and the energy lowered until the
+//  2. homotopy of the initial state at a fixed long horizon (the stage-1
+//     approach plus 1.5 x the energy-climb time), on a straight line from the
+//     stage-1 start to level flight at the terrain where the energy-climb
+//     schedule leaves it (backward integration from the initial node was
+//     tried first and diverged: the forward-stable modes grow backwards);
+//  3. along level flight at the terrain, the energy is moved until the
 //     initial load factor is 1 (the lift-off energy, report §2.7);
-//  4. the final load factor is checked and the tail stretched if needed.
+//  4. the final time: the shortest horizon (secant on the stretched or
+//     compressed tail) with n(t_f) - 1 at 70% of the tolerance; then a polish
+//     and the lift-off refinement at the job's tolerance.
 // Non-convergence is an error whose message names the stage, the step and the
 // solve diagnostics.
 #ifndef GTGEN_CORE_NOMINAL_H_

@@ -17,6 +17,8 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include "tests/testing/shell.h"
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
@@ -35,22 +37,8 @@ constexpr auto kJobTimeout = std::chrono::minutes(20);
 const std::string kScript = std::string(GTGEN_SOURCE_DIR) + "/deploy/local-cluster.sh";
 const std::string kGtgen = std::string(GTGEN_BINARY_DIR) + "/client/gtgen";
 
-struct ShellRun {
-  int exit_code = -1;
-  std::string out;
-};
-
-ShellRun Shell(const std::string& command) {
-  ShellRun r;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) r.out.append(buf, n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using ::gtgen::testing::Shell;
+using ::gtgen::testing::ShellRun;
 
 void ExpectRelativelyNear(double actual, double expected, const std::string& what) {
   const double scale = std::max(std::abs(expected), std::abs(actual));

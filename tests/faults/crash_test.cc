@@ -42,6 +42,8 @@
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+
+#include "tests/testing/shell.h"
 #include <nlohmann/json.hpp>
 
 #include "core/aircraft.h"
@@ -126,22 +128,8 @@ bool WaitFor(std::chrono::milliseconds timeout, const std::function<bool()>& don
   return done();
 }
 
-struct ShellRun {
-  int exit_code = -1;
-  std::string out;
-};
-
-ShellRun Shell(const std::string& command) {
-  ShellRun r;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) r.out.append(buf, n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using ::gtgen::testing::Shell;
+using ::gtgen::testing::ShellRun;
 
 // Rows of a query over a fresh read-only connection; each row as strings.
 std::vector<std::vector<std::string>> Sql(const std::string& db_path, const std::string& sql) {
