@@ -15,6 +15,10 @@ void PrintUsage() {
                "  simulate  --table table.json --altitude-offset FT [--gamma-offset RAD]\n"
                "            [--energy FT] --json\n"
                "  bench     [--aircraft f4|PATH] [--grid N] [--threads N] [--json]\n"
+               "  accuracy  [--aircraft f4|PATH] [--grid N] [--threads N] [--delta-h-list FT,...]\n"
+               "            [--delta-gamma-list RAD,...] [--rtol-list R,...] [--own-nominal] [--json]\n"
+            << "  climb     --min-time [--aircraft f4|PATH] [--nodes N] [--rtol R] [--constant-mass]\n"
+               "            [--no-terrain-arc] [--path-every K] [--json]\n"
             << gtgen::client::ServiceUsage();
 }
 
@@ -31,6 +35,8 @@ int main(int argc, char** argv) {
   if (command == "envelope") return gtgen::client::RunEnvelope(args);
   if (command == "simulate") return gtgen::client::RunSimulate(args);
   if (command == "bench") return gtgen::client::RunBench(args);
+  if (command == "accuracy") return gtgen::client::RunAccuracy(args);
+  if (command == "climb") return gtgen::client::RunClimb(args);
   if (command == "--help" || command == "-h" || command == "help") {
     PrintUsage();
     return 0;

@@ -15,6 +15,10 @@ int RunLocal(const std::vector<std::string>& args);
 int RunEnvelope(const std::vector<std::string>& args);
 int RunSimulate(const std::vector<std::string>& args);
 int RunBench(const std::vector<std::string>& args);
+// accuracy_command.cc: accuracy (gain accuracy versus delta_h, delta_gamma, rtol).
+int RunAccuracy(const std::vector<std::string>& args);
+// climb_command.cc: climb --min-time (Bryson's F-4 minimum-time climb).
+int RunClimb(const std::vector<std::string>& args);
 
 // Returns -1 if `command` is not a service command.
 int RunServiceCommand(const std::string& command, const std::vector<std::string>& args);

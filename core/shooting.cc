@@ -227,6 +227,14 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
   report.worst_node = WorstNode(f);
   double last_step = std::numeric_limits<double>::infinity();
   bool noise_floor = false;
+  // With reuse_jacobian, the LU of the last Jacobian serves later steps
+  // (chord steps: trials are plain integrations) while each step reduces the
+  // residual by at least kChordContraction; otherwise the Jacobian is
+  // recomputed at the current iterate (one sensitivity integration).
+  const bool reuse = options_.reuse_jacobian;
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  bool lu_current = false;  // lu factorizes the Jacobian at the current iterate
+  bool have_lu = false;
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (!std::isfinite(norm)) {
       return finish(Termination::kNanDetected, "residual is not finite");
@@ -242,7 +250,10 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
       noise_floor = true;
       break;
     }
-    Eigen::PartialPivLU<Eigen::MatrixXd> lu(jac);
+    if (!have_lu) {
+      lu.compute(jac);
+      have_lu = lu_current = true;
+    }
     Eigen::VectorXd dz = lu.solve(-f);
     if (!dz.allFinite()) {
       return finish(Termination::kInfeasible,
@@ -256,23 +267,38 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     while (alpha >= options_.min_damping) {
       ShootingSolution trial = *solution;
       Unpack(z + alpha * dz, sc, &trial);
-      absl::Status ts = Evaluate(problem, trial, &f_trial, &jac_trial);
+      absl::Status ts = Evaluate(problem, trial, &f_trial, reuse ? nullptr : &jac_trial);
       if (ts.ok() && f_trial.allFinite() &&
           (f_trial.squaredNorm() <= (1.0 - 0.5 * alpha) * f2 || f_trial.squaredNorm() < 1e-24 ||
            (norm <= options_.tolerance * 10.0 &&
             f_trial.lpNorm<Eigen::Infinity>() <= options_.tolerance * 10.0))) {
         *solution = std::move(trial);
         f = f_trial;
-        jac = jac_trial;
+        if (!reuse) {
+          jac = jac_trial;
+          have_lu = false;  // Newton: factorize the new Jacobian next iteration
+        }
         accepted = true;
         break;
       }
       last_trial = ts.ok() ? absl::StrFormat("residual %.3e at damping %.3g", 
                                              f_trial.lpNorm<Eigen::Infinity>(), alpha)
                            : std::string(ts.message());
+      // A stale Jacobian may be why: refresh it before damping further.
+      if (reuse && !lu_current) break;
       alpha *= 0.5;
     }
     report.iterations = it + 1;
+    if (!accepted && reuse && !lu_current) {
+      // Retry this iteration with the Jacobian at the current iterate.
+      absl::Status js = Evaluate(problem, *solution, &f, &jac);
+      if (!js.ok()) {
+        return finish(Termination::kIntegratorFailure,
+                      absl::StrFormat("Jacobian at iteration %d: %s", it + 1, js.message()));
+      }
+      have_lu = false;
+      continue;
+    }
     if (!accepted) {
       report.residual_norm = norm;
       report.worst_node = WorstNode(f);
@@ -282,10 +308,24 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
                                     it + 1, norm, WorstNode(f), last_trial));
     }
     last_step = alpha * dz.lpNorm<Eigen::Infinity>();
+    const double previous = norm;
     norm = f.lpNorm<Eigen::Infinity>();
     report.residual_history.push_back(norm);
     report.residual_norm = norm;
     report.worst_node = WorstNode(f);
+    if (reuse) {
+      lu_current = false;
+      const bool converging = norm <= options_.tolerance && last_step <= 1e-6;
+      if (!converging && (alpha < 1.0 || norm > kChordContraction * previous)) {
+        // Poor contraction: a fresh Jacobian at the new iterate.
+        absl::Status js = Evaluate(problem, *solution, &f, &jac);
+        if (!js.ok()) {
+          return finish(Termination::kIntegratorFailure,
+                        absl::StrFormat("Jacobian at iteration %d: %s", it + 1, js.message()));
+        }
+        have_lu = false;
+      }
+    }
   }
   if (!(norm <= options_.tolerance) && !noise_floor) {
     return finish(Termination::kMaxIterations,

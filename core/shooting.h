@@ -82,7 +82,15 @@ struct ShootingOptions {
   int max_iterations = 30;
   double tolerance = 1e-10;     // scaled residual max-norm for convergence
   double min_damping = 1.0 / 1048576.0;
+  // Chord steps: keep the factorized Jacobian while each step cuts the
+  // residual by kChordContraction or more (trial residuals are then plain
+  // integrations, without sensitivities). For solves that start close to the
+  // solution (the neighbor solves); the nominal's continuation keeps Newton.
+  bool reuse_jacobian = false;
 };
+
+// Required residual reduction per chord step before the Jacobian is renewed.
+inline constexpr double kChordContraction = 0.1;
 
 // Damped Newton on the multiple-shooting system. Not thread-safe (owns one
 // CVODES instance); create one per thread. `system` must outlive the solver.

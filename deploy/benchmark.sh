@@ -2,19 +2,36 @@
 # Benchmark (not a test): the full default F-4 job (`gtgen submit --aircraft f4`,
 # every option at its default) on a local cluster with one worker, then with
 # two, each on a fresh database; prints the wall times and the speedup as
-# Markdown rows for docs/benchmarks.md.
+# Markdown rows for docs/benchmarks.md, and the peak memory (VmHWM, the peak
+# resident set size, from /proc/PID/status read after the job is DONE and just
+# before the processes are stopped) of the coordinator and of each worker.
 #
 #   GTGEN_BUILD_DIR=build deploy/benchmark.sh [extra submit flags, e.g. --grid 20]
+#
+# Environment (optional):
+#   GTGEN_BENCH_WORKERS  worker counts to run, in order (default "1 2")
+#   GTGEN_BENCH_LOCAL    1: also run `gtgen local` with the same flags in process
+#                        (--threads 2) and print its wall time and peak memory
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${GTGEN_BUILD_DIR:-build}
 GTGEN=$BUILD/client/gtgen
 [[ -x $GTGEN ]] || { echo "benchmark: no $GTGEN (build first)" >&2; exit 1; }
+WORKER_COUNTS=${GTGEN_BENCH_WORKERS:-1 2}
 work=$(mktemp -d /tmp/gtgen-bench-XXXXXX)
 trap 'for d in "$work"/w*; do GTGEN_CLUSTER_DIR=$d deploy/local-cluster.sh stop >/dev/null 2>&1 || true; done; rm -rf "$work"' EXIT
 
+# Peak resident set size [MiB] of the live process whose pid is in file $1.
+peak_mib() {
+  local pid kib
+  pid=$(<"$1")
+  kib=$(sed -n 's/^VmHWM:[[:space:]]*\([0-9]*\) kB/\1/p' "/proc/$pid/status" 2>/dev/null || true)
+  [[ -n $kib ]] || { echo "?"; return; }
+  awk -v k="$kib" 'BEGIN { printf "%.1f", k / 1024 }'
+}
+
 declare -A seconds
-for workers in 1 2; do
+for workers in $WORKER_COUNTS; do
   dir=$work/w$workers
   GTGEN_CLUSTER_DIR=$dir GTGEN_BUILD_DIR=$BUILD GTGEN_PORT=0 GTGEN_WORKERS=$workers \
     deploy/local-cluster.sh start >/dev/null
@@ -28,6 +45,43 @@ for workers in 1 2; do
   solve=$("$GTGEN" status "$job" --json | sed -n 's/.*"solve_wall_s": \([0-9.]*\).*/\1/p')
   printf '| %d worker%s | %s tasks | %.1f s wall | %.1f s of solves |\n' "$workers" \
     "$([[ $workers == 1 ]] && echo '' || echo s)" "$tasks" "${seconds[$workers]}" "$solve"
+  memory="coordinator $(peak_mib "$dir/coordinator.pid") MiB"
+  for ((i = 1; i <= workers; i++)); do
+    memory+=", worker-$i $(peak_mib "$dir/worker-$i.pid") MiB"
+  done
+  printf '| %d worker%s | peak RSS (VmHWM) | %s |\n' "$workers" \
+    "$([[ $workers == 1 ]] && echo '' || echo s)" "$memory"
   GTGEN_CLUSTER_DIR=$dir deploy/local-cluster.sh stop >/dev/null
 done
-printf '| speedup | | %.2fx | |\n' "$(awk -v a="${seconds[1]}" -v b="${seconds[2]}" 'BEGIN { print a / b }')"
+if [[ -n ${seconds[1]:-} && -n ${seconds[2]:-} ]]; then
+  printf '| speedup | | %.2fx | |\n' "$(awk -v a="${seconds[1]}" -v b="${seconds[2]}" 'BEGIN { print a / b }')"
+fi
+
+if [[ ${GTGEN_BENCH_LOCAL:-0} == 1 ]]; then
+  # In process. With GNU time: its maximum resident set size (getrusage
+  # ru_maxrss, the same figure as VmHWM, taken at exit). Without it: VmHWM of
+  # `gtgen local` polled every 0.1 s until it exits (the last value read is the
+  # peak up to at most 0.1 s before the exit, after the solves).
+  start=$(date +%s.%N)
+  if /usr/bin/time -v true >/dev/null 2>&1; then
+    /usr/bin/time -v -o "$work/local.time" "$GTGEN" local --aircraft f4 --threads 2 "$@" --json \
+      >"$work/local.json"
+    kib=$(sed -n 's/^[[:space:]]*Maximum resident set size (kbytes): \([0-9]*\)/\1/p' "$work/local.time")
+    how="GNU time, ru_maxrss"
+  else
+    "$GTGEN" local --aircraft f4 --threads 2 "$@" --json >"$work/local.json" &
+    pid=$!
+    kib=""
+    while kill -0 "$pid" 2>/dev/null; do
+      k=$(sed -n 's/^VmHWM:[[:space:]]*\([0-9]*\) kB/\1/p' "/proc/$pid/status" 2>/dev/null || true)
+      [[ -n $k ]] && kib=$k
+      sleep 0.1
+    done
+    wait "$pid"
+    how="VmHWM polled"
+  fi
+  end=$(date +%s.%N)
+  printf '| gtgen local, 2 threads | %.1f s wall | peak RSS (%s) %s MiB |\n' \
+    "$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')" "$how" \
+    "$(awk -v k="${kib:-0}" 'BEGIN { printf "%.1f", k / 1024 }')"
+fi

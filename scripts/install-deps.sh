@@ -8,7 +8,7 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libsqlite3-dev sqlite3
   libgtest-dev libgmock-dev libbenchmark-dev
-  openssl
+  openssl jq
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -13,3 +13,8 @@ add_test(NAME cli_local_bad_input
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/local_bad_input_test.sh $<TARGET_FILE:gtgen>
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_local_bad_input PROPERTIES LABELS unit TIMEOUT 300)
+
+# `gtgen accuracy` on a tiny grid and sweep (fields, digits, central-vs-exact trend).
+add_test(NAME cli_accuracy
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/accuracy_test.sh $<TARGET_FILE:gtgen>)
+set_tests_properties(cli_accuracy PROPERTIES LABELS unit TIMEOUT 180)

@@ -1,0 +1,1052 @@
+#include "core/climb.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+
+#include <Eigen/LU>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/atmosphere.h"
+#include "core/autodiff.h"
+#include "core/envelope.h"
+#include "core/integrator.h"
+#include "core/units.h"
+
+namespace gtgen::core {
+
+namespace {
+
+using C1 = Eigen::AutoDiffScalar<ClimbVec>;
+using C1Vec = Eigen::Matrix<C1, kClimbStates, 1>;
+using C2 = Eigen::AutoDiffScalar<C1Vec>;
+constexpr int kN = kClimbStates;
+constexpr int kAug = kClimbStates + 1;  // y and the free-arc duration
+using AugVec = Eigen::Matrix<double, kAug, 1>;
+using AugMat = Eigen::Matrix<double, kAug, kAug>;
+
+AircraftLimits NoFairings(const AircraftLimits& limits) {
+  AircraftLimits l = limits;
+  l.mach_max = 0.0;
+  l.dynamic_pressure_max_psf = 0.0;
+  return l;
+}
+
+ClimbVec SymplecticGradient(const ClimbVec& grad) {
+  ClimbVec r;
+  r.head<4>() = grad.tail<4>();
+  r.tail<4>() = -grad.head<4>();
+  return r;
+}
+
+}  // namespace
+
+ClimbSystem::ClimbSystem(const Aircraft& aircraft, bool variable_mass)
+    : aircraft_(aircraft.WithLimits(NoFairings(aircraft.limits()))),
+      fuel_flow_factor_(variable_mass ? 1.0 : 0.0) {}
+
+template <typename T>
+T ClimbSystem::ClampCl(const T& cl, const T& cl_max) {
+  if (Value(cl) > Value(cl_max)) return cl_max;
+  if (Value(cl) < -Value(cl_max)) return -cl_max;
+  return cl;
+}
+
+template <typename T>
+T ClimbSystem::ClT(const T* y) const {
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  const T mach = y[kClimbSpeed] / atm.SpeedOfSound(y[kClimbAltitude]);
+  return ClampCl<T>(y[kClimbLambdaGamma] /
+                     (2.0 * aircraft_.InducedDragFactor(mach) * y[kClimbSpeed] * y[kClimbLambdaV]),
+                 aircraft_.ClMax(mach));
+}
+
+template <typename T>
+T ClimbSystem::HamiltonianT(const T* y) const {
+  using std::cos;
+  using std::exp;
+  using std::sin;
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  const T& h = y[kClimbAltitude];
+  const T& v = y[kClimbSpeed];
+  const T& gam = y[kClimbPathAngle];
+  const T& w = y[kClimbWeight];
+  const T rho = exp(atm.LnDensity(h));
+  const T a = atm.SpeedOfSound(h);
+  const T mach = v / a;
+  const T q = 0.5 * rho * v * v;
+  const double s = aircraft_.wing_area_ft2();
+  const T cd0 = aircraft_.Cd0(mach);
+  const T k = aircraft_.InducedDragFactor(mach);
+  const T cl_max = aircraft_.ClMax(mach);
+  const T thrust = aircraft_.Thrust(mach, h, rho, a);
+  const T cl = ClampCl<T>(y[kClimbLambdaGamma] / (2.0 * k * v * y[kClimbLambdaV]), cl_max);
+  const T drag = q * s * (cd0 + k * cl * cl);
+  const T lift = q * s * cl;
+  const double g = kGravityFtPerS2;
+  T hamiltonian = y[kClimbLambdaH] * v * sin(gam) +
+                  y[kClimbLambdaV] * (g * (thrust - drag) / w - g * sin(gam)) +
+                  y[kClimbLambdaGamma] * (g / v) * (lift / w - cos(gam));
+  if (fuel_flow_factor_ != 0.0) {
+    hamiltonian -= fuel_flow_factor_ * y[kClimbLambdaW] * thrust / aircraft_.specific_impulse_s();
+  }
+  return hamiltonian;
+}
+
+double ClimbSystem::Hamiltonian(const ClimbVec& y) const { return HamiltonianT<double>(y.data()); }
+
+ClimbVec ClimbSystem::Rhs(const ClimbVec& y) const {
+  return SymplecticGradient(HamiltonianGradient(y));
+}
+
+void ClimbSystem::RhsAndJacobian(const ClimbVec& y, ClimbVec* rhs, ClimbMat* jacobian) const {
+  C2 ya[kN];
+  for (int i = 0; i < kN; ++i) {
+    ya[i].value() = C1(y[i], ClimbVec::Unit(i));
+    ya[i].derivatives() = C1Vec::Constant(C1(0.0, ClimbVec::Zero()));
+    ya[i].derivatives()(i) = C1(1.0, ClimbVec::Zero());
+  }
+  const C2 hd = HamiltonianT(ya);
+  ClimbVec grad;
+  ClimbMat hess;
+  for (int i = 0; i < kN; ++i) {
+    grad[i] = hd.derivatives()(i).value();
+    hess.row(i) = hd.derivatives()(i).derivatives().transpose();
+  }
+  *rhs = SymplecticGradient(grad);
+  jacobian->topRows<4>() = hess.bottomRows<4>();
+  jacobian->bottomRows<4>() = -hess.topRows<4>();
+}
+
+double ClimbSystem::Mach(const ClimbVec& y) const {
+  return y[kClimbSpeed] / Atmosphere::Standard1976().SpeedOfSound(y[kClimbAltitude]);
+}
+
+double ClimbSystem::Cl(const ClimbVec& y) const { return ClT<double>(y.data()); }
+
+ClimbVec ClimbSystem::ClGradient(const ClimbVec& y) const {
+  C1 ya[kN];
+  for (int i = 0; i < kN; ++i) ya[i] = C1(y[i], ClimbVec::Unit(i));
+  return ClT(ya).derivatives();
+}
+
+ClimbVec ClimbSystem::HamiltonianGradient(const ClimbVec& y) const {
+  C1 ya[kN];
+  for (int i = 0; i < kN; ++i) ya[i] = C1(y[i], ClimbVec::Unit(i));
+  return HamiltonianT(ya).derivatives();
+}
+
+double ClimbSystem::LevelCl(double altitude_ft, double speed_ft_s, double weight_lbf) const {
+  const double rho = std::exp(Atmosphere::Standard1976().LnDensity(altitude_ft));
+  return 2.0 * weight_lbf / (rho * speed_ft_s * speed_ft_s * aircraft_.wing_area_ft2());
+}
+
+double ClimbSystem::LoadFactor(const ClimbVec& y) const {
+  return Cl(y) / LevelCl(y[kClimbAltitude], y[kClimbSpeed], y[kClimbWeight]);
+}
+
+double ClimbSystem::Thrust(double altitude_ft, double speed_ft_s) const {
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  const double rho = std::exp(atm.LnDensity(altitude_ft));
+  const double a = atm.SpeedOfSound(altitude_ft);
+  return aircraft_.Thrust(speed_ft_s / a, altitude_ft, rho, a);
+}
+
+Eigen::Vector2d ClimbSystem::LevelRunRhs(double altitude_ft, double speed_ft_s,
+                                         double weight_lbf) const {
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  const double rho = std::exp(atm.LnDensity(altitude_ft));
+  const double mach = speed_ft_s / atm.SpeedOfSound(altitude_ft);
+  const double q = 0.5 * rho * speed_ft_s * speed_ft_s;
+  const double cl = LevelCl(altitude_ft, speed_ft_s, weight_lbf);
+  const double drag = q * aircraft_.wing_area_ft2() *
+                      (aircraft_.Cd0(mach) + aircraft_.InducedDragFactor(mach) * cl * cl);
+  const double thrust = Thrust(altitude_ft, speed_ft_s);
+  return {kGravityFtPerS2 * (thrust - drag) / weight_lbf,
+          fuel_flow_factor_ != 0.0
+              ? -fuel_flow_factor_ * thrust / aircraft_.specific_impulse_s()
+              : 0.0};
+}
+
+ClimbProblem BrysonMinTimeClimb() { return ClimbProblem{}; }
+
+namespace {
+
+double Smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3.0 - 2.0 * x);
+}
+
+// The guess: a time table of y along a smoothed energy-state path from `y0`
+// (state part) to the final state, with the energy-state costates
+// (lambda_h = lambda_E = -1/P_s, lambda_V = lambda_E V/g, lambda_gamma from
+// C_L = level C_L, lambda_W = time-to-go / W).
+struct GuessTable {
+  std::vector<double> t;
+  std::vector<ClimbVec> y;
+  ClimbVec At(double time) const {
+    if (time <= t.front()) return y.front();
+    if (time >= t.back()) return y.back();
+    const size_t i = std::upper_bound(t.begin(), t.end(), time) - t.begin();
+    const double f = (time - t[i - 1]) / (t[i] - t[i - 1]);
+    return (1.0 - f) * y[i - 1] + f * y[i];
+  }
+};
+
+GuessTable EnergyStateGuess(const ClimbSystem& sys, const Aircraft& free_aircraft,
+                            const Eigen::Vector4d& x0, const ClimbProblem& p) {
+  const double g = kGravityFtPerS2;
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  const double e0 = x0[0] + x0[1] * x0[1] / (2.0 * g);
+  const double ef = p.final_altitude_ft + p.final_speed_ft_s * p.final_speed_ft_s / (2.0 * g);
+  const int count = 300;
+  const std::vector<EnergyClimbPoint> sched = EnergyClimbSchedule(free_aircraft, e0, ef, count);
+  const int m = static_cast<int>(sched.size());
+  // Smooth the schedule (its transonic jump) by a moving average over +-3000
+  // ft of energy, and blend it out of the initial altitude.
+  std::vector<double> es(m), h(m), v(m), ps(m);
+  const double window = 3000.0;
+  for (int i = 0; i < m; ++i) {
+    es[i] = sched[i].energy_ft;
+    double sum = 0.0;
+    int n = 0;
+    for (int j = 0; j < m; ++j) {
+      if (std::abs(sched[j].energy_ft - es[i]) <= window) {
+        sum += sched[j].altitude_ft;
+        ++n;
+      }
+    }
+    const double start = Smoothstep((es[i] - e0) / (0.05 * (ef - e0)));
+    h[i] = x0[0] + start * (sum / n - x0[0]);
+    v[i] = std::sqrt(2.0 * g * (es[i] - h[i]));
+  }
+  auto excess_power = [&](double hi, double vi, double w) {
+    const double rho = std::exp(atm.LnDensity(hi));
+    const double mach = vi / atm.SpeedOfSound(hi);
+    const double q = 0.5 * rho * vi * vi;
+    const double cl = sys.LevelCl(hi, vi, w);
+    const double drag = q * free_aircraft.wing_area_ft2() *
+                        (free_aircraft.Cd0(mach) + free_aircraft.InducedDragFactor(mach) * cl * cl);
+    return vi * (sys.Thrust(hi, vi) - drag) / w;
+  };
+  // Phase A: along the smoothed schedule, dt = dE / P_s.
+  struct Row {
+    double t, h, v, lambda_e;
+  };
+  std::vector<Row> rows;
+  double t = 0.0;
+  for (int i = 0; i < m; ++i) {
+    ps[i] = std::max(excess_power(h[i], v[i], x0[3]), 20.0);
+    if (i > 0) t += 0.5 * (es[i] - es[i - 1]) * (1.0 / ps[i] + 1.0 / ps[i - 1]);
+    rows.push_back({t, h[i], v[i], -1.0 / ps[i]});
+  }
+  // Phase B: the zoom at constant energy from the schedule's last point to
+  // the final state, h following a smoothstep in time whose steepest path
+  // angle is about 30 deg.
+  const double ha = h[m - 1], va = v[m - 1];
+  const double dh = p.final_altitude_ft - ha;
+  const double vmid = 0.5 * (va + p.final_speed_ft_s);
+  const double zoom_s = std::max(10.0, 1.5 * std::abs(dh) / (0.5 * vmid));
+  const double lambda_e_end = rows.back().lambda_e;
+  for (int k = 1; k <= 60; ++k) {
+    const double s = k / 60.0;
+    const double hk = ha + dh * Smoothstep(s);
+    const double ek = es[m - 1] + (ef - es[m - 1]) * s;
+    rows.push_back({t + zoom_s * s, hk, std::sqrt(std::max(2.0 * g * (ek - hk), 1.0)), lambda_e_end});
+  }
+  const double tf = rows.back().t;
+  GuessTable out;
+  double w = x0[3];
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    if (i > 0 && sys.variable_mass()) {
+      w -= 0.5 * (sys.Thrust(r.h, r.v) + sys.Thrust(rows[i - 1].h, rows[i - 1].v)) /
+           free_aircraft.specific_impulse_s() * (r.t - rows[i - 1].t);
+    }
+    const size_t a = i > 0 ? i - 1 : 0, b = std::min(i + 1, rows.size() - 1);
+    const double hdot = (rows[b].h - rows[a].h) / (rows[b].t - rows[a].t);
+    const double gam = std::asin(std::clamp(hdot / r.v, -0.9, 0.9));
+    const double mach = r.v / atm.SpeedOfSound(r.h);
+    const double k = free_aircraft.InducedDragFactor(mach);
+    ClimbVec y;
+    y << r.h, r.v, gam, w, r.lambda_e, r.lambda_e * r.v / g, 0.0, (tf - r.t) / w;
+    y[kClimbLambdaGamma] = 2.0 * k * r.v * y[kClimbLambdaV] * sys.LevelCl(r.h, r.v, w) * std::cos(gam);
+    out.t.push_back(r.t);
+    out.y.push_back(y);
+  }
+  out.y.front()[kClimbAltitude] = x0[0];
+  out.y.front()[kClimbSpeed] = x0[1];
+  out.y.front()[kClimbPathAngle] = x0[2];
+  out.y.back()[kClimbPathAngle] = p.final_path_angle_rad;
+  return out;
+}
+
+}  // namespace
+
+namespace {
+
+// Multiple shooting on the free arc in normalized time tau in [0, 1]
+// (t = t_1 + tau T_2), the duration T_2 carried as a constant extra state so
+// that the arc sensitivities give d/dT_2 too.
+class ClimbShooter {
+ public:
+  ClimbShooter(const ClimbSystem& sys, const ClimbProblem& p, const ClimbOptions& o, bool terrain)
+      : sys_(sys), p_(p), o_(o), terrain_(terrain), arcs_(o.nodes) {}
+
+  void set_arcs(int arcs) { arcs_ = arcs; }
+  int unknowns() const { return 4 + kN * (arcs_ - 1) + 1 + (terrain_ ? 1 : 0); }
+  int t2_index() const { return 4 + kN * (arcs_ - 1); }
+  int t1_index() const { return t2_index() + 1; }
+
+  absl::Status Init(const ClimbVec& scale) {
+    scale_ = scale;
+    IntegratorOptions io;
+    io.rtol = o_.rtol;
+    io.atol.assign(kAug, 0.0);
+    for (int i = 0; i < kN; ++i) io.atol[i] = o_.rtol * scale_[i];
+    io.atol[kN] = o_.rtol * 100.0;
+    io.max_steps = 200000;
+    auto rhs = [this](double, const double* u, double* du) {
+      ClimbVec y = Eigen::Map<const ClimbVec>(u);
+      if (!(y[kClimbSpeed] > 1.0) || !(y[kClimbLambdaV] < 0.0) || !(y[kClimbWeight] > 0.0) ||
+          !y.allFinite()) {
+        return -1;
+      }
+      const ClimbVec f = sys_.Rhs(y);
+      for (int i = 0; i < kN; ++i) du[i] = u[kN] * f[i];
+      du[kN] = 0.0;
+      ++rhs_evaluations_;
+      return 0;
+    };
+    auto jac = [this](double, const double* u, double* j) {
+      ClimbVec y = Eigen::Map<const ClimbVec>(u);
+      if (!(y[kClimbSpeed] > 1.0) || !(y[kClimbLambdaV] < 0.0) || !y.allFinite()) return -1;
+      ClimbVec f;
+      ClimbMat jy;
+      sys_.RhsAndJacobian(y, &f, &jy);
+      Eigen::Map<AugMat> jm(j);
+      jm.setZero();
+      jm.topLeftCorner<kN, kN>() = u[kN] * jy;
+      jm.topRightCorner<kN, 1>() = f;
+      ++jacobian_evaluations_;
+      return 0;
+    };
+    IntegratorOptions sens = io;
+    sens.sensitivities = kAug;
+    auto a = OdeIntegrator::Create(kAug, rhs, jac, sens);
+    if (!a.ok()) return a.status();
+    arc_ = std::move(*a);
+    auto b = OdeIntegrator::Create(kAug, rhs, jac, io);
+    if (!b.ok()) return b.status();
+    plain_ = std::move(*b);
+    // The level run: (V, W); its Jacobian by central differences (it only
+    // drives the corrector iteration, not the accuracy).
+    IntegratorOptions lo;
+    lo.rtol = o_.rtol;
+    lo.atol = {o_.rtol * scale_[kClimbSpeed], o_.rtol * scale_[kClimbWeight]};
+    auto lrhs = [this](double, const double* u, double* du) {
+      if (!(u[0] > 1.0)) return -1;
+      const Eigen::Vector2d f = sys_.LevelRunRhs(p_.initial_altitude_ft, u[0], u[1]);
+      du[0] = f[0];
+      du[1] = f[1];
+      return 0;
+    };
+    auto ljac = [this](double, const double* u, double* j) {
+      for (int c = 0; c < 2; ++c) {
+        double up[2] = {u[0], u[1]}, um[2] = {u[0], u[1]};
+        const double d = 1e-6 * std::max(1.0, std::abs(u[c]));
+        up[c] += d;
+        um[c] -= d;
+        const Eigen::Vector2d fp = sys_.LevelRunRhs(p_.initial_altitude_ft, up[0], up[1]);
+        const Eigen::Vector2d fm = sys_.LevelRunRhs(p_.initial_altitude_ft, um[0], um[1]);
+        j[2 * c] = (fp[0] - fm[0]) / (2 * d);
+        j[2 * c + 1] = (fp[1] - fm[1]) / (2 * d);
+      }
+      return 0;
+    };
+    auto l = OdeIntegrator::Create(2, lrhs, ljac, lo);
+    if (!l.ok()) return l.status();
+    level_ = std::move(*l);
+    return absl::OkStatus();
+  }
+
+  // State at the start of the free arc (after the level run of t1 s).
+  absl::Status LevelRun(double t1, Eigen::Vector2d* vw,
+                        std::vector<std::pair<double, Eigen::VectorXd>>* samples = nullptr) {
+    Eigen::VectorXd u0(2), u1(2);
+    u0 << p_.initial_speed_ft_s, p_.initial_weight_lbf;
+    if (t1 <= 0.0) {
+      *vw = u0;
+      return absl::OkStatus();
+    }
+    absl::Status st = level_->Integrate(0.0, u0, t1, &u1, nullptr, nullptr, samples);
+    if (!st.ok()) return st;
+    *vw = u1;
+    return absl::OkStatus();
+  }
+
+  // Node vectors from the unknowns.
+  absl::Status Nodes(const Eigen::VectorXd& z, std::vector<ClimbVec>* nodes, double* t2,
+                     double* t1, Eigen::Vector2d* vw) {
+    nodes->assign(arcs_, ClimbVec::Zero());
+    *t1 = terrain_ ? std::max(z[t1_index()], 0.0) : 0.0;
+    *t2 = z[t2_index()];
+    if (!(*t2 > 0.0)) return absl::InvalidArgumentError("free-arc duration <= 0");
+    if (absl::Status st = LevelRun(*t1, vw); !st.ok()) return st;
+    ClimbVec& y0 = (*nodes)[0];
+    y0[kClimbAltitude] = p_.initial_altitude_ft;
+    y0[kClimbSpeed] = (*vw)[0];
+    y0[kClimbPathAngle] = p_.initial_path_angle_rad;
+    y0[kClimbWeight] = (*vw)[1];
+    y0.tail<4>() = z.head<4>();
+    for (int j = 1; j < arcs_; ++j) (*nodes)[j] = z.segment<kN>(4 + kN * (j - 1));
+    return absl::OkStatus();
+  }
+
+  int residuals() const { return unknowns(); }
+
+  // Residual and (optionally) Jacobian; both unscaled.
+  absl::Status Evaluate(const Eigen::VectorXd& z, Eigen::VectorXd* r, Eigen::MatrixXd* jac) {
+    std::vector<ClimbVec> nodes;
+    double t2, t1;
+    Eigen::Vector2d vw;
+    if (absl::Status st = Nodes(z, &nodes, &t2, &t1, &vw); !st.ok()) return st;
+    const int nz = unknowns();
+    r->setZero(nz);
+    if (jac) jac->setZero(nz, nz);
+    ClimbVec dy0_dt1 = ClimbVec::Zero();
+    if (terrain_) {
+      const Eigen::Vector2d f = sys_.LevelRunRhs(p_.initial_altitude_ft, vw[0], vw[1]);
+      dy0_dt1[kClimbSpeed] = f[0];
+      dy0_dt1[kClimbWeight] = f[1];
+    }
+    const AugMat eye = AugMat::Identity();
+    Eigen::MatrixXd s0 = eye, s1;
+    for (int j = 0; j < arcs_; ++j) {
+      Eigen::VectorXd u0(kAug), u1;
+      u0.head<kN>() = nodes[j];
+      u0[kN] = t2;
+      const double ta = static_cast<double>(j) / arcs_, tb = static_cast<double>(j + 1) / arcs_;
+      absl::Status st = jac ? arc_->Integrate(ta, u0, tb, &u1, &s0, &s1)
+                            : plain_->Integrate(ta, u0, tb, &u1);
+      if (!st.ok()) {
+        return absl::InternalError(absl::StrCat("arc ", j, ": ", st.message()));
+      }
+      const ClimbVec yb = u1.head<kN>();
+      const int col_t2 = t2_index();
+      auto put = [&](int row, const Eigen::Matrix<double, 1, kAug>& dphi) {
+        // d(row)/d(arc j initial u) -> unknown columns.
+        if (j == 0) {
+          jac->block<1, 4>(row, 0) += dphi.segment<4>(4);
+          if (terrain_) (*jac)(row, t1_index()) += dphi.head<kN>().dot(dy0_dt1);
+        } else {
+          jac->block<1, kN>(row, 4 + kN * (j - 1)) += dphi.head<kN>();
+        }
+        (*jac)(row, col_t2) += dphi[kN];
+      };
+      if (j < arcs_ - 1) {
+        r->segment<kN>(kN * j) = yb - nodes[j + 1];
+        if (jac) {
+          for (int i = 0; i < kN; ++i) {
+            put(kN * j + i, s1.row(i));
+            (*jac)(kN * j + i, 4 + kN * j + i) -= 1.0;
+          }
+        }
+      } else {
+        const int base = kN * (arcs_ - 1);
+        (*r)[base + 0] = yb[kClimbAltitude] - p_.final_altitude_ft;
+        (*r)[base + 1] = yb[kClimbSpeed] - p_.final_speed_ft_s;
+        (*r)[base + 2] = yb[kClimbPathAngle] - p_.final_path_angle_rad;
+        (*r)[base + 3] = yb[kClimbLambdaW];
+        (*r)[base + 4] = sys_.Hamiltonian(yb) + 1.0;
+        if (jac) {
+          const int rows[4] = {kClimbAltitude, kClimbSpeed, kClimbPathAngle, kClimbLambdaW};
+          for (int i = 0; i < 4; ++i) put(base + i, s1.row(rows[i]));
+          const ClimbVec gh = sys_.HamiltonianGradient(yb);
+          const Eigen::Matrix<double, 1, kAug> dh = gh.transpose() * s1.topRows(kN);
+          put(base + 4, dh);
+        }
+        final_y_ = yb;
+      }
+    }
+    if (terrain_) {
+      const int row = kN * (arcs_ - 1) + 5;
+      const double level = sys_.LevelCl(p_.initial_altitude_ft, vw[0], vw[1]);
+      (*r)[row] = sys_.Cl(nodes[0]) - level;
+      if (jac) {
+        const ClimbVec gc = sys_.ClGradient(nodes[0]);
+        jac->block<1, 4>(row, 0) = gc.tail<4>().transpose();
+        // d level / d t1 through V and W (level = 2 W / (rho V^2 S)).
+        const double dlevel = -2.0 * level / vw[0] * dy0_dt1[kClimbSpeed] +
+                              level / vw[1] * dy0_dt1[kClimbWeight];
+        (*jac)(row, t1_index()) = gc.dot(dy0_dt1) - dlevel;
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  std::unique_ptr<OdeIntegrator>& plain() { return plain_; }
+  int arcs() const { return arcs_; }
+  long rhs_evaluations() const { return rhs_evaluations_; }
+  long jacobian_evaluations() const { return jacobian_evaluations_; }
+  long steps() const { return arc_->stats().steps + plain_->stats().steps; }
+  const ClimbVec& scale() const { return scale_; }
+
+ private:
+  const ClimbSystem& sys_;
+  ClimbProblem p_;
+  ClimbOptions o_;
+  bool terrain_;
+  int arcs_;
+  ClimbVec scale_;
+  ClimbVec final_y_;
+  std::unique_ptr<OdeIntegrator> arc_, plain_, level_;
+  long rhs_evaluations_ = 0, jacobian_evaluations_ = 0;
+};
+
+absl::Status ValidateClimbProblem(const Aircraft& aircraft, const ClimbProblem& p) {
+  auto finite = [](const char* field, double v) -> absl::Status {
+    if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat(field, ": not finite"));
+    return absl::OkStatus();
+  };
+  const std::pair<const char*, double> fields[] = {
+      {"initial_altitude_ft", p.initial_altitude_ft}, {"initial_speed_ft_s", p.initial_speed_ft_s},
+      {"initial_path_angle_rad", p.initial_path_angle_rad},
+      {"initial_weight_lbf", p.initial_weight_lbf}, {"final_altitude_ft", p.final_altitude_ft},
+      {"final_speed_ft_s", p.final_speed_ft_s}, {"final_path_angle_rad", p.final_path_angle_rad}};
+  for (const auto& [f, v] : fields) {
+    if (absl::Status st = finite(f, v); !st.ok()) return st;
+  }
+  if (!(p.initial_speed_ft_s > 0.0)) return absl::InvalidArgumentError("initial_speed_ft_s: must be > 0");
+  if (!(p.final_speed_ft_s > 0.0)) return absl::InvalidArgumentError("final_speed_ft_s: must be > 0");
+  if (!(p.initial_weight_lbf > 0.0)) return absl::InvalidArgumentError("initial_weight_lbf: must be > 0");
+  if (std::abs(p.initial_path_angle_rad) >= 0.5 * kPi || std::abs(p.final_path_angle_rad) >= 0.5 * kPi) {
+    return absl::InvalidArgumentError("path angle: |gamma| must be < pi/2");
+  }
+  if (p.variable_mass && !(aircraft.specific_impulse_s() > 0.0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("specific_impulse_s: aircraft ", aircraft.name(),
+                     " gives none; needed for the variable-mass option"));
+  }
+  const double g = kGravityFtPerS2;
+  const double e0 = p.initial_altitude_ft + p.initial_speed_ft_s * p.initial_speed_ft_s / (2 * g);
+  const double ef = p.final_altitude_ft + p.final_speed_ft_s * p.final_speed_ft_s / (2 * g);
+  if (!(ef > e0)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "final state: energy %.1f ft must exceed the initial %.1f ft (a climb)", ef, e0));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+Eigen::Vector4d ClimbSystem::Rates(const ClimbVec& y, double cl,
+                                   const ClimbModelVariant& variant) const {
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  const double h = y[kClimbAltitude], v = y[kClimbSpeed], gam = y[kClimbPathAngle],
+               w = y[kClimbWeight];
+  // The atmosphere's argument: geopotential altitude if h is geometric.
+  const double h_atm =
+      variant.geometric_altitude ? h * variant.atmosphere_radius_ft / (variant.atmosphere_radius_ft + h) : h;
+  const double rho = std::exp(atm.LnDensity(h_atm));
+  const double a = atm.SpeedOfSound(h_atm);
+  const double mach = v / a;
+  const double q = 0.5 * rho * v * v;
+  const double s = aircraft_.wing_area_ft2();
+  const double thrust = aircraft_.Thrust(mach, h_atm, rho, a);
+  const double drag = q * s * (aircraft_.Cd0(mach) + aircraft_.InducedDragFactor(mach) * cl * cl);
+  const double lift = q * s * cl;
+  const double g0 = kGravityFtPerS2;
+  const double mass = w / g0;
+  double thrust_axial = thrust, thrust_normal = 0.0;
+  if (variant.body_axis_thrust) {
+    const double cl_alpha = aircraft_.ClMax(mach) / (variant.alpha_max_deg * kRadPerDeg);
+    const double alpha = cl / cl_alpha;
+    thrust_axial = thrust * std::cos(alpha);
+    thrust_normal = thrust * std::sin(alpha);
+  }
+  double g = g0, centripetal = 0.0;
+  if (variant.spherical_earth) {
+    const double r = variant.earth_radius_ft + h;
+    g = variant.mu_ft3_s2 / (r * r);
+    centripetal = v * std::cos(gam) / r;
+  }
+  Eigen::Vector4d f;
+  f[0] = v * std::sin(gam);
+  f[1] = (thrust_axial - drag) / mass - g * std::sin(gam);
+  f[2] = (lift + thrust_normal) / (mass * v) - g * std::cos(gam) / v + centripetal;
+  f[3] = -fuel_flow_factor_ * thrust / aircraft_.specific_impulse_s();
+  return f;
+}
+
+namespace {
+
+constexpr int kBaseArcs = 48;        // the mesh of the first solve from the guess
+constexpr double kNoiseFloorFactor = 50.0;
+
+struct NewtonOutcome {
+  bool converged = false;
+  std::string why;
+  int iterations = 0;
+  double residual = 0.0;
+  int worst = -1;
+  std::vector<double> history;
+};
+
+// Scales of the unknowns (dzs) and residuals (drs) of a shooter.
+void Scales(const ClimbShooter& sh, const ClimbVec& scale, bool terrain, Eigen::VectorXd* dzs,
+            Eigen::VectorXd* drs) {
+  const int nz = sh.unknowns(), arcs = sh.arcs();
+  dzs->resize(nz);
+  drs->resize(nz);
+  for (int j = 0; j < arcs - 1; ++j) {
+    dzs->segment<kN>(4 + kN * j) = scale;
+    drs->segment<kN>(kN * j) = scale;
+  }
+  dzs->head<4>() = scale.tail<4>();
+  (*dzs)[sh.t2_index()] = 100.0;
+  if (terrain) (*dzs)[sh.t1_index()] = 10.0;
+  const int base = kN * (arcs - 1);
+  (*drs)[base + 0] = scale[kClimbAltitude];
+  (*drs)[base + 1] = scale[kClimbSpeed];
+  (*drs)[base + 2] = scale[kClimbPathAngle];
+  (*drs)[base + 3] = scale[kClimbLambdaW];
+  (*drs)[base + 4] = 1.0;
+  if (terrain) (*drs)[base + 5] = 0.1;
+}
+
+// Damped Newton (backtracking on the scaled 2-norm, the Newton direction kept
+// when t_1 >= 0 shortens the step). Converged when the scaled max-norm is
+// below the tolerance, or when the line search stalls below 50x the tolerance
+// (the accuracy of the integrated residual; the message says so).
+NewtonOutcome Newton(ClimbShooter& sh, const ClimbVec& scale, bool terrain,
+                     const ClimbOptions& o, Eigen::VectorXd* z) {
+  NewtonOutcome out;
+  Eigen::VectorXd dzs, drs, r;
+  Eigen::MatrixXd jac;
+  Scales(sh, scale, terrain, &dzs, &drs);
+  auto norm_inf = [&](const Eigen::VectorXd& v, int* worst) {
+    Eigen::Index w = 0;
+    const double m = v.cwiseQuotient(drs).cwiseAbs().maxCoeff(&w);
+    *worst = static_cast<int>(w);
+    return m;
+  };
+  if (absl::Status st = sh.Evaluate(*z, &r, &jac); !st.ok()) {
+    out.why = absl::StrCat("the starting point cannot be integrated: ", st.message());
+    return out;
+  }
+  out.residual = norm_inf(r, &out.worst);
+  out.history.push_back(out.residual);
+  out.why = "maximum iterations";
+  while (out.iterations < o.max_iterations) {
+    if (out.residual < o.tolerance) {
+      out.converged = true;
+      out.why.clear();
+      break;
+    }
+    const Eigen::MatrixXd js = drs.asDiagonal().inverse() * jac * dzs.asDiagonal();
+    const Eigen::VectorXd step =
+        dzs.cwiseProduct(Eigen::PartialPivLU<Eigen::MatrixXd>(js).solve(-r.cwiseQuotient(drs)));
+    if (!step.allFinite()) {
+      out.why = "singular shooting Jacobian";
+      break;
+    }
+    const double merit = r.cwiseQuotient(drs).norm();
+    double alpha = 1.0;
+    if (terrain) {
+      const int k = sh.t1_index();
+      if ((*z)[k] + step[k] < 0.0) alpha = std::min(1.0, 0.9 * (*z)[k] / -step[k]);
+    }
+    bool accepted = false;
+    for (; alpha >= 1.0 / 4096.0; alpha *= 0.5) {
+      const Eigen::VectorXd zt = *z + alpha * step;
+      Eigen::VectorXd rt;
+      if (sh.Evaluate(zt, &rt, nullptr).ok() &&
+          rt.cwiseQuotient(drs).norm() <= (1.0 - 1e-4 * alpha) * merit) {
+        *z = zt;
+        accepted = true;
+        break;
+      }
+    }
+    ++out.iterations;
+    if (!accepted) {
+      if (out.residual < kNoiseFloorFactor * o.tolerance) {
+        out.converged = true;
+        out.why = absl::StrFormat(
+            "stagnated at the integration noise floor (scaled residual %.2g < 50 x tolerance)",
+            out.residual);
+      } else {
+        out.why = absl::StrFormat("line search failed at iteration %d", out.iterations);
+      }
+      break;
+    }
+    if (absl::Status st = sh.Evaluate(*z, &r, &jac); !st.ok()) {
+      out.why = absl::StrCat("Jacobian evaluation failed: ", st.message());
+      break;
+    }
+    out.residual = norm_inf(r, &out.worst);
+    out.history.push_back(out.residual);
+  }
+  if (!out.converged && out.residual < o.tolerance) {
+    out.converged = true;
+    out.why.clear();
+  }
+  return out;
+}
+
+// The unknowns of `to` from a solution of `from` (same problem, other mesh):
+// each new node integrated from the nearest earlier old node.
+absl::StatusOr<Eigen::VectorXd> Resample(ClimbShooter& from, const Eigen::VectorXd& z_from,
+                                         const ClimbShooter& to, bool terrain) {
+  std::vector<ClimbVec> nodes;
+  double t2, t1;
+  Eigen::Vector2d vw;
+  if (absl::Status st = from.Nodes(z_from, &nodes, &t2, &t1, &vw); !st.ok()) return st;
+  Eigen::VectorXd z(to.unknowns());
+  z.head<4>() = nodes[0].tail<4>();
+  for (int k = 1; k < to.arcs(); ++k) {
+    const double tau = static_cast<double>(k) / to.arcs();
+    const int j = std::min(static_cast<int>(std::floor(tau * from.arcs())), from.arcs() - 1);
+    const double tau_j = static_cast<double>(j) / from.arcs();
+    Eigen::VectorXd u0(kAug), u1(kAug);
+    u0.head<kN>() = nodes[j];
+    u0[kN] = t2;
+    if (tau - tau_j > 1e-14) {
+      if (absl::Status st = from.plain()->Integrate(tau_j, u0, tau, &u1); !st.ok()) return st;
+    } else {
+      u1 = u0;
+    }
+    z.segment<kN>(4 + kN * (k - 1)) = u1.head<kN>();
+  }
+  z[to.t2_index()] = t2;
+  if (terrain) z[to.t1_index()] = t1;
+  return z;
+}
+
+struct Prepared {
+  std::unique_ptr<ClimbSystem> sys;
+  GuessTable guess;
+  ClimbVec scale;
+  bool terrain = false;
+  double t1_guess = 0.0;
+};
+
+absl::StatusOr<Prepared> Prepare(const Aircraft& aircraft, const ClimbProblem& problem,
+                                 const ClimbOptions& options) {
+  if (absl::Status st = ValidateClimbProblem(aircraft, problem); !st.ok()) return st;
+  if (options.nodes < 2 || options.nodes > 1000) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("nodes = ", options.nodes, ": must be between 2 and 1000"));
+  }
+  if (!(options.rtol >= 1e-14 && options.rtol <= 1e-6)) {
+    return absl::InvalidArgumentError("rtol: must be in [1e-14, 1e-6]");
+  }
+  Prepared c;
+  // Start from the variable-mass model when the aircraft has an Isp (the
+  // constant-weight solution is reached from it by continuation).
+  c.sys = std::make_unique<ClimbSystem>(aircraft, aircraft.specific_impulse_s() > 0.0);
+  AircraftLimits free_limits = NoFairings(aircraft.limits());
+  free_limits.terrain_altitude_ft = problem.initial_altitude_ft;
+  const Aircraft free_aircraft = aircraft.WithLimits(free_limits);
+  c.terrain = problem.terrain_arc && problem.initial_path_angle_rad == 0.0;
+  const Eigen::Vector4d x0(problem.initial_altitude_ft, problem.initial_speed_ft_s,
+                           problem.initial_path_angle_rad, problem.initial_weight_lbf);
+  c.guess = EnergyStateGuess(*c.sys, free_aircraft, x0, problem);
+  if (c.terrain) {  // level run of the guess: until the path leaves the terrain by 100 ft
+    for (size_t i = 0; i < c.guess.t.size(); ++i) {
+      if (c.guess.y[i][kClimbAltitude] > problem.initial_altitude_ft + 100.0) break;
+      c.t1_guess = c.guess.t[i];
+    }
+  }
+  c.scale << 1e4, 1e3, 0.3, 1e4, 0, 0, 0, 0;
+  for (const ClimbVec& y : c.guess.y) {
+    for (int i = 4; i < kN; ++i) c.scale[i] = std::max(c.scale[i], std::abs(y[i]));
+  }
+  return c;
+}
+
+Eigen::VectorXd GuessUnknowns(const Prepared& c, const ClimbShooter& sh) {
+  Eigen::VectorXd z(sh.unknowns());
+  const double t2 = c.guess.t.back() - c.t1_guess;
+  for (int j = 0; j < sh.arcs(); ++j) {
+    const ClimbVec y = c.guess.At(c.t1_guess + t2 * j / sh.arcs());
+    if (j == 0) {
+      z.head<4>() = y.tail<4>();
+    } else {
+      z.segment<kN>(4 + kN * (j - 1)) = y;
+    }
+  }
+  z[sh.t2_index()] = t2;
+  if (c.terrain) z[sh.t1_index()] = c.t1_guess;
+  return z;
+}
+
+// The solve: from the guess on the base mesh; continuation in the fuel flow
+// to constant weight if asked; then the requested mesh.
+struct Solved {
+  Prepared prep;
+  std::unique_ptr<ClimbShooter> shooter;
+  Eigen::VectorXd z;
+  std::vector<ClimbStage> stages;
+  bool converged = false;
+  std::string why;
+  NewtonOutcome last;
+  long rhs = 0, jac = 0, steps = 0;
+};
+
+absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& problem,
+                             const ClimbOptions& options) {
+  auto prep = Prepare(aircraft, problem, options);
+  if (!prep.ok()) return prep.status();
+  Solved s;
+  s.prep = std::move(*prep);
+  ClimbSystem& sys = *s.prep.sys;
+  const bool terrain = s.prep.terrain;
+  std::vector<std::unique_ptr<ClimbShooter>> retired;
+  auto run = [&](const std::string& name) {
+    s.last = Newton(*s.shooter, s.prep.scale, terrain, options, &s.z);
+    s.stages.push_back({name, s.last.iterations, s.last.residual, s.last.converged, s.last.why});
+    s.converged = s.last.converged;
+    if (!s.converged) s.why = absl::StrCat(name, ": ", s.last.why);
+    return s.converged;
+  };
+  auto make = [&](int arcs) -> absl::Status {
+    if (s.shooter) retired.push_back(std::move(s.shooter));
+    s.shooter = std::make_unique<ClimbShooter>(sys, problem, options, terrain);
+    s.shooter->set_arcs(arcs);
+    return s.shooter->Init(s.prep.scale);
+  };
+  const int base = std::max(kBaseArcs, 2);
+  if (absl::Status st = make(base); !st.ok()) return st;
+  s.z = GuessUnknowns(s.prep, *s.shooter);
+  bool ok = run(absl::StrCat("energy-state guess, ", base, " arcs"));
+  if (ok && !problem.variable_mass && sys.fuel_flow_factor() != 0.0) {
+    for (double f : {0.5, 0.25, 0.0}) {
+      sys.set_fuel_flow_factor(f);
+      if (!(ok = run(absl::StrFormat("fuel-flow factor %.2f", f)))) break;
+    }
+  }
+  if (ok && options.nodes != base) {
+    ClimbShooter& from = *s.shooter;
+    auto to = std::make_unique<ClimbShooter>(sys, problem, options, terrain);
+    to->set_arcs(options.nodes);
+    if (absl::Status st = to->Init(s.prep.scale); !st.ok()) return st;
+    auto z = Resample(from, s.z, *to, terrain);
+    if (!z.ok()) return z.status();
+    retired.push_back(std::move(s.shooter));
+    s.shooter = std::move(to);
+    s.z = *z;
+    run(absl::StrCat("remesh to ", options.nodes, " arcs"));
+  }
+  retired.push_back(nullptr);
+  for (const auto& sh : retired) {
+    if (!sh) continue;
+    s.rhs += sh->rhs_evaluations();
+    s.jac += sh->jacobian_evaluations();
+    s.steps += sh->steps();
+  }
+  s.rhs += s.shooter->rhs_evaluations();
+  s.jac += s.shooter->jacobian_evaluations();
+  s.steps += s.shooter->steps();
+  return s;
+}
+
+}  // namespace
+
+absl::StatusOr<double> ClimbShootingJacobianCheck(const Aircraft& aircraft,
+                                                  const ClimbProblem& problem,
+                                                  const ClimbOptions& options) {
+  auto s = Solve(aircraft, problem, options);
+  if (!s.ok()) return s.status();
+  if (!s->converged) return absl::InternalError(absl::StrCat("not converged: ", s->why));
+  ClimbShooter& sh = *s->shooter;
+  Eigen::VectorXd dzs, drs, r, rp, rm;
+  Scales(sh, s->prep.scale, s->prep.terrain, &dzs, &drs);
+  Eigen::MatrixXd jac;
+  if (absl::Status st = sh.Evaluate(s->z, &r, &jac); !st.ok()) return st;
+  const Eigen::MatrixXd js = drs.asDiagonal().inverse() * jac * dzs.asDiagonal();
+  double worst = 0.0;
+  for (int k = 0; k < s->z.size(); ++k) {
+    const double d = 1e-4;  // scaled
+    Eigen::VectorXd zp = s->z, zm = s->z;
+    zp[k] += d * dzs[k];
+    zm[k] -= d * dzs[k];
+    if (absl::Status st = sh.Evaluate(zp, &rp, nullptr); !st.ok()) return st;
+    if (absl::Status st = sh.Evaluate(zm, &rm, nullptr); !st.ok()) return st;
+    const Eigen::VectorXd col = (rp - rm).cwiseQuotient(drs) / (2.0 * d);
+    const double e = (col - js.col(k)).cwiseAbs().maxCoeff() /
+                     std::max(1.0, js.col(k).cwiseAbs().maxCoeff());
+    worst = std::max(worst, e);
+  }
+  return worst;
+}
+
+absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const ClimbProblem& problem,
+                                             const ClimbOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto solved = Solve(aircraft, problem, options);
+  if (!solved.ok()) return solved.status();
+  Solved& s = *solved;
+  const ClimbSystem& sys = *s.prep.sys;
+  ClimbShooter& shooter = *s.shooter;
+  const int arcs = shooter.arcs();
+  ClimbResult result;
+  result.energy_state_time_s = s.prep.guess.t.back();
+  result.converged = s.converged;
+  result.stages = s.stages;
+  for (const ClimbStage& st : s.stages) result.iterations += st.iterations;
+  result.residual_norm = s.last.residual;
+  result.residual_history = s.last.history;
+  result.worst_residual = s.last.worst;
+  std::vector<ClimbVec> nodes;
+  double t2, t1;
+  Eigen::Vector2d vw;
+  if (absl::Status st = shooter.Nodes(s.z, &nodes, &t2, &t1, &vw); !st.ok()) return st;
+  result.final_time_s = t1 + t2;
+  result.terrain_run_s = t1;
+  result.initial_y = nodes[0];
+  if (s.converged) {
+    result.message = absl::StrFormat("converged in %d Newton iterations (%d stages)%s",
+                                     result.iterations, static_cast<int>(s.stages.size()),
+                                     s.last.why.empty() ? "" : absl::StrCat("; ", s.last.why));
+  } else {
+    const int w = result.worst_residual, base = kN * (arcs - 1);
+    const std::string where =
+        w < base ? absl::StrFormat("continuity of component %d at node %d", w % kN, w / kN + 1)
+                 : absl::StrFormat("terminal condition %d", w - base);
+    result.message = absl::StrFormat("not converged (%s): scaled residual %.3g at %s",
+                                     s.why, result.residual_norm, where);
+  }
+  // The path: the level run, then every integration step of every arc.
+  std::vector<std::pair<double, Eigen::VectorXd>> level;
+  const double h0 = problem.initial_altitude_ft;
+  if (t1 > 0.0) {
+    if (absl::Status st = shooter.LevelRun(t1, &vw, &level); !st.ok()) return st;
+  }
+  const Atmosphere& atm = Atmosphere::Standard1976();
+  for (const auto& [t, u] : level) {
+    result.path.push_back({t, h0, u[0], 0.0, u[1], u[0] / atm.SpeedOfSound(h0),
+                           sys.LevelCl(h0, u[0], u[1]), 1.0, std::nan("")});
+  }
+  std::vector<std::pair<double, ClimbVec>> free_arc;
+  for (int j = 0; j < arcs; ++j) {
+    Eigen::VectorXd u0(kAug), u1;
+    u0.head<kN>() = nodes[j];
+    u0[kN] = t2;
+    std::vector<std::pair<double, Eigen::VectorXd>> samples;
+    if (absl::Status st = shooter.plain()->Integrate(static_cast<double>(j) / arcs, u0,
+                                                    static_cast<double>(j + 1) / arcs, &u1,
+                                                    nullptr, nullptr, &samples);
+        !st.ok()) {
+      return st;
+    }
+    for (size_t k = (j == 0 ? 0 : 1); k < samples.size(); ++k) {
+      free_arc.push_back({t1 + samples[k].first * t2, samples[k].second.head<kN>()});
+    }
+    if (j == arcs - 1) result.final_weight_lbf = u1[kClimbWeight];
+  }
+  for (const auto& [t, y] : free_arc) {
+    result.path.push_back({t, y[kClimbAltitude], y[kClimbSpeed], y[kClimbPathAngle],
+                           y[kClimbWeight], sys.Mach(y), sys.Cl(y), sys.LoadFactor(y),
+                           sys.Hamiltonian(y)});
+  }
+  result.min_altitude_ft = result.max_altitude_ft = h0;
+  result.min_cl = 1e300;
+  result.max_cl = -1e300;
+  for (const ClimbSample& p : result.path) {
+    result.min_altitude_ft = std::min(result.min_altitude_ft, p.altitude_ft);
+    result.max_altitude_ft = std::max(result.max_altitude_ft, p.altitude_ft);
+    result.max_speed_ft_s = std::max(result.max_speed_ft_s, p.speed_ft_s);
+    result.max_mach = std::max(result.max_mach, p.mach);
+    result.min_cl = std::min(result.min_cl, p.cl);
+    result.max_cl = std::max(result.max_cl, p.cl);
+    if (std::isfinite(p.hamiltonian)) {
+      result.hamiltonian_max_deviation =
+          std::max(result.hamiltonian_max_deviation, std::abs(p.hamiltonian + 1.0));
+    }
+  }
+  // Costates on the level run (h, gamma held by the constraint): the reduced
+  // Hamiltonian lambda_V dV/dt + lambda_W dW/dt = -1 gives lambda_V; lambda_W
+  // follows lambda_W' = -lambda_V d(dV/dt)/dW backward from t_1.
+  std::vector<Eigen::Vector2d> level_lambda(level.size());
+  {
+    double lw = nodes[0][kClimbLambdaW];
+    for (size_t k = level.size(); k-- > 0;) {
+      const double v = level[k].second[0], w = level[k].second[1];
+      const Eigen::Vector2d f = sys.LevelRunRhs(h0, v, w);
+      const double lv = (-1.0 - lw * f[1]) / f[0];
+      level_lambda[k] = {lv, lw};
+      if (k > 0) {
+        const double dw = 1e-3 * w;
+        const double dfdw =
+            (sys.LevelRunRhs(h0, v, w + dw)[0] - sys.LevelRunRhs(h0, v, w - dw)[0]) / (2 * dw);
+        lw += lv * dfdw * (level[k].first - level[k - 1].first);
+      }
+    }
+    if (!level.empty()) {
+      result.initial_lambda_speed = level_lambda[0][0];
+      result.initial_lambda_weight = level_lambda[0][1];
+    } else {
+      result.initial_lambda_speed = nodes[0][kClimbLambdaV];
+      result.initial_lambda_weight = nodes[0][kClimbLambdaW];
+    }
+  }
+  // First-order effect of model variants on t_f: dt_f = integral of
+  // lambda^T (f_variant - f) at the optimal control (the minimized H's
+  // envelope property), on the free arc and on the level run (where the
+  // variant's level-flight C_L is used).
+  auto effect = [&](const ClimbModelVariant& variant) {
+    double sum = 0.0;
+    for (size_t k = 1; k < free_arc.size(); ++k) {
+      auto integrand = [&](const ClimbVec& y) {
+        const double cl = sys.Cl(y);
+        return y.tail<4>().dot(sys.Rates(y, cl, variant) - sys.Rates(y, cl, {}));
+      };
+      sum += 0.5 * (free_arc[k].first - free_arc[k - 1].first) *
+             (integrand(free_arc[k].second) + integrand(free_arc[k - 1].second));
+    }
+    auto level_integrand = [&](size_t k) {
+      ClimbVec y = ClimbVec::Zero();
+      y[kClimbAltitude] = h0;
+      y[kClimbSpeed] = level[k].second[0];
+      y[kClimbWeight] = level[k].second[1];
+      const double cl = sys.LevelCl(h0, y[kClimbSpeed], y[kClimbWeight]);
+      // The variant's level C_L: gamma' = 0 (Newton on C_L, a few steps).
+      double clv = cl;
+      for (int it = 0; it < 20; ++it) {
+        const double r = sys.Rates(y, clv, variant)[2];
+        const double d = 1e-6;
+        const double dr = (sys.Rates(y, clv + d, variant)[2] - sys.Rates(y, clv - d, variant)[2]) / (2 * d);
+        clv -= r / dr;
+      }
+      const Eigen::Vector4d df = sys.Rates(y, clv, variant) - sys.Rates(y, cl, {});
+      return level_lambda[k][0] * df[1] + level_lambda[k][1] * df[3];
+    };
+    for (size_t k = 1; k < level.size(); ++k) {
+      sum += 0.5 * (level[k].first - level[k - 1].first) * (level_integrand(k) + level_integrand(k - 1));
+    }
+    return sum;
+  };
+  ClimbModelVariant body;
+  body.body_axis_thrust = true;
+  ClimbModelVariant sphere;
+  sphere.spherical_earth = true;
+  ClimbModelVariant geometric;
+  geometric.geometric_altitude = true;
+  ClimbModelVariant psopt;
+  psopt.body_axis_thrust = psopt.spherical_earth = psopt.geometric_altitude = true;
+  result.model_effects = {{"thrust along the body axis (T cos(alpha), T sin(alpha))", effect(body)},
+                          {"spherical earth (PSOPT mu, Re)", effect(sphere)},
+                          {"altitude geometric (atmosphere at geopotential h Re/(Re+h))",
+                           effect(geometric)},
+                          {"all three (PSOPT's model)", effect(psopt)}};
+  result.rhs_evaluations = s.rhs;
+  result.jacobian_evaluations = s.jac;
+  result.integration_steps = s.steps;
+  result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+}  // namespace gtgen::core

@@ -1,0 +1,194 @@
+// Minimum-time climb between two flight states by indirect multiple shooting
+// with free final time (Bryson's F-4 problem, data/f4/README.md).
+//
+// Model: point mass, flat earth, constant g = kGravityFtPerS2, thrust along
+// the flight path at full throttle, C_L the control (bounded by +-C_Lmax(M)),
+// the aircraft's tables with no Mach or dynamic-pressure fairing. Weight is a
+// state (the variable-mass option of report §2.11.1):
+//   dh/dt = V sin(gamma),  dV/dt = g (T - D)/W - g sin(gamma),
+//   dgamma/dt = (g/V)(L/W - cos(gamma)),  dW/dt = -T/Isp  (0 with constant mass),
+// with D = q S (C_D0 + K C_L^2), L = q S C_L. The Hamiltonian is H = lambda^T f
+// (cost t_f), minimized by C_L = lambda_gamma / (2 K V lambda_V) (needs
+// lambda_V < 0), clamped to the C_L bound. y = (h, V, gamma, W, lambda_h,
+// lambda_V, lambda_gamma, lambda_W); dy/dt = (dH*/dlambda, -dH*/dx), and the
+// Jacobian comes from the Hessian of the templated H* by nested forward AD.
+//
+// Boundary conditions: the initial state fixed; h, V, gamma fixed at t_f;
+// final weight free (natural condition lambda_W(t_f) = 0); t_f free
+// (transversality H(t_f) = -1; H is constant along the solution because the
+// system is autonomous, which the result reports as a check).
+//
+// Terrain: with `terrain_arc`, the path may start with a level run on the
+// terrain (h = h0, gamma = 0, L = W cos(0)), left at a free time t_1 with the
+// control continuous (C_L(t_1+) equal to the level-flight C_L): the exact
+// treatment of the second-order state constraint h >= h0 for a path that
+// starts on it, as in the published solutions that bound h >= 0.
+//
+// Tolerances: CVODES rtol (default 1e-10) with atol = rtol * scale; Newton
+// stops when the scaled residual max-norm is < 1e-9.
+#ifndef GTGEN_CORE_CLIMB_H_
+#define GTGEN_CORE_CLIMB_H_
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/aircraft.h"
+
+namespace gtgen::core {
+
+inline constexpr int kClimbStates = 8;
+using ClimbVec = Eigen::Matrix<double, kClimbStates, 1>;
+using ClimbMat = Eigen::Matrix<double, kClimbStates, kClimbStates>;
+
+// Layout of y.
+enum ClimbIndex : int {
+  kClimbAltitude = 0,     // h [ft]
+  kClimbSpeed = 1,        // V [ft/s]
+  kClimbPathAngle = 2,    // gamma [rad]
+  kClimbWeight = 3,       // W [lbf]
+  kClimbLambdaH = 4,      // [s/ft]
+  kClimbLambdaV = 5,      // [s/(ft/s)]
+  kClimbLambdaGamma = 6,  // [s/rad]
+  kClimbLambdaW = 7,      // [s/lbf]
+};
+
+// Model variants of the published solutions (data/f4/README.md), for the
+// first-order estimate of their effect on t_f (ClimbResult::model_effects).
+struct ClimbModelVariant {
+  // Thrust along the body axis at alpha = C_L / C_Lalpha (T cos(alpha) along
+  // the path, T sin(alpha) normal to it) instead of along the path; C_Lalpha
+  // = C_Lmax / alpha_max, as the f4 data defines C_Lmax (alpha_max = 20 deg).
+  bool body_axis_thrust = false;
+  double alpha_max_deg = 20.0;
+  // Spherical non-rotating earth: g = mu / r^2 and the V cos(gamma)/r term in
+  // gamma' (PSOPT's constants).
+  bool spherical_earth = false;
+  double mu_ft3_s2 = 0.14076539e17;
+  double earth_radius_ft = 20902900.0;
+  // h geometric: the atmosphere at the geopotential altitude h R/(R + h)
+  // (PSOPT: R = 6369 km).
+  bool geometric_altitude = false;
+  double atmosphere_radius_ft = 6369000.0 / 0.3048;
+};
+
+// The point-mass system of the minimum-time climb. Thread-safe (const).
+class ClimbSystem {
+ public:
+  // `aircraft` must outlive the system; its fairings are not used.
+  ClimbSystem(const Aircraft& aircraft, bool variable_mass);
+
+  double Hamiltonian(const ClimbVec& y) const;  // H* = lambda^T f at the optimal C_L
+  ClimbVec Rhs(const ClimbVec& y) const;
+  void RhsAndJacobian(const ClimbVec& y, ClimbVec* rhs, ClimbMat* jacobian) const;
+  double Cl(const ClimbVec& y) const;          // the optimal (clamped) C_L
+  ClimbVec ClGradient(const ClimbVec& y) const;           // d C_L / d y
+  ClimbVec HamiltonianGradient(const ClimbVec& y) const;  // d H* / d y
+  double LevelCl(double altitude_ft, double speed_ft_s, double weight_lbf) const;  // L = W
+  double Mach(const ClimbVec& y) const;
+  double LoadFactor(const ClimbVec& y) const;  // L / W
+  double Thrust(double altitude_ft, double speed_ft_s) const;
+  // (h, V, gamma, W)' at y for a given C_L, in the model or a variant of it.
+  Eigen::Vector4d Rates(const ClimbVec& y, double cl, const ClimbModelVariant& variant) const;
+  // Level run on the terrain: d(V, W)/dt with h, gamma fixed and L = W.
+  Eigen::Vector2d LevelRunRhs(double altitude_ft, double speed_ft_s, double weight_lbf) const;
+  bool variable_mass() const { return fuel_flow_factor_ != 0.0; }
+  // Scales dW/dt (1: the variable-mass model, 0: constant weight); values in
+  // between serve the continuation from one to the other.
+  void set_fuel_flow_factor(double f) { fuel_flow_factor_ = f; }
+  double fuel_flow_factor() const { return fuel_flow_factor_; }
+  const Aircraft& aircraft() const { return aircraft_; }
+
+  template <typename T>
+  T HamiltonianT(const T* y) const;
+  template <typename T>
+  T ClT(const T* y) const;
+
+ private:
+  template <typename T>
+  static T ClampCl(const T& cl, const T& cl_max);
+  Aircraft aircraft_;  // copy without fairings
+  double fuel_flow_factor_;
+};
+
+struct ClimbProblem {
+  double initial_altitude_ft = 0.0;
+  double initial_speed_ft_s = 424.26;
+  double initial_path_angle_rad = 0.0;
+  double initial_weight_lbf = 42000.0;
+  double final_altitude_ft = 65600.0;
+  double final_speed_ft_s = 968.148;
+  double final_path_angle_rad = 0.0;
+  bool variable_mass = true;
+  bool terrain_arc = true;  // allow a level run on the initial altitude (see above)
+};
+
+// Bryson's F-4 problem (data/f4/README.md): h 0 -> 65 600 ft, V 424.26 ->
+// 968.148 ft/s, gamma 0 -> 0, W0 42 000 lb, final mass free.
+ClimbProblem BrysonMinTimeClimb();
+
+struct ClimbOptions {
+  int nodes = 48;                // multiple-shooting arcs (the first solve uses 48, then remeshes)
+  double rtol = 1e-10;           // CVODES relative tolerance
+  double tolerance = 1e-9;       // scaled residual max-norm
+  int max_iterations = 60;
+};
+
+struct ClimbSample {
+  double time_s, altitude_ft, speed_ft_s, path_angle_rad, weight_lbf, mach, cl, load_factor,
+      hamiltonian;
+};
+
+struct ClimbStage {
+  std::string name;
+  int iterations = 0;
+  double residual_norm = 0.0;
+  bool converged = false;
+  std::string note;  // why it stopped, if not plainly converged
+};
+
+struct ClimbResult {
+  bool converged = false;
+  std::string message;             // termination and, when unconverged, where
+  double final_time_s = 0.0;
+  double terrain_run_s = 0.0;      // t_1: length of the level run on the terrain (0: none)
+  double final_weight_lbf = 0.0;
+  double energy_state_time_s = 0.0;  // energy-state (P_s-max schedule) estimate, the guess
+  int iterations = 0;
+  double residual_norm = 0.0;
+  std::vector<double> residual_history;
+  int worst_residual = -1;         // index into the residual vector of the largest entry
+  double hamiltonian_max_deviation = 0.0;  // max |H + 1| over the samples
+  double min_altitude_ft = 0.0, max_altitude_ft = 0.0, max_speed_ft_s = 0.0, max_mach = 0.0;
+  double min_cl = 0.0, max_cl = 0.0;
+  long rhs_evaluations = 0, jacobian_evaluations = 0, integration_steps = 0;
+  double wall_s = 0.0;
+  std::vector<ClimbStage> stages;  // guess solve, continuation, remesh
+  // d t_f / d V(0) [s/(ft/s)] and d t_f / d W(0) [s/lbf]: the costates at t = 0.
+  double initial_lambda_speed = 0.0, initial_lambda_weight = 0.0;
+  // First-order change of t_f [s] if the model were the named variant.
+  std::vector<std::pair<std::string, double>> model_effects;
+  std::vector<ClimbSample> path;   // every integration step (and the level run)
+  ClimbVec initial_y = ClimbVec::Zero();  // y(t_1+) of the converged free arc
+};
+
+// Solves the problem from the energy-state guess. INVALID_ARGUMENT naming the
+// field for a bad problem (non-finite values, V <= 0, W <= 0, no Isp with
+// variable mass); a solve that does not converge is returned with
+// converged = false and its diagnostics.
+absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const ClimbProblem& problem,
+                                             const ClimbOptions& options = {});
+
+// Largest difference, per scaled Jacobian column (relative to the column's
+// max-norm, or absolute below 1), between the analytic shooting Jacobian at
+// the initial guess and central differences of the residual. For tests.
+absl::StatusOr<double> ClimbShootingJacobianCheck(const Aircraft& aircraft,
+                                                  const ClimbProblem& problem,
+                                                  const ClimbOptions& options = {});
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_CLIMB_H_
