@@ -17,6 +17,7 @@
 #include "client/commands.h"
 #include "client/flags.h"
 #include "core/aircraft.h"
+#include "core/climb.h"
 #include "core/envelope.h"
 #include "core/nominal.h"
 #include "core/pipeline.h"
@@ -326,8 +327,27 @@ int RunBench(const std::vector<std::string>& args) {
   auto table = core::RunLocal(*aircraft, o, *threads);
   const auto t3 = Clock::now();
   if (!table.ok()) return Fail(table.status());
+  // 4. The minimum-time climb (Bryson's problem) from cold: median of 3.
+  std::vector<double> climb_wall;
+  int climb_iterations = 0;
+  double climb_tf = 0.0;
+  for (int k = 0; k < 3 && aircraft->specific_impulse_s() > 0.0; ++k) {
+    core::ClimbProblem cp = core::BrysonMinTimeClimb();
+    cp.initial_weight_lbf = aircraft->weight_lbf();
+    auto c = core::SolveMinTimeClimb(*aircraft, cp);
+    if (!c.ok()) return Fail(c.status());
+    if (!c->converged) {
+      return Fail(absl::InternalError(absl::StrCat("bench: minimum-time climb: ", c->message)));
+    }
+    climb_wall.push_back(c->wall_s);
+    climb_iterations = c->iterations;
+    climb_tf = c->final_time_s;
+  }
   nlohmann::json out = {
       {"aircraft", aircraft->name()},
+      {"min_time_climb_s", median(climb_wall)},
+      {"min_time_climb_newton_iterations", climb_iterations},
+      {"min_time_climb_final_time_s", climb_tf},
       {"grid_points", o.grid_points},
       {"neighbor_solves", wall.size()},
       {"neighbor_solve_median_s", median(wall)},
