@@ -947,6 +947,7 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
     }
     if (j == arcs - 1) result.final_weight_lbf = u1[kClimbWeight];
   }
+  if (!level.empty()) result.path.pop_back();  // t_1 again as the free arc's first sample
   for (const auto& [t, y] : free_arc) {
     result.path.push_back({t, y[kClimbAltitude], y[kClimbSpeed], y[kClimbPathAngle],
                            y[kClimbWeight], sys.Mach(y), sys.Cl(y), sys.LoadFactor(y),

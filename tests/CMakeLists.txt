@@ -18,3 +18,8 @@ set_tests_properties(cli_local_bad_input PROPERTIES LABELS unit TIMEOUT 300)
 add_test(NAME cli_accuracy
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/accuracy_test.sh $<TARGET_FILE:gtgen>)
 set_tests_properties(cli_accuracy PROPERTIES LABELS unit TIMEOUT 180)
+
+# `gtgen climb --min-time` (Bryson's F-4): JSON fields, the 1 % aim, bad flags.
+add_test(NAME cli_climb
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/climb_test.sh $<TARGET_FILE:gtgen>)
+set_tests_properties(cli_climb PROPERTIES LABELS unit TIMEOUT 180)
