@@ -4,6 +4,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <mutex>
 #include <thread>
 
@@ -298,8 +300,124 @@ std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal) {
   return tasks;
 }
 
+namespace {
+
+constexpr char kStrategyNewton[] = "newton";
+constexpr char kStrategyContinuation[] = "perturbation_continuation";
+constexpr char kStrategyDenseMesh[] = "dense_mesh_continuation";
+constexpr double kFirstContinuationStep = 0.25;   // attempt 2, of the perturbation
+constexpr double kDenseMeshFirstStep = 0.125;     // attempt 3
+constexpr int kDenseMeshIterationFactor = 2;      // attempt 3: Newton iterations per solve
+constexpr int kFastSolveIterations = 4;           // a step solved this fast grows
+constexpr double kStepGrowth = 1.5;
+
+// Adds the cost of `r` (iterations, wall time, evaluations) to `total` and
+// takes its outcome (termination, message, residuals, worst node, drift).
+void Accumulate(const SolveReport& r, SolveReport* total) {
+  const int iterations = total->iterations + r.iterations;
+  const double wall = total->wall_s + r.wall_s;
+  const long rhs = total->rhs_evaluations + r.rhs_evaluations;
+  const long jac = total->jacobian_evaluations + r.jacobian_evaluations;
+  const long steps = total->integration_steps + r.integration_steps;
+  *total = r;
+  total->iterations = iterations;
+  total->wall_s = wall;
+  total->rhs_evaluations = rhs;
+  total->jacobian_evaluations = jac;
+  total->integration_steps = steps;
+}
+
+struct ContinuationResult {
+  NeighborAttempt attempt;
+  ShootingSolution reached;  // converged at attempt.fraction_reached (or the start)
+  ShootingSolution last;     // last iterate of the last solve
+};
+
+// Continuation in the perturbation: solves centre.x0 + s * delta for s rising
+// from `start_fraction` (where `start` solves it) to 1, each solve
+// warm-started from the last converged one; a failed step is halved, a step
+// solved in <= kFastSolveIterations iterations grows by kStepGrowth.
+ContinuationResult ContinuePerturbation(ShootingSolver& solver, const ShootingProblem& centre,
+                                        const Eigen::Vector3d& delta, const ShootingSolution& start,
+                                        double start_fraction, double first_step,
+                                        const std::string& strategy) {
+  ContinuationResult out;
+  out.attempt.strategy = strategy;
+  out.attempt.fraction_reached = start_fraction;
+  out.reached = start;
+  out.last = start;
+  double s = start_fraction;
+  double step = first_step;
+  double last_fraction = s;
+  SolveReport total;
+  SolveReport last_solve;
+  while (s < 1.0 && out.attempt.solves < kMaxContinuationSolves && step >= kMinContinuationStep) {
+    const double target = std::min(1.0, s + step);
+    ShootingProblem problem = centre;
+    problem.x0 = centre.x0 + target * delta;
+    ShootingSolution trial = out.reached;
+    const SolveReport r = solver.Solve(problem, &trial);
+    ++out.attempt.solves;
+    Accumulate(r, &total);
+    last_solve = r;
+    last_fraction = target;
+    out.last = trial;
+    if (r.converged()) {
+      s = target;
+      out.reached = std::move(trial);
+      if (r.iterations <= kFastSolveIterations) step *= kStepGrowth;
+    } else {
+      step *= 0.5;
+    }
+  }
+  out.attempt.fraction_reached = s;
+  const std::string last = absl::StrFormat(
+      "last solve at fraction %.4g: %s after %d iterations, residual %.3e, worst node %d: %s",
+      last_fraction, TerminationName(last_solve.termination), last_solve.iterations,
+      last_solve.residual_norm, last_solve.worst_node, last_solve.message);
+  if (s >= 1.0) {
+    total.message = absl::StrFormat("converged by continuation from fraction %.4g in %d solves; %s",
+                                    start_fraction, out.attempt.solves, last);
+  } else {
+    if (out.attempt.solves == 0) {
+      total.termination = Termination::kMaxIterations;
+      total.residual_norm = std::numeric_limits<double>::infinity();
+    } else if (total.converged()) {
+      total.termination = Termination::kMaxIterations;  // solve budget spent before s = 1
+    }
+    total.message = absl::StrFormat(
+        "continuation from fraction %.4g stopped at fraction %.4g of the perturbation after %d "
+        "solves (step %.4g, limits: step >= %.4g, %d solves); %s",
+        start_fraction, s, out.attempt.solves, step, kMinContinuationStep, kMaxContinuationSolves,
+        last);
+  }
+  out.attempt.report = std::move(total);
+  return out;
+}
+
+// Node times with every arc of `times` split in two at its midpoint.
+std::vector<double> HalvedArcs(const std::vector<double>& times) {
+  std::vector<double> out;
+  for (size_t j = 0; j + 1 < times.size(); ++j) {
+    out.push_back(times[j]);
+    out.push_back(0.5 * (times[j] + times[j + 1]));
+  }
+  out.push_back(times.back());
+  return out;
+}
+
+}  // namespace
+
+double NeighborWallSeconds(const NeighborResult& result) {
+  if (result.attempts.empty()) return result.report.wall_s;
+  double wall = 0.0;
+  for (const NeighborAttempt& a : result.attempts) wall += a.report.wall_s;
+  return wall;
+}
+
 NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
-                             const NominalResult& nominal, const NeighborTask& task) {
+                             const NominalResult& nominal, const NeighborTask& task,
+                             const NeighborSolveOptions& solve_options) {
   NeighborResult out;
   out.task = task;
   auto fail = [&](std::string message) {
@@ -316,40 +434,107 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
   ShootingOptions so;
   so.rtol = options.integration_rtol;
   so.scale = ShootingScale(nominal.dash);
+  if (solve_options.max_iterations > 0) so.max_iterations = solve_options.max_iterations;
   auto solver_or = ShootingSolver::Create(sys, so);
   if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
   ShootingSolver& solver = **solver_or;
   const GridPoint& g = nominal.grid[task.grid_index];
   const Vec6& yk = nominal.grid_states[task.grid_index];
   // Warm start: the nominal's tail from t_k.
-  ShootingSolution guess;
-  guess.node_times_s.push_back(0.0);
-  guess.nodes.push_back(yk);
+  ShootingSolution tail;
+  tail.node_times_s.push_back(0.0);
+  tail.nodes.push_back(yk);
   const auto& nt = nominal.solution.node_times_s;
   const double min_arc = 0.25;
   for (size_t j = 1; j + 1 < nt.size(); ++j) {
     if (nt[j] - g.time_s < min_arc || nominal.final_time_s - nt[j] < min_arc) continue;
-    guess.node_times_s.push_back(nt[j] - g.time_s);
-    guess.nodes.push_back(nominal.solution.nodes[j]);
+    tail.node_times_s.push_back(nt[j] - g.time_s);
+    tail.nodes.push_back(nominal.solution.nodes[j]);
   }
-  guess.node_times_s.push_back(nominal.final_time_s - g.time_s);
-  ShootingProblem problem;
-  problem.x0 = yk.head<3>();
-  problem.xf = Eigen::Vector3d(nominal.dash.energy_ft, nominal.dash.altitude_ft, 0.0);
+  tail.node_times_s.push_back(nominal.final_time_s - g.time_s);
+  ShootingProblem centre;
+  centre.x0 = yk.head<3>();
+  centre.xf = Eigen::Vector3d(nominal.dash.energy_ft, nominal.dash.altitude_ft, 0.0);
+  Eigen::Vector3d delta = Eigen::Vector3d::Zero();
   switch (task.perturbation) {
     case Perturbation::kCenter: break;
-    case Perturbation::kPlusH: problem.x0[1] += options.delta_h_ft; break;
-    case Perturbation::kMinusH: problem.x0[1] -= options.delta_h_ft; break;
-    case Perturbation::kPlusGamma: problem.x0[2] += options.delta_gamma_rad; break;
-    case Perturbation::kMinusGamma: problem.x0[2] -= options.delta_gamma_rad; break;
+    case Perturbation::kPlusH: delta[1] = options.delta_h_ft; break;
+    case Perturbation::kMinusH: delta[1] = -options.delta_h_ft; break;
+    case Perturbation::kPlusGamma: delta[2] = options.delta_gamma_rad; break;
+    case Perturbation::kMinusGamma: delta[2] = -options.delta_gamma_rad; break;
   }
-  out.report = solver.Solve(problem, &guess);
+  ShootingProblem problem = centre;
+  problem.x0 += delta;
+  const int max_attempts = std::clamp(solve_options.max_attempts, 1, kMaxNeighborAttempts);
+
+  // Attempt 1: Newton from the nominal's tail.
+  ShootingSolution guess = tail;
+  NeighborAttempt first;
+  first.strategy = kStrategyNewton;
+  first.report = solver.Solve(problem, &guess);
+  first.solves = 1;
+  first.fraction_reached = first.report.converged() ? 1.0 : 0.0;
+  out.attempts.push_back(first);
+  ShootingSolver* final_solver = &solver;
+  std::unique_ptr<ShootingSolver> dense_solver;
+  // Attempts 2 and 3: continuation in the perturbation, then on a denser mesh.
+  ShootingSolution reached = tail;
+  double fraction = 0.0;
+  // A kCenter task has no perturbation to continue in: every fraction is the
+  // problem of attempt 1, so it goes straight to the denser mesh (one step).
+  const bool unperturbed = delta.isZero();
+  std::vector<const char*> retries = {kStrategyContinuation, kStrategyDenseMesh};
+  if (unperturbed) retries.erase(retries.begin());
+  if (static_cast<int>(retries.size()) > max_attempts - 1) retries.resize(max_attempts - 1);
+  for (const char* strategy : retries) {
+    if (out.attempts.back().report.converged()) break;
+    ContinuationResult c;
+    if (std::string(strategy) == kStrategyContinuation) {
+      c = ContinuePerturbation(solver, centre, delta, reached, fraction, kFirstContinuationStep,
+                               kStrategyContinuation);
+    } else {
+      ShootingOptions dense_options = so;
+      dense_options.max_iterations = kDenseMeshIterationFactor * so.max_iterations;
+      auto dense_or = ShootingSolver::Create(sys, dense_options);
+      if (!dense_or.ok()) return fail(std::string(dense_or.status().message()));
+      dense_solver = std::move(*dense_or);
+      ShootingSolution start = reached;
+      ShootingProblem at = centre;
+      at.x0 = centre.x0 + fraction * delta;
+      start.nodes[0].head<3>() = at.x0;
+      if (absl::Status st = Remesh(*dense_solver, HalvedArcs(start.node_times_s), &start);
+          !st.ok()) {
+        NeighborAttempt failed;
+        failed.strategy = kStrategyDenseMesh;
+        failed.report.termination = Termination::kIntegratorFailure;
+        failed.report.residual_norm = std::numeric_limits<double>::infinity();
+        failed.report.message = absl::StrFormat("remeshing the iterate at fraction %.4g: %s",
+                                                fraction, st.message());
+        failed.fraction_reached = fraction;
+        out.attempts.push_back(std::move(failed));
+        break;
+      }
+      c = ContinuePerturbation(*dense_solver, centre, delta, start, fraction,
+                               unperturbed ? 1.0 : kDenseMeshFirstStep, kStrategyDenseMesh);
+      final_solver = dense_solver.get();
+      c.attempt.report.message =
+          absl::StrFormat("%d arcs (each of the %d halved), at most %d Newton iterations per "
+                          "solve; %s",
+                          start.arcs(), reached.arcs(), dense_options.max_iterations,
+                          c.attempt.report.message);
+    }
+    fraction = c.attempt.fraction_reached;
+    reached = c.reached;
+    guess = c.attempt.report.converged() ? c.reached : c.last;
+    out.attempts.push_back(std::move(c.attempt));
+  }
+  out.report = out.attempts.back().report;
   out.solution = guess;
   Vec6 y0 = guess.nodes[0];
   y0.head<3>() = problem.x0;
   out.cl0 = sys.Cl(y0);
   if (out.report.converged() && task.perturbation == Perturbation::kCenter) {
-    auto dl = solver.CostateSensitivity(problem, guess);
+    auto dl = final_solver->CostateSensitivity(problem, guess);
     if (!dl.ok()) return fail(std::string(dl.status().message()));
     const Vec6 grad = sys.ClGradient(y0);
     const Eigen::Vector3d dcl_dl = grad.tail<3>();
@@ -376,7 +561,7 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
     }
     by_point[k][p] = &r;
     iterations.push_back(r.report.iterations);
-    wall += r.report.wall_s;
+    wall += NeighborWallSeconds(r);
   }
   std::vector<GridPoint> points;
   for (int k = 0; k < n; ++k) {
@@ -387,11 +572,20 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
             "grid point %d, %s: no result", k, PerturbationName(static_cast<Perturbation>(p))));
       }
       if (!r->report.converged()) {
+        // Results without attempts (older workers, setup failures) made one.
+        std::string strategies;
+        for (const NeighborAttempt& a : r->attempts) {
+          strategies += (strategies.empty() ? "" : ", ") + a.strategy;
+        }
+        const int attempts = std::max<int>(1, r->attempts.size());
+        const std::string last =
+            r->attempts.empty() ? std::string() : " (" + r->attempts.back().strategy + ")";
         return absl::FailedPreconditionError(absl::StrFormat(
-            "grid point %d (energy-to-go %.6g ft), %s: %s after %d iterations, residual %.3e, "
-            "worst node %d: %s",
+            "grid point %d (energy-to-go %.6g ft), %s: not converged after %d attempt%s%s; "
+            "last attempt%s: %s after %d iterations, residual %.3e, worst node %d: %s",
             k, nominal.grid[k].energy_to_go_ft, PerturbationName(static_cast<Perturbation>(p)),
-            TerminationName(r->report.termination), r->report.iterations,
+            attempts, attempts == 1 ? "" : "s", strategies.empty() ? "" : " (" + strategies + ")",
+            last, TerminationName(r->report.termination), r->report.iterations,
             r->report.residual_norm, r->report.worst_node, r->report.message));
       }
     }
@@ -600,8 +794,16 @@ absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j) {
 }
 
 nlohmann::json ToJson(const NeighborResult& r) {
+  nlohmann::json attempts = nlohmann::json::array();
+  for (const NeighborAttempt& a : r.attempts) {
+    attempts.push_back({{"strategy", a.strategy},
+                        {"solves", a.solves},
+                        {"fraction_reached", a.fraction_reached},
+                        {"report", ToJson(a.report)}});
+  }
   return {{"task", ToJson(r.task)},
           {"report", ToJson(r.report)},
+          {"attempts", attempts},
           {"solution", ToJson(r.solution)},
           {"cl0", r.cl0},
           {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
@@ -615,6 +817,24 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j) {
     if (!t.ok()) return t.status();
     r.task = *t;
     r.report = SolveReportFromJson(j.at("report"));
+    if (j.contains("attempts")) {
+      for (const auto& a : j.at("attempts")) {
+        NeighborAttempt attempt;
+        attempt.strategy = a.at("strategy").get<std::string>();
+        attempt.solves = a.value("solves", 1);
+        attempt.fraction_reached = a.value("fraction_reached", 0.0);
+        attempt.report = SolveReportFromJson(a.at("report"));
+        r.attempts.push_back(std::move(attempt));
+      }
+    } else {
+      // Written before the retry ladder: one Newton solve, the report's.
+      NeighborAttempt attempt;
+      attempt.strategy = kStrategyNewton;
+      attempt.solves = 1;
+      attempt.fraction_reached = r.report.converged() ? 1.0 : 0.0;
+      attempt.report = r.report;
+      r.attempts.push_back(std::move(attempt));
+    }
     auto s = ShootingSolutionFromJson(j.at("solution"));
     if (!s.ok()) return s.status();
     r.solution = *s;

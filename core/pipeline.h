@@ -70,9 +70,55 @@ struct NominalResult {
   SolveStatistics statistics;        // of the whole nominal stage (continuation)
 };
 
+// Retry ladder of SolveNeighbor (issue 4). A solve is deterministic, so a
+// plain retry would repeat its failure; each retry changes the strategy:
+//   1. "newton": damped Newton from the nominal's tail at the full perturbation
+//      (the only attempt when it converges: the usual path);
+//   2. "perturbation_continuation": the same problem with the perturbation
+//      scaled by s, s = 1/4 first, each solve warm-started from the last
+//      converged one, starting at s = 0 from the nominal's tail (which solves
+//      the unperturbed problem); a failed step is halved, a step converging in
+//      <= 4 iterations grows 1.5x (the rule of the nominal's homotopy, nominal.h
+//      stage 2); it gives up below a step of kMinContinuationStep or after
+//      kMaxContinuationSolves solves;
+//   3. "dense_mesh_continuation": the furthest converged iterate of attempt 2
+//      (fraction s of the perturbation, or the nominal's tail if none) moved to
+//      twice the nodes (each arc halved: the shooting sensitivities grow half
+//      as much along each arc, which widens Newton's region of convergence),
+//      twice the Newton iterations per solve, and the continuation resumed from
+//      s with a step of 1/8.
+// At most kMaxNeighborAttempts attempts in total. A kCenter task has no
+// perturbation to continue in (every fraction would repeat attempt 1), so it
+// skips attempt 2 and its attempt 3 is one solve on the denser mesh: at most
+// kMaxNeighborAttempts - 1 attempts. The iterate at the first converged
+// attempt is the result; a converged attempt 1 gives exactly the solve of a
+// ladder-less SolveNeighbor.
+inline constexpr int kMaxNeighborAttempts = 3;
+inline constexpr int kMaxContinuationSolves = 16;      // solves of one continuation attempt
+inline constexpr double kMinContinuationStep = 1.0 / 64.0;  // of the perturbation
+
+// Diagnostics of one attempt of the ladder. `report` is of the attempt as a
+// whole: iterations, wall time and evaluation counts summed over its solves;
+// termination, residual, residual history and worst node of its last solve;
+// the message names the strategy's progress.
+struct NeighborAttempt {
+  std::string strategy;           // "newton", "perturbation_continuation", ...
+  SolveReport report;
+  int solves = 0;                 // shooting solves made by this attempt
+  double fraction_reached = 0.0;  // of the perturbation, at its last converged solve (1: done)
+};
+
+// Knobs of SolveNeighbor for tests; the service and `gtgen local` use the
+// defaults.
+struct NeighborSolveOptions {
+  int max_attempts = kMaxNeighborAttempts;  // clamped to [1, kMaxNeighborAttempts]
+  int max_iterations = 0;  // > 0: Newton iteration limit of attempts 1-2 (3 doubles it)
+};
+
 struct NeighborResult {
   NeighborTask task;
-  SolveReport report;                // termination, iterations, residuals, wall time
+  SolveReport report;                // of the converged attempt, else of the last attempt
+  std::vector<NeighborAttempt> attempts;  // in order; the last one gave `report`
   ShootingSolution solution;         // converged (or last) solution of this solve
   double cl0 = 0.0;                  // C_L at the start of the solve
   // kCenter only: exact gains from the implicit-function theorem.
@@ -85,11 +131,21 @@ using ProgressFn = std::function<void(const std::string& stage, double fraction)
 absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
                                            const ProgressFn& progress = nullptr);
 std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal);
-// Never fails with a Status for non-convergence: that is in result.report.
+// Solves one neighbor task by the retry ladder above (kMaxNeighborAttempts).
+// Never fails with a Status for non-convergence: that is in result.report,
+// each attempt's diagnostics in result.attempts. A task the solver cannot even
+// be set up for (grid index outside the nominal) has no attempts and a report
+// of kIntegratorFailure.
 NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
-                             const NominalResult& nominal, const NeighborTask& task);
+                             const NominalResult& nominal, const NeighborTask& task,
+                             const NeighborSolveOptions& solve_options = {});
+// Wall time [s] of all attempts of a result (its report's for a result without
+// attempts).
+double NeighborWallSeconds(const NeighborResult& result);
 // FAILED_PRECONDITION if a task result is missing or did not converge (the
-// message names the grid point and perturbation and gives the diagnostics).
+// message names the grid point and perturbation, says how many attempts were
+// made with which strategies and gives the last attempt's diagnostics:
+// termination, iterations, residual, worst node). No gain is computed then.
 absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions& options,
                                  const NominalResult& nominal,
                                  const std::vector<NeighborResult>& results);

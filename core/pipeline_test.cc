@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "absl/strings/str_format.h"
 #include "core/nominal.h"
 
 namespace gtgen::core {
@@ -167,6 +168,160 @@ TEST(Pipeline, ReduceRefusesAnUnconvergedSolve) {
   auto table = Reduce(f.aircraft, f.options, f.nominal, results);
   EXPECT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(table.status().message().find("grid point"), std::string::npos);
+}
+
+// ---- Retry ladder of SolveNeighbor (issue 4).
+
+constexpr double kRetryGainRelTol = 1e-8;  // C_L(t_k) of two converged solves of one problem
+
+// The nominal's tail from grid point k: the guess SolveNeighbor starts from.
+ShootingSolution NominalTail(const NominalResult& nominal, int k) {
+  const GridPoint& g = nominal.grid[k];
+  ShootingSolution tail;
+  tail.node_times_s.push_back(0.0);
+  tail.nodes.push_back(nominal.grid_states[k]);
+  const auto& nt = nominal.solution.node_times_s;
+  for (size_t j = 1; j + 1 < nt.size(); ++j) {
+    if (nt[j] - g.time_s < 0.25 || nominal.final_time_s - nt[j] < 0.25) continue;
+    tail.node_times_s.push_back(nt[j] - g.time_s);
+    tail.nodes.push_back(nominal.solution.nodes[j]);
+  }
+  tail.node_times_s.push_back(nominal.final_time_s - g.time_s);
+  return tail;
+}
+
+TEST(NeighborRetry, ConvergedFirstAttemptIsTheOnlyAttempt) {
+  const Fixture& f = F4();
+  for (const NeighborResult& r : f.results) {
+    ASSERT_EQ(r.attempts.size(), 1u);
+    EXPECT_EQ(r.attempts[0].strategy, "newton");
+    EXPECT_EQ(r.attempts[0].report.iterations, r.report.iterations);
+    EXPECT_EQ(r.attempts[0].report.residual_norm, r.report.residual_norm);
+  }
+}
+
+// kRetryGridIndex, kRetryDeltaHFt: found by experiment on the 16-point grid
+// (the fixture's; energy-to-go 28.9 ft, 6000 ft above the nominal): plain
+// Newton from the nominal's tail fails there (line search, iteration 18: an
+// arc leaves the valid state region), the continuation in the perturbation
+// converges in 4 solves.
+constexpr int kRetryGridIndex = 12;
+constexpr double kRetryDeltaHFt = 6000.0;
+
+TEST(NeighborRetry, ContinuationConvergesWhereNewtonFailsAndMatchesManualContinuation) {
+  const Fixture& f = F4();
+  ProblemOptions options = f.options;
+  options.delta_h_ft = kRetryDeltaHFt;  // far outside ValidateOptions: a stress case
+  const NeighborTask task{kRetryGridIndex, Perturbation::kPlusH};
+  const NeighborResult r = SolveNeighbor(f.aircraft, options, f.nominal, task);
+  ASSERT_GT(r.attempts.size(), 1u);
+  EXPECT_FALSE(r.attempts[0].report.converged());
+  EXPECT_EQ(r.attempts[0].strategy, "newton");
+  ASSERT_TRUE(r.report.converged()) << r.report.message;
+  EXPECT_TRUE(r.attempts.back().report.converged());
+  EXPECT_EQ(r.attempts.back().fraction_reached, 1.0);
+  EXPECT_EQ(r.report.iterations, r.attempts.back().report.iterations);
+  for (size_t a = 0; a + 1 < r.attempts.size(); ++a) {
+    EXPECT_FALSE(r.attempts[a].report.converged()) << a;
+  }
+
+  // The same problem by a continuation of a different schedule, outside the
+  // ladder: eighths of the perturbation from the nominal's tail.
+  StateEulerSystem sys(f.aircraft);
+  ShootingOptions so;
+  so.rtol = options.integration_rtol;
+  so.scale = ShootingScale(f.nominal.dash);
+  auto solver = ShootingSolver::Create(sys, so);
+  ASSERT_TRUE(solver.ok());
+  ShootingSolution s = NominalTail(f.nominal, kRetryGridIndex);
+  ShootingProblem problem;
+  problem.xf = Eigen::Vector3d(f.nominal.dash.energy_ft, f.nominal.dash.altitude_ft, 0.0);
+  for (int step = 1; step <= 8; ++step) {
+    problem.x0 = f.nominal.grid_states[kRetryGridIndex].head<3>();
+    problem.x0[kAltitude] += kRetryDeltaHFt * step / 8.0;
+    const SolveReport rep = (*solver)->Solve(problem, &s);
+    ASSERT_TRUE(rep.converged()) << "step " << step << ": " << rep.message;
+  }
+  Vec6 y0 = s.nodes[0];
+  y0.head<3>() = problem.x0;
+  const double cl0 = sys.Cl(y0);
+  EXPECT_NEAR(r.cl0, cl0, kRetryGainRelTol * std::abs(cl0));
+  // ... and the one-sided gain from it differs from the nominal's C_L.
+  EXPECT_GT(std::abs(r.cl0 - f.nominal.grid[kRetryGridIndex].cl), 1e3 * kRetryGainRelTol);
+
+  // The attempts survive the JSON round trip.
+  auto back = NeighborResultFromJson(ToJson(r));
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_EQ(back->attempts.size(), r.attempts.size());
+  for (size_t a = 0; a < r.attempts.size(); ++a) {
+    EXPECT_EQ(back->attempts[a].strategy, r.attempts[a].strategy);
+    EXPECT_EQ(back->attempts[a].solves, r.attempts[a].solves);
+    EXPECT_EQ(back->attempts[a].report.termination, r.attempts[a].report.termination);
+    EXPECT_EQ(back->attempts[a].report.iterations, r.attempts[a].report.iterations);
+  }
+}
+
+TEST(NeighborRetry, EveryAttemptFailingFailsTheJobWithTheLastDiagnostics) {
+  const Fixture& f = F4();
+  // At the last grid point (energy-to-go ~4 ft) no neighbor extremal exists
+  // 1000 ft below the nominal (the continuation stalls near 280 ft), and a
+  // one-iteration Newton limit keeps the test fast.
+  const int k = static_cast<int>(f.nominal.grid.size()) - 1;
+  ProblemOptions options = f.options;
+  options.delta_h_ft = 1000.0;
+  NeighborSolveOptions solve_options;
+  solve_options.max_iterations = 1;
+  const NeighborResult r =
+      SolveNeighbor(f.aircraft, options, f.nominal, {k, Perturbation::kMinusH}, solve_options);
+  EXPECT_FALSE(r.report.converged());
+  ASSERT_EQ(r.attempts.size(), static_cast<size_t>(kMaxNeighborAttempts));
+  EXPECT_EQ(r.attempts[0].strategy, "newton");
+  EXPECT_EQ(r.attempts[1].strategy, "perturbation_continuation");
+  EXPECT_EQ(r.attempts[2].strategy, "dense_mesh_continuation");
+  for (const NeighborAttempt& a : r.attempts) {
+    EXPECT_FALSE(a.report.converged()) << a.strategy;
+    EXPECT_LT(a.fraction_reached, 1.0) << a.strategy;
+    EXPECT_GE(a.solves, 1) << a.strategy;
+  }
+  EXPECT_EQ(r.report.iterations, r.attempts.back().report.iterations);
+  EXPECT_EQ(r.report.residual_norm, r.attempts.back().report.residual_norm);
+  // The dense-mesh attempt ran on twice the arcs.
+  EXPECT_EQ(r.solution.arcs(), 2 * NominalTail(f.nominal, k).arcs());
+
+  std::vector<NeighborResult> results = f.results;
+  for (NeighborResult& x : results) {
+    if (x.task.grid_index == k && x.task.perturbation == Perturbation::kMinusH) x = r;
+  }
+  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  ASSERT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
+  const std::string message(table.status().message());
+  for (const std::string& part :
+       {absl::StrFormat("grid point %d ", k), std::string("minus_h"),
+        absl::StrFormat("after %d attempts", kMaxNeighborAttempts),
+        std::string("dense_mesh_continuation"),
+        absl::StrFormat("after %d iterations", r.report.iterations),
+        absl::StrFormat("residual %.3e", r.report.residual_norm),
+        absl::StrFormat("worst node %d", r.report.worst_node)}) {
+    EXPECT_NE(message.find(part), std::string::npos) << "'" << part << "' not in: " << message;
+  }
+}
+
+TEST(NeighborRetry, ResultWithoutAttemptsReadsAsOneNewtonAttempt) {
+  const Fixture& f = F4();
+  nlohmann::json j = ToJson(f.results[3]);
+  j.erase("attempts");
+  j["report"]["termination"] = "max_iterations";
+  auto r = NeighborResultFromJson(j);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->attempts.size(), 1u);
+  EXPECT_EQ(r->attempts[0].strategy, "newton");
+  EXPECT_FALSE(r->report.converged());
+  std::vector<NeighborResult> results = f.results;
+  results[3] = *r;
+  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  EXPECT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(table.status().message().find("after 1 attempt (newton)"), std::string::npos)
+      << table.status().message();
 }
 
 TEST(Options, BadValuesNameTheField) {

@@ -140,7 +140,7 @@ absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKin
     out.termination = core::TerminationName(result.report.termination);
     out.iterations = result.report.iterations;
     out.residual_norm = result.report.residual_norm;
-    out.wall_s = result.report.wall_s;
+    out.wall_s = core::NeighborWallSeconds(result);  // of all attempts
     CopyNodes(result.solution, &out);
   }
   return out;

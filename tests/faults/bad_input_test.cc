@@ -3,7 +3,9 @@
 // core::ValidateOptions and core::Aircraft::FromDocument), and must answer
 // INVALID_ARGUMENT with a message naming the field, leaving every table of
 // the database as it was. Queries of unknown jobs answer NOT_FOUND. A few
-// cases go through the `gtgen` client commands as well.
+// cases go through the `gtgen` client commands as well. Last, a job whose one
+// neighbor solve fails every attempt of the retry ladder must end FAILED with
+// the attempts in its status.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -12,14 +14,18 @@
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "client/commands.h"
 #include "core/aircraft.h"
+#include "core/pipeline.h"
 #include "proto/conversion.h"
 #include "server/core_pipeline.h"
 #include "server/service.h"
 #include "tests/faults/faults_testing.h"
+#include "worker/core_solver.h"
+#include "worker/worker.h"
 
 namespace gtgen::faults {
 namespace {
@@ -373,6 +379,95 @@ TEST_F(BadInputServiceTest, ThroughTheClientCommands) {
     EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
   }
   EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")).at("jobs"), 0);
+}
+
+// A neighbor solve whose retry ladder fails (issue 4): the job ends FAILED,
+// no table is stored and `gtgen status` names the grid point, the
+// perturbation, the attempts and the last attempt's diagnostics.
+class LadderFailingSolver : public worker::TaskSolver {
+ public:
+  absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override {
+    auto payload = nlohmann::json::parse(task.payload_json(), nullptr, false);
+    if (task.kind() != v1::TASK_KIND_NEIGHBOR || payload.is_discarded()) {
+      return core_.Solve(task, context);
+    }
+    auto neighbor = core::NeighborTaskFromJson(payload);
+    auto nominal = core::NominalResultFromJson(
+        nlohmann::json::parse(context.nominal_result_json(), nullptr, false));
+    if (!neighbor.ok() || !nominal.ok() ||
+        neighbor->grid_index != static_cast<int>(nominal->grid.size()) - 1 ||
+        neighbor->perturbation != core::Perturbation::kMinusH) {
+      return core_.Solve(task, context);
+    }
+    // The last grid point (energy-to-go ~4 ft) 1000 ft below the nominal:
+    // no extremal exists there, and one Newton iteration per solve keeps it
+    // fast. A real ladder, not a made-up document.
+    auto aircraft = core::Aircraft::FromDocument(proto::FromProto(context.aircraft()));
+    auto options =
+        core::ProblemOptionsFromJson(nlohmann::json::parse(context.options_json(), nullptr, false));
+    if (!aircraft.ok() || !options.ok()) return absl::InternalError("test solver: bad context");
+    options->delta_h_ft = 1000.0;
+    core::NeighborSolveOptions solve_options;
+    solve_options.max_iterations = 1;
+    const core::NeighborResult r =
+        core::SolveNeighbor(*aircraft, *options, *nominal, *neighbor, solve_options);
+    injected = core::ToJson(r);
+    return injected.dump();
+  }
+  worker::CoreSolver core_;
+  nlohmann::json injected;  // the failed result, once sent
+};
+
+TEST_F(BadInputServiceTest, UnconvergedNeighborFailsTheJobWithItsAttemptsInTheStatus) {
+  LadderFailingSolver solver;
+  worker::WorkerOptions options;
+  options.lease_wait_ms = 300;
+  options.verbose = false;
+  options.threads = 2;
+  worker::Worker w(grpc::CreateCustomChannel(server_->address(), grpc::InsecureChannelCredentials(),
+                                             BigMessages()),
+                   &solver, options);
+  std::thread run([&] { EXPECT_TRUE(w.Run().ok()); });
+  v1::SubmitJobResponse submitted;
+  ASSERT_TRUE(Submit(Valid(), &submitted).ok());
+  v1::WatchJobRequest watch;
+  watch.set_job_id(submitted.job_id());
+  v1::JobStatus status, last;
+  {
+    grpc::ClientContext c;
+    SetDeadline(&c, 240000);
+    auto reader = stub_->WatchJob(&c, watch);
+    while (reader->Read(&status)) last = status;
+    EXPECT_TRUE(reader->Finish().ok());
+  }
+  w.Stop();
+  run.join();
+  ASSERT_EQ(last.state(), v1::JOB_STATE_FAILED) << last.reason();
+  ASSERT_TRUE(solver.injected.is_object());
+  const auto& attempts = solver.injected.at("attempts");
+  ASSERT_EQ(attempts.size(), static_cast<size_t>(core::kMaxNeighborAttempts));
+  const auto& report = solver.injected.at("report");
+  EXPECT_NE(report.at("termination"), "converged");
+  const int k = Valid().options().grid_points() - 1;
+  for (const std::string& part :
+       {absl::StrCat("grid point ", k, " "), std::string("minus_h"),
+        absl::StrCat("after ", core::kMaxNeighborAttempts, " attempts"),
+        std::string("(newton, perturbation_continuation, dense_mesh_continuation)"),
+        absl::StrCat("after ", report.at("iterations").get<int>(), " iterations"),
+        absl::StrCat("worst node ", report.at("worst_node").get<int>())}) {
+    EXPECT_THAT(last.reason(), HasSubstr(part));
+  }
+  // `gtgen status` prints the same reason; no table was stored.
+  ::testing::internal::CaptureStdout();
+  const int rc = client::RunServiceCommand(
+      "status", {submitted.job_id(), "--coordinator", server_->address()});
+  const std::string out = ::testing::internal::GetCapturedStdout();
+  EXPECT_EQ(rc, 0);
+  EXPECT_THAT(out, HasSubstr("reason:"));
+  EXPECT_THAT(out, HasSubstr(absl::StrCat("after ", core::kMaxNeighborAttempts, " attempts")));
+  const auto counts = DbFingerprint(dir_.Path("gtgen.db"));
+  EXPECT_EQ(counts.at("gain_points"), 0);
+  EXPECT_EQ(counts.at("spline_tables"), 0);
 }
 
 }  // namespace
