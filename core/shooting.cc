@@ -96,7 +96,8 @@ absl::Status ShootingSolver::IntegrateArc(double t0, const Vec6& y0, double t1, 
 
 absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
                                       const ShootingSolution& solution, Eigen::VectorXd* residual,
-                                      Eigen::MatrixXd* jac, std::vector<Mat6>* phis) {
+                                      Eigen::MatrixXd* jac, std::vector<Mat6>* phis,
+                                      const std::vector<Mat6>* known_phis) {
   const int n_arcs = solution.arcs();
   const int size = 6 * (n_arcs - 1) + 3;
   const Vec6& sc = options_.scale;
@@ -108,8 +109,13 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
     if (j == 0) y0.head<3>() = problem.x0;
     Vec6 y1;
     Mat6 phi;
+    // A known transition matrix of this arc (at this solution) spares its
+    // sensitivity integration.
+    const bool known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
+                       !(*known_phis)[j].isZero();
     absl::Status st = IntegrateArc(solution.node_times_s[j], y0, solution.node_times_s[j + 1], &y1,
-                                   jac ? &phi : nullptr);
+                                   jac && !known ? &phi : nullptr);
+    if (known) phi = (*known_phis)[j];
     if (!st.ok()) {
       last_failed_arc_ = j;
       return absl::Status(st.code(), absl::StrFormat("arc %d: %s", j, st.message()));
@@ -167,7 +173,8 @@ int WorstNode(const Eigen::VectorXd& residual) {
 
 }  // namespace
 
-SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSolution* solution) {
+SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSolution* solution,
+                                  const std::vector<Mat6>* initial_phis) {
   const auto start = std::chrono::steady_clock::now();
   const IntegratorStats stats0 = integrator_->stats();
   SolveReport report;
@@ -212,7 +219,7 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
   const Vec6& sc = options_.scale;
   Eigen::VectorXd f, f_trial;
   Eigen::MatrixXd jac, jac_trial;
-  absl::Status st = Evaluate(problem, *solution, &f, &jac);
+  absl::Status st = Evaluate(problem, *solution, &f, &jac, nullptr, initial_phis);
   if (!st.ok()) {
     // No residual exists: report it as infinite, the failing arc's end node worst.
     report.residual_norm = std::numeric_limits<double>::infinity();
@@ -346,12 +353,21 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
                             : std::string("converged"));
 }
 
+absl::Status ShootingSolver::ArcTransitions(const ShootingProblem& problem,
+                                            const ShootingSolution& solution,
+                                            std::vector<Mat6>* phis) {
+  Eigen::VectorXd f;
+  Eigen::MatrixXd jac;
+  return Evaluate(problem, solution, &f, &jac, phis);
+}
+
 absl::StatusOr<Eigen::Matrix3d> ShootingSolver::CostateSensitivity(
-    const ShootingProblem& problem, const ShootingSolution& solution) {
+    const ShootingProblem& problem, const ShootingSolution& solution,
+    const std::vector<Mat6>* known_phis) {
   Eigen::VectorXd f;
   Eigen::MatrixXd jac;
   std::vector<Mat6> phis;
-  absl::Status st = Evaluate(problem, solution, &f, &jac, &phis);
+  absl::Status st = Evaluate(problem, solution, &f, &jac, &phis, known_phis);
   if (!st.ok()) return st;
   const Vec6& sc = options_.scale;
   const int size = static_cast<int>(f.size());

@@ -102,12 +102,21 @@ class ShootingSolver {
   // `solution` holds the initial guess (node times fixed, nodes updated) and
   // receives the last iterate. Node 0's state part is overwritten by x0.
   // Non-convergence is reported in the result, never as an exception.
-  SolveReport Solve(const ShootingProblem& problem, ShootingSolution* solution);
+  // `initial_phis` (optional): the transition matrices d y(t_{j+1})/d y(t_j)
+  // of the guess's arcs, if already known (a zero matrix: unknown, integrate);
+  // they replace the sensitivity integrations of the first Jacobian only.
+  SolveReport Solve(const ShootingProblem& problem, ShootingSolution* solution,
+                    const std::vector<Mat6>* initial_phis = nullptr);
+  // The arcs' transition matrices at `solution` (one sensitivity integration).
+  absl::Status ArcTransitions(const ShootingProblem& problem, const ShootingSolution& solution,
+                              std::vector<Mat6>* phis);
 
   // d lambda(t_0) / d x0 at a converged solution, from the implicit-function
   // theorem on the shooting system: dz/dx0 = -F_z^{-1} F_x0.
+  // `known_phis` as for Solve (the matrices at `solution`).
   absl::StatusOr<Eigen::Matrix3d> CostateSensitivity(const ShootingProblem& problem,
-                                                     const ShootingSolution& solution);
+                                                     const ShootingSolution& solution,
+                                                     const std::vector<Mat6>* known_phis = nullptr);
 
   // y(t) along the solution (integrating from the last node at or before t).
   absl::StatusOr<Vec6> StateAt(const ShootingSolution& solution, double t_s);
@@ -126,7 +135,8 @@ class ShootingSolver {
   // Residual (scaled) and, if jac != nullptr, the scaled Jacobian.
   absl::Status Evaluate(const ShootingProblem& problem, const ShootingSolution& solution,
                         Eigen::VectorXd* residual, Eigen::MatrixXd* jac,
-                        std::vector<Mat6>* phis = nullptr);
+                        std::vector<Mat6>* phis = nullptr,
+                        const std::vector<Mat6>* known_phis = nullptr);
   const StateEulerSystem* system_ = nullptr;
   ShootingOptions options_;
   std::unique_ptr<OdeIntegrator> integrator_;
