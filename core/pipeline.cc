@@ -188,6 +188,10 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
   auto range = RangeAlong(sys, path->solution, path->problem.x0, options.integration_rtol, so.scale);
   if (!range.ok()) return range.status();
   out.range_ft = *range;
+  if (absl::Status st = solver.ArcTransitions(path->problem, path->solution, &out.arc_transitions);
+      !st.ok()) {
+    return st;
+  }
   // Energy along the nominal: the table ends where energy stops rising, or at
   // the start of the last arc, whichever comes first (report §2.8.2).
   std::vector<std::pair<double, Vec6>> samples;
@@ -446,12 +450,30 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
   tail.nodes.push_back(yk);
   const auto& nt = nominal.solution.node_times_s;
   const double min_arc = 0.25;
+  std::vector<int> nominal_node;  // nominal node index of tail nodes 1..N
   for (size_t j = 1; j + 1 < nt.size(); ++j) {
     if (nt[j] - g.time_s < min_arc || nominal.final_time_s - nt[j] < min_arc) continue;
     tail.node_times_s.push_back(nt[j] - g.time_s);
     tail.nodes.push_back(nominal.solution.nodes[j]);
+    nominal_node.push_back(static_cast<int>(j));
   }
   tail.node_times_s.push_back(nominal.final_time_s - g.time_s);
+  nominal_node.push_back(static_cast<int>(nt.size()) - 1);
+  // The tail's arcs after the first are unions of the nominal's arcs, and the
+  // system is autonomous: their transition matrices at the tail are products
+  // of the nominal's (the first arc starts off the nominal's nodes and is
+  // integrated).
+  std::vector<Mat6> tail_phis;
+  if (nominal.arc_transitions.size() + 1 == nt.size()) {
+    tail_phis.assign(tail.arcs(), Mat6::Zero());
+    for (int i = 1; i < tail.arcs(); ++i) {
+      Mat6 phi = Mat6::Identity();
+      for (int j = nominal_node[i - 1]; j < nominal_node[i]; ++j) {
+        phi = nominal.arc_transitions[j] * phi;
+      }
+      tail_phis[i] = phi;
+    }
+  }
   ShootingProblem centre;
   centre.x0 = yk.head<3>();
   centre.xf = Eigen::Vector3d(nominal.dash.energy_ft, nominal.dash.altitude_ft, 0.0);
@@ -471,7 +493,7 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
   ShootingSolution guess = tail;
   NeighborAttempt first;
   first.strategy = kStrategyNewton;
-  first.report = solver.Solve(problem, &guess);
+  first.report = solver.Solve(problem, &guess, tail_phis.empty() ? nullptr : &tail_phis);
   first.solves = 1;
   first.fraction_reached = first.report.converged() ? 1.0 : 0.0;
   out.attempts.push_back(first);
@@ -725,6 +747,10 @@ nlohmann::json ToJson(const NominalResult& n) {
     g["state"] = Vec6ToJson(n.grid_states[k]);
     grid.push_back(g);
   }
+  nlohmann::json transitions = nlohmann::json::array();
+  for (const Mat6& m : n.arc_transitions) {
+    transitions.push_back(std::vector<double>(m.data(), m.data() + 36));  // column-major
+  }
   return {{"dash", DashPointToJson(n.dash)},
           {"liftoff_energy_ft", n.liftoff_energy_ft},
           {"final_time_s", n.final_time_s},
@@ -734,6 +760,7 @@ nlohmann::json ToJson(const NominalResult& n) {
           {"table_end_energy_to_go_ft", n.table_end_energy_to_go_ft},
           {"table_end_reason", n.table_end_reason},
           {"solution", ToJson(n.solution)},
+          {"arc_transitions", transitions},
           {"grid", grid},
           {"statistics",
            {{"solves", n.statistics.solves},
@@ -760,6 +787,16 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
     for (const auto& g : j.at("grid")) {
       n.grid.push_back(GridPointFromJsonOrThrow(g));
       n.grid_states.push_back(Vec6FromJson(g.at("state")));
+    }
+    if (j.contains("arc_transitions")) {
+      for (const auto& m : j.at("arc_transitions")) {
+        const std::vector<double> v = m.get<std::vector<double>>();
+        if (v.size() != 36) throw std::runtime_error("arc_transitions: a matrix is not 6x6");
+        n.arc_transitions.push_back(Eigen::Map<const Mat6>(v.data()));
+      }
+      if (n.arc_transitions.size() != static_cast<size_t>(n.solution.arcs())) {
+        throw std::runtime_error("arc_transitions: not one matrix per arc of the solution");
+      }
     }
     const auto& st = j.at("statistics");
     n.statistics.solves = st.value("solves", 0);

@@ -67,6 +67,11 @@ struct NominalResult {
   ShootingSolution solution;
   std::vector<GridPoint> grid;       // without gains (filled by Reduce)
   std::vector<Vec6> grid_states;     // y = (x, lambda) on the nominal at each grid point
+  // d y(t_{j+1}) / d y(t_j) of every arc of `solution` at the converged
+  // nominal (CVODES sensitivities, error control on). The neighbor solves
+  // take their first Jacobian from these instead of integrating it again.
+  // Empty in documents written before they existed (then integrated).
+  std::vector<Mat6> arc_transitions;
   SolveStatistics statistics;        // of the whole nominal stage (continuation)
 };
 

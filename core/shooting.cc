@@ -73,10 +73,32 @@ absl::StatusOr<std::unique_ptr<ShootingSolver>> ShootingSolver::Create(
   auto integrator = OdeIntegrator::Create(6, rhs, jac, io);
   if (!integrator.ok()) return integrator.status();
   solver->integrator_ = std::move(*integrator);
+  if (options.reuse_jacobian) {
+    // The chord steps' residuals: plain integrations at a tenth of rtol, as
+    // accurate as the sensitivity integrations, whose error test on the
+    // sensitivities refines the steps (at rtol a plain integration leaves
+    // residuals near 1e-9 on the longest tails, above the tolerance).
+    IntegratorOptions po = io;
+    po.sensitivities = 0;
+    po.rtol = kChordRtolFactor * options.rtol;
+    for (double& a : po.atol) a *= kChordRtolFactor;
+    auto plain = OdeIntegrator::Create(6, rhs, jac, po);
+    if (!plain.ok()) return plain.status();
+    solver->chord_integrator_ = std::move(*plain);
+  }
   return solver;
 }
 
-const IntegratorStats& ShootingSolver::integrator_stats() const { return integrator_->stats(); }
+IntegratorStats ShootingSolver::integrator_stats() const {
+  IntegratorStats s = integrator_->stats();
+  if (chord_integrator_) {
+    const IntegratorStats& c = chord_integrator_->stats();
+    s.steps += c.steps;
+    s.rhs_evaluations += c.rhs_evaluations;
+    s.jacobian_evaluations += c.jacobian_evaluations;
+  }
+  return s;
+}
 
 absl::Status ShootingSolver::IntegrateArc(double t0, const Vec6& y0, double t1, Vec6* y1,
                                           Mat6* phi) {
@@ -113,8 +135,16 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
     // sensitivity integration.
     const bool known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
                        !(*known_phis)[j].isZero();
-    absl::Status st = IntegrateArc(solution.node_times_s[j], y0, solution.node_times_s[j + 1], &y1,
-                                   jac && !known ? &phi : nullptr);
+    absl::Status st;
+    if (!jac && chord_integrator_) {
+      Eigen::VectorXd out;
+      st = chord_integrator_->Integrate(solution.node_times_s[j], y0, solution.node_times_s[j + 1],
+                                        &out);
+      if (st.ok()) y1 = out;
+    } else {
+      st = IntegrateArc(solution.node_times_s[j], y0, solution.node_times_s[j + 1], &y1,
+                        jac && !known ? &phi : nullptr);
+    }
     if (known) phi = (*known_phis)[j];
     if (!st.ok()) {
       last_failed_arc_ = j;
@@ -176,14 +206,14 @@ int WorstNode(const Eigen::VectorXd& residual) {
 SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSolution* solution,
                                   const std::vector<Mat6>* initial_phis) {
   const auto start = std::chrono::steady_clock::now();
-  const IntegratorStats stats0 = integrator_->stats();
+  const IntegratorStats stats0 = integrator_stats();
   SolveReport report;
   auto finish = [&](Termination t, std::string message) {
     report.termination = t;
     report.message = std::move(message);
     report.wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const IntegratorStats& s = integrator_->stats();
+    const IntegratorStats s = integrator_stats();
     report.rhs_evaluations = s.rhs_evaluations - stats0.rhs_evaluations;
     report.jacobian_evaluations = s.jacobian_evaluations - stats0.jacobian_evaluations;
     report.integration_steps = s.steps - stats0.steps;
@@ -246,7 +276,10 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     if (!std::isfinite(norm)) {
       return finish(Termination::kNanDetected, "residual is not finite");
     }
-    if (norm <= options_.tolerance && last_step <= 1e-6) break;
+    // Newton converges quadratically, so a last step <= 1e-6 puts the next
+    // change near 1e-12; chord steps converge linearly and must themselves
+    // shrink that far.
+    if (norm <= options_.tolerance && last_step <= (reuse ? kChordStepTolerance : 1e-6)) break;
     // Stagnation at the integration noise floor: the residual cannot be
     // computed more accurately than the arcs are integrated (rtol times the
     // growth along an arc). Accept when it is within kNoiseFloorFactor of the
@@ -322,7 +355,7 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     report.worst_node = WorstNode(f);
     if (reuse) {
       lu_current = false;
-      const bool converging = norm <= options_.tolerance && last_step <= 1e-6;
+      const bool converging = norm <= options_.tolerance && last_step <= kChordStepTolerance;
       if (!converging && (alpha < 1.0 || norm > kChordContraction * previous)) {
         // Poor contraction: a fresh Jacobian at the new iterate.
         absl::Status js = Evaluate(problem, *solution, &f, &jac);

@@ -91,6 +91,12 @@ struct ShootingOptions {
 
 // Required residual reduction per chord step before the Jacobian is renewed.
 inline constexpr double kChordContraction = 0.1;
+// rtol of the chord steps' plain integrations, relative to ShootingOptions::rtol.
+inline constexpr double kChordRtolFactor = 0.1;
+// Scaled step below which chord iterations stop (with the residual below the
+// tolerance): the accuracy a quadratically converging Newton step of 1e-6
+// leaves behind.
+inline constexpr double kChordStepTolerance = 1e-12;
 
 // Damped Newton on the multiple-shooting system. Not thread-safe (owns one
 // CVODES instance); create one per thread. `system` must outlive the solver.
@@ -128,7 +134,8 @@ class ShootingSolver {
 
   const StateEulerSystem& system() const { return *system_; }
   const ShootingOptions& options() const { return options_; }
-  const IntegratorStats& integrator_stats() const;
+  // Of both integrators (the sensitivity one and, with reuse_jacobian, the chord one).
+  IntegratorStats integrator_stats() const;
 
  private:
   ShootingSolver() = default;
@@ -140,6 +147,7 @@ class ShootingSolver {
   const StateEulerSystem* system_ = nullptr;
   ShootingOptions options_;
   std::unique_ptr<OdeIntegrator> integrator_;
+  std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, rtol * kChordRtolFactor
   int last_failed_arc_ = -1;  // arc of the last integration failure in Evaluate
 };
 
