@@ -136,7 +136,19 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
     const bool known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
                        !(*known_phis)[j].isZero();
     absl::Status st;
-    if (!jac && chord_integrator_) {
+    // The same arc (times and initial vector bit for bit) as in the last
+    // Jacobian evaluation: CVODES is deterministic, so its end vector and
+    // transition matrix are the cached ones (e.g. every arc but the first at
+    // the start of a continuation step, or at CostateSensitivity after Solve).
+    const bool cached = jac && !known && j < static_cast<int>(arc_cache_.size()) &&
+                        arc_cache_[j].t0 == solution.node_times_s[j] &&
+                        arc_cache_[j].t1 == solution.node_times_s[j + 1] &&
+                        arc_cache_[j].y0 == y0;
+    if (cached) {
+      y1 = arc_cache_[j].y1;
+      phi = arc_cache_[j].phi;
+      ++arc_cache_hits_;
+    } else if (!jac && chord_integrator_) {
       Eigen::VectorXd out;
       st = chord_integrator_->Integrate(solution.node_times_s[j], y0, solution.node_times_s[j + 1],
                                         &out);
@@ -146,6 +158,10 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
                         jac && !known ? &phi : nullptr);
     }
     if (known) phi = (*known_phis)[j];
+    if (jac && !known && !cached && st.ok()) {
+      if (static_cast<int>(arc_cache_.size()) < n_arcs) arc_cache_.resize(n_arcs);
+      arc_cache_[j] = {solution.node_times_s[j], solution.node_times_s[j + 1], y0, y1, phi};
+    }
     if (!st.ok()) {
       last_failed_arc_ = j;
       return absl::Status(st.code(), absl::StrFormat("arc %d: %s", j, st.message()));

@@ -16,6 +16,7 @@
 #ifndef GTGEN_CORE_SHOOTING_H_
 #define GTGEN_CORE_SHOOTING_H_
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -136,6 +137,8 @@ class ShootingSolver {
   const ShootingOptions& options() const { return options_; }
   // Of both integrators (the sensitivity one and, with reuse_jacobian, the chord one).
   IntegratorStats integrator_stats() const;
+  // Arcs whose Jacobian-evaluation integration was served from the cache.
+  long arc_cache_hits() const { return arc_cache_hits_; }
 
  private:
   ShootingSolver() = default;
@@ -148,6 +151,15 @@ class ShootingSolver {
   ShootingOptions options_;
   std::unique_ptr<OdeIntegrator> integrator_;
   std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, rtol * kChordRtolFactor
+  // Arcs of the latest Jacobian evaluations (with sensitivities), by index.
+  struct CachedArc {
+    double t0 = 0.0, t1 = 0.0;
+    Vec6 y0 = Vec6::Constant(std::numeric_limits<double>::quiet_NaN());
+    Vec6 y1 = Vec6::Zero();
+    Mat6 phi = Mat6::Zero();
+  };
+  std::vector<CachedArc> arc_cache_;
+  long arc_cache_hits_ = 0;
   int last_failed_arc_ = -1;  // arc of the last integration failure in Evaluate
 };
 
