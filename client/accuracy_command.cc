@@ -47,11 +47,6 @@ const std::vector<double> kDefaultDeltaHFt = {5.0, 0.5, 0.05, 5e-3, 5e-4, 5e-5};
 const std::vector<double> kDefaultDeltaGammaRad = {1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9};
 const std::vector<double> kDefaultRtol = {1e-7, 1e-9, 1e-11, 1e-12};
 
-int Fail(const absl::Status& status) {
-  std::cerr << "gtgen: " << status.message() << "\n";
-  return 1;
-}
-
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }

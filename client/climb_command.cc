@@ -16,15 +16,6 @@
 
 namespace gtgen::client {
 
-namespace {
-
-int Fail(const absl::Status& status) {
-  std::cerr << "gtgen: " << status.message() << "\n";
-  return 1;
-}
-
-}  // namespace
-
 int RunClimb(const std::vector<std::string>& args) {
   auto flags = Flags::Parse(args,
                             {"aircraft", "nodes", "rtol", "initial-altitude", "initial-speed",

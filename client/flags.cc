@@ -3,11 +3,17 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <iostream>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 
 namespace gtgen::client {
+
+int Fail(const absl::Status& status) {
+  std::cerr << "gtgen: " << status.message() << "\n";
+  return 1;
+}
 
 absl::StatusOr<Flags> Flags::Parse(const std::vector<std::string>& args,
                                    const std::set<std::string>& with_value,

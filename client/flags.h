@@ -13,6 +13,10 @@
 
 namespace gtgen::client {
 
+// Prints "gtgen: MESSAGE" on stderr and returns exit code 1 (the local
+// commands' error path).
+int Fail(const absl::Status& status);
+
 class Flags {
  public:
   // `with_value`: flags that take a value; `booleans`: flags without one.

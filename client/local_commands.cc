@@ -26,15 +26,6 @@
 
 namespace gtgen::client {
 
-namespace {
-
-int Fail(const absl::Status& status) {
-  std::cerr << "gtgen: " << status.message() << "\n";
-  return 1;
-}
-
-}  // namespace
-
 int RunEnvelope(const std::vector<std::string>& args) {
   auto flags = Flags::Parse(args, {"aircraft", "samples"}, {"json"});
   if (!flags.ok()) return Fail(flags.status());

@@ -13,16 +13,7 @@ if ! timeout 120 "$gtgen" accuracy --aircraft f4 --grid 3 --threads 2 --delta-h-
   echo "FAIL: gtgen accuracy exited non-zero: $(cat "$tmp/err")"
   exit 1
 fi
-# jq -e exits non-zero unless the expression is true.
-check() {  # description, jq expression
-  if jq -e "$2" "$tmp/out.json" >/dev/null; then
-    echo "ok: $1"
-  else
-    echo "FAIL: $1 ($2)"
-    fail=1
-  fi
-}
-fail=0
+source "$(dirname "$0")/json_check.sh"
 check "fields of every setting" '[.base, .delta_h_sweep[], .delta_gamma_sweep[], .rtol_sweep[]]
   | length == 5 and all(.ok == true and (.wall_s | type) == "number"
       and all(.h, .gamma; has("agreement_digits_median") and has("agreement_digits_min")

@@ -7,19 +7,11 @@ set -u
 gtgen=$1
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-fail=0
 if ! timeout 120 "$gtgen" climb --aircraft f4 --min-time --json >"$tmp/out.json" 2>"$tmp/err"; then
   echo "FAIL: gtgen climb exited non-zero: $(cat "$tmp/err")"
   exit 1
 fi
-check() {  # description, jq expression
-  if jq -e "$2" "$tmp/out.json" >/dev/null; then
-    echo "ok: $1"
-  else
-    echo "FAIL: $1 ($2)"
-    fail=1
-  fi
-}
+source "$(dirname "$0")/json_check.sh"
 check "converged" '.converged == true'
 check "final time within 1 % of 321 s" '(.final_time_s - 321.0 | fabs) < 3.21'
 check "path starts at the initial state" \
