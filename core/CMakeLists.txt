@@ -17,6 +17,15 @@ add_custom_command(
 add_library(gtgen_core ${GTGEN_CORE_SOURCES} ${GTGEN_BUILTIN_DATA_CC})
 add_library(gtgen::core ALIAS gtgen_core)
 target_compile_features(gtgen_core PUBLIC cxx_std_17)
+# GCC's default inlining budget leaves Eigen's fixed-size kernels of the
+# nested AutoDiff types (6-vectors of 6-vectors) as out-of-line calls; a larger
+# budget inlines them: nominal 9.3 -> 6.1 s, neighbor solve 48 -> 31 ms,
+# results bit-identical (docs/benchmarks.md).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(gtgen_core PRIVATE --param=max-inline-insns-single=2000
+                         --param=max-inline-insns-auto=400 --param=inline-unit-growth=400
+                         --param=large-function-growth=800)
+endif()
 target_include_directories(gtgen_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gtgen_core
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json Threads::Threads
