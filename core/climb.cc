@@ -468,7 +468,6 @@ class ClimbShooter {
           const Eigen::Matrix<double, 1, kAug> dh = gh.transpose() * s1.topRows(kN);
           put(base + 4, dh);
         }
-        final_y_ = yb;
       }
     }
     if (terrain_) {
@@ -501,7 +500,6 @@ class ClimbShooter {
   bool terrain_;
   int arcs_;
   ClimbVec scale_;
-  ClimbVec final_y_;
   std::unique_ptr<OdeIntegrator> arc_, plain_, level_;
   long rhs_evaluations_ = 0, jacobian_evaluations_ = 0;
 };

@@ -25,7 +25,10 @@
 // starts on it, as in the published solutions that bound h >= 0.
 //
 // Tolerances: CVODES rtol (default 1e-10) with atol = rtol * scale; Newton
-// stops when the scaled residual max-norm is < 1e-9.
+// stops when the scaled residual max-norm is < 1e-9, or when its line search
+// stalls below 50x that (the integration noise floor; the message says so).
+// The first solve is on 48 arcs from the energy-state guess; other meshes are
+// reached by remeshing it, constant weight by continuation in the fuel flow.
 #ifndef GTGEN_CORE_CLIMB_H_
 #define GTGEN_CORE_CLIMB_H_
 
