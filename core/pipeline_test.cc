@@ -6,6 +6,7 @@
 #include <memory>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
 #include "core/nominal.h"
@@ -159,6 +160,34 @@ TEST(Pipeline, NeighborResultsSurviveJsonRoundTrip) {
     EXPECT_EQ(table->points()[k].exact_dcl_dgamma_per_rad,
               f.table.points()[k].exact_dcl_dgamma_per_rad);
   }
+}
+
+TEST(Pipeline, NominalArcTransitionsSurviveJsonAndSpeedUpTheNeighborWithoutChangingIt) {
+  const Fixture& f = F4();
+  ASSERT_EQ(static_cast<int>(f.nominal.arc_transitions.size()), f.nominal.solution.arcs());
+  auto back = NominalResultFromJson(ToJson(f.nominal));
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_EQ(back->arc_transitions.size(), f.nominal.arc_transitions.size());
+  for (size_t j = 0; j < f.nominal.arc_transitions.size(); ++j) {
+    EXPECT_EQ(back->arc_transitions[j], f.nominal.arc_transitions[j]) << "arc " << j;
+  }
+  // A nominal without them (an older document): the neighbor integrates its
+  // first Jacobian and converges to the same control.
+  NominalResult without = f.nominal;
+  without.arc_transitions.clear();
+  nlohmann::json j = ToJson(f.nominal);
+  j.erase("arc_transitions");
+  ASSERT_TRUE(NominalResultFromJson(j).ok());
+  const NeighborTask task{kGridPoints / 2, Perturbation::kPlusH};
+  const NeighborResult a = SolveNeighbor(f.aircraft, f.options, f.nominal, task);
+  const NeighborResult b = SolveNeighbor(f.aircraft, f.options, without, task);
+  ASSERT_TRUE(a.report.converged() && b.report.converged());
+  EXPECT_LT(a.report.jacobian_evaluations, b.report.jacobian_evaluations);
+  EXPECT_NEAR(a.cl0, b.cl0, 1e-10 * std::abs(b.cl0));
+  // A wrong count is refused.
+  j = ToJson(f.nominal);
+  j["arc_transitions"].erase(0);
+  EXPECT_FALSE(NominalResultFromJson(j).ok());
 }
 
 TEST(Pipeline, ReduceRefusesAnUnconvergedSolve) {

@@ -7,7 +7,9 @@
 //      initial costates of that integration;
 //  (c) CostateSensitivity (implicit-function theorem) against central
 //      differences of re-solved initial costates;
-//  (d) hopeless guesses end in a non-converged report, not a crash.
+//  (d) hopeless guesses end in a non-converged report, not a crash;
+//  (e) the arc cache, known transition matrices and chord steps give the
+//      same answers as plain Newton (bit for bit for the cache).
 #include "core/shooting.h"
 
 #include <cmath>
@@ -238,6 +240,94 @@ TEST_F(ShootingTest, CostateSensitivityMatchesCentralDifferencesOfResolvedCostat
       EXPECT_NEAR((*sens)(r, c), (*sens)(c, r), kSymmetryTolerance * size)
           << "entries (" << r << ", " << c << ") and (" << c << ", " << r << ")";
     }
+  }
+}
+
+TEST_F(ShootingTest, ArcCacheGivesBitIdenticalSensitivitiesWithoutIntegrating) {
+  Vec6 y0;
+  ShootingSolution truth, solution;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &solution));
+  ASSERT_TRUE(solver_->Solve(problem, &solution).converged());
+  // Right after the solve every arc is the last Jacobian evaluation's.
+  const long hits0 = solver_->arc_cache_hits();
+  const long steps0 = solver_->integrator_stats().steps;
+  auto cached = solver_->CostateSensitivity(problem, solution);
+  ASSERT_TRUE(cached.ok()) << cached.status();
+  EXPECT_EQ(solver_->arc_cache_hits() - hits0, solution.arcs());
+  EXPECT_EQ(solver_->integrator_stats().steps, steps0);
+  // A fresh solver integrates everything and must give the same bits.
+  std::unique_ptr<ShootingSolver> fresh;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(options_, &fresh));
+  auto integrated = fresh->CostateSensitivity(problem, solution);
+  ASSERT_TRUE(integrated.ok()) << integrated.status();
+  EXPECT_EQ(fresh->arc_cache_hits(), 0);
+  EXPECT_GT(fresh->integrator_stats().steps, 0);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) EXPECT_EQ((*cached)(r, c), (*integrated)(r, c)) << r << "," << c;
+  }
+}
+
+TEST_F(ShootingTest, KnownTransitionMatricesReplaceTheFirstJacobianIntegration) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  // The transition matrices of the guess's arcs, from another solver.
+  std::unique_ptr<ShootingSolver> other;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(options_, &other));
+  std::vector<Mat6> phis;
+  ASSERT_TRUE(other->ArcTransitions(problem, guess, &phis).ok());
+  ASSERT_EQ(static_cast<int>(phis.size()), guess.arcs());
+  // Each is d y(t_{j+1}) / d y(t_j): check one column against central differences.
+  {
+    const int j = 1, c = kLambdaE;
+    const double d = 1e-6 * std::abs(guess.nodes[j][c]);
+    Vec6 yp = guess.nodes[j], ym = guess.nodes[j], y1p, y1m;
+    yp[c] += d;
+    ym[c] -= d;
+    ASSERT_TRUE(other->IntegrateArc(guess.node_times_s[j], yp, guess.node_times_s[j + 1], &y1p,
+                                    nullptr).ok());
+    ASSERT_TRUE(other->IntegrateArc(guess.node_times_s[j], ym, guess.node_times_s[j + 1], &y1m,
+                                    nullptr).ok());
+    const Vec6 col = (y1p - y1m) / (2 * d);
+    for (int r = 0; r < 6; ++r) {
+      EXPECT_NEAR(phis[j](r, c), col[r], 1e-5 * col.cwiseAbs().maxCoeff()) << "row " << r;
+    }
+  }
+  ShootingSolution with_known = guess, without = guess;
+  const SolveReport a = solver_->Solve(problem, &with_known, &phis);
+  std::unique_ptr<ShootingSolver> plain;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(options_, &plain));
+  const SolveReport b = plain->Solve(problem, &without);
+  ASSERT_TRUE(a.converged()) << a.message;
+  ASSERT_TRUE(b.converged()) << b.message;
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_LT(a.jacobian_evaluations, b.jacobian_evaluations);  // the first Jacobian was given
+  const Vec6& sc = options_.scale;
+  for (int i = 3; i < 6; ++i) {
+    EXPECT_NEAR(with_known.nodes[0][i] / sc[i], without.nodes[0][i] / sc[i], 1e-9) << i;
+  }
+}
+
+TEST_F(ShootingTest, ChordStepsConvergeToTheNewtonSolution) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  ShootingOptions chord_options = options_;
+  chord_options.reuse_jacobian = true;
+  std::unique_ptr<ShootingSolver> chord;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(chord_options, &chord));
+  ShootingSolution c = guess, n = guess;
+  const SolveReport rc = chord->Solve(problem, &c);
+  const SolveReport rn = solver_->Solve(problem, &n);
+  ASSERT_TRUE(rc.converged()) << rc.message;
+  ASSERT_TRUE(rn.converged()) << rn.message;
+  EXPECT_LT(rc.jacobian_evaluations, rn.jacobian_evaluations);
+  const Vec6& sc = options_.scale;
+  for (int i = 3; i < 6; ++i) {
+    EXPECT_NEAR(c.nodes[0][i] / sc[i], y0[i] / sc[i], kRecoveredCostateTolerance) << i;
   }
 }
 
