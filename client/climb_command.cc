@@ -82,6 +82,7 @@ int RunClimb(const std::vector<std::string>& args) {
   j["final_weight_lbf"] = r->final_weight_lbf;
   j["fuel_used_lbf"] = p.initial_weight_lbf - r->final_weight_lbf;
   j["energy_state_time_s"] = r->energy_state_time_s;
+  j["guess_time_s"] = r->guess_time_s;
   nlohmann::json stages = nlohmann::json::array();
   for (const core::ClimbStage& st : r->stages) {
     stages.push_back({{"name", st.name},
@@ -134,8 +135,8 @@ int RunClimb(const std::vector<std::string>& args) {
     std::cout << j.dump(1) << "\n";
   } else {
     std::cout << absl::StrFormat(
-        "%s: minimum-time climb %s\n  final time %.4f s (level run %.2f s; energy-state estimate "
-        "%.1f s)\n  fuel %.1f lb; max Mach %.3f; altitude %.0f..%.0f ft; |H + 1| <= %.2g\n  "
+        "%s: minimum-time climb %s\n  final time %.4f s (level run %.2f s; energy-state "
+        "approximation %.1f s)\n  fuel %.1f lb; max Mach %.3f; altitude %.0f..%.0f ft; |H + 1| <= %.2g\n  "
         "%d iterations, residual %.2g, %.2f s\n",
         aircraft->name(), r->message, r->final_time_s, r->terrain_run_s, r->energy_state_time_s,
         p.initial_weight_lbf - r->final_weight_lbf, r->max_mach, r->min_altitude_ft,

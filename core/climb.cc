@@ -186,6 +186,10 @@ double Smoothstep(double x) {
 struct GuessTable {
   std::vector<double> t;
   std::vector<ClimbVec> y;
+  // The energy-state minimum time to the final energy: integral of dE / P_s
+  // along the unsmoothed P_s-maximizing schedule (weight W0, the zoom
+  // instantaneous).
+  double energy_state_s = 0.0;
   ClimbVec At(double time) const {
     if (time <= t.front()) return y.front();
     if (time >= t.back()) return y.back();
@@ -204,6 +208,12 @@ GuessTable EnergyStateGuess(const ClimbSystem& sys, const Aircraft& free_aircraf
   const int count = 300;
   const std::vector<EnergyClimbPoint> sched = EnergyClimbSchedule(free_aircraft, e0, ef, count);
   const int m = static_cast<int>(sched.size());
+  double energy_state_s = 0.0;
+  for (int i = 1; i < m; ++i) {
+    const double pa = std::max(sched[i - 1].specific_excess_power_ft_s, 1e-6);
+    const double pb = std::max(sched[i].specific_excess_power_ft_s, 1e-6);
+    energy_state_s += 0.5 * (sched[i].energy_ft - sched[i - 1].energy_ft) * (1.0 / pa + 1.0 / pb);
+  }
   // Smooth the schedule (its transonic jump) by a moving average over +-3000
   // ft of energy, and blend it out of the initial altitude.
   std::vector<double> es(m), h(m), v(m), ps(m);
@@ -258,6 +268,7 @@ GuessTable EnergyStateGuess(const ClimbSystem& sys, const Aircraft& free_aircraf
   }
   const double tf = rows.back().t;
   GuessTable out;
+  out.energy_state_s = energy_state_s;
   double w = x0[3];
   for (size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
@@ -891,7 +902,8 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
   ClimbShooter& shooter = *s.shooter;
   const int arcs = shooter.arcs();
   ClimbResult result;
-  result.energy_state_time_s = s.prep.guess.t.back();
+  result.energy_state_time_s = s.prep.guess.energy_state_s;
+  result.guess_time_s = s.prep.guess.t.back();
   result.converged = s.converged;
   result.stages = s.stages;
   for (const ClimbStage& st : s.stages) result.iterations += st.iterations;

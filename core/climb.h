@@ -159,7 +159,11 @@ struct ClimbResult {
   double final_time_s = 0.0;
   double terrain_run_s = 0.0;      // t_1: length of the level run on the terrain (0: none)
   double final_weight_lbf = 0.0;
-  double energy_state_time_s = 0.0;  // energy-state (P_s-max schedule) estimate, the guess
+  // Energy-state minimum time to the final energy (dE/dt = P_s along the
+  // P_s-maximizing schedule at W0, the zoom instantaneous): the classical
+  // approximation, expected below the point-mass optimum.
+  double energy_state_time_s = 0.0;
+  double guess_time_s = 0.0;         // t_f of the initial guess (smoothed schedule + zoom)
   int iterations = 0;
   double residual_norm = 0.0;
   std::vector<double> residual_history;

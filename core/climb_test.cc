@@ -144,8 +144,10 @@ TEST(MinTimeClimb, BrysonF4WithinOnePercentOfThePublishedTimes) {
   EXPECT_NEAR(first_peak, 31000.0, 2000.0);
   EXPECT_NEAR(dive_bottom, 26000.0, 2000.0);
   EXPECT_NEAR(r.max_speed_ft_s, 1700.0, 60.0);
-  // The energy-state estimate (the guess) is only a guess, but a fair one.
-  EXPECT_NEAR(r.energy_state_time_s, r.final_time_s, 0.25 * r.final_time_s);
+  // The energy-state approximation (instantaneous zooms and dives) is faster
+  // than the point-mass optimum, but not by much.
+  EXPECT_LT(r.energy_state_time_s, r.final_time_s);
+  EXPECT_GT(r.energy_state_time_s, 0.75 * r.final_time_s);
 }
 
 TEST(MinTimeClimb, InitialCostatesAreTheSensitivitiesOfTheFinalTime) {
