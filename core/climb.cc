@@ -55,43 +55,66 @@ T ClimbSystem::ClampCl(const T& cl, const T& cl_max) {
 }
 
 template <typename T>
-T ClimbSystem::ClT(const T* y) const {
+ClimbSystem::Flight<T> ClimbSystem::FlightAt(const T& altitude_ft, const T& speed_ft_s) const {
+  using std::exp;
   const Atmosphere& atm = Atmosphere::Standard1976();
-  const T mach = y[kClimbSpeed] / atm.SpeedOfSound(y[kClimbAltitude]);
-  return ClampCl<T>(y[kClimbLambdaGamma] /
-                     (2.0 * aircraft_.InducedDragFactor(mach) * y[kClimbSpeed] * y[kClimbLambdaV]),
-                 aircraft_.ClMax(mach));
+  Flight<T> p;
+  p.rho = exp(atm.LnDensity(altitude_ft));
+  p.a = atm.SpeedOfSound(altitude_ft);
+  p.mach = speed_ft_s / p.a;
+  p.q = 0.5 * p.rho * speed_ft_s * speed_ft_s;
+  p.cd0 = aircraft_.Cd0(p.mach);
+  p.k = aircraft_.InducedDragFactor(p.mach);
+  p.cl_max = aircraft_.ClMax(p.mach);
+  p.thrust = aircraft_.Thrust(p.mach, altitude_ft, p.rho, p.a);
+  return p;
 }
 
 template <typename T>
-T ClimbSystem::HamiltonianT(const T* y) const {
+void ClimbSystem::RatesT(const T* y, const Flight<T>& p, const T& cl,
+                         const ClimbModelVariant& variant, T* f) const {
   using std::cos;
-  using std::exp;
   using std::sin;
-  const Atmosphere& atm = Atmosphere::Standard1976();
   const T& h = y[kClimbAltitude];
   const T& v = y[kClimbSpeed];
   const T& gam = y[kClimbPathAngle];
   const T& w = y[kClimbWeight];
-  const T rho = exp(atm.LnDensity(h));
-  const T a = atm.SpeedOfSound(h);
-  const T mach = v / a;
-  const T q = 0.5 * rho * v * v;
   const double s = aircraft_.wing_area_ft2();
-  const T cd0 = aircraft_.Cd0(mach);
-  const T k = aircraft_.InducedDragFactor(mach);
-  const T cl_max = aircraft_.ClMax(mach);
-  const T thrust = aircraft_.Thrust(mach, h, rho, a);
-  const T cl = ClampCl<T>(y[kClimbLambdaGamma] / (2.0 * k * v * y[kClimbLambdaV]), cl_max);
-  const T drag = q * s * (cd0 + k * cl * cl);
-  const T lift = q * s * cl;
   const double g = kGravityFtPerS2;
-  T hamiltonian = y[kClimbLambdaH] * v * sin(gam) +
-                  y[kClimbLambdaV] * (g * (thrust - drag) / w - g * sin(gam)) +
-                  y[kClimbLambdaGamma] * (g / v) * (lift / w - cos(gam));
-  if (fuel_flow_factor_ != 0.0) {
-    hamiltonian -= fuel_flow_factor_ * y[kClimbLambdaW] * thrust / aircraft_.specific_impulse_s();
+  const T drag = p.q * s * (p.cd0 + p.k * cl * cl);
+  T lift = p.q * s * cl;
+  T thrust_axial = p.thrust;
+  if (variant.body_axis_thrust) {
+    const T alpha = cl / (p.cl_max / (variant.alpha_max_deg * kRadPerDeg));
+    thrust_axial = p.thrust * cos(alpha);
+    lift = lift + p.thrust * sin(alpha);
   }
+  f[0] = v * sin(gam);
+  if (variant.spherical_earth) {
+    const T r = variant.earth_radius_ft + h;
+    const T g_r = variant.mu_ft3_s2 / (r * r);
+    f[1] = g * (thrust_axial - drag) / w - g_r * sin(gam);
+    f[2] = (g / v) * (lift / w - (g_r / g) * cos(gam)) + v * cos(gam) / r;
+  } else {
+    f[1] = g * (thrust_axial - drag) / w - g * sin(gam);
+    f[2] = (g / v) * (lift / w - cos(gam));
+  }
+  f[3] = -fuel_flow_factor_ * p.thrust / aircraft_.specific_impulse_s();
+}
+
+template <typename T>
+T ClimbSystem::ClT(const T* y, const Flight<T>& p) const {
+  return ClampCl<T>(y[kClimbLambdaGamma] / (2.0 * p.k * y[kClimbSpeed] * y[kClimbLambdaV]),
+                    p.cl_max);
+}
+
+template <typename T>
+T ClimbSystem::HamiltonianT(const T* y) const {
+  const Flight<T> p = FlightAt(y[kClimbAltitude], y[kClimbSpeed]);
+  T f[4];
+  RatesT(y, p, ClT(y, p), ClimbModelVariant{}, f);
+  T hamiltonian = y[kClimbLambdaH] * f[0] + y[kClimbLambdaV] * f[1] + y[kClimbLambdaGamma] * f[2];
+  if (fuel_flow_factor_ != 0.0) hamiltonian += y[kClimbLambdaW] * f[3];
   return hamiltonian;
 }
 
@@ -124,12 +147,14 @@ double ClimbSystem::Mach(const ClimbVec& y) const {
   return y[kClimbSpeed] / Atmosphere::Standard1976().SpeedOfSound(y[kClimbAltitude]);
 }
 
-double ClimbSystem::Cl(const ClimbVec& y) const { return ClT<double>(y.data()); }
+double ClimbSystem::Cl(const ClimbVec& y) const {
+  return ClT(y.data(), FlightAt(y[kClimbAltitude], y[kClimbSpeed]));
+}
 
 ClimbVec ClimbSystem::ClGradient(const ClimbVec& y) const {
   C1 ya[kN];
   for (int i = 0; i < kN; ++i) ya[i] = C1(y[i], ClimbVec::Unit(i));
-  return ClT(ya).derivatives();
+  return ClT(ya, FlightAt(ya[kClimbAltitude], ya[kClimbSpeed])).derivatives();
 }
 
 ClimbVec ClimbSystem::HamiltonianGradient(const ClimbVec& y) const {
@@ -156,18 +181,12 @@ double ClimbSystem::Thrust(double altitude_ft, double speed_ft_s) const {
 
 Eigen::Vector2d ClimbSystem::LevelRunRhs(double altitude_ft, double speed_ft_s,
                                          double weight_lbf) const {
-  const Atmosphere& atm = Atmosphere::Standard1976();
-  const double rho = std::exp(atm.LnDensity(altitude_ft));
-  const double mach = speed_ft_s / atm.SpeedOfSound(altitude_ft);
-  const double q = 0.5 * rho * speed_ft_s * speed_ft_s;
-  const double cl = LevelCl(altitude_ft, speed_ft_s, weight_lbf);
-  const double drag = q * aircraft_.wing_area_ft2() *
-                      (aircraft_.Cd0(mach) + aircraft_.InducedDragFactor(mach) * cl * cl);
-  const double thrust = Thrust(altitude_ft, speed_ft_s);
-  return {kGravityFtPerS2 * (thrust - drag) / weight_lbf,
-          fuel_flow_factor_ != 0.0
-              ? -fuel_flow_factor_ * thrust / aircraft_.specific_impulse_s()
-              : 0.0};
+  ClimbVec y = ClimbVec::Zero();
+  y[kClimbAltitude] = altitude_ft;
+  y[kClimbSpeed] = speed_ft_s;
+  y[kClimbWeight] = weight_lbf;
+  const Eigen::Vector4d f = Rates(y, LevelCl(altitude_ft, speed_ft_s, weight_lbf), {});
+  return {f[1], f[3]};
 }
 
 ClimbProblem BrysonMinTimeClimb() { return ClimbProblem{}; }
@@ -232,14 +251,9 @@ GuessTable EnergyStateGuess(const ClimbSystem& sys, const Aircraft& free_aircraf
     h[i] = x0[0] + start * (sum / n - x0[0]);
     v[i] = std::sqrt(2.0 * g * (es[i] - h[i]));
   }
+  // P_s = V (T - D) / W in level flight = V dV/dt / g.
   auto excess_power = [&](double hi, double vi, double w) {
-    const double rho = std::exp(atm.LnDensity(hi));
-    const double mach = vi / atm.SpeedOfSound(hi);
-    const double q = 0.5 * rho * vi * vi;
-    const double cl = sys.LevelCl(hi, vi, w);
-    const double drag = q * free_aircraft.wing_area_ft2() *
-                        (free_aircraft.Cd0(mach) + free_aircraft.InducedDragFactor(mach) * cl * cl);
-    return vi * (sys.Thrust(hi, vi) - drag) / w;
+    return vi * sys.LevelRunRhs(hi, vi, w)[0] / g;
   };
   // Phase A: along the smoothed schedule, dt = dE / P_s.
   struct Row {
@@ -303,10 +317,10 @@ namespace {
 // that the arc sensitivities give d/dT_2 too.
 class ClimbShooter {
  public:
-  ClimbShooter(const ClimbSystem& sys, const ClimbProblem& p, const ClimbOptions& o, bool terrain)
-      : sys_(sys), p_(p), o_(o), terrain_(terrain), arcs_(o.nodes) {}
+  ClimbShooter(const ClimbSystem& sys, const ClimbProblem& p, const ClimbOptions& o, bool terrain,
+               int arcs)
+      : sys_(sys), p_(p), o_(o), terrain_(terrain), arcs_(arcs) {}
 
-  void set_arcs(int arcs) { arcs_ = arcs; }
   int unknowns() const { return 4 + kN * (arcs_ - 1) + 1 + (terrain_ ? 1 : 0); }
   int t2_index() const { return 4 + kN * (arcs_ - 1); }
   int t1_index() const { return t2_index() + 1; }
@@ -553,40 +567,13 @@ absl::Status ValidateClimbProblem(const Aircraft& aircraft, const ClimbProblem& 
 
 Eigen::Vector4d ClimbSystem::Rates(const ClimbVec& y, double cl,
                                    const ClimbModelVariant& variant) const {
-  const Atmosphere& atm = Atmosphere::Standard1976();
-  const double h = y[kClimbAltitude], v = y[kClimbSpeed], gam = y[kClimbPathAngle],
-               w = y[kClimbWeight];
+  const double h = y[kClimbAltitude];
   // The atmosphere's argument: geopotential altitude if h is geometric.
-  const double h_atm =
-      variant.geometric_altitude ? h * variant.atmosphere_radius_ft / (variant.atmosphere_radius_ft + h) : h;
-  const double rho = std::exp(atm.LnDensity(h_atm));
-  const double a = atm.SpeedOfSound(h_atm);
-  const double mach = v / a;
-  const double q = 0.5 * rho * v * v;
-  const double s = aircraft_.wing_area_ft2();
-  const double thrust = aircraft_.Thrust(mach, h_atm, rho, a);
-  const double drag = q * s * (aircraft_.Cd0(mach) + aircraft_.InducedDragFactor(mach) * cl * cl);
-  const double lift = q * s * cl;
-  const double g0 = kGravityFtPerS2;
-  const double mass = w / g0;
-  double thrust_axial = thrust, thrust_normal = 0.0;
-  if (variant.body_axis_thrust) {
-    const double cl_alpha = aircraft_.ClMax(mach) / (variant.alpha_max_deg * kRadPerDeg);
-    const double alpha = cl / cl_alpha;
-    thrust_axial = thrust * std::cos(alpha);
-    thrust_normal = thrust * std::sin(alpha);
-  }
-  double g = g0, centripetal = 0.0;
-  if (variant.spherical_earth) {
-    const double r = variant.earth_radius_ft + h;
-    g = variant.mu_ft3_s2 / (r * r);
-    centripetal = v * std::cos(gam) / r;
-  }
+  const double h_atm = variant.geometric_altitude
+                           ? h * variant.atmosphere_radius_ft / (variant.atmosphere_radius_ft + h)
+                           : h;
   Eigen::Vector4d f;
-  f[0] = v * std::sin(gam);
-  f[1] = (thrust_axial - drag) / mass - g * std::sin(gam);
-  f[2] = (lift + thrust_normal) / (mass * v) - g * std::cos(gam) / v + centripetal;
-  f[3] = -fuel_flow_factor_ * thrust / aircraft_.specific_impulse_s();
+  RatesT(y.data(), FlightAt(h_atm, y[kClimbSpeed]), cl, variant, f.data());
   return f;
 }
 
@@ -813,7 +800,6 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
   s.prep = std::move(*prep);
   ClimbSystem& sys = *s.prep.sys;
   const bool terrain = s.prep.terrain;
-  std::vector<std::unique_ptr<ClimbShooter>> retired;
   auto run = [&](const std::string& name) {
     s.last = Newton(*s.shooter, s.prep.scale, terrain, options, &s.z);
     s.stages.push_back({name, s.last.iterations, s.last.residual, s.last.converged, s.last.why});
@@ -821,14 +807,20 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
     if (!s.converged) s.why = absl::StrCat(name, ": ", s.last.why);
     return s.converged;
   };
-  auto make = [&](int arcs) -> absl::Status {
-    if (s.shooter) retired.push_back(std::move(s.shooter));
-    s.shooter = std::make_unique<ClimbShooter>(sys, problem, options, terrain);
-    s.shooter->set_arcs(arcs);
-    return s.shooter->Init(s.prep.scale);
+  auto make = [&](int arcs) -> absl::StatusOr<std::unique_ptr<ClimbShooter>> {
+    auto sh = std::make_unique<ClimbShooter>(sys, problem, options, terrain, arcs);
+    if (absl::Status st = sh->Init(s.prep.scale); !st.ok()) return st;
+    return sh;
   };
-  const int base = std::max(kBaseArcs, 2);
-  if (absl::Status st = make(base); !st.ok()) return st;
+  auto count = [&](const ClimbShooter& sh) {
+    s.rhs += sh.rhs_evaluations();
+    s.jac += sh.jacobian_evaluations();
+    s.steps += sh.steps();
+  };
+  const int base = kBaseArcs;
+  auto first = make(base);
+  if (!first.ok()) return first.status();
+  s.shooter = std::move(*first);
   s.z = GuessUnknowns(s.prep, *s.shooter);
   bool ok = run(absl::StrCat("energy-state guess, ", base, " arcs"));
   if (ok && !problem.variable_mass && sys.fuel_flow_factor() != 0.0) {
@@ -838,27 +830,16 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
     }
   }
   if (ok && options.nodes != base) {
-    ClimbShooter& from = *s.shooter;
-    auto to = std::make_unique<ClimbShooter>(sys, problem, options, terrain);
-    to->set_arcs(options.nodes);
-    if (absl::Status st = to->Init(s.prep.scale); !st.ok()) return st;
-    auto z = Resample(from, s.z, *to, terrain);
+    auto to = make(options.nodes);
+    if (!to.ok()) return to.status();
+    auto z = Resample(*s.shooter, s.z, **to, terrain);
     if (!z.ok()) return z.status();
-    retired.push_back(std::move(s.shooter));
-    s.shooter = std::move(to);
+    count(*s.shooter);
+    s.shooter = std::move(*to);
     s.z = *z;
     run(absl::StrCat("remesh to ", options.nodes, " arcs"));
   }
-  retired.push_back(nullptr);
-  for (const auto& sh : retired) {
-    if (!sh) continue;
-    s.rhs += sh->rhs_evaluations();
-    s.jac += sh->jacobian_evaluations();
-    s.steps += sh->steps();
-  }
-  s.rhs += s.shooter->rhs_evaluations();
-  s.jac += s.shooter->jacobian_evaluations();
-  s.steps += s.shooter->steps();
+  count(*s.shooter);
   return s;
 }
 
@@ -1008,37 +989,59 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
   // lambda^T (f_variant - f) at the optimal control (the minimized H's
   // envelope property), on the free arc and on the level run (where the
   // variant's level-flight C_L is used).
-  auto effect = [&](const ClimbModelVariant& variant) {
-    double sum = 0.0;
-    for (size_t k = 1; k < free_arc.size(); ++k) {
-      auto integrand = [&](const ClimbVec& y) {
-        const double cl = sys.Cl(y);
-        return y.tail<4>().dot(sys.Rates(y, cl, variant) - sys.Rates(y, cl, {}));
-      };
-      sum += 0.5 * (free_arc[k].first - free_arc[k - 1].first) *
-             (integrand(free_arc[k].second) + integrand(free_arc[k - 1].second));
-    }
-    auto level_integrand = [&](size_t k) {
-      ClimbVec y = ClimbVec::Zero();
-      y[kClimbAltitude] = h0;
-      y[kClimbSpeed] = level[k].second[0];
-      y[kClimbWeight] = level[k].second[1];
-      const double cl = sys.LevelCl(h0, y[kClimbSpeed], y[kClimbWeight]);
-      // The variant's level C_L: gamma' = 0 (Newton on C_L, a few steps).
-      double clv = cl;
-      for (int it = 0; it < 20; ++it) {
-        const double r = sys.Rates(y, clv, variant)[2];
-        const double d = 1e-6;
-        const double dr = (sys.Rates(y, clv + d, variant)[2] - sys.Rates(y, clv - d, variant)[2]) / (2 * d);
-        clv -= r / dr;
-      }
-      const Eigen::Vector4d df = sys.Rates(y, clv, variant) - sys.Rates(y, cl, {});
-      return level_lambda[k][0] * df[1] + level_lambda[k][1] * df[3];
-    };
-    for (size_t k = 1; k < level.size(); ++k) {
-      sum += 0.5 * (level[k].first - level[k - 1].first) * (level_integrand(k) + level_integrand(k - 1));
+  // The model's optimal C_L and rates at every sample, once.
+  struct EffectSample {
+    double t;
+    ClimbVec y;
+    double cl;
+    Eigen::Vector4d f;
+  };
+  std::vector<EffectSample> free_samples, level_samples;
+  for (const auto& [t, y] : free_arc) {
+    const double cl = sys.Cl(y);
+    free_samples.push_back({t, y, cl, sys.Rates(y, cl, {})});
+  }
+  for (size_t k = 0; k < level.size(); ++k) {
+    ClimbVec y = ClimbVec::Zero();
+    y[kClimbAltitude] = h0;
+    y[kClimbSpeed] = level[k].second[0];
+    y[kClimbWeight] = level[k].second[1];
+    y[kClimbLambdaV] = level_lambda[k][0];
+    y[kClimbLambdaW] = level_lambda[k][1];
+    const double cl = sys.LevelCl(h0, y[kClimbSpeed], y[kClimbWeight]);
+    level_samples.push_back({level[k].first, y, cl, sys.Rates(y, cl, {})});
+  }
+  auto trapezoid = [](const std::vector<EffectSample>& samples, auto&& integrand) {
+    double sum = 0.0, previous = 0.0;
+    for (size_t k = 0; k < samples.size(); ++k) {
+      const double value = integrand(samples[k]);
+      if (k > 0) sum += 0.5 * (samples[k].t - samples[k - 1].t) * (value + previous);
+      previous = value;
     }
     return sum;
+  };
+  auto effect = [&](const ClimbModelVariant& variant) {
+    const double free_part = trapezoid(free_samples, [&](const EffectSample& e) {
+      return e.y.tail<4>().dot(sys.Rates(e.y, e.cl, variant) - e.f);
+    });
+    // On the level run the variant flies level too: its C_L from gamma' = 0
+    // (Newton with a central-difference slope); h and gamma are held, so
+    // only lambda_V and lambda_W weigh the change.
+    const double level_part = trapezoid(level_samples, [&](const EffectSample& e) {
+      double clv = e.cl;
+      for (int it = 0; it < 20; ++it) {
+        const double d = 1e-6;
+        const double r = sys.Rates(e.y, clv, variant)[2];
+        const double dr =
+            (sys.Rates(e.y, clv + d, variant)[2] - sys.Rates(e.y, clv - d, variant)[2]) / (2 * d);
+        const double step = r / dr;
+        clv -= step;
+        if (std::abs(step) <= 1e-14 * std::abs(clv)) break;
+      }
+      const Eigen::Vector4d df = sys.Rates(e.y, clv, variant) - e.f;
+      return e.y[kClimbLambdaV] * df[1] + e.y[kClimbLambdaW] * df[3];
+    });
+    return free_part + level_part;
   };
   ClimbModelVariant body;
   body.body_axis_thrust = true;

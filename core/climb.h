@@ -107,10 +107,22 @@ class ClimbSystem {
 
   template <typename T>
   T HamiltonianT(const T* y) const;
-  template <typename T>
-  T ClT(const T* y) const;
 
  private:
+  // Atmosphere, aerodynamic coefficients and thrust at one altitude and speed.
+  template <typename T>
+  struct Flight {
+    T rho, a, mach, q, cd0, k, cl_max, thrust;
+  };
+  template <typename T>
+  Flight<T> FlightAt(const T& altitude_ft, const T& speed_ft_s) const;
+  // (h, V, gamma, W)' for a given C_L: the one statement of the dynamics
+  // (H, the RHS, the level run and the model variants all use it).
+  template <typename T>
+  void RatesT(const T* y, const Flight<T>& p, const T& cl, const ClimbModelVariant& variant,
+              T* f) const;
+  template <typename T>
+  T ClT(const T* y, const Flight<T>& p) const;
   template <typename T>
   static T ClampCl(const T& cl, const T& cl_max);
   Aircraft aircraft_;  // copy without fairings
