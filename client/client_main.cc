@@ -10,7 +10,8 @@ namespace {
 void PrintUsage() {
   std::cerr << "usage: gtgen COMMAND [options]\n"
                "  local     --aircraft f4|PATH [--final-time S] [--grid N] [--threads N]\n"
-               "            [--delta-h FT] [--delta-gamma RAD] [--out table.json] [--json]\n"
+               "            [--delta-h FT] [--delta-gamma RAD] [--rtol R] [--variable-mass]\n"
+               "            [--out table.json] [--json]\n"
                "  envelope  --aircraft f4|PATH --json\n"
                "  simulate  --table table.json --altitude-offset FT [--gamma-offset RAD]\n"
                "            [--energy FT] --json\n"

@@ -115,6 +115,7 @@ absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
   auto rtol = flags.GetDouble("rtol", 1e-11);
   if (!rtol.ok()) return rtol.status();
   o.integration_rtol = *rtol;
+  o.variable_mass = flags.Has("variable-mass");
   if (absl::Status st = core::ValidateOptions(o); !st.ok()) return st;
   return o;
 }
@@ -128,8 +129,9 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
                  {"speed_ft_s", table.dash().speed_ft_s},
                  {"mach", table.dash().mach}};
   for (const char* k : {"liftoff_energy_ft", "final_time_s", "final_load_factor", "range_ft",
-                        "hamiltonian_drift", "table_end", "solves", "options"}) {
-    out[k] = doc[k];
+                        "hamiltonian_drift", "table_end", "solves", "options", "variable_mass",
+                        "initial_weight_lbf", "final_weight_lbf", "gain_point_weight_lbf"}) {
+    if (doc.contains(k)) out[k] = doc[k];
   }
   out["gains"] = doc["gains"];
   return out;
@@ -139,7 +141,7 @@ int RunLocal(const std::vector<std::string>& args) {
   auto flags = Flags::Parse(args,
                             {"aircraft", "final-time", "grid", "threads", "out", "delta-h",
                              "delta-gamma", "rtol"},
-                            {"json"});
+                            {"json", "variable-mass"});
   if (!flags.ok()) return Fail(flags.status());
   auto options = OptionsFromFlags(*flags);
   if (!options.ok()) return Fail(options.status());
@@ -172,6 +174,10 @@ int RunLocal(const std::vector<std::string>& args) {
     std::printf("lift-off energy %.2f ft, final time %.2f s, final load factor %.5f\n",
                 doc["liftoff_energy_ft"].get<double>(), doc["final_time_s"].get<double>(),
                 doc["final_load_factor"].get<double>());
+    if (doc.value("variable_mass", false)) {
+      std::printf("variable mass: weight %.1f lbf at lift-off, %.1f lbf at the final time\n",
+                  doc["initial_weight_lbf"].get<double>(), doc["final_weight_lbf"].get<double>());
+    }
     std::printf("%-12s %-10s %-12s %-14s %-14s %-6s %-6s\n", "E_to_go_ft", "h_ft", "cl",
                 "dcl_dh", "dcl_dgamma", "dig_h", "dig_g");
     for (const auto& p : table->points()) {

@@ -144,6 +144,7 @@ nlohmann::json StatusJson(const v1::JobStatus& s) {
                     {"delta_h_ft", o.delta_h_ft()},
                     {"delta_gamma_rad", o.delta_gamma_rad()},
                     {"integration_rtol", o.integration_rtol()},
+                    {"variable_mass", o.variable_mass()},
                     {"heading_to_go_deg", std::vector<double>(o.heading_to_go_deg().begin(),
                                                               o.heading_to_go_deg().end())}};
   }
@@ -178,9 +179,10 @@ void PrintStatus(const v1::JobStatus& s) {
   if (!s.reason().empty()) std::printf("  reason:   %s\n", s.reason().c_str());
   std::printf("  aircraft: %s\n", s.aircraft_name().c_str());
   if (s.has_options()) {
-    std::printf("  options:  final time %g s%s, grid %d, delta_h %g ft, delta_gamma %g rad\n",
+    std::printf("  options:  final time %g s%s, grid %d, delta_h %g ft, delta_gamma %g rad%s\n",
                 s.options().final_time_s(), s.options().final_time_s() == 0 ? " (auto)" : "",
-                s.options().grid_points(), s.options().delta_h_ft(), s.options().delta_gamma_rad());
+                s.options().grid_points(), s.options().delta_h_ft(), s.options().delta_gamma_rad(),
+                s.options().variable_mass() ? ", variable mass" : "");
   }
   std::printf("  tasks:    %d/%d done, %d failed, %d running\n", s.tasks_done(), s.tasks_total(),
               s.tasks_failed(), s.tasks_running());
@@ -195,7 +197,8 @@ void PrintStatus(const v1::JobStatus& s) {
 
 int Submit(const std::vector<std::string>& args) {
   Context ctx("submit");
-  auto flags = ParseFlags(args, {"aircraft", "final-time", "grid", "delta-h", "delta-gamma", "rtol"}, {},
+  auto flags = ParseFlags(args, {"aircraft", "final-time", "grid", "delta-h", "delta-gamma", "rtol"},
+                          {"variable-mass"},
                           &ctx);
   if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
   if (!flags->positional().empty()) {
@@ -242,6 +245,7 @@ int Submit(const std::vector<std::string>& args) {
     if (!v.ok()) return Fail(ctx.command, v.status(), 2);
     o->set_integration_rtol(*v);
   }
+  if (flags->Has("variable-mass")) o->set_variable_mass(true);
   v1::SubmitJobResponse response;
   const grpc::Status s = CallWithRetry(
       [&](grpc::ClientContext* c) { return ctx.stub->SubmitJob(c, request, &response); });
@@ -548,7 +552,8 @@ int RunServiceCommand(const std::string& command, const std::vector<std::string>
 
 std::string ServiceUsage() {
   return "  submit    [--aircraft f4|PATH] [--final-time S] [--grid N] [--delta-h FT]\n"
-         "            [--delta-gamma RAD] [--rtol R] [--json]  prints the job id\n"
+         "            [--delta-gamma RAD] [--rtol R] [--variable-mass] [--json]\n"
+         "                                                   prints the job id\n"
          "  watch     JOB [--json]                            progress until the job ends\n"
          "  status    JOB [--json]\n"
          "  jobs      [--limit N] [--json]\n"

@@ -3,7 +3,8 @@
 //
 //   Ad1 = first derivatives with respect to the 6-vector y = (E, h, gamma,
 //         lambda_E, lambda_h, lambda_gamma);
-//   Ad2 = Ad1 nested once more: value, gradient and Hessian.
+//   Ad2 = Ad1 nested once more: value, gradient and Hessian;
+//   Ad1x8, Ad2x8 = the same for the 8-vector of the variable-mass system.
 //
 // Eigen's AutoDiffScalar lacks atan(); it is added here for any nesting depth.
 // Value(x) strips all derivative layers (for interval search in splines).
@@ -34,6 +35,12 @@ using Mat6 = Eigen::Matrix<double, 6, 6>;
 using Ad1 = Eigen::AutoDiffScalar<Vec6>;
 using Ad1Vec6 = Eigen::Matrix<Ad1, 6, 1>;
 using Ad2 = Eigen::AutoDiffScalar<Ad1Vec6>;
+// The same for the 8-vector of the variable-mass system (dynamics.h).
+using Vec8 = Eigen::Matrix<double, 8, 1>;
+using Mat8 = Eigen::Matrix<double, 8, 8>;
+using Ad1x8 = Eigen::AutoDiffScalar<Vec8>;
+using Ad1x8Vec8 = Eigen::Matrix<Ad1x8, 8, 1>;
+using Ad2x8 = Eigen::AutoDiffScalar<Ad1x8Vec8>;
 
 inline double Value(double x) { return x; }
 template <typename Der>

@@ -18,6 +18,7 @@
 #ifndef GTGEN_CORE_DYNAMICS_H_
 #define GTGEN_CORE_DYNAMICS_H_
 
+#include <array>
 #include <cmath>
 
 #include "core/aircraft.h"
@@ -45,6 +46,15 @@ struct FlightPoint {
 
 class StateEulerSystem {
  public:
+  // Shape for the shooting solver (shooting.h): y = (x, lambda) with kStates
+  // states, x known at t_0; the terminal conditions fix y[kTerminalIndex[i]].
+  static constexpr int kDim = 6;
+  static constexpr int kStates = 3;
+  static constexpr int kLambdaEIndex = kLambdaE;
+  static constexpr std::array<int, kStates> kTerminalIndex = {kEnergy, kAltitude, kPathAngle};
+  using Vec = Vec6;
+  using Mat = Mat6;
+
   explicit StateEulerSystem(const Aircraft& aircraft)
       : aircraft_(&aircraft), atmosphere_(&Atmosphere::Standard1976()) {}
 
@@ -117,6 +127,103 @@ class StateEulerSystem {
  private:
   const Aircraft* aircraft_;
   const Atmosphere* atmosphere_;
+};
+
+// The state-Euler system with the weight as a state (report §2.11.1):
+//   y = (E, h, gamma, W, lambda_E, lambda_h, lambda_gamma, lambda_W)
+//   [ft, ft, rad, lbf, 1, 1, ft/rad, ft/lbf],
+//   dW/dt = -phi T / Isp  (Isp [s] from the aircraft file, phi the fuel-flow
+//   factor: 1 for the aircraft, 0 gives constant weight),
+//   H = lambda_E V (T - D)/W + lambda_h V sin(gamma)
+//       + lambda_gamma (g/V)(L/W - cos(gamma)) - V cos(gamma) - lambda_W phi T/Isp,
+// with W the state instead of the aircraft's weight. The minimizing C_L is the
+// constant-weight formula (W cancels in dH/dC_L = 0). Boundary conditions:
+// W(t_0) known, lambda_W(t_0) free; W(t_f) free, so lambda_W(t_f) = 0.
+// With phi = 0 the (E, h, gamma, lambda) part is the constant-weight system at
+// W and lambda_W only rides along (dlambda_W/dt = -dH/dW).
+enum MassStateIndex : int {
+  kMassEnergy = 0,
+  kMassAltitude = 1,
+  kMassPathAngle = 2,
+  kMassWeight = 3,        // W [lbf]
+  kMassLambdaE = 4,
+  kMassLambdaH = 5,
+  kMassLambdaGamma = 6,
+  kMassLambdaW = 7,       // lambda_W [range ft / lbf]
+};
+
+class VariableMassSystem {
+ public:
+  static constexpr int kDim = 8;
+  static constexpr int kStates = 4;
+  static constexpr int kLambdaEIndex = kMassLambdaE;
+  static constexpr std::array<int, kStates> kTerminalIndex = {kMassEnergy, kMassAltitude,
+                                                             kMassPathAngle, kMassLambdaW};
+  using Vec = Vec8;
+  using Mat = Mat8;
+
+  // Requires aircraft.specific_impulse_s() > 0 (checked by the callers that
+  // take user input; see pipeline.h ValidateOptions).
+  explicit VariableMassSystem(const Aircraft& aircraft, double fuel_flow_factor = 1.0)
+      : base_(aircraft), fuel_flow_factor_(fuel_flow_factor) {}
+
+  const Aircraft& aircraft() const { return base_.aircraft(); }
+  const StateEulerSystem& constant_weight() const { return base_; }
+  double fuel_flow_factor() const { return fuel_flow_factor_; }
+
+  // dW/dt [lbf/s] (negative) at y.
+  double WeightRate(const Vec8& y) const;
+
+  template <typename T>
+  T OptimalCl(const T* y, const FlightPoint<T>& p) const {
+    T cl = y[kMassLambdaGamma] * kGravityFtPerS2 /
+           (2.0 * p.k * y[kMassLambdaE] * p.speed_ft_s * p.speed_ft_s);
+    if (Value(cl) > Value(p.cl_max)) cl = p.cl_max;
+    if (Value(cl) < -Value(p.cl_max)) cl = -p.cl_max;
+    return cl;
+  }
+
+  template <typename T>
+  T HamiltonianAt(const T* y, const FlightPoint<T>& p, const T& cl) const {
+    using std::cos;
+    using std::sin;
+    const double s = aircraft().wing_area_ft2();
+    const T& w = y[kMassWeight];
+    const T drag = p.qbar_psf * s * (p.cd0 + p.k * cl * cl);
+    const T lift = p.qbar_psf * s * cl;
+    const T& v = p.speed_ft_s;
+    T h = y[kMassLambdaE] * v * (p.thrust_lbf - drag) / w + y[kMassLambdaH] * v * sin(y[kMassPathAngle]) +
+          y[kMassLambdaGamma] * (kGravityFtPerS2 / v) * (lift / w - cos(y[kMassPathAngle])) -
+          v * cos(y[kMassPathAngle]);
+    if (fuel_flow_factor_ != 0.0) {
+      h = h - y[kMassLambdaW] * (fuel_flow_factor_ / aircraft().specific_impulse_s()) * p.thrust_lbf;
+    }
+    return h;
+  }
+
+  template <typename T>
+  T Hamiltonian(const T* y) const {
+    const FlightPoint<T> p = base_.Flight(y[kMassEnergy], y[kMassAltitude]);
+    return HamiltonianAt(y, p, OptimalCl(y, p));
+  }
+
+  double Hamiltonian(const Vec8& y) const { return Hamiltonian<double>(y.data()); }
+  double Cl(const Vec8& y) const;
+  double LoadFactor(const Vec8& y) const;  // L / W with W = y[kMassWeight]
+  Vec8 ClGradient(const Vec8& y) const;
+  Vec8 Rhs(const Vec8& y) const;
+  void RhsAndJacobian(const Vec8& y, Vec8* rhs, Mat8* jacobian) const;
+
+  // E - h > 1 ft, W > 0, all components finite.
+  static bool Valid(const Vec8& y);
+
+  // (x, lambda) of the constant-weight system <-> this layout.
+  static Vec6 ConstantWeightPart(const Vec8& y);
+  static Vec8 WithWeight(const Vec6& y, double weight_lbf, double lambda_w);
+
+ private:
+  StateEulerSystem base_;
+  double fuel_flow_factor_;
 };
 
 }  // namespace gtgen::core

@@ -1,7 +1,7 @@
 // RAII wrapper of SUNDIALS CVODES (6.4) for the project's initial-value
 // problems: Adams-Moulton (orders 1-12), Newton corrector with a dense linear
 // solver and a user Jacobian, and optional forward sensitivities with respect
-// to the initial vector (simultaneous corrector, analytic sensitivity RHS
+// to the initial vector (staggered corrector, analytic sensitivity RHS
 // s' = J(y) s, error control on the sensitivities).
 // Tolerances: relative `rtol` and absolute `atol[i]` per component (caller's
 // units). Integration may run forward or backward in time.

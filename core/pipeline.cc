@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "absl/strings/str_format.h"
+#include "core/mass_nominal.h"
 #include "core/nominal.h"
 
 namespace gtgen::core {
@@ -35,12 +36,68 @@ double Median(std::vector<int> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-nlohmann::json Vec6ToJson(const Vec6& y) { return {y[0], y[1], y[2], y[3], y[4], y[5]}; }
+template <int N>
+nlohmann::json VecToJson(const Eigen::Matrix<double, N, 1>& y) {
+  return std::vector<double>(y.data(), y.data() + N);
+}
+nlohmann::json Vec6ToJson(const Vec6& y) { return VecToJson<6>(y); }
 
-Vec6 Vec6FromJson(const nlohmann::json& j) {
-  Vec6 y;
-  for (int i = 0; i < 6; ++i) y[i] = j.at(i).get<double>();
+template <int N>
+Eigen::Matrix<double, N, 1> VecFromJson(const nlohmann::json& j) {
+  if (!j.is_array() || j.size() != static_cast<size_t>(N)) {
+    throw std::runtime_error(absl::StrFormat("a state vector has %d components, not %d",
+                                             j.is_array() ? static_cast<int>(j.size()) : 0, N));
+  }
+  Eigen::Matrix<double, N, 1> y;
+  for (int i = 0; i < N; ++i) y[i] = j.at(i).get<double>();
   return y;
+}
+Vec6 Vec6FromJson(const nlohmann::json& j) { return VecFromJson<6>(j); }
+
+template <int N>
+nlohmann::json MatricesToJson(const std::vector<Eigen::Matrix<double, N, N>>& ms) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& m : ms) out.push_back(std::vector<double>(m.data(), m.data() + N * N));
+  return out;  // column-major
+}
+
+template <int N>
+std::vector<Eigen::Matrix<double, N, N>> MatricesFromJson(const nlohmann::json& j, int arcs,
+                                                          const char* field) {
+  std::vector<Eigen::Matrix<double, N, N>> out;
+  for (const auto& m : j) {
+    const std::vector<double> v = m.get<std::vector<double>>();
+    if (v.size() != static_cast<size_t>(N * N)) {
+      throw std::runtime_error(absl::StrFormat("%s: a matrix is not %dx%d", field, N, N));
+    }
+    out.push_back(Eigen::Map<const Eigen::Matrix<double, N, N>>(v.data()));
+  }
+  if (out.size() != static_cast<size_t>(arcs)) {
+    throw std::runtime_error(absl::StrFormat("%s: not one matrix per arc of the solution", field));
+  }
+  return out;
+}
+
+template <int N>
+nlohmann::json SolutionToJson(const ShootingSolutionT<N>& s) {
+  nlohmann::json nodes = nlohmann::json::array();
+  for (const auto& y : s.nodes) nodes.push_back(VecToJson<N>(y));
+  return {{"node_times_s", s.node_times_s}, {"nodes", nodes}};
+}
+
+template <int N>
+absl::StatusOr<ShootingSolutionT<N>> SolutionFromJson(const nlohmann::json& j) {
+  try {
+    ShootingSolutionT<N> s;
+    s.node_times_s = j.at("node_times_s").get<std::vector<double>>();
+    for (const auto& y : j.at("nodes")) s.nodes.push_back(VecFromJson<N>(y));
+    if (s.node_times_s.size() < 2 || s.nodes.size() + 1 != s.node_times_s.size()) {
+      return absl::InvalidArgumentError("solution: node count does not match node times");
+    }
+    return s;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("solution: %s", e.what()));
+  }
 }
 
 Termination TerminationFromName(const std::string& name) {
@@ -69,54 +126,69 @@ SolveReport SolveReportFromJson(const nlohmann::json& j) {
 
 }  // namespace
 
-// Range [ft] along a shooting solution: x_r' = V cos(gamma) integrated with the
-// state-Euler system, arc by arc.
-absl::StatusOr<double> RangeAlong(const StateEulerSystem& sys, const ShootingSolution& s,
-                                  const Eigen::Vector3d& x0, double rtol, const Vec6& scale) {
+namespace {
+
+// Range [ft] along a shooting solution of either system: x_r' = V cos(gamma)
+// integrated beside it, arc by arc.
+template <class System>
+absl::StatusOr<double> RangeAlongT(const System& sys, const ShootingSolutionT<System::kDim>& s,
+                                   const Eigen::Matrix<double, System::kStates, 1>& x0,
+                                   double rtol,
+                                   const Eigen::Matrix<double, System::kDim, 1>& scale) {
+  constexpr int N = System::kDim;
+  constexpr int n = System::kStates;
+  using Vec = Eigen::Matrix<double, N, 1>;
+  using Mat = Eigen::Matrix<double, N, N>;
   auto rhs = [&sys](double, const double* y, double* ydot) -> int {
-    Eigen::Map<const Vec6> yv(y);
-    if (!StateEulerSystem::Valid(yv)) return 1;
-    Eigen::Map<Vec6> out(ydot);
+    Eigen::Map<const Vec> yv(y);
+    if (!System::Valid(yv)) return 1;
+    Eigen::Map<Vec> out(ydot);
     out = sys.Rhs(yv);
     const double v = std::sqrt(2.0 * kGravityFtPerS2 * (y[kEnergy] - y[kAltitude]));
-    ydot[6] = v * std::cos(y[kPathAngle]);
+    ydot[N] = v * std::cos(y[kPathAngle]);
     return 0;
   };
   auto jac = [&sys](double, const double* y, double* j) -> int {
-    Eigen::Map<const Vec6> yv(y);
-    if (!StateEulerSystem::Valid(yv)) return 1;
-    Vec6 f;
-    Mat6 m;
+    Eigen::Map<const Vec> yv(y);
+    if (!System::Valid(yv)) return 1;
+    Vec f;
+    Mat m;
     sys.RhsAndJacobian(yv, &f, &m);
-    Eigen::Map<Eigen::Matrix<double, 7, 7>> out(j);
+    Eigen::Map<Eigen::Matrix<double, N + 1, N + 1>> out(j);
     out.setZero();
-    out.topLeftCorner<6, 6>() = m;
+    out.template topLeftCorner<N, N>() = m;
     const double v = std::sqrt(2.0 * kGravityFtPerS2 * (y[kEnergy] - y[kAltitude]));
-    out(6, kEnergy) = kGravityFtPerS2 / v * std::cos(y[kPathAngle]);
-    out(6, kAltitude) = -kGravityFtPerS2 / v * std::cos(y[kPathAngle]);
-    out(6, kPathAngle) = -v * std::sin(y[kPathAngle]);
+    out(N, kEnergy) = kGravityFtPerS2 / v * std::cos(y[kPathAngle]);
+    out(N, kAltitude) = -kGravityFtPerS2 / v * std::cos(y[kPathAngle]);
+    out(N, kPathAngle) = -v * std::sin(y[kPathAngle]);
     return 0;
   };
   IntegratorOptions io;
   io.rtol = rtol;
-  io.atol.resize(7);
-  for (int i = 0; i < 6; ++i) io.atol[i] = rtol * scale[i];
-  io.atol[6] = rtol * 1e5;
-  auto integ = OdeIntegrator::Create(7, rhs, jac, io);
+  io.atol.resize(N + 1);
+  for (int i = 0; i < N; ++i) io.atol[i] = rtol * scale[i];
+  io.atol[N] = rtol * 1e5;
+  auto integ = OdeIntegrator::Create(N + 1, rhs, jac, io);
   if (!integ.ok()) return integ.status();
   double range = 0.0;
   for (int j = 0; j < s.arcs(); ++j) {
-    Eigen::VectorXd y0(7), y1;
-    y0.head<6>() = s.nodes[j];
-    if (j == 0) y0.head<3>() = x0;
-    y0[6] = 0.0;
+    Eigen::VectorXd y0(N + 1), y1;
+    y0.template head<N>() = s.nodes[j];
+    if (j == 0) y0.template head<n>() = x0;
+    y0[N] = 0.0;
     absl::Status st = (*integ)->Integrate(s.node_times_s[j], y0, s.node_times_s[j + 1], &y1);
     if (!st.ok()) return st;
-    range += y1[6];
+    range += y1[N];
   }
   return range;
 }
 
+}  // namespace
+
+absl::StatusOr<double> RangeAlong(const StateEulerSystem& sys, const ShootingSolution& s,
+                                  const Eigen::Vector3d& x0, double rtol, const Vec6& scale) {
+  return RangeAlongT(sys, s, x0, rtol, scale);
+}
 
 const char* PerturbationName(Perturbation p) {
   switch (p) {
@@ -159,49 +231,29 @@ absl::Status ValidateOptions(const ProblemOptions& o) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
-                                           const ProgressFn& progress) {
-  if (absl::Status st = ValidateOptions(options); !st.ok()) return st;
-  const auto start = std::chrono::steady_clock::now();
-  auto dash = FindDashPoint(aircraft);
-  if (!dash.ok()) return dash.status();
-  StateEulerSystem sys(aircraft);
-  NominalOptions no;
-  no.rtol = options.integration_rtol;
-  no.fixed_final_time_s = options.final_time_s;
-  auto path = ComputeNominalForAircraft(aircraft, no, progress);
-  if (!path.ok()) return path.status();
-  NominalResult out;
-  out.dash = *dash;
-  out.liftoff_energy_ft = path->liftoff_energy_ft;
-  out.final_time_s = path->final_time_s;
-  out.final_load_factor = path->final_load_factor;
-  out.hamiltonian_drift = path->report.hamiltonian_drift;
-  out.solution = path->solution;
-  out.statistics = path->statistics;
-  ShootingOptions so;
-  so.rtol = options.integration_rtol;
-  so.scale = ShootingScale(*dash);
-  auto solver_or = ShootingSolver::Create(sys, so);
-  if (!solver_or.ok()) return solver_or.status();
-  ShootingSolver& solver = **solver_or;
-  auto range = RangeAlong(sys, path->solution, path->problem.x0, options.integration_rtol, so.scale);
-  if (!range.ok()) return range.status();
-  out.range_ft = *range;
-  if (absl::Status st = solver.ArcTransitions(path->problem, path->solution, &out.arc_transitions);
-      !st.ok()) {
-    return st;
-  }
+namespace {
+
+// The grid along a converged nominal of either system (grid points, states,
+// table end, Hamiltonian drift along every integration step) into `out`.
+template <class System>
+absl::Status BuildGrid(const System& sys, ShootingSolverT<System>& solver,
+                       const ShootingSolutionT<System::kDim>& solution,
+                       const ShootingProblemT<System::kStates>& problem,
+                       double liftoff_energy_ft, const ProblemOptions& options,
+                       NominalResult* out,
+                       std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
+  using Vec = typename ShootingSolverT<System>::Vec;
+  const DashPoint& dash = out->dash;
   // Energy along the nominal: the table ends where energy stops rising, or at
   // the start of the last arc, whichever comes first (report §2.8.2).
-  std::vector<std::pair<double, Vec6>> samples;
-  if (absl::Status st = solver.Trajectory(path->solution, &samples); !st.ok()) return st;
+  std::vector<std::pair<double, Vec>> samples;
+  if (absl::Status st = solver.Trajectory(solution, &samples); !st.ok()) return st;
   double hmax = 0.0;
   for (const auto& [t, y] : samples) {
     hmax = std::max(hmax, std::abs(sys.Hamiltonian(y) - sys.Hamiltonian(samples[0].second)));
   }
-  out.hamiltonian_drift =
-      std::max(out.hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
+  out->hamiltonian_drift =
+      std::max(out->hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
   // Energy-to-go is a valid index while energy rises and stays below E_d.
   // The table ends kTableEndMarginS before that limit (report §2.8.2 ended
   // at the start of its last panel, 12 s before t_f), at most at
@@ -209,49 +261,49 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
   size_t mono_end = samples.size() - 1;
   for (size_t k = 1; k < samples.size(); ++k) {
     if (!(samples[k].second[kEnergy] > samples[k - 1].second[kEnergy]) ||
-        samples[k].second[kEnergy] >= dash->energy_ft) {
+        samples[k].second[kEnergy] >= dash.energy_ft) {
       mono_end = k - 1;
       break;
     }
   }
   const double t_limit = samples[mono_end].first;
   if (mono_end + 1 < samples.size()) {
-    out.table_end_reason = samples[mono_end + 1].second[kEnergy] >= dash->energy_ft
+    out->table_end_reason = samples[mono_end + 1].second[kEnergy] >= dash.energy_ft
                                ? absl::StrFormat("energy reaches E_d at t = %.3f s (overshoot)",
                                                  t_limit)
                                : absl::StrFormat("energy stops rising at t = %.3f s", t_limit);
   } else {
-    out.table_end_reason = "energy rises monotonically to the final time";
+    out->table_end_reason = "energy rises monotonically to the final time";
   }
   double t_end = std::max(0.0, t_limit - kTableEndMarginS);
-  auto y_end = solver.StateAt(path->solution, t_end);
+  auto y_end = solver.StateAt(solution, t_end);
   if (!y_end.ok()) return y_end.status();
-  const double e_d = dash->energy_ft;
-  const double delta_max = e_d - path->liftoff_energy_ft;
+  const double e_d = dash.energy_ft;
+  const double delta_max = e_d - liftoff_energy_ft;
   double delta_min = e_d - (*y_end)[kEnergy];
   if (delta_min < kMinEnergyToGoFt) {
     delta_min = kMinEnergyToGoFt;
-    out.table_end_reason += absl::StrFormat("; table ends at energy-to-go %.3g ft", delta_min);
+    out->table_end_reason += absl::StrFormat("; table ends at energy-to-go %.3g ft", delta_min);
   } else {
-    out.table_end_reason += absl::StrFormat("; table ends %.1f s earlier, t = %.3f s",
+    out->table_end_reason += absl::StrFormat("; table ends %.1f s earlier, t = %.3f s",
                                             kTableEndMarginS, t_end);
   }
   if (!(delta_min > 0.0) || !(delta_min < delta_max)) {
     return absl::InternalError(absl::StrFormat(
         "nominal: no valid energy-to-go range (end %.6g ft, start %.6g ft): %s", delta_min,
-        delta_max, out.table_end_reason));
+        delta_max, out->table_end_reason));
   }
-  out.table_end_energy_to_go_ft = delta_min;
+  out->table_end_energy_to_go_ft = delta_min;
   // Grid uniform in ln(energy-to-go); times by Newton on E(t) = E_k.
   const int n = options.grid_points;
   double t_prev = 0.0;
   size_t k_sample = 0;
   for (int k = 0; k < n; ++k) {
     const double s = std::log(delta_max) + (std::log(delta_min) - std::log(delta_max)) * k / (n - 1);
-    const double e_k = (k == 0) ? path->liftoff_energy_ft : e_d - std::exp(s);
+    const double e_k = (k == 0) ? liftoff_energy_ft : e_d - std::exp(s);
     double t = (k == 0) ? 0.0 : t_prev;
-    Vec6 y = path->solution.nodes[0];
-    y.head<3>() = path->problem.x0;
+    Vec y = solution.nodes[0];
+    y.template head<System::kStates>() = problem.x0;
     if (k > 0) {
       while (k_sample + 1 <= mono_end && samples[k_sample + 1].second[kEnergy] < e_k) ++k_sample;
       // Linear guess inside the bracketing step, then Newton with E' = V (T - D)/W.
@@ -263,14 +315,14 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
              (b.second[kEnergy] - a.second[kEnergy]);
       }
       for (int it = 0; it < 20; ++it) {
-        auto yt = solver.StateAt(path->solution, t);
+        auto yt = solver.StateAt(solution, t);
         if (!yt.ok()) return yt.status();
         y = *yt;
         const double edot = sys.Rhs(y)[kEnergy];
         const double dt = (e_k - y[kEnergy]) / edot;
         t += dt;
         if (std::abs(dt) < 1e-12 * std::max(1.0, t)) {
-          auto yf = solver.StateAt(path->solution, t);
+          auto yf = solver.StateAt(solution, t);
           if (!yf.ok()) return yf.status();
           y = *yf;
           break;
@@ -286,8 +338,102 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
     g.h_ft = y[kAltitude];
     g.gamma_rad = y[kPathAngle];
     g.cl = sys.Cl(y);
-    out.grid.push_back(g);
-    out.grid_states.push_back(y);
+    out->grid.push_back(g);
+    grid_states->push_back(y);
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options) {
+  if (absl::Status st = ValidateOptions(options); !st.ok()) return st;
+  if (options.variable_mass && !(aircraft.specific_impulse_s() > 0.0)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "variable_mass: aircraft '%s' has no specific_impulse_s (needed for dW/dt = -T/Isp)",
+        aircraft.name()));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
+                                           const ProgressFn& progress) {
+  if (absl::Status st = ValidateOptionsFor(aircraft, options); !st.ok()) return st;
+  const auto start = std::chrono::steady_clock::now();
+  auto dash = FindDashPoint(aircraft);
+  if (!dash.ok()) return dash.status();
+  NominalOptions no;
+  no.rtol = options.integration_rtol;
+  no.fixed_final_time_s = options.final_time_s;
+  auto path = ComputeNominalForAircraft(aircraft, no, progress);
+  if (!path.ok()) return path.status();
+  NominalResult out;
+  out.dash = *dash;
+  out.initial_weight_lbf = aircraft.weight_lbf();
+  out.final_weight_lbf = aircraft.weight_lbf();
+  out.statistics = path->statistics;
+  if (options.variable_mass) {
+    auto mass = ComputeVariableMassNominal(aircraft, *path, options.integration_rtol);
+    if (!mass.ok()) return mass.status();
+    out.variable_mass = true;
+    out.liftoff_energy_ft = mass->liftoff_energy_ft;
+    out.final_time_s = mass->final_time_s;
+    out.final_load_factor = mass->final_load_factor;
+    out.final_weight_lbf = mass->final_weight_lbf;
+    out.hamiltonian_drift = mass->report.hamiltonian_drift;
+    out.mass_solution = mass->solution;
+    out.statistics.solves += mass->statistics.solves;
+    out.statistics.newton_iterations.insert(out.statistics.newton_iterations.end(),
+                                            mass->statistics.newton_iterations.begin(),
+                                            mass->statistics.newton_iterations.end());
+    VariableMassSystem sys(aircraft);
+    ShootingOptions8 so;
+    so.rtol = options.integration_rtol;
+    so.scale = MassShootingScale(*dash, aircraft.weight_lbf());
+    auto solver_or = MassShootingSolver::Create(sys, so);
+    if (!solver_or.ok()) return solver_or.status();
+    MassShootingSolver& solver = **solver_or;
+    auto range = RangeAlongT(sys, mass->solution, mass->problem.x0, options.integration_rtol,
+                             so.scale);
+    if (!range.ok()) return range.status();
+    out.range_ft = *range;
+    if (absl::Status st =
+            solver.ArcTransitions(mass->problem, mass->solution, &out.mass_arc_transitions);
+        !st.ok()) {
+      return st;
+    }
+    if (absl::Status st = BuildGrid(sys, solver, mass->solution, mass->problem,
+                                    mass->liftoff_energy_ft, options, &out, &out.mass_grid_states);
+        !st.ok()) {
+      return st;
+    }
+  } else {
+    StateEulerSystem sys(aircraft);
+    out.liftoff_energy_ft = path->liftoff_energy_ft;
+    out.final_time_s = path->final_time_s;
+    out.final_load_factor = path->final_load_factor;
+    out.hamiltonian_drift = path->report.hamiltonian_drift;
+    out.solution = path->solution;
+    ShootingOptions so;
+    so.rtol = options.integration_rtol;
+    so.scale = ShootingScale(*dash);
+    auto solver_or = ShootingSolver::Create(sys, so);
+    if (!solver_or.ok()) return solver_or.status();
+    ShootingSolver& solver = **solver_or;
+    auto range =
+        RangeAlong(sys, path->solution, path->problem.x0, options.integration_rtol, so.scale);
+    if (!range.ok()) return range.status();
+    out.range_ft = *range;
+    if (absl::Status st =
+            solver.ArcTransitions(path->problem, path->solution, &out.arc_transitions);
+        !st.ok()) {
+      return st;
+    }
+    if (absl::Status st = BuildGrid(sys, solver, path->solution, path->problem,
+                                    path->liftoff_energy_ft, options, &out, &out.grid_states);
+        !st.ok()) {
+      return st;
+    }
   }
   out.statistics.wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -331,21 +477,25 @@ void Accumulate(const SolveReport& r, SolveReport* total) {
   total->integration_steps = steps;
 }
 
+template <int N>
 struct ContinuationResult {
   NeighborAttempt attempt;
-  ShootingSolution reached;  // converged at attempt.fraction_reached (or the start)
-  ShootingSolution last;     // last iterate of the last solve
+  ShootingSolutionT<N> reached;  // converged at attempt.fraction_reached (or the start)
+  ShootingSolutionT<N> last;     // last iterate of the last solve
 };
 
 // Continuation in the perturbation: solves centre.x0 + s * delta for s rising
 // from `start_fraction` (where `start` solves it) to 1, each solve
 // warm-started from the last converged one; a failed step is halved, a step
 // solved in <= kFastSolveIterations iterations grows by kStepGrowth.
-ContinuationResult ContinuePerturbation(ShootingSolver& solver, const ShootingProblem& centre,
-                                        const Eigen::Vector3d& delta, const ShootingSolution& start,
-                                        double start_fraction, double first_step,
-                                        const std::string& strategy) {
-  ContinuationResult out;
+template <class System, int N = System::kDim, int n = System::kStates>
+ContinuationResult<N> ContinuePerturbation(ShootingSolverT<System>& solver,
+                                           const ShootingProblemT<n>& centre,
+                                           const Eigen::Matrix<double, n, 1>& delta,
+                                           const ShootingSolutionT<N>& start,
+                                           double start_fraction, double first_step,
+                                           const std::string& strategy) {
+  ContinuationResult<N> out;
   out.attempt.strategy = strategy;
   out.attempt.fraction_reached = start_fraction;
   out.reached = start;
@@ -357,9 +507,9 @@ ContinuationResult ContinuePerturbation(ShootingSolver& solver, const ShootingPr
   SolveReport last_solve;
   while (s < 1.0 && out.attempt.solves < kMaxContinuationSolves && step >= kMinContinuationStep) {
     const double target = std::min(1.0, s + step);
-    ShootingProblem problem = centre;
+    ShootingProblemT<n> problem = centre;
     problem.x0 = centre.x0 + target * delta;
-    ShootingSolution trial = out.reached;
+    ShootingSolutionT<N> trial = out.reached;
     const SolveReport r = solver.Solve(problem, &trial);
     ++out.attempt.solves;
     Accumulate(r, &total);
@@ -419,9 +569,52 @@ double NeighborWallSeconds(const NeighborResult& result) {
   return wall;
 }
 
-NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
-                             const NominalResult& nominal, const NeighborTask& task,
-                             const NeighborSolveOptions& solve_options) {
+namespace {
+
+// The nominal's vectors of one system.
+template <class System>
+struct NominalOf;
+template <>
+struct NominalOf<StateEulerSystem> {
+  static const ShootingSolution& Solution(const NominalResult& r) { return r.solution; }
+  static const std::vector<Vec6>& GridStates(const NominalResult& r) { return r.grid_states; }
+  static const std::vector<Mat6>& Transitions(const NominalResult& r) { return r.arc_transitions; }
+  static Vec6 Scale(const NominalResult& r) { return ShootingScale(r.dash); }
+  static Eigen::Vector3d Final(const NominalResult& r) {
+    return Eigen::Vector3d(r.dash.energy_ft, r.dash.altitude_ft, 0.0);
+  }
+  static ShootingSolution* Out(NeighborResult* r) { return &r->solution; }
+};
+template <>
+struct NominalOf<VariableMassSystem> {
+  static const ShootingSolution8& Solution(const NominalResult& r) { return r.mass_solution; }
+  static const std::vector<Vec8>& GridStates(const NominalResult& r) { return r.mass_grid_states; }
+  static const std::vector<Mat8>& Transitions(const NominalResult& r) {
+    return r.mass_arc_transitions;
+  }
+  static Vec8 Scale(const NominalResult& r) {
+    return MassShootingScale(r.dash, r.initial_weight_lbf);
+  }
+  static Eigen::Vector4d Final(const NominalResult& r) {
+    return Eigen::Vector4d(r.dash.energy_ft, r.dash.altitude_ft, 0.0, 0.0);  // lambda_W(t_f) = 0
+  }
+  static ShootingSolution8* Out(NeighborResult* r) { return &r->mass_solution; }
+};
+
+template <class System>
+NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
+                              const NominalResult& nominal, const NeighborTask& task,
+                              const NeighborSolveOptions& solve_options) {
+  using Solver = ShootingSolverT<System>;
+  using Solution = typename Solver::Solution;
+  using Problem = typename Solver::Problem;
+  using Vec = typename Solver::Vec;
+  using Mat = typename Solver::Mat;
+  using Nom = NominalOf<System>;
+  constexpr int n = System::kStates;
+  const Solution& nominal_solution = Nom::Solution(nominal);
+  const auto& grid_states = Nom::GridStates(nominal);
+  const auto& transitions = Nom::Transitions(nominal);
   NeighborResult out;
   out.task = task;
   auto fail = [&](std::string message) {
@@ -430,31 +623,30 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
     return out;
   };
   if (task.grid_index < 0 || task.grid_index >= static_cast<int>(nominal.grid.size()) ||
-      nominal.grid_states.size() != nominal.grid.size()) {
+      grid_states.size() != nominal.grid.size()) {
     return fail(absl::StrFormat("grid index %d outside the nominal's %d grid points",
                                 task.grid_index, nominal.grid.size()));
   }
-  StateEulerSystem sys(aircraft);
-  ShootingOptions so;
+  typename Solver::Options so;
   so.rtol = options.integration_rtol;
-  so.scale = ShootingScale(nominal.dash);
+  so.scale = Nom::Scale(nominal);
   if (solve_options.max_iterations > 0) so.max_iterations = solve_options.max_iterations;
-  auto solver_or = ShootingSolver::Create(sys, so);
+  auto solver_or = Solver::Create(sys, so);
   if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
-  ShootingSolver& solver = **solver_or;
+  Solver& solver = **solver_or;
   const GridPoint& g = nominal.grid[task.grid_index];
-  const Vec6& yk = nominal.grid_states[task.grid_index];
+  const Vec& yk = grid_states[task.grid_index];
   // Warm start: the nominal's tail from t_k.
-  ShootingSolution tail;
+  Solution tail;
   tail.node_times_s.push_back(0.0);
   tail.nodes.push_back(yk);
-  const auto& nt = nominal.solution.node_times_s;
+  const auto& nt = nominal_solution.node_times_s;
   const double min_arc = 0.25;
   std::vector<int> nominal_node;  // nominal node index of tail nodes 1..N
   for (size_t j = 1; j + 1 < nt.size(); ++j) {
     if (nt[j] - g.time_s < min_arc || nominal.final_time_s - nt[j] < min_arc) continue;
     tail.node_times_s.push_back(nt[j] - g.time_s);
-    tail.nodes.push_back(nominal.solution.nodes[j]);
+    tail.nodes.push_back(nominal_solution.nodes[j]);
     nominal_node.push_back(static_cast<int>(j));
   }
   tail.node_times_s.push_back(nominal.final_time_s - g.time_s);
@@ -463,21 +655,21 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
   // system is autonomous: their transition matrices at the tail are products
   // of the nominal's (the first arc starts off the nominal's nodes and is
   // integrated).
-  std::vector<Mat6> tail_phis;
-  if (nominal.arc_transitions.size() + 1 == nt.size()) {
-    tail_phis.assign(tail.arcs(), Mat6::Zero());
+  std::vector<Mat> tail_phis;
+  if (transitions.size() + 1 == nt.size()) {
+    tail_phis.assign(tail.arcs(), Mat::Zero());
     for (int i = 1; i < tail.arcs(); ++i) {
-      Mat6 phi = Mat6::Identity();
+      Mat phi = Mat::Identity();
       for (int j = nominal_node[i - 1]; j < nominal_node[i]; ++j) {
-        phi = nominal.arc_transitions[j] * phi;
+        phi = transitions[j] * phi;
       }
       tail_phis[i] = phi;
     }
   }
-  ShootingProblem centre;
-  centre.x0 = yk.head<3>();
-  centre.xf = Eigen::Vector3d(nominal.dash.energy_ft, nominal.dash.altitude_ft, 0.0);
-  Eigen::Vector3d delta = Eigen::Vector3d::Zero();
+  Problem centre;
+  centre.x0 = yk.template head<n>();
+  centre.xf = Nom::Final(nominal);
+  Eigen::Matrix<double, n, 1> delta = Eigen::Matrix<double, n, 1>::Zero();
   switch (task.perturbation) {
     case Perturbation::kCenter: break;
     case Perturbation::kPlusH: delta[1] = options.delta_h_ft; break;
@@ -485,22 +677,22 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
     case Perturbation::kPlusGamma: delta[2] = options.delta_gamma_rad; break;
     case Perturbation::kMinusGamma: delta[2] = -options.delta_gamma_rad; break;
   }
-  ShootingProblem problem = centre;
+  Problem problem = centre;
   problem.x0 += delta;
   const int max_attempts = std::clamp(solve_options.max_attempts, 1, kMaxNeighborAttempts);
 
   // Attempt 1: Newton from the nominal's tail.
-  ShootingSolution guess = tail;
+  Solution guess = tail;
   NeighborAttempt first;
   first.strategy = kStrategyNewton;
   first.report = solver.Solve(problem, &guess, tail_phis.empty() ? nullptr : &tail_phis);
   first.solves = 1;
   first.fraction_reached = first.report.converged() ? 1.0 : 0.0;
   out.attempts.push_back(first);
-  ShootingSolver* final_solver = &solver;
-  std::unique_ptr<ShootingSolver> dense_solver;
+  Solver* final_solver = &solver;
+  std::unique_ptr<Solver> dense_solver;
   // Attempts 2 and 3: continuation in the perturbation, then on a denser mesh.
-  ShootingSolution reached = tail;
+  Solution reached = tail;
   double fraction = 0.0;
   // A kCenter task has no perturbation to continue in: every fraction is the
   // problem of attempt 1, so it goes straight to the denser mesh (one step).
@@ -510,20 +702,20 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
   if (static_cast<int>(retries.size()) > max_attempts - 1) retries.resize(max_attempts - 1);
   for (const char* strategy : retries) {
     if (out.attempts.back().report.converged()) break;
-    ContinuationResult c;
+    ContinuationResult<System::kDim> c;
     if (std::string(strategy) == kStrategyContinuation) {
       c = ContinuePerturbation(solver, centre, delta, reached, fraction, kFirstContinuationStep,
                                kStrategyContinuation);
     } else {
-      ShootingOptions dense_options = so;
+      typename Solver::Options dense_options = so;
       dense_options.max_iterations = kDenseMeshIterationFactor * so.max_iterations;
-      auto dense_or = ShootingSolver::Create(sys, dense_options);
+      auto dense_or = Solver::Create(sys, dense_options);
       if (!dense_or.ok()) return fail(std::string(dense_or.status().message()));
       dense_solver = std::move(*dense_or);
-      ShootingSolution start = reached;
-      ShootingProblem at = centre;
+      Solution start = reached;
+      Problem at = centre;
       at.x0 = centre.x0 + fraction * delta;
-      start.nodes[0].head<3>() = at.x0;
+      start.nodes[0].template head<n>() = at.x0;
       if (absl::Status st = Remesh(*dense_solver, HalvedArcs(start.node_times_s), &start);
           !st.ok()) {
         NeighborAttempt failed;
@@ -551,19 +743,42 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
     out.attempts.push_back(std::move(c.attempt));
   }
   out.report = out.attempts.back().report;
-  out.solution = guess;
-  Vec6 y0 = guess.nodes[0];
-  y0.head<3>() = problem.x0;
+  *Nom::Out(&out) = guess;
+  Vec y0 = guess.nodes[0];
+  y0.template head<n>() = problem.x0;
   out.cl0 = sys.Cl(y0);
   if (out.report.converged() && task.perturbation == Perturbation::kCenter) {
     auto dl = final_solver->CostateSensitivity(problem, guess);
     if (!dl.ok()) return fail(std::string(dl.status().message()));
-    const Vec6 grad = sys.ClGradient(y0);
-    const Eigen::Vector3d dcl_dl = grad.tail<3>();
+    const Vec grad = sys.ClGradient(y0);
+    const Eigen::Matrix<double, n, 1> dcl_dl = grad.template tail<n>();
     out.exact_dcl_dh_per_ft = grad[kAltitude] + dcl_dl.dot(dl->col(1));
     out.exact_dcl_dgamma_per_rad = grad[kPathAngle] + dcl_dl.dot(dl->col(2));
   }
   return out;
+}
+
+}  // namespace
+
+NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
+                             const NominalResult& nominal, const NeighborTask& task,
+                             const NeighborSolveOptions& solve_options) {
+  if (options.variable_mass != nominal.variable_mass) {
+    NeighborResult out;
+    out.task = task;
+    out.report.termination = Termination::kIntegratorFailure;
+    out.report.message = absl::StrFormat(
+        "options.variable_mass = %s but the nominal was solved %s", 
+        options.variable_mass ? "true" : "false",
+        nominal.variable_mass ? "with variable mass" : "at constant weight");
+    return out;
+  }
+  if (nominal.variable_mass) {
+    const VariableMassSystem sys(aircraft);
+    return SolveNeighborT(sys, options, nominal, task, solve_options);
+  }
+  const StateEulerSystem sys(aircraft);
+  return SolveNeighborT(sys, options, nominal, task, solve_options);
 }
 
 absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions& options,
@@ -637,7 +852,17 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
   meta["hamiltonian_drift"] = nominal.hamiltonian_drift;
   meta["table_end"] = {{"energy_to_go_ft", nominal.table_end_energy_to_go_ft},
                        {"reason", nominal.table_end_reason}};
-  meta["nominal"] = {{"solution", ToJson(nominal.solution)},
+  meta["variable_mass"] = nominal.variable_mass;
+  meta["initial_weight_lbf"] = nominal.initial_weight_lbf;
+  meta["final_weight_lbf"] = nominal.final_weight_lbf;
+  if (nominal.variable_mass) {
+    // The nominal's weight at each gain point (the weight the gains are for).
+    std::vector<double> w;
+    for (const Vec8& y : nominal.mass_grid_states) w.push_back(y[kMassWeight]);
+    meta["gain_point_weight_lbf"] = w;
+  }
+  meta["nominal"] = {{"solution", nominal.variable_mass ? ToJson(nominal.mass_solution)
+                                                        : ToJson(nominal.solution)},
                      {"solves", nominal.statistics.solves},
                      {"wall_s", nominal.statistics.wall_s}};
   meta["solves"] = {{"count", static_cast<int>(iterations.size())},
@@ -695,24 +920,14 @@ nlohmann::json ToJson(const SolveReport& r) {
           {"integration_steps", r.integration_steps}};
 }
 
-nlohmann::json ToJson(const ShootingSolution& s) {
-  nlohmann::json nodes = nlohmann::json::array();
-  for (const Vec6& y : s.nodes) nodes.push_back(Vec6ToJson(y));
-  return {{"node_times_s", s.node_times_s}, {"nodes", nodes}};
-}
+nlohmann::json ToJson(const ShootingSolution& s) { return SolutionToJson<6>(s); }
+nlohmann::json ToJson(const ShootingSolution8& s) { return SolutionToJson<8>(s); }
 
 absl::StatusOr<ShootingSolution> ShootingSolutionFromJson(const nlohmann::json& j) {
-  try {
-    ShootingSolution s;
-    s.node_times_s = j.at("node_times_s").get<std::vector<double>>();
-    for (const auto& y : j.at("nodes")) s.nodes.push_back(Vec6FromJson(y));
-    if (s.node_times_s.size() < 2 || s.nodes.size() + 1 != s.node_times_s.size()) {
-      return absl::InvalidArgumentError("solution: node count does not match node times");
-    }
-    return s;
-  } catch (const std::exception& e) {
-    return absl::InvalidArgumentError(absl::StrFormat("solution: %s", e.what()));
-  }
+  return SolutionFromJson<6>(j);
+}
+absl::StatusOr<ShootingSolution8> MassShootingSolutionFromJson(const nlohmann::json& j) {
+  return SolutionFromJson<8>(j);
 }
 
 nlohmann::json ToJson(const ProblemOptions& o) {
@@ -721,7 +936,8 @@ nlohmann::json ToJson(const ProblemOptions& o) {
           {"delta_h_ft", o.delta_h_ft},
           {"delta_gamma_rad", o.delta_gamma_rad},
           {"integration_rtol", o.integration_rtol},
-          {"heading_to_go_deg", o.heading_to_go_deg}};
+          {"heading_to_go_deg", o.heading_to_go_deg},
+          {"variable_mass", o.variable_mass}};
 }
 
 absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
@@ -733,6 +949,7 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
     o.delta_gamma_rad = j.value("delta_gamma_rad", 1e-7);
     o.integration_rtol = j.value("integration_rtol", 1e-11);
     o.heading_to_go_deg = j.value("heading_to_go_deg", std::vector<double>{0.0});
+    o.variable_mass = j.value("variable_mass", false);
     if (absl::Status st = ValidateOptions(o); !st.ok()) return st;
     return o;
   } catch (const std::exception& e) {
@@ -744,14 +961,16 @@ nlohmann::json ToJson(const NominalResult& n) {
   nlohmann::json grid = nlohmann::json::array();
   for (size_t k = 0; k < n.grid.size(); ++k) {
     nlohmann::json g = GridPointToJson(n.grid[k]);
-    g["state"] = Vec6ToJson(n.grid_states[k]);
+    g["state"] = n.variable_mass ? VecToJson<8>(n.mass_grid_states[k])
+                                 : Vec6ToJson(n.grid_states[k]);
     grid.push_back(g);
   }
-  nlohmann::json transitions = nlohmann::json::array();
-  for (const Mat6& m : n.arc_transitions) {
-    transitions.push_back(std::vector<double>(m.data(), m.data() + 36));  // column-major
-  }
+  const nlohmann::json transitions = n.variable_mass ? MatricesToJson<8>(n.mass_arc_transitions)
+                                                     : MatricesToJson<6>(n.arc_transitions);
   return {{"dash", DashPointToJson(n.dash)},
+          {"variable_mass", n.variable_mass},
+          {"initial_weight_lbf", n.initial_weight_lbf},
+          {"final_weight_lbf", n.final_weight_lbf},
           {"liftoff_energy_ft", n.liftoff_energy_ft},
           {"final_time_s", n.final_time_s},
           {"final_load_factor", n.final_load_factor},
@@ -759,7 +978,7 @@ nlohmann::json ToJson(const NominalResult& n) {
           {"hamiltonian_drift", n.hamiltonian_drift},
           {"table_end_energy_to_go_ft", n.table_end_energy_to_go_ft},
           {"table_end_reason", n.table_end_reason},
-          {"solution", ToJson(n.solution)},
+          {"solution", n.variable_mass ? ToJson(n.mass_solution) : ToJson(n.solution)},
           {"arc_transitions", transitions},
           {"grid", grid},
           {"statistics",
@@ -781,21 +1000,37 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
     n.hamiltonian_drift = j.at("hamiltonian_drift").get<double>();
     n.table_end_energy_to_go_ft = j.at("table_end_energy_to_go_ft").get<double>();
     n.table_end_reason = j.at("table_end_reason").get<std::string>();
-    auto s = ShootingSolutionFromJson(j.at("solution"));
-    if (!s.ok()) return s.status();
-    n.solution = *s;
+    // Written before variable mass existed: constant weight.
+    n.variable_mass = j.value("variable_mass", false);
+    n.initial_weight_lbf = j.value("initial_weight_lbf", 0.0);
+    n.final_weight_lbf = j.value("final_weight_lbf", n.initial_weight_lbf);
+    if (n.variable_mass) {
+      if (!(n.initial_weight_lbf > 0.0)) {
+        throw std::runtime_error("initial_weight_lbf: must be > 0 with variable_mass");
+      }
+      auto s = MassShootingSolutionFromJson(j.at("solution"));
+      if (!s.ok()) return s.status();
+      n.mass_solution = *s;
+    } else {
+      auto s = ShootingSolutionFromJson(j.at("solution"));
+      if (!s.ok()) return s.status();
+      n.solution = *s;
+    }
     for (const auto& g : j.at("grid")) {
       n.grid.push_back(GridPointFromJsonOrThrow(g));
-      n.grid_states.push_back(Vec6FromJson(g.at("state")));
+      if (n.variable_mass) {
+        n.mass_grid_states.push_back(VecFromJson<8>(g.at("state")));
+      } else {
+        n.grid_states.push_back(Vec6FromJson(g.at("state")));
+      }
     }
     if (j.contains("arc_transitions")) {
-      for (const auto& m : j.at("arc_transitions")) {
-        const std::vector<double> v = m.get<std::vector<double>>();
-        if (v.size() != 36) throw std::runtime_error("arc_transitions: a matrix is not 6x6");
-        n.arc_transitions.push_back(Eigen::Map<const Mat6>(v.data()));
-      }
-      if (n.arc_transitions.size() != static_cast<size_t>(n.solution.arcs())) {
-        throw std::runtime_error("arc_transitions: not one matrix per arc of the solution");
+      if (n.variable_mass) {
+        n.mass_arc_transitions =
+            MatricesFromJson<8>(j.at("arc_transitions"), n.mass_solution.arcs(), "arc_transitions");
+      } else {
+        n.arc_transitions =
+            MatricesFromJson<6>(j.at("arc_transitions"), n.solution.arcs(), "arc_transitions");
       }
     }
     const auto& st = j.at("statistics");
@@ -841,7 +1076,8 @@ nlohmann::json ToJson(const NeighborResult& r) {
   return {{"task", ToJson(r.task)},
           {"report", ToJson(r.report)},
           {"attempts", attempts},
-          {"solution", ToJson(r.solution)},
+          {"solution", r.mass_solution.node_times_s.empty() ? ToJson(r.solution)
+                                                            : ToJson(r.mass_solution)},
           {"cl0", r.cl0},
           {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
           {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad}};
@@ -872,9 +1108,20 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j) {
       attempt.report = r.report;
       r.attempts.push_back(std::move(attempt));
     }
-    auto s = ShootingSolutionFromJson(j.at("solution"));
-    if (!s.ok()) return s.status();
-    r.solution = *s;
+    // The solution's vectors say which system solved it (6 or 8 components).
+    const nlohmann::json& sj = j.at("solution");
+    const bool mass = sj.contains("nodes") && sj.at("nodes").is_array() &&
+                      !sj.at("nodes").empty() && sj.at("nodes").at(0).is_array() &&
+                      sj.at("nodes").at(0).size() == 8;
+    if (mass) {
+      auto s = MassShootingSolutionFromJson(sj);
+      if (!s.ok()) return s.status();
+      r.mass_solution = *s;
+    } else {
+      auto s = ShootingSolutionFromJson(sj);
+      if (!s.ok()) return s.status();
+      r.solution = *s;
+    }
     r.cl0 = j.at("cl0").get<double>();
     r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
     r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);

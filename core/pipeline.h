@@ -38,12 +38,17 @@ struct ProblemOptions {
   double delta_gamma_rad = 1e-7;    // path-angle perturbation of the neighbor solves
   double integration_rtol = 1e-11;  // CVODES relative tolerance of every arc
   std::vector<double> heading_to_go_deg = {0.0};  // symmetric flight: one value, 0
+  // Weight as a state (report §2.11.1, mass_nominal.h): dW/dt = -T/Isp with
+  // the aircraft's specific_impulse_s, lambda_W(t_f) = 0. Off: constant weight.
+  bool variable_mass = false;
 };
 
 // INVALID_ARGUMENT naming the field: grid_points < 2 or > 2000, delta_h_ft or
 // delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),
 // integration_rtol outside [1e-14, 1e-6], heading_to_go_deg other than {0}.
 absl::Status ValidateOptions(const ProblemOptions& options);
+// ValidateOptions, and for variable_mass an aircraft with specific_impulse_s.
+absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options);
 
 enum class Perturbation { kCenter = 0, kPlusH = 1, kMinusH = 2, kPlusGamma = 3, kMinusGamma = 4 };
 const char* PerturbationName(Perturbation p);
@@ -73,6 +78,15 @@ struct NominalResult {
   // Empty in documents written before they existed (then integrated).
   std::vector<Mat6> arc_transitions;
   SolveStatistics statistics;        // of the whole nominal stage (continuation)
+  // With ProblemOptions::variable_mass: the nominal with the weight as a state
+  // (mass_nominal.h), whose 8-vectors replace `solution`, `grid_states` and
+  // `arc_transitions` (then empty); the grid and the other fields are of it.
+  bool variable_mass = false;
+  double initial_weight_lbf = 0.0;
+  double final_weight_lbf = 0.0;     // W(t_f) (the initial weight without variable mass)
+  ShootingSolution8 mass_solution;
+  std::vector<Vec8> mass_grid_states;
+  std::vector<Mat8> mass_arc_transitions;
 };
 
 // Retry ladder of SolveNeighbor (issue 4). A solve is deterministic, so a
@@ -125,6 +139,7 @@ struct NeighborResult {
   SolveReport report;                // of the converged attempt, else of the last attempt
   std::vector<NeighborAttempt> attempts;  // in order; the last one gave `report`
   ShootingSolution solution;         // converged (or last) solution of this solve
+  ShootingSolution8 mass_solution;   // the same with variable mass (`solution` empty then)
   double cl0 = 0.0;                  // C_L at the start of the solve
   // kCenter only: exact gains from the implicit-function theorem.
   double exact_dcl_dh_per_ft = 0.0;
@@ -166,7 +181,9 @@ absl::StatusOr<double> RangeAlong(const StateEulerSystem& system, const Shooting
 
 nlohmann::json ToJson(const SolveReport& report);
 nlohmann::json ToJson(const ShootingSolution& solution);
+nlohmann::json ToJson(const ShootingSolution8& solution);
 absl::StatusOr<ShootingSolution> ShootingSolutionFromJson(const nlohmann::json& j);
+absl::StatusOr<ShootingSolution8> MassShootingSolutionFromJson(const nlohmann::json& j);
 nlohmann::json ToJson(const ProblemOptions& options);
 absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j);
 nlohmann::json ToJson(const NominalResult& nominal);

@@ -368,5 +368,76 @@ TEST(Options, BadValuesNameTheField) {
   EXPECT_NE(ValidateOptions(o).message().find("final_time_s"), std::string::npos);
 }
 
+// The variable-mass nominal and neighbor results (8-vectors) survive JSON
+// bit for bit; a document whose vectors do not match its variable_mass flag is
+// refused naming the component count. Synthetic values: no solve needed.
+TEST(VariableMassJson, NominalAndNeighborRoundTrip) {
+  NominalResult n;
+  n.dash.energy_ft = 73000.0;
+  n.dash.altitude_ft = 23000.0;
+  n.dash.lambda_e = -0.8;
+  n.variable_mass = true;
+  n.initial_weight_lbf = 42000.0;
+  n.final_weight_lbf = 32000.5;
+  n.liftoff_energy_ft = 10882.1;
+  n.final_time_s = 20.0;
+  n.mass_solution.node_times_s = {0.0, 10.0, 20.0};
+  for (int j = 0; j < 2; ++j) n.mass_solution.nodes.push_back(Vec8::Random());
+  n.mass_arc_transitions = {Mat8::Random(), Mat8::Random()};
+  GridPoint g;
+  g.energy_ft = 10882.1;
+  n.grid.push_back(g);
+  n.mass_grid_states.push_back(Vec8::Random());
+  const nlohmann::json j = ToJson(n);
+  auto back = NominalResultFromJson(nlohmann::json::parse(j.dump()));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_TRUE(back->variable_mass);
+  EXPECT_EQ(back->initial_weight_lbf, n.initial_weight_lbf);
+  EXPECT_EQ(back->final_weight_lbf, n.final_weight_lbf);
+  EXPECT_TRUE(back->solution.nodes.empty());
+  ASSERT_EQ(back->mass_solution.nodes.size(), 2u);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(back->mass_solution.nodes[k], n.mass_solution.nodes[k]);
+    EXPECT_EQ(back->mass_arc_transitions[k], n.mass_arc_transitions[k]);
+  }
+  ASSERT_EQ(back->mass_grid_states.size(), 1u);
+  EXPECT_EQ(back->mass_grid_states[0], n.mass_grid_states[0]);
+  // A 6-vector grid state in a variable-mass document.
+  nlohmann::json bad = j;
+  bad["grid"][0]["state"] = {1, 2, 3, 4, 5, 6};
+  auto refused = NominalResultFromJson(bad);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("6 components, not 8"), std::string::npos)
+      << refused.status();
+  // A constant-weight document (written before variable mass) reads as such.
+  nlohmann::json old = j;
+  old.erase("variable_mass");
+  EXPECT_FALSE(NominalResultFromJson(old).ok());  // its 8-vectors are not 6-vectors
+
+  NeighborResult r;
+  r.task = {0, Perturbation::kPlusH};
+  r.report.termination = Termination::kConverged;
+  r.mass_solution = n.mass_solution;
+  r.cl0 = 0.1;
+  auto rback = NeighborResultFromJson(nlohmann::json::parse(ToJson(r).dump()));
+  ASSERT_TRUE(rback.ok()) << rback.status();
+  EXPECT_TRUE(rback->solution.nodes.empty());
+  ASSERT_EQ(rback->mass_solution.nodes.size(), 2u);
+  EXPECT_EQ(rback->mass_solution.nodes[1], n.mass_solution.nodes[1]);
+}
+
+// A neighbor task whose options disagree with the nominal about variable mass
+// fails with a message saying so (never silently solves the other system).
+TEST(VariableMassJson, NeighborRefusesMismatchedNominal) {
+  auto ac = Aircraft::Load("f4");
+  ASSERT_TRUE(ac.ok());
+  NominalResult n;  // constant weight
+  ProblemOptions o;
+  o.variable_mass = true;
+  const NeighborResult r = SolveNeighbor(*ac, o, n, {0, Perturbation::kCenter});
+  EXPECT_FALSE(r.report.converged());
+  EXPECT_NE(r.report.message.find("variable_mass"), std::string::npos) << r.report.message;
+}
+
 }  // namespace
 }  // namespace gtgen::core

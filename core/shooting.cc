@@ -32,45 +32,46 @@ const char* TerminationName(Termination t) {
   return "unknown";
 }
 
-absl::StatusOr<std::unique_ptr<ShootingSolver>> ShootingSolver::Create(
-    const StateEulerSystem& system, ShootingOptions options) {
-  std::unique_ptr<ShootingSolver> solver(new ShootingSolver());
+template <class System>
+absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>::Create(
+    const System& system, Options options) {
+  std::unique_ptr<ShootingSolverT> solver(new ShootingSolverT());
   solver->system_ = &system;
   solver->options_ = options;
   IntegratorOptions io;
   io.rtol = options.rtol;
-  io.atol.resize(6);
-  for (int i = 0; i < 6; ++i) io.atol[i] = options.rtol * options.scale[i];
-  io.sensitivities = 6;
+  io.atol.resize(N);
+  for (int i = 0; i < N; ++i) io.atol[i] = options.rtol * options.scale[i];
+  io.sensitivities = N;
   io.max_steps = kMaxStepsPerArc;
   // Sensitivities in the error test: without it Newton's Jacobian is less
   // accurate, convergence turns linear and the final control loses the digits
   // the difference quotients need (measured: 12 instead of 16 of 16 grid
   // points with 6 digits between central and exact gains).
   io.sensitivity_error_control = true;
-  const StateEulerSystem* sys = &system;
+  const System* sys = &system;
   auto rhs = [sys](double, const double* y, double* ydot) -> int {
-    Eigen::Map<const Vec6> yv(y);
-    if (!StateEulerSystem::Valid(yv)) return 1;
+    Eigen::Map<const Vec> yv(y);
+    if (!System::Valid(yv)) return 1;
     // lambda_E >= 0: the C_L formula maximizes H and the clamped C_L jumps
     // between the bounds; no extremal of this problem goes there, so stop
     // the arc at once (the Newton trial is rejected) instead of grinding.
-    if (!(y[kLambdaE] < 0.0)) return -1;
-    Eigen::Map<Vec6> out(ydot);
+    if (!(y[System::kLambdaEIndex] < 0.0)) return -1;
+    Eigen::Map<Vec> out(ydot);
     out = sys->Rhs(yv);
     return out.allFinite() ? 0 : 1;
   };
   auto jac = [sys](double, const double* y, double* j) -> int {
-    Eigen::Map<const Vec6> yv(y);
-    if (!StateEulerSystem::Valid(yv)) return 1;
-    Vec6 f;
-    Mat6 m;
+    Eigen::Map<const Vec> yv(y);
+    if (!System::Valid(yv)) return 1;
+    Vec f;
+    Mat m;
     sys->RhsAndJacobian(yv, &f, &m);
-    Eigen::Map<Mat6> out(j);
+    Eigen::Map<Mat> out(j);
     out = m;  // column-major
     return m.allFinite() ? 0 : 1;
   };
-  auto integrator = OdeIntegrator::Create(6, rhs, jac, io);
+  auto integrator = OdeIntegrator::Create(N, rhs, jac, io);
   if (!integrator.ok()) return integrator.status();
   solver->integrator_ = std::move(*integrator);
   if (options.reuse_jacobian) {
@@ -82,14 +83,15 @@ absl::StatusOr<std::unique_ptr<ShootingSolver>> ShootingSolver::Create(
     po.sensitivities = 0;
     po.rtol = kChordRtolFactor * options.rtol;
     for (double& a : po.atol) a *= kChordRtolFactor;
-    auto plain = OdeIntegrator::Create(6, rhs, jac, po);
+    auto plain = OdeIntegrator::Create(N, rhs, jac, po);
     if (!plain.ok()) return plain.status();
     solver->chord_integrator_ = std::move(*plain);
   }
   return solver;
 }
 
-IntegratorStats ShootingSolver::integrator_stats() const {
+template <class System>
+IntegratorStats ShootingSolverT<System>::integrator_stats() const {
   IntegratorStats s = integrator_->stats();
   if (chord_integrator_) {
     const IntegratorStats& c = chord_integrator_->stats();
@@ -100,11 +102,12 @@ IntegratorStats ShootingSolver::integrator_stats() const {
   return s;
 }
 
-absl::Status ShootingSolver::IntegrateArc(double t0, const Vec6& y0, double t1, Vec6* y1,
-                                          Mat6* phi) {
+template <class System>
+absl::Status ShootingSolverT<System>::IntegrateArc(double t0, const Vec& y0, double t1, Vec* y1,
+                                                   Mat* phi) {
   Eigen::VectorXd out;
   if (phi) {
-    Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(6, 6), s1;
+    Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(N, N), s1;
     absl::Status st = integrator_->Integrate(t0, y0, t1, &out, &s0, &s1);
     if (!st.ok()) return st;
     *phi = s1;
@@ -116,21 +119,23 @@ absl::Status ShootingSolver::IntegrateArc(double t0, const Vec6& y0, double t1, 
   return absl::OkStatus();
 }
 
-absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
-                                      const ShootingSolution& solution, Eigen::VectorXd* residual,
-                                      Eigen::MatrixXd* jac, std::vector<Mat6>* phis,
-                                      const std::vector<Mat6>* known_phis) {
+template <class System>
+absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Solution& solution,
+                                               Eigen::VectorXd* residual, Eigen::MatrixXd* jac,
+                                               std::vector<Mat>* phis,
+                                               const std::vector<Mat>* known_phis) {
   const int n_arcs = solution.arcs();
-  const int size = 6 * (n_arcs - 1) + 3;
-  const Vec6& sc = options_.scale;
+  const int size = N * (n_arcs - 1) + n;
+  const Vec& sc = options_.scale;
+  constexpr auto& term = System::kTerminalIndex;
   residual->resize(size);
   if (jac) jac->setZero(size, size);
-  if (phis) phis->assign(n_arcs, Mat6::Zero());
+  if (phis) phis->assign(n_arcs, Mat::Zero());
   for (int j = 0; j < n_arcs; ++j) {
-    Vec6 y0 = solution.nodes[j];
-    if (j == 0) y0.head<3>() = problem.x0;
-    Vec6 y1;
-    Mat6 phi;
+    Vec y0 = solution.nodes[j];
+    if (j == 0) y0.template head<n>() = problem.x0;
+    Vec y1;
+    Mat phi;
     // A known transition matrix of this arc (at this solution) spares its
     // sensitivity integration.
     const bool known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
@@ -167,28 +172,32 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
       return absl::Status(st.code(), absl::StrFormat("arc %d: %s", j, st.message()));
     }
     if (phis && jac) (*phis)[j] = phi;
-    const int row = 6 * j;
-    if (j < n_arcs - 1) {
-      residual->segment<6>(row) = (y1 - solution.nodes[j + 1]).cwiseQuotient(sc);
+    const int row = N * j;
+    const bool last = j == n_arcs - 1;
+    // Row r of this arc's block is component yr(r) of y1: all N at a
+    // continuity condition, the terminal components at the last arc.
+    auto yr = [&](int r) { return last ? term[r] : r; };
+    if (!last) {
+      residual->template segment<N>(row) = (y1 - solution.nodes[j + 1]).cwiseQuotient(sc);
     } else {
-      residual->segment<3>(row) = (y1.head<3>() - problem.xf).cwiseQuotient(sc.head<3>());
+      for (int r = 0; r < n; ++r) (*residual)[row + r] = (y1[term[r]] - problem.xf[r]) / sc[term[r]];
     }
     if (!jac) continue;
-    // Columns: unknown block of node j (j = 0: lambda only, 3 columns at 0).
-    const int rows = (j < n_arcs - 1) ? 6 : 3;
+    // Columns: unknown block of node j (j = 0: lambda only, n columns at 0).
+    const int rows = last ? n : N;
     if (j == 0) {
       for (int r = 0; r < rows; ++r) {
-        for (int c = 0; c < 3; ++c) (*jac)(row + r, c) = phi(r, 3 + c) * sc[3 + c] / sc[r];
+        for (int c = 0; c < n; ++c) (*jac)(row + r, c) = phi(yr(r), n + c) * sc[n + c] / sc[yr(r)];
       }
     } else {
-      const int col = 3 + 6 * (j - 1);
+      const int col = n + N * (j - 1);
       for (int r = 0; r < rows; ++r) {
-        for (int c = 0; c < 6; ++c) (*jac)(row + r, col + c) = phi(r, c) * sc[c] / sc[r];
+        for (int c = 0; c < N; ++c) (*jac)(row + r, col + c) = phi(yr(r), c) * sc[c] / sc[yr(r)];
       }
     }
-    if (j < n_arcs - 1) {
-      const int col = 3 + 6 * j;
-      for (int r = 0; r < 6; ++r) (*jac)(row + r, col + r) = -1.0;
+    if (!last) {
+      const int col = n + N * j;
+      for (int r = 0; r < N; ++r) (*jac)(row + r, col + r) = -1.0;
     }
   }
   return absl::OkStatus();
@@ -197,30 +206,40 @@ absl::Status ShootingSolver::Evaluate(const ShootingProblem& problem,
 namespace {
 
 // Unknown vector z (scaled) <-> solution nodes.
-Eigen::VectorXd Pack(const ShootingSolution& s, const Vec6& sc) {
+template <int N>
+Eigen::VectorXd Pack(const ShootingSolutionT<N>& s, const Eigen::Matrix<double, N, 1>& sc) {
+  constexpr int n = N / 2;
   const int n_arcs = s.arcs();
-  Eigen::VectorXd z(6 * (n_arcs - 1) + 3);
-  z.head<3>() = s.nodes[0].tail<3>().cwiseQuotient(sc.tail<3>());
-  for (int j = 1; j < n_arcs; ++j) z.segment<6>(3 + 6 * (j - 1)) = s.nodes[j].cwiseQuotient(sc);
+  Eigen::VectorXd z(N * (n_arcs - 1) + n);
+  z.template head<n>() = s.nodes[0].template tail<n>().cwiseQuotient(sc.template tail<n>());
+  for (int j = 1; j < n_arcs; ++j) {
+    z.template segment<N>(n + N * (j - 1)) = s.nodes[j].cwiseQuotient(sc);
+  }
   return z;
 }
 
-void Unpack(const Eigen::VectorXd& z, const Vec6& sc, ShootingSolution* s) {
+template <int N>
+void Unpack(const Eigen::VectorXd& z, const Eigen::Matrix<double, N, 1>& sc,
+            ShootingSolutionT<N>* s) {
+  constexpr int n = N / 2;
   const int n_arcs = s->arcs();
-  s->nodes[0].tail<3>() = z.head<3>().cwiseProduct(sc.tail<3>());
-  for (int j = 1; j < n_arcs; ++j) s->nodes[j] = z.segment<6>(3 + 6 * (j - 1)).cwiseProduct(sc);
+  s->nodes[0].template tail<n>() = z.template head<n>().cwiseProduct(sc.template tail<n>());
+  for (int j = 1; j < n_arcs; ++j) {
+    s->nodes[j] = z.template segment<N>(n + N * (j - 1)).cwiseProduct(sc);
+  }
 }
 
-int WorstNode(const Eigen::VectorXd& residual) {
+int WorstNode(const Eigen::VectorXd& residual, int dim) {
   Eigen::Index idx = 0;
   residual.cwiseAbs().maxCoeff(&idx);
-  return static_cast<int>(idx / 6) + 1;
+  return static_cast<int>(idx / dim) + 1;
 }
 
 }  // namespace
 
-SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSolution* solution,
-                                  const std::vector<Mat6>* initial_phis) {
+template <class System>
+SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* solution,
+                                           const std::vector<Mat>* initial_phis) {
   const auto start = std::chrono::steady_clock::now();
   const IntegratorStats stats0 = integrator_stats();
   SolveReport report;
@@ -236,9 +255,9 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     // Hamiltonian drift over the nodes.
     double h0 = 0.0, drift = 0.0;
     for (int j = 0; j < solution->arcs(); ++j) {
-      Vec6 y = solution->nodes[j];
-      if (j == 0) y.head<3>() = problem.x0;
-      if (!StateEulerSystem::Valid(y)) continue;
+      Vec y = solution->nodes[j];
+      if (j == 0) y.template head<n>() = problem.x0;
+      if (!System::Valid(y)) continue;
       const double h = system_->Hamiltonian(y);
       if (j == 0) h0 = h;
       drift = std::max(drift, std::abs(h - h0));
@@ -250,19 +269,19 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
   if (n_arcs < 1 || static_cast<int>(solution->nodes.size()) != n_arcs) {
     return finish(Termination::kNanDetected, "solution has no arcs or a node count mismatch");
   }
-  solution->nodes[0].head<3>() = problem.x0;
+  solution->nodes[0].template head<n>() = problem.x0;
   for (int j = 0; j < n_arcs; ++j) {
-    if (!(solution->nodes[j][kLambdaE] < 0.0)) {
+    if (!(solution->nodes[j][System::kLambdaEIndex] < 0.0)) {
       report.residual_norm = std::numeric_limits<double>::infinity();
       report.residual_history.push_back(report.residual_norm);
       report.worst_node = j + 1;
       return finish(Termination::kInfeasible,
                     absl::StrFormat("guess has lambda_E = %.6g >= 0 at node %d: C_L would not "
                                     "minimize H (the arcs stop where lambda_E >= 0)",
-                                    solution->nodes[j][kLambdaE], j));
+                                    solution->nodes[j][System::kLambdaEIndex], j));
     }
   }
-  const Vec6& sc = options_.scale;
+  const Vec& sc = options_.scale;
   Eigen::VectorXd f, f_trial;
   Eigen::MatrixXd jac, jac_trial;
   absl::Status st = Evaluate(problem, *solution, &f, &jac, nullptr, initial_phis);
@@ -277,7 +296,7 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
   double norm = f.lpNorm<Eigen::Infinity>();
   report.residual_history.push_back(norm);
   report.residual_norm = norm;
-  report.worst_node = WorstNode(f);
+  report.worst_node = WorstNode(f, N);
   double last_step = std::numeric_limits<double>::infinity();
   bool noise_floor = false;
   // With reuse_jacobian, the LU of the last Jacobian serves later steps
@@ -321,7 +340,7 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     std::string last_trial;
     const double f2 = f.squaredNorm();
     while (alpha >= options_.min_damping) {
-      ShootingSolution trial = *solution;
+      Solution trial = *solution;
       Unpack(z + alpha * dz, sc, &trial);
       absl::Status ts = Evaluate(problem, trial, &f_trial, reuse ? nullptr : &jac_trial);
       if (ts.ok() && f_trial.allFinite() &&
@@ -357,18 +376,18 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
     }
     if (!accepted) {
       report.residual_norm = norm;
-      report.worst_node = WorstNode(f);
+      report.worst_node = WorstNode(f, N);
       return finish(Termination::kLineSearchFailed,
                     absl::StrFormat("no decrease along the Newton step at iteration %d "
                                     "(residual %.3e, worst node %d; last trial: %s)",
-                                    it + 1, norm, WorstNode(f), last_trial));
+                                    it + 1, norm, WorstNode(f, N), last_trial));
     }
     last_step = alpha * dz.lpNorm<Eigen::Infinity>();
     const double previous = norm;
     norm = f.lpNorm<Eigen::Infinity>();
     report.residual_history.push_back(norm);
     report.residual_norm = norm;
-    report.worst_node = WorstNode(f);
+    report.worst_node = WorstNode(f, N);
     if (reuse) {
       lu_current = false;
       const bool converging = norm <= options_.tolerance && last_step <= kChordStepTolerance;
@@ -389,10 +408,10 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
                                   norm, options_.tolerance, report.iterations, report.worst_node));
   }
   for (int j = 0; j < n_arcs; ++j) {
-    if (!(solution->nodes[j][kLambdaE] < 0.0)) {
+    if (!(solution->nodes[j][System::kLambdaEIndex] < 0.0)) {
       return finish(Termination::kInfeasible,
                     absl::StrFormat("lambda_E = %.6g >= 0 at node %d: C_L does not minimize H",
-                                    solution->nodes[j][kLambdaE], j));
+                                    solution->nodes[j][System::kLambdaEIndex], j));
     }
   }
   return finish(Termination::kConverged,
@@ -402,53 +421,61 @@ SolveReport ShootingSolver::Solve(const ShootingProblem& problem, ShootingSoluti
                             : std::string("converged"));
 }
 
-absl::Status ShootingSolver::ArcTransitions(const ShootingProblem& problem,
-                                            const ShootingSolution& solution,
-                                            std::vector<Mat6>* phis) {
+template <class System>
+absl::Status ShootingSolverT<System>::ArcTransitions(const Problem& problem,
+                                                     const Solution& solution,
+                                                     std::vector<Mat>* phis) {
   Eigen::VectorXd f;
   Eigen::MatrixXd jac;
   return Evaluate(problem, solution, &f, &jac, phis);
 }
 
-absl::StatusOr<Eigen::Matrix3d> ShootingSolver::CostateSensitivity(
-    const ShootingProblem& problem, const ShootingSolution& solution,
-    const std::vector<Mat6>* known_phis) {
+template <class System>
+absl::StatusOr<typename ShootingSolverT<System>::StateMatrix>
+ShootingSolverT<System>::CostateSensitivity(const Problem& problem, const Solution& solution,
+                                            const std::vector<Mat>* known_phis) {
   Eigen::VectorXd f;
   Eigen::MatrixXd jac;
-  std::vector<Mat6> phis;
+  std::vector<Mat> phis;
   absl::Status st = Evaluate(problem, solution, &f, &jac, &phis, known_phis);
   if (!st.ok()) return st;
-  const Vec6& sc = options_.scale;
+  const Vec& sc = options_.scale;
   const int size = static_cast<int>(f.size());
-  // Scaled F_x0: rows of arc 0 (6 or 3 rows), columns x0 scaled by sc[0..2].
-  Eigen::MatrixXd fx = Eigen::MatrixXd::Zero(size, 3);
-  const int rows = solution.arcs() > 1 ? 6 : 3;
+  // Scaled F_x0: rows of arc 0 (N continuity rows, or the n terminal rows of
+  // a one-arc solution), columns x0 scaled by sc[0..n-1].
+  Eigen::MatrixXd fx = Eigen::MatrixXd::Zero(size, n);
+  const bool one_arc = solution.arcs() == 1;
+  const int rows = one_arc ? n : N;
   for (int r = 0; r < rows; ++r) {
-    for (int c = 0; c < 3; ++c) fx(r, c) = phis[0](r, c) * sc[c] / sc[r];
+    const int yr = one_arc ? System::kTerminalIndex[r] : r;
+    for (int c = 0; c < n; ++c) fx(r, c) = phis[0](yr, c) * sc[c] / sc[yr];
   }
   Eigen::PartialPivLU<Eigen::MatrixXd> lu(jac);
   const Eigen::MatrixXd dz = -lu.solve(fx);
   if (!dz.allFinite()) return absl::InternalError("singular shooting Jacobian");
-  Eigen::Matrix3d out;
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) out(r, c) = dz(r, c) * sc[3 + r] / sc[c];
+  Eigen::Matrix<double, n, n> out;
+  for (int r = 0; r < n; ++r) {
+    for (int c = 0; c < n; ++c) out(r, c) = dz(r, c) * sc[n + r] / sc[c];
   }
   return out;
 }
 
-absl::StatusOr<Vec6> ShootingSolver::StateAt(const ShootingSolution& solution, double t_s) {
+template <class System>
+absl::StatusOr<typename ShootingSolverT<System>::Vec> ShootingSolverT<System>::StateAt(
+    const Solution& solution, double t_s) {
   const auto& t = solution.node_times_s;
   int j = static_cast<int>(std::upper_bound(t.begin(), t.end(), t_s) - t.begin()) - 1;
   j = std::clamp(j, 0, solution.arcs() - 1);
   if (t_s == t[j]) return solution.nodes[j];
-  Vec6 y;
+  Vec y;
   absl::Status st = IntegrateArc(t[j], solution.nodes[j], t_s, &y, nullptr);
   if (!st.ok()) return st;
   return y;
 }
 
-absl::Status ShootingSolver::Trajectory(const ShootingSolution& solution,
-                                        std::vector<std::pair<double, Vec6>>* samples) {
+template <class System>
+absl::Status ShootingSolverT<System>::Trajectory(const Solution& solution,
+                                                 std::vector<std::pair<double, Vec>>* samples) {
   samples->clear();
   for (int j = 0; j < solution.arcs(); ++j) {
     std::vector<std::pair<double, Eigen::VectorXd>> arc;
@@ -458,15 +485,16 @@ absl::Status ShootingSolver::Trajectory(const ShootingSolution& solution,
                                              &arc);
     if (!st.ok()) return st;
     for (size_t k = (j == 0 ? 0 : 1); k < arc.size(); ++k) {
-      samples->emplace_back(arc[k].first, Vec6(arc[k].second));
+      samples->emplace_back(arc[k].first, Vec(arc[k].second));
     }
   }
   return absl::OkStatus();
 }
 
-absl::Status Remesh(ShootingSolver& solver, const std::vector<double>& node_times,
-                    ShootingSolution* solution) {
-  ShootingSolution out;
+template <class System>
+absl::Status Remesh(ShootingSolverT<System>& solver, const std::vector<double>& node_times,
+                    ShootingSolutionT<System::kDim>* solution) {
+  ShootingSolutionT<System::kDim> out;
   out.node_times_s = node_times;
   out.nodes.resize(node_times.size() - 1);
   for (size_t k = 0; k + 1 < node_times.size(); ++k) {
@@ -477,5 +505,12 @@ absl::Status Remesh(ShootingSolver& solver, const std::vector<double>& node_time
   *solution = std::move(out);
   return absl::OkStatus();
 }
+
+template class ShootingSolverT<StateEulerSystem>;
+template class ShootingSolverT<VariableMassSystem>;
+template absl::Status Remesh(ShootingSolverT<StateEulerSystem>&, const std::vector<double>&,
+                             ShootingSolutionT<6>*);
+template absl::Status Remesh(ShootingSolverT<VariableMassSystem>&, const std::vector<double>&,
+                             ShootingSolutionT<8>*);
 
 }  // namespace gtgen::core

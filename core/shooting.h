@@ -1,9 +1,11 @@
 // Indirect multiple shooting for the state-Euler system of DESIGN.md §3-4.
 //
-// Unknowns: lambda(t_0) (3) and the full 6-vector y = (E, h, gamma, lambda_E,
-// lambda_h, lambda_gamma) at nodes 1..N-1. Residuals: continuity
-// y(t_{j+1}; t_j, y_j) - y_{j+1} at the interior nodes and the terminal
-// conditions x(t_f) = x_f. Each arc is integrated by CVODES with forward
+// Unknowns: lambda(t_0) (n = N/2) and the full N-vector y = (x, lambda) at
+// nodes 1..N-1 (N = 6: y = (E, h, gamma, lambda_E, lambda_h, lambda_gamma);
+// N = 8 with the weight, dynamics.h VariableMassSystem). Residuals: continuity
+// y(t_{j+1}; t_j, y_j) - y_{j+1} at the interior nodes and the n terminal
+// conditions (x(t_f) = x_f; with the weight, lambda_W(t_f) = 0 instead of a
+// final weight). Each arc is integrated by CVODES with forward
 // sensitivities with respect to the arc's initial vector, which gives the
 // shooting Jacobian to integration accuracy. Damped Newton on the
 // block-bordered system (dense LU).
@@ -42,11 +44,15 @@ const char* TerminationName(Termination t);
 
 // A multiple-shooting trajectory: node times t_0 < ... < t_N [s] and the node
 // vectors y_j at t_0..t_{N-1} (y_N follows by integrating the last arc).
-struct ShootingSolution {
+// Templated on the size N of y (6: StateEulerSystem, 8: VariableMassSystem).
+template <int N>
+struct ShootingSolutionT {
   std::vector<double> node_times_s;
-  std::vector<Vec6> nodes;
+  std::vector<Eigen::Matrix<double, N, 1>> nodes;
   int arcs() const { return static_cast<int>(node_times_s.size()) - 1; }
 };
+using ShootingSolution = ShootingSolutionT<6>;
+using ShootingSolution8 = ShootingSolutionT<8>;
 
 // Diagnostics of one solve: enough to reproduce or audit it.
 struct SolveReport {
@@ -71,15 +77,23 @@ struct SolveStatistics {
 };
 
 // Two-point boundary-value problem on [t_0, t_N] of the solution's node times:
-// x(t_0) = x0, x(t_N) = xf; lambda free at both ends.
-struct ShootingProblem {
-  Eigen::Vector3d x0 = Eigen::Vector3d::Zero();  // (E [ft], h [ft], gamma [rad])
-  Eigen::Vector3d xf = Eigen::Vector3d::Zero();
+// x(t_0) = x0 (the n = N/2 states), lambda(t_0) free; at t_N the components
+// System::kTerminalIndex of y equal xf: for StateEulerSystem x(t_N) = xf,
+// lambda free; for VariableMassSystem (E, h, gamma)(t_N) = xf[0..2] and
+// lambda_W(t_N) = xf[3] (0: final weight free).
+template <int n>
+struct ShootingProblemT {
+  Eigen::Matrix<double, n, 1> x0 = Eigen::Matrix<double, n, 1>::Zero();
+  Eigen::Matrix<double, n, 1> xf = Eigen::Matrix<double, n, 1>::Zero();
 };
+using ShootingProblem = ShootingProblemT<3>;   // x = (E [ft], h [ft], gamma [rad])
+using ShootingProblem8 = ShootingProblemT<4>;  // x = (E, h, gamma, W [lbf])
 
-struct ShootingOptions {
+template <int N>
+struct ShootingOptionsT {
+  using Vec = Eigen::Matrix<double, N, 1>;
   double rtol = 1e-11;          // CVODES relative tolerance
-  Vec6 scale = Vec6::Ones();    // typical magnitude of each component (atol = rtol * scale)
+  Vec scale = Vec::Ones();      // typical magnitude of each component (atol = rtol * scale)
   int max_iterations = 30;
   double tolerance = 1e-10;     // scaled residual max-norm for convergence
   double min_damping = 1.0 / 1048576.0;
@@ -89,6 +103,8 @@ struct ShootingOptions {
   // solution (the neighbor solves); the nominal's continuation keeps Newton.
   bool reuse_jacobian = false;
 };
+using ShootingOptions = ShootingOptionsT<6>;
+using ShootingOptions8 = ShootingOptionsT<8>;
 
 // Required residual reduction per chord step before the Jacobian is renewed.
 inline constexpr double kChordContraction = 0.1;
@@ -99,12 +115,24 @@ inline constexpr double kChordRtolFactor = 0.1;
 // leaves behind.
 inline constexpr double kChordStepTolerance = 1e-12;
 
-// Damped Newton on the multiple-shooting system. Not thread-safe (owns one
-// CVODES instance); create one per thread. `system` must outlive the solver.
-class ShootingSolver {
+// Damped Newton on the multiple-shooting system of `System` (StateEulerSystem
+// or VariableMassSystem; explicitly instantiated for both in shooting.cc).
+// Not thread-safe (owns one CVODES instance); create one per thread. `system`
+// must outlive the solver.
+template <class System>
+class ShootingSolverT {
  public:
-  static absl::StatusOr<std::unique_ptr<ShootingSolver>> Create(const StateEulerSystem& system,
-                                                               ShootingOptions options);
+  static constexpr int N = System::kDim;
+  static constexpr int n = System::kStates;
+  using Vec = Eigen::Matrix<double, N, 1>;
+  using Mat = Eigen::Matrix<double, N, N>;
+  using Solution = ShootingSolutionT<N>;
+  using Problem = ShootingProblemT<n>;
+  using Options = ShootingOptionsT<N>;
+  using StateMatrix = Eigen::Matrix<double, n, n>;
+
+  static absl::StatusOr<std::unique_ptr<ShootingSolverT>> Create(const System& system,
+                                                                Options options);
 
   // `solution` holds the initial guess (node times fixed, nodes updated) and
   // receives the last iterate. Node 0's state part is overwritten by x0.
@@ -112,61 +140,64 @@ class ShootingSolver {
   // `initial_phis` (optional): the transition matrices d y(t_{j+1})/d y(t_j)
   // of the guess's arcs, if already known (a zero matrix: unknown, integrate);
   // they replace the sensitivity integrations of the first Jacobian only.
-  SolveReport Solve(const ShootingProblem& problem, ShootingSolution* solution,
-                    const std::vector<Mat6>* initial_phis = nullptr);
+  SolveReport Solve(const Problem& problem, Solution* solution,
+                    const std::vector<Mat>* initial_phis = nullptr);
   // The arcs' transition matrices at `solution` (one sensitivity integration).
-  absl::Status ArcTransitions(const ShootingProblem& problem, const ShootingSolution& solution,
-                              std::vector<Mat6>* phis);
+  absl::Status ArcTransitions(const Problem& problem, const Solution& solution,
+                              std::vector<Mat>* phis);
 
   // d lambda(t_0) / d x0 at a converged solution, from the implicit-function
   // theorem on the shooting system: dz/dx0 = -F_z^{-1} F_x0.
   // `known_phis` as for Solve (the matrices at `solution`).
-  absl::StatusOr<Eigen::Matrix3d> CostateSensitivity(const ShootingProblem& problem,
-                                                     const ShootingSolution& solution,
-                                                     const std::vector<Mat6>* known_phis = nullptr);
+  absl::StatusOr<StateMatrix> CostateSensitivity(
+      const Problem& problem, const Solution& solution,
+      const std::vector<Mat>* known_phis = nullptr);
 
   // y(t) along the solution (integrating from the last node at or before t).
-  absl::StatusOr<Vec6> StateAt(const ShootingSolution& solution, double t_s);
+  absl::StatusOr<Vec> StateAt(const Solution& solution, double t_s);
   // All internal integration steps of every arc, in time order.
-  absl::Status Trajectory(const ShootingSolution& solution,
-                          std::vector<std::pair<double, Vec6>>* samples);
-  // Integrates one arc: y(t1) from y(t0) = y0, optionally the 6x6 sensitivity.
-  absl::Status IntegrateArc(double t0, const Vec6& y0, double t1, Vec6* y1, Mat6* phi);
+  absl::Status Trajectory(const Solution& solution, std::vector<std::pair<double, Vec>>* samples);
+  // Integrates one arc: y(t1) from y(t0) = y0, optionally the NxN sensitivity.
+  absl::Status IntegrateArc(double t0, const Vec& y0, double t1, Vec* y1, Mat* phi);
 
-  const StateEulerSystem& system() const { return *system_; }
-  const ShootingOptions& options() const { return options_; }
+  const System& system() const { return *system_; }
+  const Options& options() const { return options_; }
   // Of both integrators (the sensitivity one and, with reuse_jacobian, the chord one).
   IntegratorStats integrator_stats() const;
   // Arcs whose Jacobian-evaluation integration was served from the cache.
   long arc_cache_hits() const { return arc_cache_hits_; }
 
  private:
-  ShootingSolver() = default;
+  ShootingSolverT() = default;
   // Residual (scaled) and, if jac != nullptr, the scaled Jacobian.
-  absl::Status Evaluate(const ShootingProblem& problem, const ShootingSolution& solution,
+  absl::Status Evaluate(const Problem& problem, const Solution& solution,
                         Eigen::VectorXd* residual, Eigen::MatrixXd* jac,
-                        std::vector<Mat6>* phis = nullptr,
-                        const std::vector<Mat6>* known_phis = nullptr);
-  const StateEulerSystem* system_ = nullptr;
-  ShootingOptions options_;
+                        std::vector<Mat>* phis = nullptr,
+                        const std::vector<Mat>* known_phis = nullptr);
+  const System* system_ = nullptr;
+  Options options_;
   std::unique_ptr<OdeIntegrator> integrator_;
   std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, rtol * kChordRtolFactor
   // Arcs of the latest Jacobian evaluations (with sensitivities), by index.
   struct CachedArc {
     double t0 = 0.0, t1 = 0.0;
-    Vec6 y0 = Vec6::Constant(std::numeric_limits<double>::quiet_NaN());
-    Vec6 y1 = Vec6::Zero();
-    Mat6 phi = Mat6::Zero();
+    Vec y0 = Vec::Constant(std::numeric_limits<double>::quiet_NaN());
+    Vec y1 = Vec::Zero();
+    Mat phi = Mat::Zero();
   };
   std::vector<CachedArc> arc_cache_;
   long arc_cache_hits_ = 0;
   int last_failed_arc_ = -1;  // arc of the last integration failure in Evaluate
 };
 
+using ShootingSolver = ShootingSolverT<StateEulerSystem>;
+using MassShootingSolver = ShootingSolverT<VariableMassSystem>;
+
 // Moves nodes to `node_times` (t_0 and t_N kept): each new node is the
 // solution integrated from the nearest earlier old node.
-absl::Status Remesh(ShootingSolver& solver, const std::vector<double>& node_times,
-                    ShootingSolution* solution);
+template <class System>
+absl::Status Remesh(ShootingSolverT<System>& solver, const std::vector<double>& node_times,
+                    ShootingSolutionT<System::kDim>* solution);
 
 }  // namespace gtgen::core
 

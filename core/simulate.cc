@@ -58,6 +58,11 @@ absl::StatusOr<SimulationResult> SimulateClosedLoop(const Aircraft& aircraft,
                                                     const GainTable& table,
                                                     const SimulationOptions& options) {
   const nlohmann::json& meta = table.metadata();
+  if (meta.value("variable_mass", false)) {
+    return absl::FailedPreconditionError(
+        "simulate: the table was generated with variable_mass; the closed-loop check flies the "
+        "constant-weight model only (generate the table without --variable-mass)");
+  }
   auto problem_options = ProblemOptionsFromJson(meta.at("options"));
   if (!problem_options.ok()) return problem_options.status();
   auto nominal = ShootingSolutionFromJson(meta.at("nominal").at("solution"));

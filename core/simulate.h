@@ -41,7 +41,8 @@ struct SimulationResult {
   std::vector<SimulationSample> guided, optimal;
 };
 
-// FAILED_PRECONDITION if no grid energy gives a flyable disturbed state;
+// FAILED_PRECONDITION if no grid energy gives a flyable disturbed state, or
+// for a table generated with variable mass (not modelled here);
 // INTERNAL with the solve diagnostics if the optimal solution is not found.
 absl::StatusOr<SimulationResult> SimulateClosedLoop(const Aircraft& aircraft,
                                                     const GainTable& table,

@@ -16,7 +16,8 @@ absl::StatusOr<nlohmann::json> ParseJson(const std::string& text, const char* wh
   return j;
 }
 
-void CopyNodes(const core::ShootingSolution& s, storage::SolutionRecord* out) {
+template <int N>
+void CopyNodes(const core::ShootingSolutionT<N>& s, storage::SolutionRecord* out) {
   out->node_times_s = s.node_times_s;
   out->nodes.clear();
   for (const auto& node : s.nodes) {
@@ -95,6 +96,7 @@ absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::str
   auto aircraft = core::Aircraft::FromDocument(doc);
   if (!aircraft.ok()) return Prefixed(aircraft.status(), "aircraft: ");
   GTGEN_RETURN_IF_ERROR(CheckCoefficients(*aircraft, doc));
+  GTGEN_RETURN_IF_ERROR(core::ValidateOptionsFor(*aircraft, options));
 
   ValidatedJob job;
   job.aircraft.name = aircraft->name();
@@ -133,7 +135,11 @@ absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKin
                                      nominal.statistics.newton_iterations.end(), 0);
     out.residual_norm = 0.0;  // not reported by the continuation; see result_json
     out.wall_s = nominal.statistics.wall_s;
-    CopyNodes(nominal.solution, &out);
+    if (nominal.variable_mass) {
+      CopyNodes(nominal.mass_solution, &out);
+    } else {
+      CopyNodes(nominal.solution, &out);
+    }
   } else {
     GTGEN_ASSIGN_OR_RETURN(core::NeighborResult result, core::NeighborResultFromJson(j));
     out.converged = result.report.converged();
@@ -141,7 +147,11 @@ absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKin
     out.iterations = result.report.iterations;
     out.residual_norm = result.report.residual_norm;
     out.wall_s = core::NeighborWallSeconds(result);  // of all attempts
-    CopyNodes(result.solution, &out);
+    if (!result.mass_solution.node_times_s.empty()) {
+      CopyNodes(result.mass_solution, &out);
+    } else {
+      CopyNodes(result.solution, &out);
+    }
   }
   return out;
 }

@@ -23,3 +23,8 @@ set_tests_properties(cli_accuracy PROPERTIES LABELS unit TIMEOUT 180)
 add_test(NAME cli_climb
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/climb_test.sh $<TARGET_FILE:gtgen>)
 set_tests_properties(cli_climb PROPERTIES LABELS unit TIMEOUT 180)
+
+# `gtgen local --variable-mass` (weight as a state) against constant weight.
+add_test(NAME cli_variable_mass
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/variable_mass_test.sh $<TARGET_FILE:gtgen>)
+set_tests_properties(cli_variable_mass PROPERTIES LABELS unit TIMEOUT 300)

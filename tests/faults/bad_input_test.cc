@@ -112,6 +112,12 @@ std::vector<BadInput> Cases() {
       {"RtolHuge", [](R* r) { r->mutable_options()->set_integration_rtol(0.5); },
        "integration_rtol"},
       {"RtolZero", [](R* r) { r->mutable_options()->set_integration_rtol(0); }, "integration_rtol"},
+      {"VariableMassWithoutSpecificImpulse",
+       [](R* r) {
+         r->mutable_aircraft()->set_builtin_name("seed-interceptor");
+         r->mutable_options()->set_variable_mass(true);
+       },
+       "specific_impulse_s"},
       {"HeadingNaN", [](R* r) { r->mutable_options()->add_heading_to_go_deg(kNaN); },
        "heading_to_go_deg"},
       {"HeadingTooMany",

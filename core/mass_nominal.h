@@ -1,0 +1,61 @@
+// The nominal climb-dash path with the weight as a state (report §2.11.1;
+// dynamics.h VariableMassSystem): W(t_0) = the aircraft's weight, lambda_W(t_0)
+// free, W(t_f) free so lambda_W(t_f) = 0; the other conditions as for the
+// constant-weight nominal (nominal.h): level flight at the terrain at the
+// lift-off energy (initial load factor L/W = 1), the dash point's (E, h, gamma)
+// at t_f.
+//
+// Route, from the converged constant-weight nominal (same node times):
+//  1. the 8-vector nodes with W = W_0 and lambda_W = 0 at fuel-flow factor
+//     phi = 0 (constant weight; the problem is linear in lambda_W then);
+//  2. continuation in phi from 0 to 1 at the constant-weight lift-off energy
+//     and final time (first step kFirstFuelFlowStep; a failed step is halved,
+//     a step solved in <= 4 iterations grows 1.5x);
+//  3. the lift-off energy again: secant on E_0 until |n(0) - 1| <= 1e-7.
+// The final time stays the constant-weight nominal's: the dash point is the
+// equilibrium of the initial weight, so the path ends at the same (E, h,
+// gamma) with a lighter aircraft and n(t_f) < 1 (reported, not adjusted).
+// Non-convergence is an error naming the step and the solve diagnostics.
+#ifndef GTGEN_CORE_MASS_NOMINAL_H_
+#define GTGEN_CORE_MASS_NOMINAL_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/dynamics.h"
+#include "core/envelope.h"
+#include "core/nominal.h"
+#include "core/shooting.h"
+
+namespace gtgen::core {
+
+inline constexpr double kFirstFuelFlowStep = 0.25;
+
+struct MassNominalPath {
+  ShootingProblem8 problem;   // x0 = (E_0, h_0, gamma_0, W_0), xf = (E_d, h_d, 0, 0)
+  ShootingSolution8 solution;
+  SolveReport report;         // of the last solve
+  double liftoff_energy_ft = 0.0;
+  double final_time_s = 0.0;
+  double initial_load_factor = 0.0;
+  double final_load_factor = 0.0;
+  double final_weight_lbf = 0.0;
+  SolveStatistics statistics;  // of steps 1-3
+  std::vector<std::string> log;
+};
+
+// Shooting scales of the 8-vector: the constant-weight ones (nominal.h), W_0
+// for W, and for lambda_W the range sensitivity |lambda_E| E_d / W_0 [ft/lbf].
+Vec8 MassShootingScale(const DashPoint& dash, double initial_weight_lbf);
+
+// FAILED_PRECONDITION naming specific_impulse_s if the aircraft has none.
+// `constant_weight` is the converged nominal of the same aircraft (its dash
+// point, problem and solution); `rtol` the integration tolerance.
+absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircraft,
+                                                          const NominalPath& constant_weight,
+                                                          double rtol);
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_MASS_NOMINAL_H_
