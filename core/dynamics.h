@@ -44,6 +44,31 @@ struct FlightPoint {
   T speed_ft_s, rho_slug_ft3, a_ft_s, mach, qbar_psf, cd0, k, cl_max, thrust_lbf;
 };
 
+// The minimizing C_L = lambda_gamma g / (2 K lambda_E V^2), clamped to
+// +-C_Lmax (both systems: the weight cancels in dH/dC_L = 0).
+template <typename T>
+T MinimizingCl(const T& lambda_e, const T& lambda_gamma, const FlightPoint<T>& p) {
+  T cl = lambda_gamma * kGravityFtPerS2 / (2.0 * p.k * lambda_e * p.speed_ft_s * p.speed_ft_s);
+  if (Value(cl) > Value(p.cl_max)) cl = p.cl_max;
+  if (Value(cl) < -Value(p.cl_max)) cl = -p.cl_max;
+  return cl;
+}
+
+// H of the state-Euler system for a given C_L at weight `weight` [lbf] (a
+// constant or the variable-mass state), without the fuel term.
+template <typename T, typename Weight>
+T StateEulerHamiltonian(const T& lambda_e, const T& lambda_h, const T& lambda_gamma,
+                        const T& gamma, const Weight& weight, const FlightPoint<T>& p,
+                        const T& cl, double wing_area_ft2) {
+  using std::cos;
+  using std::sin;
+  const T drag = p.qbar_psf * wing_area_ft2 * (p.cd0 + p.k * cl * cl);
+  const T lift = p.qbar_psf * wing_area_ft2 * cl;
+  const T& v = p.speed_ft_s;
+  return lambda_e * v * (p.thrust_lbf - drag) / weight + lambda_h * v * sin(gamma) +
+         lambda_gamma * (kGravityFtPerS2 / v) * (lift / weight - cos(gamma)) - v * cos(gamma);
+}
+
 class StateEulerSystem {
  public:
   // Shape for the shooting solver (shooting.h): y = (x, lambda) with kStates
@@ -80,26 +105,14 @@ class StateEulerSystem {
   // The minimizing C_L (clamped to +-C_Lmax) at y.
   template <typename T>
   T OptimalCl(const T* y, const FlightPoint<T>& p) const {
-    T cl = y[kLambdaGamma] * kGravityFtPerS2 /
-           (2.0 * p.k * y[kLambdaE] * p.speed_ft_s * p.speed_ft_s);
-    if (Value(cl) > Value(p.cl_max)) cl = p.cl_max;
-    if (Value(cl) < -Value(p.cl_max)) cl = -p.cl_max;
-    return cl;
+    return MinimizingCl(y[kLambdaE], y[kLambdaGamma], p);
   }
 
   // H(x, lambda, C_L) for a given C_L.
   template <typename T>
   T HamiltonianAt(const T* y, const FlightPoint<T>& p, const T& cl) const {
-    using std::cos;
-    using std::sin;
-    const double w = aircraft_->weight_lbf();
-    const double s = aircraft_->wing_area_ft2();
-    const T drag = p.qbar_psf * s * (p.cd0 + p.k * cl * cl);
-    const T lift = p.qbar_psf * s * cl;
-    const T& v = p.speed_ft_s;
-    return y[kLambdaE] * v * (p.thrust_lbf - drag) / w + y[kLambdaH] * v * sin(y[kPathAngle]) +
-           y[kLambdaGamma] * (kGravityFtPerS2 / v) * (lift / w - cos(y[kPathAngle])) -
-           v * cos(y[kPathAngle]);
+    return StateEulerHamiltonian(y[kLambdaE], y[kLambdaH], y[kLambdaGamma], y[kPathAngle],
+                                 aircraft_->weight_lbf(), p, cl, aircraft_->wing_area_ft2());
   }
 
   // The minimized Hamiltonian H*(y).
@@ -176,25 +189,14 @@ class VariableMassSystem {
 
   template <typename T>
   T OptimalCl(const T* y, const FlightPoint<T>& p) const {
-    T cl = y[kMassLambdaGamma] * kGravityFtPerS2 /
-           (2.0 * p.k * y[kMassLambdaE] * p.speed_ft_s * p.speed_ft_s);
-    if (Value(cl) > Value(p.cl_max)) cl = p.cl_max;
-    if (Value(cl) < -Value(p.cl_max)) cl = -p.cl_max;
-    return cl;
+    return MinimizingCl(y[kMassLambdaE], y[kMassLambdaGamma], p);
   }
 
   template <typename T>
   T HamiltonianAt(const T* y, const FlightPoint<T>& p, const T& cl) const {
-    using std::cos;
-    using std::sin;
-    const double s = aircraft().wing_area_ft2();
-    const T& w = y[kMassWeight];
-    const T drag = p.qbar_psf * s * (p.cd0 + p.k * cl * cl);
-    const T lift = p.qbar_psf * s * cl;
-    const T& v = p.speed_ft_s;
-    T h = y[kMassLambdaE] * v * (p.thrust_lbf - drag) / w + y[kMassLambdaH] * v * sin(y[kMassPathAngle]) +
-          y[kMassLambdaGamma] * (kGravityFtPerS2 / v) * (lift / w - cos(y[kMassPathAngle])) -
-          v * cos(y[kMassPathAngle]);
+    T h = StateEulerHamiltonian(y[kMassLambdaE], y[kMassLambdaH], y[kMassLambdaGamma],
+                                y[kMassPathAngle], y[kMassWeight], p, cl,
+                                aircraft().wing_area_ft2());
     if (fuel_flow_factor_ != 0.0) {
       h = h - y[kMassLambdaW] * (fuel_flow_factor_ / aircraft().specific_impulse_s()) * p.thrust_lbf;
     }

@@ -37,6 +37,7 @@
 #include "core/dynamics.h"
 #include "core/integrator.h"
 #include "core/nominal.h"
+#include "core/pipeline.h"
 #include "core/shooting.h"
 #include "core/units.h"
 #include "gmock/gmock.h"
@@ -108,61 +109,6 @@ absl::StatusOr<Vec8> FinalState(MassShootingSolver& solver, const ShootingSoluti
                           nullptr);
   if (!st.ok()) return st;
   return yf;
-}
-
-// Range [ft] x_r(t_N) - x_r(t_0) along an 8-state solution (node 0's state
-// replaced by x0): x_r' = V cos(gamma) integrated by CVODES beside the
-// system, arc by arc from each node, at rtol with atol = rtol * scale (range:
-// rtol * 1e5 ft). The per-arc error is ~rtol relative (1e-5 ft of ~7.6e5 ft),
-// far below the ~700-ft differences of (d).
-absl::StatusOr<double> RangeAlong8(const VariableMassSystem& sys, const ShootingSolution8& s,
-                                   const Vec4& x0, double rtol, const Vec8& scale) {
-  constexpr int N = 8;
-  auto speed = [](const double* y) {
-    return std::sqrt(2.0 * kGravityFtPerS2 * (y[kMassEnergy] - y[kMassAltitude]));
-  };
-  auto rhs = [&sys, speed](double, const double* y, double* ydot) -> int {
-    Eigen::Map<const Vec8> yv(y);
-    if (!VariableMassSystem::Valid(yv)) return 1;
-    Eigen::Map<Vec8> out(ydot);
-    out = sys.Rhs(yv);
-    ydot[N] = speed(y) * std::cos(y[kMassPathAngle]);
-    return 0;
-  };
-  auto jac = [&sys, speed](double, const double* y, double* j) -> int {
-    Eigen::Map<const Vec8> yv(y);
-    if (!VariableMassSystem::Valid(yv)) return 1;
-    Vec8 f;
-    Mat8 m;
-    sys.RhsAndJacobian(yv, &f, &m);
-    Eigen::Map<Eigen::Matrix<double, N + 1, N + 1>> out(j);
-    out.setZero();
-    out.topLeftCorner<N, N>() = m;
-    const double v = speed(y);
-    out(N, kMassEnergy) = kGravityFtPerS2 / v * std::cos(y[kMassPathAngle]);
-    out(N, kMassAltitude) = -kGravityFtPerS2 / v * std::cos(y[kMassPathAngle]);
-    out(N, kMassPathAngle) = -v * std::sin(y[kMassPathAngle]);
-    return 0;
-  };
-  IntegratorOptions io;
-  io.rtol = rtol;
-  io.atol.resize(N + 1);
-  for (int i = 0; i < N; ++i) io.atol[i] = rtol * scale[i];
-  io.atol[N] = rtol * 1e5;
-  absl::StatusOr<std::unique_ptr<OdeIntegrator>> integ =
-      OdeIntegrator::Create(N + 1, rhs, jac, io);
-  if (!integ.ok()) return integ.status();
-  double range = 0.0;
-  for (int j = 0; j < s.arcs(); ++j) {
-    Eigen::VectorXd y0(N + 1), y1;
-    y0.head<N>() = s.nodes[j];
-    if (j == 0) y0.head<4>() = x0;
-    y0[N] = 0.0;
-    absl::Status st = (*integ)->Integrate(s.node_times_s[j], y0, s.node_times_s[j + 1], &y1);
-    if (!st.ok()) return st;
-    range += y1[N];
-  }
-  return range;
 }
 
 // ---------------------------------------------------------------------------
@@ -518,7 +464,7 @@ TEST(MassNominal, InitialCostatesAreRangeGradientsOfResolvedProblems) {
   const double steps[3] = {kWeightStep_lbf, kEnergyStep_ft, kAltitudeStep_ft};
   const int costates[3] = {kMassLambdaW, kMassLambdaE, kMassLambdaH};
   const char* names[3] = {"W", "E", "h"};
-  const absl::StatusOr<double> range0 = RangeAlong8(sys, m.solution, m.problem.x0, kRtol, f.scale);
+  const absl::StatusOr<double> range0 = RangeAlong(sys, m.solution, m.problem.x0, kRtol, f.scale);
   ASSERT_TRUE(range0.ok()) << range0.status();
   for (int k = 0; k < 3; ++k) {
     double range[2];
@@ -529,7 +475,7 @@ TEST(MassNominal, InitialCostatesAreRangeGradientsOfResolvedProblems) {
       const SolveReport r = solver->Solve(p, &s);
       ASSERT_TRUE(r.converged()) << names[k] << (side == 0 ? " + " : " - ") << "step: "
                                  << r.message;
-      const absl::StatusOr<double> rr = RangeAlong8(sys, s, p.x0, kRtol, f.scale);
+      const absl::StatusOr<double> rr = RangeAlong(sys, s, p.x0, kRtol, f.scale);
       ASSERT_TRUE(rr.ok()) << rr.status();
       range[side] = *rr;
     }

@@ -190,6 +190,11 @@ absl::StatusOr<double> RangeAlong(const StateEulerSystem& sys, const ShootingSol
   return RangeAlongT(sys, s, x0, rtol, scale);
 }
 
+absl::StatusOr<double> RangeAlong(const VariableMassSystem& sys, const ShootingSolution8& s,
+                                  const Eigen::Vector4d& x0, double rtol, const Vec8& scale) {
+  return RangeAlongT(sys, s, x0, rtol, scale);
+}
+
 const char* PerturbationName(Perturbation p) {
   switch (p) {
     case Perturbation::kCenter: return "center";

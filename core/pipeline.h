@@ -178,6 +178,10 @@ absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOption
 // integrated beside the state-Euler system, arc by arc (CVODES, rtol).
 absl::StatusOr<double> RangeAlong(const StateEulerSystem& system, const ShootingSolution& solution,
                                   const Eigen::Vector3d& x0, double rtol, const Vec6& scale);
+// The same along a variable-mass solution (x0 = (E, h, gamma, W)).
+absl::StatusOr<double> RangeAlong(const VariableMassSystem& system,
+                                  const ShootingSolution8& solution, const Eigen::Vector4d& x0,
+                                  double rtol, const Vec8& scale);
 
 nlohmann::json ToJson(const SolveReport& report);
 nlohmann::json ToJson(const ShootingSolution& solution);
