@@ -130,7 +130,8 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
                  {"mach", table.dash().mach}};
   for (const char* k : {"liftoff_energy_ft", "final_time_s", "final_load_factor", "range_ft",
                         "hamiltonian_drift", "table_end", "solves", "options", "variable_mass",
-                        "initial_weight_lbf", "final_weight_lbf", "gain_point_weight_lbf"}) {
+                        "initial_weight_lbf", "final_weight_lbf", "gain_point_weight_lbf",
+                        "gain_point_exact_dcl_dw_per_lbf"}) {
     if (doc.contains(k)) out[k] = doc[k];
   }
   out["gains"] = doc["gains"];

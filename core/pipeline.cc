@@ -759,6 +759,9 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
     const Eigen::Matrix<double, n, 1> dcl_dl = grad.template tail<n>();
     out.exact_dcl_dh_per_ft = grad[kAltitude] + dcl_dl.dot(dl->col(1));
     out.exact_dcl_dgamma_per_rad = grad[kPathAngle] + dcl_dl.dot(dl->col(2));
+    if constexpr (n == VariableMassSystem::kStates) {
+      out.exact_dcl_dw_per_lbf = grad[kMassWeight] + dcl_dl.dot(dl->col(kMassWeight));
+    }
   }
   return out;
 }
@@ -865,6 +868,12 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
     std::vector<double> w;
     for (const Vec8& y : nominal.mass_grid_states) w.push_back(y[kMassWeight]);
     meta["gain_point_weight_lbf"] = w;
+    // The exact weight gain at each gain point (implicit-function theorem on
+    // the centre task, like exact_dcl_dh_per_ft): for a weight off the
+    // nominal's, dC_L = dC_L/dW (W - W*).
+    std::vector<double> gw;
+    for (int k = 0; k < n; ++k) gw.push_back(by_point[k][0]->exact_dcl_dw_per_lbf);
+    meta["gain_point_exact_dcl_dw_per_lbf"] = gw;
   }
   meta["nominal"] = {{"solution", nominal.variable_mass ? ToJson(nominal.mass_solution)
                                                         : ToJson(nominal.solution)},
@@ -1085,7 +1094,8 @@ nlohmann::json ToJson(const NeighborResult& r) {
                                                             : ToJson(r.mass_solution)},
           {"cl0", r.cl0},
           {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
-          {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad}};
+          {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad},
+          {"exact_dcl_dw_per_lbf", r.exact_dcl_dw_per_lbf}};
 }
 
 absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j) {
@@ -1130,6 +1140,7 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j) {
     r.cl0 = j.at("cl0").get<double>();
     r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
     r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);
+    r.exact_dcl_dw_per_lbf = j.value("exact_dcl_dw_per_lbf", 0.0);
     return r;
   } catch (const std::exception& e) {
     return absl::InvalidArgumentError(absl::StrFormat("task result: %s", e.what()));

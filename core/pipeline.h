@@ -144,6 +144,8 @@ struct NeighborResult {
   // kCenter only: exact gains from the implicit-function theorem.
   double exact_dcl_dh_per_ft = 0.0;
   double exact_dcl_dgamma_per_rad = 0.0;
+  // kCenter with variable mass: the exact weight gain dC_L/dW [1/lbf] (0 otherwise).
+  double exact_dcl_dw_per_lbf = 0.0;
 };
 
 using ProgressFn = std::function<void(const std::string& stage, double fraction)>;

@@ -3,7 +3,8 @@
 # F-4 grid against the constant-weight table of the same grid: the weight
 # falls along the nominal, the lighter aircraft flies further in the same
 # time, the lift-off load factor is 1 at the initial weight, the gains keep
-# their central-vs-exact agreement; a table with variable mass is refused by
+# their central-vs-exact agreement, the exact weight gain dC_L/dW is given at
+# every gain point; a table with variable mass is refused by
 # `gtgen simulate` (constant-weight model) with a message saying so, and an
 # aircraft without specific_impulse_s is refused naming the field.
 # Usage: variable_mass_test.sh GTGEN_BINARY
@@ -29,6 +30,12 @@ check "weight falls from 42000 lbf (F-4 Isp 1600 s)" \
 check "weight at each gain point falls with energy" \
   '.gain_point_weight_lbf as $w | ($w | length) == 6 and $w[0] == 42000
    and ([range(1; 6) | $w[.] < $w[. - 1]] | all)'
+# In flight a heavier aircraft needs more lift (level flight: dC_L/dW = 1/(q S)
+# ~ 1e-6 /lbf at the dash); at the lift-off point (n = 1 on the ground) it
+# would rather stay level longer, so there the gain is negative.
+check "exact weight gain at every gain point: < 0 at lift-off, > 0 in flight" \
+  '.gain_point_exact_dcl_dw_per_lbf as $g | ($g | length) == 6 and $g[0] < 0
+   and ([$g[1:][] | . > 1e-7 and . < 1e-5] | all)'
 check "longer range than at constant weight" ".range_ft > $constant_range"
 check "lift-off energy moved from the constant-weight one" \
   "(.liftoff_energy_ft - $constant_liftoff | fabs) > 1"
