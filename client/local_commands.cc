@@ -291,35 +291,47 @@ int RunBench(const std::vector<std::string>& args) {
   so.scale = core::ShootingScale(nominal->dash);
   auto solver = core::ShootingSolver::Create(sys, so);
   if (!solver.ok()) return Fail(solver.status());
-  std::vector<double> wall, ratio, rhs, jac;
-  std::vector<int> iterations;
-  for (const core::NeighborTask& task : core::PlanNeighborTasks(*nominal)) {
-    if (task.perturbation == core::Perturbation::kCenter) continue;
-    const core::NeighborResult r = core::SolveNeighbor(*aircraft, o, *nominal, task);
-    if (!r.report.converged()) {
-      return Fail(absl::InternalError(absl::StrCat("bench: neighbor solve did not converge: ",
-                                                   r.report.message)));
-    }
-    const auto p0 = Clock::now();
-    for (int j = 0; j < r.solution.arcs(); ++j) {
-      core::Vec6 y1;
-      absl::Status st = (*solver)->IntegrateArc(r.solution.node_times_s[j], r.solution.nodes[j],
-                                                r.solution.node_times_s[j + 1], &y1, nullptr);
-      if (!st.ok()) return Fail(st);
-    }
-    const double plain = seconds(p0, Clock::now());
-    wall.push_back(r.report.wall_s);
-    ratio.push_back(r.report.wall_s / plain);
-    iterations.push_back(r.report.iterations);
-    rhs.push_back(static_cast<double>(r.report.rhs_evaluations));
-    jac.push_back(static_cast<double>(r.report.jacobian_evaluations));
-  }
   auto median = [](std::vector<double> v) {
     std::sort(v.begin(), v.end());
     const size_t n = v.size();
     return n == 0 ? 0.0 : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
   };
-  std::vector<double> it_d(iterations.begin(), iterations.end());
+  struct NeighborBench {
+    std::vector<double> wall, ratio, rhs, jac, iterations;
+    std::map<std::pair<int, int>, double> cl0;  // (grid index, perturbation) -> C_L(t_0)
+  };
+  auto bench_neighbors = [&](const core::NeighborSolveOptions& opts,
+                             NeighborBench* b) -> absl::Status {
+    for (const core::NeighborTask& task : core::PlanNeighborTasks(*nominal)) {
+      if (task.perturbation == core::Perturbation::kCenter) continue;
+      const core::NeighborResult r = core::SolveNeighbor(*aircraft, o, *nominal, task, opts);
+      if (!r.report.converged()) {
+        return absl::InternalError(
+            absl::StrCat("bench: neighbor solve did not converge: ", r.report.message));
+      }
+      const auto p0 = Clock::now();
+      for (int j = 0; j < r.solution.arcs(); ++j) {
+        core::Vec6 y1;
+        absl::Status st = (*solver)->IntegrateArc(r.solution.node_times_s[j], r.solution.nodes[j],
+                                                  r.solution.node_times_s[j + 1], &y1, nullptr);
+        if (!st.ok()) return st;
+      }
+      const double plain = seconds(p0, Clock::now());
+      b->wall.push_back(r.report.wall_s);
+      b->ratio.push_back(r.report.wall_s / plain);
+      b->iterations.push_back(r.report.iterations);
+      b->rhs.push_back(static_cast<double>(r.report.rhs_evaluations));
+      b->jac.push_back(static_cast<double>(r.report.jacobian_evaluations));
+      b->cl0[{task.grid_index, static_cast<int>(task.perturbation)}] = r.cl0;
+    }
+    return absl::OkStatus();
+  };
+  NeighborBench newton, chord;
+  if (absl::Status st = bench_neighbors({}, &newton); !st.ok()) return Fail(st);
+  core::NeighborSolveOptions chord_options;
+  chord_options.chord = true;
+  if (absl::Status st = bench_neighbors(chord_options, &chord); !st.ok()) return Fail(st);
+  const std::vector<double>& wall = newton.wall;
   // 3. The whole table in process.
   const auto t2 = Clock::now();
   auto table = core::RunLocal(*aircraft, o, *threads);
@@ -341,6 +353,37 @@ int RunBench(const std::vector<std::string>& args) {
     climb_iterations = c->iterations;
     climb_tf = c->final_time_s;
   }
+  // Central quotients of both methods against the table's exact gains
+  // (implicit-function theorem, good to ~1e-11 relative: docs/accuracy.md).
+  auto gain_errors = [&](const NeighborBench& b) {
+    std::vector<double> eh, eg;
+    for (const core::GridPoint& g : table->points()) {
+      auto cl = [&](core::Perturbation p) {
+        return b.cl0.at({g.index, static_cast<int>(p)});
+      };
+      const double dh = (cl(core::Perturbation::kPlusH) - cl(core::Perturbation::kMinusH)) /
+                        (2.0 * o.delta_h_ft);
+      const double dg = (cl(core::Perturbation::kPlusGamma) - cl(core::Perturbation::kMinusGamma)) /
+                        (2.0 * o.delta_gamma_rad);
+      eh.push_back(std::abs(dh - g.exact_dcl_dh_per_ft) / std::abs(g.exact_dcl_dh_per_ft));
+      eg.push_back(std::abs(dg - g.exact_dcl_dgamma_per_rad) / std::abs(g.exact_dcl_dgamma_per_rad));
+    }
+    return nlohmann::json{
+        {"dh_median", median(eh)},
+        {"dh_max", *std::max_element(eh.begin(), eh.end())},
+        {"dgamma_median", median(eg)},
+        {"dgamma_max", *std::max_element(eg.begin(), eg.end())}};
+  };
+  auto summary = [&](const NeighborBench& b) {
+    return nlohmann::json{
+        {"solve_median_s", median(b.wall)},
+        {"solve_max_s", *std::max_element(b.wall.begin(), b.wall.end())},
+        {"iterations_median", median(b.iterations)},
+        {"rhs_evaluations_median", median(b.rhs)},
+        {"jacobian_evaluations_median", median(b.jac)},
+        {"integration_equivalents", median(b.ratio)},
+        {"central_vs_exact", gain_errors(b)}};
+  };
   nlohmann::json out = {
       {"aircraft", aircraft->name()},
       {"min_time_climb_s", median(climb_wall)},
@@ -350,10 +393,12 @@ int RunBench(const std::vector<std::string>& args) {
       {"neighbor_solves", wall.size()},
       {"neighbor_solve_median_s", median(wall)},
       {"neighbor_solve_max_s", wall.empty() ? 0.0 : *std::max_element(wall.begin(), wall.end())},
-      {"neighbor_newton_iterations_median", median(it_d)},
-      {"neighbor_rhs_evaluations_median", median(rhs)},
-      {"neighbor_jacobian_evaluations_median", median(jac)},
-      {"neighbor_integration_equivalents", median(ratio)},
+      {"neighbor_newton_iterations_median", median(newton.iterations)},
+      {"neighbor_rhs_evaluations_median", median(newton.rhs)},
+      {"neighbor_jacobian_evaluations_median", median(newton.jac)},
+      {"neighbor_integration_equivalents", median(newton.ratio)},
+      {"neighbor_central_vs_exact", gain_errors(newton)},
+      {"chord_neighbor", summary(chord)},
       {"nominal_s", seconds(t0, t1)},
       {"nominal_solves", nominal->statistics.solves},
       {"table_local_s", seconds(t2, t3)},

@@ -636,6 +636,7 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
   so.rtol = options.integration_rtol;
   so.scale = Nom::Scale(nominal);
   if (solve_options.max_iterations > 0) so.max_iterations = solve_options.max_iterations;
+  so.reuse_jacobian = solve_options.chord;
   auto solver_or = Solver::Create(sys, so);
   if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
   Solver& solver = **solver_or;

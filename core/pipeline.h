@@ -132,6 +132,12 @@ struct NeighborAttempt {
 struct NeighborSolveOptions {
   int max_attempts = kMaxNeighborAttempts;  // clamped to [1, kMaxNeighborAttempts]
   int max_iterations = 0;  // > 0: Newton iteration limit of attempts 1-2 (3 doubles it)
+  // Chord steps (ShootingOptions::reuse_jacobian) instead of Newton: the first
+  // Jacobian, from the nominal's transition matrices, is kept while it
+  // contracts; trials are plain integrations at rtol/10. About 4x cheaper,
+  // but the gains lose digits (docs/benchmarks.md), so only `gtgen bench`
+  // uses it, to measure that trade.
+  bool chord = false;
 };
 
 struct NeighborResult {

@@ -3,6 +3,7 @@
 #include "core/pipeline.h"
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include <gtest/gtest.h>
@@ -366,6 +367,36 @@ TEST(Options, BadValuesNameTheField) {
   o = ProblemOptions();
   o.final_time_s = std::nan("");
   EXPECT_NE(ValidateOptions(o).message().find("final_time_s"), std::string::npos);
+}
+
+// Chord-step neighbor solves (NeighborSolveOptions::chord, measured by
+// `gtgen bench`) on the shared nominal: every task converges to Newton's
+// root and does so with under a quarter of Newton's Jacobian evaluations
+// (counts, not times). The two roots are those of residuals integrated
+// differently (plain at rtol/10 against sensitivity-controlled at rtol), so
+// they differ by the integration error amplified through the shooting
+// system: rtol 1e-11 times a sensitivity growth of ~100 along the long
+// tails, 1e-9 relative in C_L(t_0).
+TEST(Gains, ChordNeighborSolvesReachNewtonsRootWithFewerJacobians) {
+  constexpr double kSameRootRelTol = 1e-9;
+  const Fixture& f = F4();
+  NeighborSolveOptions chord;
+  chord.chord = true;
+  long chord_jac = 0, newton_jac = 0;
+  double worst = 0.0;
+  for (const NeighborResult& n : f.results) {
+    if (n.task.perturbation == Perturbation::kCenter) continue;
+    const NeighborResult r = SolveNeighbor(f.aircraft, f.options, f.nominal, n.task, chord);
+    ASSERT_TRUE(r.report.converged()) << r.task.grid_index << " " << r.report.message;
+    EXPECT_NEAR(r.cl0, n.cl0, kSameRootRelTol * std::abs(n.cl0))
+        << "grid point " << r.task.grid_index << ", " << PerturbationName(r.task.perturbation);
+    worst = std::max(worst, std::abs(r.cl0 - n.cl0) / std::abs(n.cl0));
+    chord_jac += r.report.jacobian_evaluations;
+    newton_jac += n.report.jacobian_evaluations;
+  }
+  EXPECT_LT(chord_jac, newton_jac / 4);
+  std::printf("chord vs Newton C_L(t_0): worst %.2e relative; Jacobian evaluations %ld vs %ld\n",
+              worst, chord_jac, newton_jac);
 }
 
 // The variable-mass nominal and neighbor results (8-vectors) survive JSON

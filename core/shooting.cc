@@ -390,7 +390,10 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     report.worst_node = WorstNode(f, N);
     if (reuse) {
       lu_current = false;
-      const bool converging = norm <= options_.tolerance && last_step <= kChordStepTolerance;
+      // Below the tolerance a poor contraction is the integration noise
+      // floor (the stagnation test above ends the iteration), not a stale
+      // Jacobian.
+      const bool converging = norm <= options_.tolerance;
       if (!converging && (alpha < 1.0 || norm > kChordContraction * previous)) {
         // Poor contraction: a fresh Jacobian at the new iterate.
         absl::Status js = Evaluate(problem, *solution, &f, &jac);

@@ -111,9 +111,11 @@ inline constexpr double kChordContraction = 0.1;
 // rtol of the chord steps' plain integrations, relative to ShootingOptions::rtol.
 inline constexpr double kChordRtolFactor = 0.1;
 // Scaled step below which chord iterations stop (with the residual below the
-// tolerance): the accuracy a quadratically converging Newton step of 1e-6
-// leaves behind.
-inline constexpr double kChordStepTolerance = 1e-12;
+// tolerance). In practice the stagnation test at the integration noise floor
+// ends them first (two iterations without halving the residual): below the
+// tolerance a poor contraction is that noise, not a stale Jacobian, so the
+// Jacobian is not renewed there.
+inline constexpr double kChordStepTolerance = 1e-15;
 
 // Damped Newton on the multiple-shooting system of `System` (StateEulerSystem
 // or VariableMassSystem; explicitly instantiated for both in shooting.cc).
