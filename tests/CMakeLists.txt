@@ -28,3 +28,8 @@ set_tests_properties(cli_climb PROPERTIES LABELS unit TIMEOUT 180)
 add_test(NAME cli_variable_mass
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/variable_mass_test.sh $<TARGET_FILE:gtgen>)
 set_tests_properties(cli_variable_mass PROPERTIES LABELS unit TIMEOUT 300)
+
+# `gtgen bench --json` on a tiny grid: the figures are printed and consistent.
+add_test(NAME cli_bench
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_test.sh $<TARGET_FILE:gtgen>)
+set_tests_properties(cli_bench PROPERTIES LABELS unit TIMEOUT 300)
