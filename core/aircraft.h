@@ -67,6 +67,14 @@ class Aircraft {
     return copy;
   }
 
+  // A copy at another weight [lbf] (e.g. the dash point of the arriving
+  // aircraft with variable mass); for computation, like WithLimits.
+  Aircraft WithWeight(double weight_lbf) const {
+    Aircraft copy = *this;
+    copy.weight_lbf_ = weight_lbf;
+    return copy;
+  }
+
   const AircraftDocument& document() const { return document_; }
   const std::string& name() const { return name_; }
   double weight_lbf() const { return weight_lbf_; }

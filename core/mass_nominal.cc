@@ -107,11 +107,72 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
                                        r->iterations, solution.nodes.back()[kMassWeight]));
     if (r->iterations <= kFastSolveIterations) step *= kStepGrowth;
   }
-  // 3. Lift-off energy: n(0) = 1 along (E, terrain, 0, W_0), secant in E_0.
   VariableMassSystem sys(aircraft, 1.0);
   auto solver_or = MassShootingSolver::Create(sys, so);
   if (!solver_or.ok()) return solver_or.status();
   MassShootingSolver& solver = **solver_or;
+  auto final_state = [&](const ShootingSolution8& s) -> absl::StatusOr<Vec8> {
+    const int last = s.arcs() - 1;
+    Vec8 y;
+    absl::Status st =
+        solver.IntegrateArc(s.node_times_s[last], s.nodes[last], s.node_times_s[last + 1], &y,
+                            nullptr);
+    if (!st.ok()) return st;
+    return y;
+  };
+  // 3. The terminal point at the dash point of the arriving aircraft.
+  path.dash = dash;
+  for (int round = 0;; ++round) {
+    auto yf = final_state(solution);
+    if (!yf.ok()) return yf.status();
+    const double w_arrival = (*yf)[kMassWeight];
+    if (round > 0 && std::abs(w_arrival - path.dash_weight_lbf) < kArrivalWeightTolLbf) break;
+    if (round >= 8) {
+      return absl::InternalError(absl::StrFormat(
+          "variable-mass nominal, step 3: the arrival weight did not settle in 8 rounds "
+          "(W(t_f) = %.3f lbf, dash point for %.3f lbf)",
+          w_arrival, path.dash_weight_lbf));
+    }
+    auto arrival_dash = FindDashPoint(aircraft.WithWeight(w_arrival));
+    if (!arrival_dash.ok()) {
+      return absl::Status(arrival_dash.status().code(),
+                          absl::StrFormat("variable-mass nominal, step 3: dash point at %.1f lbf: %s",
+                                          w_arrival, arrival_dash.status().message()));
+    }
+    const Eigen::Vector4d from = problem.xf;
+    const Eigen::Vector4d to(arrival_dash->energy_ft, arrival_dash->altitude_ft, 0.0, 0.0);
+    double s = 0.0, ds = 1.0;
+    while (s < 1.0) {
+      if (ds < kMinFuelFlowStep) {
+        return absl::InternalError(absl::StrFormat(
+            "variable-mass nominal, step 3: terminal-point continuation to the dash point at "
+            "%.1f lbf stalled at %.5f: %s",
+            w_arrival, s, Describe(last_failure)));
+      }
+      const double target = std::min(1.0, s + ds);
+      ShootingProblem8 trial_problem = problem;
+      trial_problem.xf = from + target * (to - from);
+      ShootingSolution8 trial = solution;
+      const SolveReport r = solver.Solve(trial_problem, &trial);
+      path.statistics.solves += 1;
+      path.statistics.newton_iterations.push_back(r.iterations);
+      if (!r.converged()) {
+        last_failure = r;
+        ds *= 0.5;
+        continue;
+      }
+      s = target;
+      problem = trial_problem;
+      solution = std::move(trial);
+      path.report = r;
+    }
+    path.dash = *arrival_dash;
+    path.dash_weight_lbf = w_arrival;
+    path.log.push_back(absl::StrFormat(
+        "arrival dash point for %.2f lbf: E = %.3f ft, h = %.3f ft, M = %.4f", w_arrival,
+        arrival_dash->energy_ft, arrival_dash->altitude_ft, arrival_dash->mach));
+  }
+  // 4. Lift-off energy: n(0) = 1 along (E, terrain, 0, W_0), secant in E_0.
   auto n0_of = [&](const ShootingProblem8& p, const ShootingSolution8& s) {
     Vec8 y = s.nodes[0];
     y.head<4>() = p.x0;
@@ -126,7 +187,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
     path.statistics.newton_iterations.push_back(r.iterations);
     if (!r.converged()) {
       return absl::InternalError(absl::StrFormat(
-          "variable-mass nominal, step 3 (lift-off energy) at E0 = %.4f ft: %s", e_new,
+          "variable-mass nominal, step 4 (lift-off energy) at E0 = %.4f ft: %s", e_new,
           Describe(r)));
     }
     *p = trial;
@@ -150,17 +211,12 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
   const double n0 = n0_of(problem, solution);
   if (!(std::abs(n0 - 1.0) <= kLoadFactorTol)) {
     return absl::InternalError(absl::StrFormat(
-        "variable-mass nominal, step 3: n(0) = %.9f after 30 secant steps (E0 = %.4f ft)", n0,
+        "variable-mass nominal, step 4: n(0) = %.9f after 30 secant steps (E0 = %.4f ft)", n0,
         problem.x0[kMassEnergy]));
   }
-  const int n_arcs = solution.arcs();
-  Vec8 yf;
-  if (absl::Status st = solver.IntegrateArc(solution.node_times_s[n_arcs - 1],
-                                            solution.nodes[n_arcs - 1],
-                                            solution.node_times_s[n_arcs], &yf, nullptr);
-      !st.ok()) {
-    return st;
-  }
+  auto yf_or = final_state(solution);
+  if (!yf_or.ok()) return yf_or.status();
+  const Vec8 yf = *yf_or;
   path.problem = problem;
   path.solution = std::move(solution);
   path.liftoff_energy_ft = problem.x0[kMassEnergy];

@@ -11,10 +11,16 @@
 //  2. continuation in phi from 0 to 1 at the constant-weight lift-off energy
 //     and final time (first step kFirstFuelFlowStep; a failed step is halved,
 //     a step solved in <= 4 iterations grows 1.5x);
-//  3. the lift-off energy again: secant on E_0 until |n(0) - 1| <= 1e-7.
-// The final time stays the constant-weight nominal's: the dash point is the
-// equilibrium of the initial weight, so the path ends at the same (E, h,
-// gamma) with a lighter aircraft and n(t_f) < 1 (reported, not adjusted).
+//  3. the terminal point moved to the dash point of the arriving aircraft:
+//     the dash point (envelope.h) at W* = W(t_f), reached by continuation of
+//     x_f from the previous one, repeated until W(t_f) moves by less than
+//     kArrivalWeightTolLbf (two rounds on the F-4). With the dash point of
+//     the initial weight (the report's wording) the lighter aircraft ends in
+//     a transient (F-4: n(t_f) = 0.53, energy falling over the last 76 s);
+//     at the arrival weight's it fairs into its own equilibrium;
+//  4. the lift-off energy again: secant on E_0 until |n(0) - 1| <= 1e-7.
+// The final time stays the constant-weight nominal's (n(t_f) is reported,
+// not adjusted).
 // Non-convergence is an error naming the step and the solve diagnostics.
 #ifndef GTGEN_CORE_MASS_NOMINAL_H_
 #define GTGEN_CORE_MASS_NOMINAL_H_
@@ -31,9 +37,13 @@
 namespace gtgen::core {
 
 inline constexpr double kFirstFuelFlowStep = 0.25;
+// Step 3 ends when W(t_f) moves by less than this [lbf]: the dash point moves
+// ~1 ft of energy per 1000 lbf, so this leaves it fixed to ~1e-3 ft.
+inline constexpr double kArrivalWeightTolLbf = 0.5;
 
 struct MassNominalPath {
-  ShootingProblem8 problem;   // x0 = (E_0, h_0, gamma_0, W_0), xf = (E_d, h_d, 0, 0)
+  DashPoint dash;             // of the arriving aircraft (weight final_weight_lbf, step 3)
+  ShootingProblem8 problem;   // x0 = (E_0, h_0, gamma_0, W_0), xf = (E_d, h_d, 0, 0) of `dash`
   ShootingSolution8 solution;
   SolveReport report;         // of the last solve
   double liftoff_energy_ft = 0.0;
@@ -41,7 +51,8 @@ struct MassNominalPath {
   double initial_load_factor = 0.0;
   double final_load_factor = 0.0;
   double final_weight_lbf = 0.0;
-  SolveStatistics statistics;  // of steps 1-3
+  double dash_weight_lbf = 0.0;  // the weight `dash` is for (within kArrivalWeightTolLbf of W(t_f))
+  SolveStatistics statistics;  // of steps 1-4
   std::vector<std::string> log;
 };
 

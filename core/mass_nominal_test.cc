@@ -35,6 +35,7 @@
 #include "absl/status/statusor.h"
 #include "core/aircraft.h"
 #include "core/dynamics.h"
+#include "core/envelope.h"
 #include "core/integrator.h"
 #include "core/nominal.h"
 #include "core/pipeline.h"
@@ -244,8 +245,7 @@ TEST(MassShooting, CostateSensitivityOfTailProblemMatchesResolves) {
   ShootingProblem8 problem;
   problem.x0 = tail.nodes[0].head<4>();
   problem.xf = f.mass.problem.xf;
-  EXPECT_EQ(problem.xf, Vec4(f.constant_weight.dash.energy_ft, f.constant_weight.dash.altitude_ft,
-                             0.0, 0.0));
+  EXPECT_EQ(problem.xf, Vec4(f.mass.dash.energy_ft, f.mass.dash.altitude_ft, 0.0, 0.0));
   const SolveReport report = solver->Solve(problem, &tail);
   ASSERT_TRUE(report.converged()) << report.message;
   const absl::StatusOr<Mat4> sens = solver->CostateSensitivity(problem, tail);
@@ -394,7 +394,22 @@ TEST(MassNominal, ConvergesWithDecreasingWeightAndConstantHamiltonian) {
   // The end of the last arc.
   const absl::StatusOr<Vec8> yf = FinalState(*solver, m.solution);
   ASSERT_TRUE(yf.ok()) << yf.status();
-  const DashPoint& dash = f.constant_weight.dash;
+  // The terminal point is the dash point of the arriving aircraft: of the
+  // aircraft at W(t_f) (to kArrivalWeightTolLbf), recomputed here.
+  const DashPoint& dash = m.dash;
+  EXPECT_EQ(m.problem.xf, Vec4(dash.energy_ft, dash.altitude_ft, 0.0, 0.0));
+  EXPECT_LT(std::abs(m.dash_weight_lbf - m.final_weight_lbf), kArrivalWeightTolLbf);
+  const absl::StatusOr<DashPoint> arrival =
+      FindDashPoint(f.aircraft->WithWeight(m.dash_weight_lbf));
+  ASSERT_TRUE(arrival.ok()) << arrival.status();
+  EXPECT_EQ(arrival->energy_ft, dash.energy_ft);
+  EXPECT_EQ(arrival->altitude_ft, dash.altitude_ft);
+  // It differs from the initial weight's (lighter: the F-4's moves 6.4 ft of
+  // energy and 309 ft of altitude down for 9 860 lbf), and the path fairs into
+  // it: n(t_f) near 1 (the final time, not re-chosen, leaves 5.6 %), where
+  // the initial weight's dash point left n(t_f) = 0.53.
+  EXPECT_GT(std::abs(dash.altitude_ft - f.constant_weight.dash.altitude_ft), 100.0);
+  EXPECT_LT(std::abs(m.final_load_factor - 1.0), 0.1);
   EXPECT_LE(std::abs((*yf)[kMassEnergy] - dash.energy_ft), kTerminalRelTolerance * dash.energy_ft);
   EXPECT_LE(std::abs((*yf)[kMassAltitude] - dash.altitude_ft),
             kTerminalRelTolerance * dash.altitude_ft);

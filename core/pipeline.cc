@@ -381,6 +381,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
     auto mass = ComputeVariableMassNominal(aircraft, *path, options.integration_rtol);
     if (!mass.ok()) return mass.status();
     out.variable_mass = true;
+    out.dash = mass->dash;  // of the arriving aircraft (mass_nominal.h step 3)
     out.liftoff_energy_ft = mass->liftoff_energy_ft;
     out.final_time_s = mass->final_time_s;
     out.final_load_factor = mass->final_load_factor;
@@ -394,7 +395,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
     VariableMassSystem sys(aircraft);
     ShootingOptions8 so;
     so.rtol = options.integration_rtol;
-    so.scale = MassShootingScale(*dash, aircraft.weight_lbf());
+    so.scale = MassShootingScale(out.dash, aircraft.weight_lbf());
     auto solver_or = MassShootingSolver::Create(sys, so);
     if (!solver_or.ok()) return solver_or.status();
     MassShootingSolver& solver = **solver_or;

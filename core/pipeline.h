@@ -80,7 +80,8 @@ struct NominalResult {
   SolveStatistics statistics;        // of the whole nominal stage (continuation)
   // With ProblemOptions::variable_mass: the nominal with the weight as a state
   // (mass_nominal.h), whose 8-vectors replace `solution`, `grid_states` and
-  // `arc_transitions` (then empty); the grid and the other fields are of it.
+  // `arc_transitions` (then empty); the grid and the other fields are of it,
+  // and `dash` is the dash point of the arriving aircraft (final_weight_lbf).
   bool variable_mass = false;
   double initial_weight_lbf = 0.0;
   double final_weight_lbf = 0.0;     // W(t_f) (the initial weight without variable mass)
