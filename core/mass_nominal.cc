@@ -16,12 +16,6 @@ constexpr double kMinFuelFlowStep = 1.0 / 256.0;
 constexpr int kFastSolveIterations = 4;
 constexpr double kStepGrowth = 1.5;
 
-std::string Describe(const SolveReport& r) {
-  return absl::StrFormat("%s after %d iterations, residual %.3e (worst node %d): %s",
-                         TerminationName(r.termination), r.iterations, r.residual_norm,
-                         r.worst_node, r.message);
-}
-
 }  // namespace
 
 Vec8 MassShootingScale(const DashPoint& dash, double initial_weight_lbf) {
@@ -73,7 +67,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
     if (!r.ok()) return r.status();
     if (!r->converged()) {
       return absl::InternalError(absl::StrFormat(
-          "variable-mass nominal, step 1 (constant weight, lambda_W): %s", Describe(*r)));
+          "variable-mass nominal, step 1 (constant weight, lambda_W): %s", DescribeSolve(*r)));
     }
     path.log.push_back(absl::StrFormat("fuel flow 0: %d iterations, lambda_W(0) = %.6g ft/lbf",
                                        r->iterations, solution.nodes[0][kMassLambdaW]));
@@ -87,7 +81,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
       return absl::InternalError(absl::StrFormat(
           "variable-mass nominal, step 2: fuel-flow continuation stalled at factor %.5f (step "
           "%.5f < %.5f): %s",
-          phi, step, kMinFuelFlowStep, Describe(last_failure)));
+          phi, step, kMinFuelFlowStep, DescribeSolve(last_failure)));
     }
     const double target = std::min(1.0, phi + step);
     VariableMassSystem sys(aircraft, target);
@@ -96,7 +90,8 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
     if (!r.ok()) return r.status();
     if (!r->converged()) {
       last_failure = *r;
-      path.log.push_back(absl::StrFormat("fuel flow %.5f rejected: %s", target, Describe(*r)));
+      path.log.push_back(
+          absl::StrFormat("fuel flow %.5f rejected: %s", target, DescribeSolve(*r)));
       step *= 0.5;
       continue;
     }
@@ -111,19 +106,10 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
   auto solver_or = MassShootingSolver::Create(sys, so);
   if (!solver_or.ok()) return solver_or.status();
   MassShootingSolver& solver = **solver_or;
-  auto final_state = [&](const ShootingSolution8& s) -> absl::StatusOr<Vec8> {
-    const int last = s.arcs() - 1;
-    Vec8 y;
-    absl::Status st =
-        solver.IntegrateArc(s.node_times_s[last], s.nodes[last], s.node_times_s[last + 1], &y,
-                            nullptr);
-    if (!st.ok()) return st;
-    return y;
-  };
   // 3. The terminal point at the dash point of the arriving aircraft.
   path.dash = dash;
   for (int round = 0;; ++round) {
-    auto yf = final_state(solution);
+    auto yf = solver.FinalState(solution);
     if (!yf.ok()) return yf.status();
     const double w_arrival = (*yf)[kMassWeight];
     if (round > 0 && std::abs(w_arrival - path.dash_weight_lbf) < kArrivalWeightTolLbf) break;
@@ -135,9 +121,10 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
     }
     auto arrival_dash = FindDashPoint(aircraft.WithWeight(w_arrival));
     if (!arrival_dash.ok()) {
-      return absl::Status(arrival_dash.status().code(),
-                          absl::StrFormat("variable-mass nominal, step 3: dash point at %.1f lbf: %s",
-                                          w_arrival, arrival_dash.status().message()));
+      return absl::Status(
+          arrival_dash.status().code(),
+          absl::StrFormat("variable-mass nominal, step 3: dash point at %.1f lbf: %s", w_arrival,
+                          arrival_dash.status().message()));
     }
     const Eigen::Vector4d from = problem.xf;
     const Eigen::Vector4d to(arrival_dash->energy_ft, arrival_dash->altitude_ft, 0.0, 0.0);
@@ -147,7 +134,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
         return absl::InternalError(absl::StrFormat(
             "variable-mass nominal, step 3: terminal-point continuation to the dash point at "
             "%.1f lbf stalled at %.5f: %s",
-            w_arrival, s, Describe(last_failure)));
+            w_arrival, s, DescribeSolve(last_failure)));
       }
       const double target = std::min(1.0, s + ds);
       ShootingProblem8 trial_problem = problem;
@@ -178,7 +165,8 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
     y.head<4>() = p.x0;
     return sys.LoadFactor(y);
   };
-  auto move_to_energy = [&](double e_new, ShootingProblem8* p, ShootingSolution8* s) -> absl::Status {
+  auto move_to_energy = [&](double e_new, ShootingProblem8* p,
+                            ShootingSolution8* s) -> absl::Status {
     ShootingProblem8 trial = *p;
     trial.x0[kMassEnergy] = e_new;
     ShootingSolution8 guess = *s;
@@ -188,7 +176,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
     if (!r.converged()) {
       return absl::InternalError(absl::StrFormat(
           "variable-mass nominal, step 4 (lift-off energy) at E0 = %.4f ft: %s", e_new,
-          Describe(r)));
+          DescribeSolve(r)));
     }
     *p = trial;
     *s = std::move(guess);
@@ -214,7 +202,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
         "variable-mass nominal, step 4: n(0) = %.9f after 30 secant steps (E0 = %.4f ft)", n0,
         problem.x0[kMassEnergy]));
   }
-  auto yf_or = final_state(solution);
+  auto yf_or = solver.FinalState(solution);
   if (!yf_or.ok()) return yf_or.status();
   const Vec8 yf = *yf_or;
   path.problem = problem;

@@ -101,17 +101,6 @@ std::unique_ptr<MassShootingSolver> MakeSolver(const VariableMassSystem& sys, co
   return solver.ok() ? std::move(*solver) : nullptr;
 }
 
-// y(t_N) of a solution: the last arc integrated from its node.
-absl::StatusOr<Vec8> FinalState(MassShootingSolver& solver, const ShootingSolution8& s) {
-  const int last = s.arcs() - 1;
-  Vec8 yf;
-  absl::Status st =
-      solver.IntegrateArc(s.node_times_s[last], s.nodes[last], s.node_times_s[last + 1], &yf,
-                          nullptr);
-  if (!st.ok()) return st;
-  return yf;
-}
-
 // ---------------------------------------------------------------------------
 // (a) Shooting Jacobian and costate sensitivity.
 
@@ -344,7 +333,7 @@ TEST(MassNominal, ZeroFuelFlowReproducesTheConstantWeightNominal) {
     worst_w = std::max(worst_w, werr);
     EXPECT_LE(werr, kZeroFlowWeightTolerance) << "node " << j;
   }
-  const absl::StatusOr<Vec8> yf = FinalState(*solver, solution);
+  const absl::StatusOr<Vec8> yf = solver->FinalState(solution);
   ASSERT_TRUE(yf.ok()) << yf.status();
   EXPECT_LE(std::abs((*yf)[kMassWeight] - kF4WeightLbf) / kF4WeightLbf, kZeroFlowWeightTolerance);
   const double lw = std::abs((*yf)[kMassLambdaW]) / s[kMassLambdaW];
@@ -392,7 +381,7 @@ TEST(MassNominal, ConvergesWithDecreasingWeightAndConstantHamiltonian) {
   EXPECT_LE(std::abs(sys.LoadFactor(y0) - 1.0), kLoadFactorTolerance);
   EXPECT_LE(std::abs(m.initial_load_factor - 1.0), kLoadFactorTolerance);
   // The end of the last arc.
-  const absl::StatusOr<Vec8> yf = FinalState(*solver, m.solution);
+  const absl::StatusOr<Vec8> yf = solver->FinalState(m.solution);
   ASSERT_TRUE(yf.ok()) << yf.status();
   // The terminal point is the dash point of the arriving aircraft: of the
   // aircraft at W(t_f) (to kArrivalWeightTolLbf), recomputed here.

@@ -42,21 +42,8 @@ struct Context {
     return y;
   }
 
-  absl::StatusOr<Vec6> Final(const ShootingSolution& s) {
-    const int n = s.arcs();
-    Vec6 y;
-    absl::Status st = solver->IntegrateArc(s.node_times_s[n - 1], s.nodes[n - 1],
-                                           s.node_times_s[n], &y, nullptr);
-    if (!st.ok()) return st;
-    return y;
-  }
+  absl::StatusOr<Vec6> Final(const ShootingSolution& s) { return solver->FinalState(s); }
 };
-
-std::string Describe(const SolveReport& r) {
-  return absl::StrFormat("%s after %d iterations, residual %.3e (worst node %d): %s",
-                         TerminationName(r.termination), r.iterations, r.residual_norm,
-                         r.worst_node, r.message);
-}
 
 // A guess on new node times from an old solution whose times are mapped by
 // `map_old_time(new_time)`.
@@ -97,7 +84,7 @@ absl::Status StretchTail(Context& c, const ShootingProblem& problem, double tf_n
   *report = c.Solve(problem, &guess);
   if (!report->converged()) {
     return absl::InternalError(absl::StrFormat("final-time stretch to %.3f s: %s", tf_new,
-                                               Describe(*report)));
+                                               DescribeSolve(*report)));
   }
   *solution = std::move(guess);
   return absl::OkStatus();
@@ -175,7 +162,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
     r = c.Solve(problem, &solution);
     if (!r.converged()) {
       return absl::InternalError(absl::StrFormat(
-          "nominal: warm start from the neighboring model: %s", Describe(r)));
+          "nominal: warm start from the neighboring model: %s", DescribeSolve(r)));
     }
     c.Log(absl::StrFormat("warm start: %d iterations", r.iterations));
   } else {
@@ -222,7 +209,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
     if (!r.converged()) {
       return absl::InternalError(absl::StrFormat(
           "nominal stage 1 (%.0f ft below the dash point, t_f = %.1f s): %s",
-          options.initial_energy_deficit_ft, horizon, Describe(r)));
+          options.initial_energy_deficit_ft, horizon, DescribeSolve(r)));
     }
     c.Log(absl::StrFormat("stage 1: t_f = %.2f s, %d iterations", horizon, r.iterations));
     // Lengthen the horizon until the final load factor is close to 1 (half the
@@ -272,7 +259,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
           return absl::InternalError(absl::StrFormat(
               "nominal stage 2 (initial-state homotopy) stalled at s = %.5f, E0 = %.1f ft, "
               "h0 = %.1f ft, gamma0 = %.5f rad: %s",
-              s_done, problem.x0[0], problem.x0[1], problem.x0[2], Describe(r)));
+              s_done, problem.x0[0], problem.x0[1], problem.x0[2], DescribeSolve(r)));
         }
         const double s_new = std::min(1.0, s_done + ds);
         ShootingProblem trial = problem;
@@ -280,7 +267,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
         ShootingSolution guess = solution;
         SolveReport tr = c.Solve(trial, &guess);
         if (!tr.converged()) {
-          c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, Describe(tr)));
+          c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, DescribeSolve(tr)));
           ds *= 0.5;
           continue;
         }
@@ -336,7 +323,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
       if (std::abs(de) < 0.1) {
         return absl::InternalError(absl::StrFormat(
             "nominal stage 3 (lift-off energy search) stalled at E0 = %.1f ft, n(0) = %.6f: %s",
-            problem.x0[0], n_cur, Describe(rep)));
+            problem.x0[0], n_cur, DescribeSolve(rep)));
       }
       continue;
     }
@@ -368,7 +355,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
       if (!move_to_energy(e_new, &problem, &solution, &rep)) {
         return absl::InternalError(absl::StrFormat(
             "nominal stage 3 (lift-off secant) failed at E0 = %.3f ft: %s", e_new,
-            Describe(rep)));
+            DescribeSolve(rep)));
       }
       r = rep;
       const double n_new = n0_of(problem, solution) - 1.0;
@@ -434,7 +421,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
   r = c.Solve(problem, &solution);
   if (!r.converged()) {
     return absl::InternalError(absl::StrFormat(
-        "nominal: polish at rtol %.1e: %s", options.rtol, Describe(r)));
+        "nominal: polish at rtol %.1e: %s", options.rtol, DescribeSolve(r)));
   }
   for (int k = 0; k < 30; ++k) {
     const double n0 = n0_of(problem, solution) - 1.0;
@@ -446,13 +433,14 @@ absl::StatusOr<NominalPath> ComputeNominal(
     SolveReport rep;
     if (!move_to_energy(e0 - 1.0, &p2, &s2, &rep)) {
       return absl::InternalError(
-          absl::StrFormat("nominal: lift-off refinement at E0 = %.3f ft: %s", e0, Describe(rep)));
+          absl::StrFormat("nominal: lift-off refinement at E0 = %.3f ft: %s", e0,
+                          DescribeSolve(rep)));
     }
     const double slope = (n0 - (n0_of(p2, s2) - 1.0)) / 1.0;
     const double e_new = e0 - n0 / slope;
     if (!move_to_energy(e_new, &problem, &solution, &rep)) {
       return absl::InternalError(absl::StrFormat(
-          "nominal: lift-off refinement at E0 = %.3f ft: %s", e_new, Describe(rep)));
+          "nominal: lift-off refinement at E0 = %.3f ft: %s", e_new, DescribeSolve(rep)));
     }
     r = rep;
     c.Log(absl::StrFormat("lift-off refinement: E0 = %.4f ft, n(0) - 1 = %.3e", e_new,
@@ -461,7 +449,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
   // Polish with one more solve (also gives the final report).
   r = c.Solve(problem, &solution);
   if (!r.converged()) {
-    return absl::InternalError(absl::StrFormat("nominal final solve: %s", Describe(r)));
+    return absl::InternalError(absl::StrFormat("nominal final solve: %s", DescribeSolve(r)));
   }
   nf = final_n(solution);
   if (!nf.ok()) return nf.status();

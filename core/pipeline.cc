@@ -238,16 +238,30 @@ absl::Status ValidateOptions(const ProblemOptions& o) {
 
 namespace {
 
-// The grid along a converged nominal of either system (grid points, states,
-// table end, Hamiltonian drift along every integration step) into `out`.
+// What the tasks need of a converged nominal of either system, into `out`:
+// its range, its arcs' transition matrices, and the grid (grid points,
+// states, table end; the Hamiltonian drift along every integration step).
 template <class System>
-absl::Status BuildGrid(const System& sys, ShootingSolverT<System>& solver,
-                       const ShootingSolutionT<System::kDim>& solution,
-                       const ShootingProblemT<System::kStates>& problem,
-                       double liftoff_energy_ft, const ProblemOptions& options,
-                       NominalResult* out,
-                       std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
+absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::kDim>& solution,
+                             const ShootingProblemT<System::kStates>& problem,
+                             const Eigen::Matrix<double, System::kDim, 1>& scale,
+                             double liftoff_energy_ft, const ProblemOptions& options,
+                             NominalResult* out,
+                             std::vector<typename ShootingSolverT<System>::Mat>* transitions,
+                             std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
   using Vec = typename ShootingSolverT<System>::Vec;
+  typename ShootingSolverT<System>::Options so;
+  so.rtol = options.integration_rtol;
+  so.scale = scale;
+  auto solver_or = ShootingSolverT<System>::Create(sys, so);
+  if (!solver_or.ok()) return solver_or.status();
+  ShootingSolverT<System>& solver = **solver_or;
+  auto range = RangeAlongT(sys, solution, problem.x0, options.integration_rtol, scale);
+  if (!range.ok()) return range.status();
+  out->range_ft = *range;
+  if (absl::Status st = solver.ArcTransitions(problem, solution, transitions); !st.ok()) {
+    return st;
+  }
   const DashPoint& dash = out->dash;
   // Energy along the nominal: the table ends where energy stops rising, or at
   // the start of the last arc, whichever comes first (report §2.8.2).
@@ -257,8 +271,8 @@ absl::Status BuildGrid(const System& sys, ShootingSolverT<System>& solver,
   for (const auto& [t, y] : samples) {
     hmax = std::max(hmax, std::abs(sys.Hamiltonian(y) - sys.Hamiltonian(samples[0].second)));
   }
-  out->hamiltonian_drift =
-      std::max(out->hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
+  out->hamiltonian_drift = std::max(
+      out->hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
   // Energy-to-go is a valid index while energy rises and stays below E_d.
   // The table ends kTableEndMarginS before that limit (report §2.8.2 ended
   // at the start of its last panel, 12 s before t_f), at most at
@@ -392,51 +406,23 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
     out.statistics.newton_iterations.insert(out.statistics.newton_iterations.end(),
                                             mass->statistics.newton_iterations.begin(),
                                             mass->statistics.newton_iterations.end());
-    VariableMassSystem sys(aircraft);
-    ShootingOptions8 so;
-    so.rtol = options.integration_rtol;
-    so.scale = MassShootingScale(out.dash, aircraft.weight_lbf());
-    auto solver_or = MassShootingSolver::Create(sys, so);
-    if (!solver_or.ok()) return solver_or.status();
-    MassShootingSolver& solver = **solver_or;
-    auto range = RangeAlongT(sys, mass->solution, mass->problem.x0, options.integration_rtol,
-                             so.scale);
-    if (!range.ok()) return range.status();
-    out.range_ft = *range;
-    if (absl::Status st =
-            solver.ArcTransitions(mass->problem, mass->solution, &out.mass_arc_transitions);
-        !st.ok()) {
-      return st;
-    }
-    if (absl::Status st = BuildGrid(sys, solver, mass->solution, mass->problem,
-                                    mass->liftoff_energy_ft, options, &out, &out.mass_grid_states);
+    if (absl::Status st = CompleteNominal(
+            VariableMassSystem(aircraft), mass->solution, mass->problem,
+            MassShootingScale(out.dash, aircraft.weight_lbf()), mass->liftoff_energy_ft, options,
+            &out, &out.mass_arc_transitions, &out.mass_grid_states);
         !st.ok()) {
       return st;
     }
   } else {
-    StateEulerSystem sys(aircraft);
     out.liftoff_energy_ft = path->liftoff_energy_ft;
     out.final_time_s = path->final_time_s;
     out.final_load_factor = path->final_load_factor;
     out.hamiltonian_drift = path->report.hamiltonian_drift;
     out.solution = path->solution;
-    ShootingOptions so;
-    so.rtol = options.integration_rtol;
-    so.scale = ShootingScale(*dash);
-    auto solver_or = ShootingSolver::Create(sys, so);
-    if (!solver_or.ok()) return solver_or.status();
-    ShootingSolver& solver = **solver_or;
-    auto range =
-        RangeAlong(sys, path->solution, path->problem.x0, options.integration_rtol, so.scale);
-    if (!range.ok()) return range.status();
-    out.range_ft = *range;
-    if (absl::Status st =
-            solver.ArcTransitions(path->problem, path->solution, &out.arc_transitions);
-        !st.ok()) {
-      return st;
-    }
-    if (absl::Status st = BuildGrid(sys, solver, path->solution, path->problem,
-                                    path->liftoff_energy_ft, options, &out, &out.grid_states);
+    if (absl::Status st = CompleteNominal(StateEulerSystem(aircraft), path->solution,
+                                          path->problem, ShootingScale(*dash),
+                                          path->liftoff_energy_ft, options, &out,
+                                          &out.arc_transitions, &out.grid_states);
         !st.ok()) {
       return st;
     }

@@ -32,6 +32,12 @@ const char* TerminationName(Termination t) {
   return "unknown";
 }
 
+std::string DescribeSolve(const SolveReport& r) {
+  return absl::StrFormat("%s after %d iterations, residual %.3e (worst node %d): %s",
+                         TerminationName(r.termination), r.iterations, r.residual_norm,
+                         r.worst_node, r.message);
+}
+
 template <class System>
 absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>::Create(
     const System& system, Options options) {
@@ -180,7 +186,9 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
     if (!last) {
       residual->template segment<N>(row) = (y1 - solution.nodes[j + 1]).cwiseQuotient(sc);
     } else {
-      for (int r = 0; r < n; ++r) (*residual)[row + r] = (y1[term[r]] - problem.xf[r]) / sc[term[r]];
+      for (int r = 0; r < n; ++r) {
+        (*residual)[row + r] = (y1[term[r]] - problem.xf[r]) / sc[term[r]];
+      }
     }
     if (!jac) continue;
     // Columns: unknown block of node j (j = 0: lambda only, n columns at 0).
@@ -472,6 +480,17 @@ absl::StatusOr<typename ShootingSolverT<System>::Vec> ShootingSolverT<System>::S
   if (t_s == t[j]) return solution.nodes[j];
   Vec y;
   absl::Status st = IntegrateArc(t[j], solution.nodes[j], t_s, &y, nullptr);
+  if (!st.ok()) return st;
+  return y;
+}
+
+template <class System>
+absl::StatusOr<typename ShootingSolverT<System>::Vec> ShootingSolverT<System>::FinalState(
+    const Solution& solution) {
+  const int last = solution.arcs() - 1;
+  Vec y;
+  absl::Status st = IntegrateArc(solution.node_times_s[last], solution.nodes[last],
+                                 solution.node_times_s[last + 1], &y, nullptr);
   if (!st.ok()) return st;
   return y;
 }

@@ -69,6 +69,8 @@ struct SolveReport {
   long integration_steps = 0;
   bool converged() const { return termination == Termination::kConverged; }
 };
+// "<termination> after N iterations, residual R (worst node K): <message>".
+std::string DescribeSolve(const SolveReport& report);
 
 struct SolveStatistics {
   int solves = 0;
@@ -157,6 +159,8 @@ class ShootingSolverT {
 
   // y(t) along the solution (integrating from the last node at or before t).
   absl::StatusOr<Vec> StateAt(const Solution& solution, double t_s);
+  // y(t_N): the last arc integrated from its node.
+  absl::StatusOr<Vec> FinalState(const Solution& solution);
   // All internal integration steps of every arc, in time order.
   absl::Status Trajectory(const Solution& solution, std::vector<std::pair<double, Vec>>* samples);
   // Integrates one arc: y(t1) from y(t0) = y0, optionally the NxN sensitivity.
