@@ -256,7 +256,7 @@ int RunAccuracy(const std::vector<std::string>& args) {
 
   // The default nominal and the base setting.
   const auto t0 = Clock::now();
-  auto nominal = core::SolveNominal(*aircraft, base);
+  auto nominal = core::SolveNominal(*aircraft, base, nullptr, *threads);
   if (!nominal.ok()) return Fail(nominal.status());
   const double nominal_s = Seconds(t0, Clock::now());
   double wall = 0.0;
@@ -314,7 +314,7 @@ int RunAccuracy(const std::vector<std::string>& args) {
     double own_nominal_s = 0.0;
     if (own_nominal) {
       const auto n0 = Clock::now();
-      own = core::SolveNominal(*aircraft, o);
+      own = core::SolveNominal(*aircraft, o, nullptr, *threads);
       own_nominal_s = Seconds(n0, Clock::now());
       if (!own.ok()) {
         rtol_rows.push_back({{"rtol", o.integration_rtol},

@@ -283,6 +283,17 @@ int RunBench(const std::vector<std::string>& args) {
   auto nominal = core::SolveNominal(*aircraft, o);
   const auto t1 = Clock::now();
   if (!nominal.ok()) return Fail(nominal.status());
+  //    Again with its arcs on --threads threads; the result must not change.
+  const auto t1a = Clock::now();
+  auto nominal_threaded = core::SolveNominal(*aircraft, o, nullptr, *threads);
+  const auto t1b = Clock::now();
+  if (!nominal_threaded.ok()) return Fail(nominal_threaded.status());
+  bool threaded_identical =
+      nominal_threaded->solution.nodes.size() == nominal->solution.nodes.size() &&
+      nominal_threaded->solution.node_times_s == nominal->solution.node_times_s;
+  for (size_t k = 0; threaded_identical && k < nominal->solution.nodes.size(); ++k) {
+    threaded_identical = nominal_threaded->solution.nodes[k] == nominal->solution.nodes[k];
+  }
   // 2. Every neighbor solve on one thread, each against a plain integration
   //    (no sensitivities) of the same arcs: the floor of any shooting method.
   core::StateEulerSystem sys(*aircraft);
@@ -401,6 +412,8 @@ int RunBench(const std::vector<std::string>& args) {
       {"chord_neighbor", summary(chord)},
       {"nominal_s", seconds(t0, t1)},
       {"nominal_solves", nominal->statistics.solves},
+      {"nominal_threaded_s", seconds(t1a, t1b)},
+      {"nominal_threaded_identical", threaded_identical},
       {"table_local_s", seconds(t2, t3)},
       {"table_local_threads", *threads}};
   if (flags->Has("json")) {

@@ -28,7 +28,7 @@ Vec8 MassShootingScale(const DashPoint& dash, double initial_weight_lbf) {
 
 absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircraft,
                                                           const NominalPath& constant_weight,
-                                                          double rtol) {
+                                                          double rtol, int threads) {
   if (!(aircraft.specific_impulse_s() > 0.0)) {
     return absl::FailedPreconditionError(absl::StrFormat(
         "variable_mass: aircraft '%s' has no specific_impulse_s (needed for dW/dt = -T/Isp)",
@@ -41,6 +41,7 @@ absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircr
   ShootingOptions8 so;
   so.rtol = rtol;
   so.scale = MassShootingScale(dash, w0);
+  so.threads = threads;
 
   ShootingProblem8 problem;
   problem.x0 << constant_weight.problem.x0, w0;

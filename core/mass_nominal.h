@@ -62,10 +62,11 @@ Vec8 MassShootingScale(const DashPoint& dash, double initial_weight_lbf);
 
 // FAILED_PRECONDITION naming specific_impulse_s if the aircraft has none.
 // `constant_weight` is the converged nominal of the same aircraft (its dash
-// point, problem and solution); `rtol` the integration tolerance.
+// point, problem and solution); `rtol` the integration tolerance; `threads`
+// the threads of each shooting evaluation (ShootingOptions::threads).
 absl::StatusOr<MassNominalPath> ComputeVariableMassNominal(const Aircraft& aircraft,
                                                           const NominalPath& constant_weight,
-                                                          double rtol);
+                                                          double rtol, int threads = 1);
 
 }  // namespace gtgen::core
 

@@ -61,6 +61,26 @@ absl::Status Resample(ShootingSolver& solver, const ShootingSolution& old,
   return absl::OkStatus();
 }
 
+// Secant predictor of a continuation in a scalar parameter p: the guess at p
+// extrapolated linearly from converged solutions `a` (at p_a) and `b` (at
+// p_b) on the same nodes. Falls back to `b` (a zero-order guess) when the
+// nodes differ, the parameters coincide, or the extrapolation would put
+// lambda_E >= 0 at a node (C_L would not minimize H there).
+ShootingSolution Predict(const ShootingSolution* a, double p_a, const ShootingSolution& b,
+                         double p_b, double p) {
+  if (a == nullptr || a->node_times_s != b.node_times_s || a->nodes.size() != b.nodes.size() ||
+      p_a == p_b) {
+    return b;
+  }
+  const double w = (p - p_b) / (p_b - p_a);
+  ShootingSolution out = b;
+  for (size_t k = 0; k < b.nodes.size(); ++k) {
+    out.nodes[k] = b.nodes[k] + w * (b.nodes[k] - a->nodes[k]);
+    if (!(out.nodes[k][kLambdaE] < 0.0)) return b;
+  }
+  return out;
+}
+
 // Lengthens the horizon to t_f_new with the guess stretched over the last
 // `tail_s` seconds (the climb before it is kept).
 absl::Status StretchTail(Context& c, const ShootingProblem& problem, double tf_new, double tail_s,
@@ -127,6 +147,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
   so.rtol = std::max(options.rtol, kCoarseRtol);
   so.tolerance = std::max(so.tolerance, 10.0 * so.rtol);
   so.scale = ShootingScale(dash);
+  so.threads = options.threads;
   auto solver_or = ShootingSolver::Create(system, so);
   if (!solver_or.ok()) return solver_or.status();
   ShootingSolver& solver = **solver_or;
@@ -254,6 +275,10 @@ absl::StatusOr<NominalPath> ComputeNominal(
       const Eigen::Vector3d x_start = problem.x0;
       const Eigen::Vector3d x_end(e_target, c.terrain_ft, 0.0);
       double s_done = 0.0, ds = 0.02;
+      // The previous converged step, for the secant predictor.
+      ShootingSolution previous;
+      double s_previous = 0.0;
+      bool have_previous = false;
       while (s_done < 1.0) {
         if (ds < 1e-5) {
           return absl::InternalError(absl::StrFormat(
@@ -264,7 +289,8 @@ absl::StatusOr<NominalPath> ComputeNominal(
         const double s_new = std::min(1.0, s_done + ds);
         ShootingProblem trial = problem;
         trial.x0 = (1.0 - s_new) * x_start + s_new * x_end;
-        ShootingSolution guess = solution;
+        ShootingSolution guess =
+            Predict(have_previous ? &previous : nullptr, s_previous, solution, s_done, s_new);
         SolveReport tr = c.Solve(trial, &guess);
         if (!tr.converged()) {
           c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, DescribeSolve(tr)));
@@ -272,6 +298,9 @@ absl::StatusOr<NominalPath> ComputeNominal(
           continue;
         }
         problem = trial;
+        previous = std::move(solution);
+        s_previous = s_done;
+        have_previous = true;
         solution = std::move(guess);
         r = tr;
         s_done = s_new;
@@ -295,12 +324,15 @@ absl::StatusOr<NominalPath> ComputeNominal(
   auto n0_of = [&](const ShootingProblem& p, const ShootingSolution& s) {
     return system.LoadFactor(c.Initial(p, s));
   };
-  // Moves the start to energy e_new at the same horizon (guess: current path).
+  // Moves the start to energy e_new at the same horizon. Guess: the current
+  // path, extrapolated in energy from `other` (converged at start energy
+  // e_other, same nodes) when given.
   auto move_to_energy = [&](double e_new, ShootingProblem* p, ShootingSolution* s,
-                            SolveReport* rep) -> bool {
+                            SolveReport* rep, const ShootingSolution* other = nullptr,
+                            double e_other = 0.0) -> bool {
     ShootingProblem trial = *p;
     trial.x0 = Eigen::Vector3d(e_new, c.terrain_ft, 0.0);
-    ShootingSolution guess = *s;
+    ShootingSolution guess = Predict(other, e_other, *s, p->x0[0], e_new);
     *rep = c.Solve(trial, &guess);
     if (!rep->converged()) return false;
     *p = trial;
@@ -318,7 +350,16 @@ absl::StatusOr<NominalPath> ComputeNominal(
     ShootingProblem p = problem;
     ShootingSolution s = solution;
     SolveReport rep;
-    if (!move_to_energy(problem.x0[0] + de, &p, &s, &rep)) {
+    const bool walked = k > 0 && p_prev.x0[0] != problem.x0[0];
+    if (walked) {
+      // Aim at n(0) = 1 by the secant of the last two points when it points
+      // the same way and lies within 3 steps.
+      const double slope = (n_cur - n_prev) / (problem.x0[0] - p_prev.x0[0]);
+      const double de_secant = -(n_cur - 1.0) / slope;
+      if (de_secant * de > 0.0 && std::abs(de_secant) <= 3.0 * std::abs(de)) de = de_secant;
+    }
+    if (!move_to_energy(problem.x0[0] + de, &p, &s, &rep, walked ? &s_prev : nullptr,
+                        p_prev.x0[0])) {
       de *= 0.5;
       if (std::abs(de) < 0.1) {
         return absl::InternalError(absl::StrFormat(
@@ -336,7 +377,9 @@ absl::StatusOr<NominalPath> ComputeNominal(
     n_cur = n0_of(problem, solution);
     c.Log(absl::StrFormat("stage 3: E0 = %.1f ft, n(0) = %.8f, t_f = %.2f s", problem.x0[0], n_cur,
                           solution.node_times_s.back()));
-    if ((n_cur - 1.0) * (n_prev - 1.0) <= 0.0) bracketed = true;
+    if ((n_cur - 1.0) * (n_prev - 1.0) <= 0.0 || std::abs(n_cur - 1.0) < kLoadFactorTol) {
+      bracketed = true;
+    }
     if (rep.iterations <= 4) de *= 1.5;
   }
   if (!bracketed) {
@@ -349,15 +392,21 @@ absl::StatusOr<NominalPath> ComputeNominal(
   {
     double e_a = p_prev.x0[0], n_a = n_prev - 1.0;
     double e_b = problem.x0[0], n_b = n_cur - 1.0;
+    // The last iterate before the current one, for the predictor.
+    ShootingSolution s_last = s_prev;
+    double e_last = e_a;
     for (int k = 0; k < 60 && std::abs(n_b) > kLoadFactorTol; ++k) {
       const double e_new = e_b - n_b * (e_b - e_a) / (n_b - n_a);
       SolveReport rep;
-      if (!move_to_energy(e_new, &problem, &solution, &rep)) {
+      ShootingSolution s_before = solution;
+      if (!move_to_energy(e_new, &problem, &solution, &rep, &s_last, e_last)) {
         return absl::InternalError(absl::StrFormat(
             "nominal stage 3 (lift-off secant) failed at E0 = %.3f ft: %s", e_new,
             DescribeSolve(rep)));
       }
       r = rep;
+      s_last = std::move(s_before);
+      e_last = e_b;
       const double n_new = n0_of(problem, solution) - 1.0;
       if (n_new * n_b < 0.0) {
         e_a = e_b;
@@ -438,7 +487,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
     }
     const double slope = (n0 - (n0_of(p2, s2) - 1.0)) / 1.0;
     const double e_new = e0 - n0 / slope;
-    if (!move_to_energy(e_new, &problem, &solution, &rep)) {
+    if (!move_to_energy(e_new, &problem, &solution, &rep, &s2, e0 - 1.0)) {
       return absl::InternalError(absl::StrFormat(
           "nominal: lift-off refinement at E0 = %.3f ft: %s", e_new, DescribeSolve(rep)));
     }

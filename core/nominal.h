@@ -42,6 +42,7 @@ struct NominalOptions {
   double fixed_final_time_s = 0.0;            // > 0: use this t_f instead of the n(t_f) rule
   int max_continuation_steps = 400;
   bool adjust_final_time = true;              // stage 4 (off: keep the horizon)
+  int threads = 1;  // arcs of each shooting evaluation on this many threads (bit-identical)
 };
 
 struct NominalPath {

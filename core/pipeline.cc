@@ -246,13 +246,14 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
                              const ShootingProblemT<System::kStates>& problem,
                              const Eigen::Matrix<double, System::kDim, 1>& scale,
                              double liftoff_energy_ft, const ProblemOptions& options,
-                             NominalResult* out,
+                             int threads, NominalResult* out,
                              std::vector<typename ShootingSolverT<System>::Mat>* transitions,
                              std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
   using Vec = typename ShootingSolverT<System>::Vec;
   typename ShootingSolverT<System>::Options so;
   so.rtol = options.integration_rtol;
   so.scale = scale;
+  so.threads = threads;
   auto solver_or = ShootingSolverT<System>::Create(sys, so);
   if (!solver_or.ok()) return solver_or.status();
   ShootingSolverT<System>& solver = **solver_or;
@@ -376,7 +377,7 @@ absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& 
 }
 
 absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
-                                           const ProgressFn& progress) {
+                                           const ProgressFn& progress, int threads) {
   if (absl::Status st = ValidateOptionsFor(aircraft, options); !st.ok()) return st;
   const auto start = std::chrono::steady_clock::now();
   auto dash = FindDashPoint(aircraft);
@@ -384,6 +385,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
   NominalOptions no;
   no.rtol = options.integration_rtol;
   no.fixed_final_time_s = options.final_time_s;
+  no.threads = threads;
   auto path = ComputeNominalForAircraft(aircraft, no, progress);
   if (!path.ok()) return path.status();
   NominalResult out;
@@ -392,7 +394,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
   out.final_weight_lbf = aircraft.weight_lbf();
   out.statistics = path->statistics;
   if (options.variable_mass) {
-    auto mass = ComputeVariableMassNominal(aircraft, *path, options.integration_rtol);
+    auto mass = ComputeVariableMassNominal(aircraft, *path, options.integration_rtol, threads);
     if (!mass.ok()) return mass.status();
     out.variable_mass = true;
     out.dash = mass->dash;  // of the arriving aircraft (mass_nominal.h step 3)
@@ -409,7 +411,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
     if (absl::Status st = CompleteNominal(
             VariableMassSystem(aircraft), mass->solution, mass->problem,
             MassShootingScale(out.dash, aircraft.weight_lbf()), mass->liftoff_energy_ft, options,
-            &out, &out.mass_arc_transitions, &out.mass_grid_states);
+            threads, &out, &out.mass_arc_transitions, &out.mass_grid_states);
         !st.ok()) {
       return st;
     }
@@ -421,7 +423,7 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
     out.solution = path->solution;
     if (absl::Status st = CompleteNominal(StateEulerSystem(aircraft), path->solution,
                                           path->problem, ShootingScale(*dash),
-                                          path->liftoff_energy_ft, options, &out,
+                                          path->liftoff_energy_ft, options, threads, &out,
                                           &out.arc_transitions, &out.grid_states);
         !st.ok()) {
       return st;
@@ -877,7 +879,7 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
 absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOptions& options,
                                    int threads, const ProgressFn& progress) {
   const auto start = std::chrono::steady_clock::now();
-  auto nominal = SolveNominal(aircraft, options, progress);
+  auto nominal = SolveNominal(aircraft, options, progress, std::max(1, threads));
   if (!nominal.ok()) return nominal.status();
   const std::vector<NeighborTask> tasks = PlanNeighborTasks(*nominal);
   std::vector<NeighborResult> results(tasks.size());

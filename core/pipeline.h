@@ -157,8 +157,11 @@ struct NeighborResult {
 
 using ProgressFn = std::function<void(const std::string& stage, double fraction)>;
 
+// `threads`: the threads of each of the nominal's shooting evaluations (its
+// arcs are integrated in parallel; the result is bit-identical for any count).
 absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
-                                           const ProgressFn& progress = nullptr);
+                                           const ProgressFn& progress = nullptr,
+                                           int threads = 1);
 std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal);
 // Solves one neighbor task by the retry ladder above (kMaxNeighborAttempts).
 // Never fails with a Status for non-convergence: that is in result.report,

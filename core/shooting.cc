@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <thread>
 
 #include <Eigen/LU>
 
@@ -41,6 +42,11 @@ std::string DescribeSolve(const SolveReport& r) {
 template <class System>
 absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>::Create(
     const System& system, Options options) {
+  if (options.threads < 1 || options.threads > 64) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("shooting options: threads = %d, must be between 1 and 64",
+                        options.threads));
+  }
   std::unique_ptr<ShootingSolverT> solver(new ShootingSolverT());
   solver->system_ = &system;
   solver->options_ = options;
@@ -80,6 +86,11 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
   auto integrator = OdeIntegrator::Create(N, rhs, jac, io);
   if (!integrator.ok()) return integrator.status();
   solver->integrator_ = std::move(*integrator);
+  for (int t = 1; t < options.threads; ++t) {
+    auto lane = OdeIntegrator::Create(N, rhs, jac, io);
+    if (!lane.ok()) return lane.status();
+    solver->lane_integrators_.push_back(std::move(*lane));
+  }
   if (options.reuse_jacobian) {
     // The chord steps' residuals: plain integrations at a tenth of rtol, as
     // accurate as the sensitivity integrations, whose error test on the
@@ -92,6 +103,11 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     auto plain = OdeIntegrator::Create(N, rhs, jac, po);
     if (!plain.ok()) return plain.status();
     solver->chord_integrator_ = std::move(*plain);
+    for (int t = 1; t < options.threads; ++t) {
+      auto lane = OdeIntegrator::Create(N, rhs, jac, po);
+      if (!lane.ok()) return lane.status();
+      solver->lane_chord_integrators_.push_back(std::move(*lane));
+    }
   }
   return solver;
 }
@@ -99,30 +115,40 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
 template <class System>
 IntegratorStats ShootingSolverT<System>::integrator_stats() const {
   IntegratorStats s = integrator_->stats();
-  if (chord_integrator_) {
-    const IntegratorStats& c = chord_integrator_->stats();
+  auto add = [&s](const OdeIntegrator& i) {
+    const IntegratorStats& c = i.stats();
     s.steps += c.steps;
     s.rhs_evaluations += c.rhs_evaluations;
     s.jacobian_evaluations += c.jacobian_evaluations;
-  }
+  };
+  if (chord_integrator_) add(*chord_integrator_);
+  for (const auto& i : lane_integrators_) add(*i);
+  for (const auto& i : lane_chord_integrators_) add(*i);
   return s;
+}
+
+template <class System>
+absl::Status ShootingSolverT<System>::IntegrateArcOn(OdeIntegrator& integrator, double t0,
+                                                     const Vec& y0, double t1, Vec* y1,
+                                                     Mat* phi) {
+  Eigen::VectorXd out;
+  if (phi) {
+    Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(N, N), s1;
+    absl::Status st = integrator.Integrate(t0, y0, t1, &out, &s0, &s1);
+    if (!st.ok()) return st;
+    *phi = s1;
+  } else {
+    absl::Status st = integrator.Integrate(t0, y0, t1, &out);
+    if (!st.ok()) return st;
+  }
+  *y1 = out;
+  return absl::OkStatus();
 }
 
 template <class System>
 absl::Status ShootingSolverT<System>::IntegrateArc(double t0, const Vec& y0, double t1, Vec* y1,
                                                    Mat* phi) {
-  Eigen::VectorXd out;
-  if (phi) {
-    Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(N, N), s1;
-    absl::Status st = integrator_->Integrate(t0, y0, t1, &out, &s0, &s1);
-    if (!st.ok()) return st;
-    *phi = s1;
-  } else {
-    absl::Status st = integrator_->Integrate(t0, y0, t1, &out);
-    if (!st.ok()) return st;
-  }
-  *y1 = out;
-  return absl::OkStatus();
+  return IntegrateArcOn(*integrator_, t0, y0, t1, y1, phi);
 }
 
 template <class System>
@@ -137,41 +163,71 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
   residual->resize(size);
   if (jac) jac->setZero(size, size);
   if (phis) phis->assign(n_arcs, Mat::Zero());
-  for (int j = 0; j < n_arcs; ++j) {
-    Vec y0 = solution.nodes[j];
-    if (j == 0) y0.template head<n>() = problem.x0;
-    Vec y1;
+  // 1. Where each arc's end vector (and transition matrix) comes from.
+  struct Arc {
+    Vec y0, y1;
     Mat phi;
+    bool known = false, cached = false;
+    absl::Status status;
+  };
+  std::vector<Arc> arcs(n_arcs);
+  std::vector<int> todo;  // arcs to integrate
+  for (int j = 0; j < n_arcs; ++j) {
+    Arc& a = arcs[j];
+    a.y0 = solution.nodes[j];
+    if (j == 0) a.y0.template head<n>() = problem.x0;
     // A known transition matrix of this arc (at this solution) spares its
     // sensitivity integration.
-    const bool known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
-                       !(*known_phis)[j].isZero();
-    absl::Status st;
+    a.known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
+              !(*known_phis)[j].isZero();
     // The same arc (times and initial vector bit for bit) as in the last
     // Jacobian evaluation: CVODES is deterministic, so its end vector and
     // transition matrix are the cached ones (e.g. every arc but the first at
     // the start of a continuation step, or at CostateSensitivity after Solve).
-    const bool cached = jac && !known && j < static_cast<int>(arc_cache_.size()) &&
-                        arc_cache_[j].t0 == solution.node_times_s[j] &&
-                        arc_cache_[j].t1 == solution.node_times_s[j + 1] &&
-                        arc_cache_[j].y0 == y0;
-    if (cached) {
-      y1 = arc_cache_[j].y1;
-      phi = arc_cache_[j].phi;
-      ++arc_cache_hits_;
-    } else if (!jac && chord_integrator_) {
-      Eigen::VectorXd out;
-      st = chord_integrator_->Integrate(solution.node_times_s[j], y0, solution.node_times_s[j + 1],
-                                        &out);
-      if (st.ok()) y1 = out;
+    a.cached = jac && !a.known && j < static_cast<int>(arc_cache_.size()) &&
+               arc_cache_[j].t0 == solution.node_times_s[j] &&
+               arc_cache_[j].t1 == solution.node_times_s[j + 1] && arc_cache_[j].y0 == a.y0;
+    if (a.cached) {
+      a.y1 = arc_cache_[j].y1;
+      a.phi = arc_cache_[j].phi;
     } else {
-      st = IntegrateArc(solution.node_times_s[j], y0, solution.node_times_s[j + 1], &y1,
-                        jac && !known ? &phi : nullptr);
+      todo.push_back(j);
     }
-    if (known) phi = (*known_phis)[j];
-    if (jac && !known && !cached && st.ok()) {
+    if (a.known) a.phi = (*known_phis)[j];
+  }
+  // 2. The integrations, arc k of `todo` on lane k % lanes (lane 0 on this
+  // thread). Each arc is integrated from its own initial vector by a fresh
+  // CVODES start, so the lane does not change its result.
+  const bool chord = !jac && chord_integrator_ != nullptr;
+  auto run_lane = [&](int lane, int lanes) {
+    OdeIntegrator& integ =
+        chord ? (lane == 0 ? *chord_integrator_ : *lane_chord_integrators_[lane - 1])
+              : (lane == 0 ? *integrator_ : *lane_integrators_[lane - 1]);
+    for (size_t k = lane; k < todo.size(); k += lanes) {
+      Arc& a = arcs[todo[k]];
+      const double t0 = solution.node_times_s[todo[k]], t1 = solution.node_times_s[todo[k] + 1];
+      a.status = IntegrateArcOn(integ, t0, a.y0, t1, &a.y1, jac && !a.known ? &a.phi : nullptr);
+    }
+  };
+  const int lanes = std::min<int>(options_.threads, static_cast<int>(todo.size()));
+  if (lanes <= 1) {
+    run_lane(0, 1);
+  } else {
+    std::vector<std::thread> pool;
+    for (int lane = 1; lane < lanes; ++lane) pool.emplace_back(run_lane, lane, lanes);
+    run_lane(0, lanes);
+    for (std::thread& t : pool) t.join();
+  }
+  // 3. Residual and Jacobian, arc by arc; the first failed arc ends it.
+  for (int j = 0; j < n_arcs; ++j) {
+    Arc& a = arcs[j];
+    const Vec& y1 = a.y1;
+    const Mat& phi = a.phi;
+    const absl::Status& st = a.status;
+    if (a.cached) ++arc_cache_hits_;
+    if (jac && !a.known && !a.cached && st.ok()) {
       if (static_cast<int>(arc_cache_.size()) < n_arcs) arc_cache_.resize(n_arcs);
-      arc_cache_[j] = {solution.node_times_s[j], solution.node_times_s[j + 1], y0, y1, phi};
+      arc_cache_[j] = {solution.node_times_s[j], solution.node_times_s[j + 1], a.y0, y1, phi};
     }
     if (!st.ok()) {
       last_failed_arc_ = j;

@@ -104,6 +104,11 @@ struct ShootingOptionsT {
   // integrations, without sensitivities). For solves that start close to the
   // solution (the neighbor solves); the nominal's continuation keeps Newton.
   bool reuse_jacobian = false;
+  // Arcs of one residual/Jacobian evaluation integrated on this many threads
+  // (each with its own CVODES instances). Every arc is integrated exactly as
+  // on one thread, so results are bit-identical for any count. For long
+  // multiple-shooting solves (the nominal path); short ones keep 1.
+  int threads = 1;
 };
 using ShootingOptions = ShootingOptionsT<6>;
 using ShootingOptions8 = ShootingOptionsT<8>;
@@ -121,8 +126,10 @@ inline constexpr double kChordStepTolerance = 1e-15;
 
 // Damped Newton on the multiple-shooting system of `System` (StateEulerSystem
 // or VariableMassSystem; explicitly instantiated for both in shooting.cc).
-// Not thread-safe (owns one CVODES instance); create one per thread. `system`
-// must outlive the solver.
+// Not thread-safe (owns its CVODES instances); create one per thread. With
+// Options::threads > 1 each evaluation runs its arcs on that many threads of
+// its own. `system` must outlive the solver (and is shared by those threads:
+// the systems are immutable).
 template <class System>
 class ShootingSolverT {
  public:
@@ -168,7 +175,8 @@ class ShootingSolverT {
 
   const System& system() const { return *system_; }
   const Options& options() const { return options_; }
-  // Of both integrators (the sensitivity one and, with reuse_jacobian, the chord one).
+  // Of all integrators (the sensitivity ones and, with reuse_jacobian, the
+  // chord ones; one of each per thread).
   IntegratorStats integrator_stats() const;
   // Arcs whose Jacobian-evaluation integration was served from the cache.
   long arc_cache_hits() const { return arc_cache_hits_; }
@@ -182,8 +190,14 @@ class ShootingSolverT {
                         const std::vector<Mat>* known_phis = nullptr);
   const System* system_ = nullptr;
   Options options_;
+  // Integrates on `integrator` (lane 0's or another thread's).
+  static absl::Status IntegrateArcOn(OdeIntegrator& integrator, double t0, const Vec& y0,
+                                     double t1, Vec* y1, Mat* phi);
   std::unique_ptr<OdeIntegrator> integrator_;
   std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, rtol * kChordRtolFactor
+  // Options::threads - 1 more of each, for the other threads of Evaluate.
+  std::vector<std::unique_ptr<OdeIntegrator>> lane_integrators_;
+  std::vector<std::unique_ptr<OdeIntegrator>> lane_chord_integrators_;
   // Arcs of the latest Jacobian evaluations (with sensitivities), by index.
   struct CachedArc {
     double t0 = 0.0, t1 = 0.0;

@@ -67,7 +67,8 @@ absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::Jo
   GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<JobModel> model, Model(context, neighbor));
   if (!neighbor) {
     GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal,
-                           core::SolveNominal(model->aircraft, model->options));
+                           core::SolveNominal(model->aircraft, model->options, nullptr,
+                                              nominal_threads_));
     return core::ToJson(nominal).dump();
   }
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json pj, ParseJson(task.payload_json(), "payload_json"));

@@ -1,6 +1,9 @@
 // TaskSolver on the numerical core: core::SolveNominal for nominal tasks,
 // core::SolveNeighbor for neighbor tasks. Parsed aircraft models, options and
-// nominal results are cached per job. Thread-safe.
+// nominal results are cached per job. Thread-safe. A nominal task integrates
+// the arcs of its shooting evaluations on `nominal_threads` threads (its
+// result is bit-identical for any count): the other tasks of its job cannot
+// start before it is done, so it may take the machine's cores.
 #ifndef GTGEN_WORKER_CORE_SOLVER_H_
 #define GTGEN_WORKER_CORE_SOLVER_H_
 
@@ -17,6 +20,7 @@ namespace gtgen::worker {
 
 class CoreSolver : public TaskSolver {
  public:
+  explicit CoreSolver(int nominal_threads = 1) : nominal_threads_(nominal_threads) {}
   absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override;
 
  private:
@@ -28,6 +32,7 @@ class CoreSolver : public TaskSolver {
   // The parsed model of `context`'s job (parsing once per job).
   absl::StatusOr<std::shared_ptr<JobModel>> Model(const v1::JobContext& context, bool need_nominal);
 
+  const int nominal_threads_;
   std::mutex mu_;
   std::map<std::string, std::shared_ptr<JobModel>> models_;  // by job id
 };

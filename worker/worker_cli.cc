@@ -1,6 +1,7 @@
 // WorkerMain: flags, signals, and the production solver (CoreSolver).
 #include <signal.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
@@ -21,6 +22,7 @@ int Usage(const std::string& error) {
   if (!error.empty()) std::cerr << "gtgen-worker: " << error << "\n";
   std::cerr << "usage: gtgen-worker --coordinator HOST:PORT (default $GTGEN_COORDINATOR or "
                "127.0.0.1:50051) [--threads N]\n"
+               "         [--nominal-threads N (default: this machine's cores, at most 64)]\n"
                "         [--token-file FILE (default $GTGEN_TOKEN_FILE)]\n"
                "         [--tls-ca FILE [--tls-cert FILE --tls-key FILE]]\n";
   return 2;
@@ -32,6 +34,9 @@ int WorkerMain(int argc, char** argv) {
   const char* env = std::getenv("GTGEN_COORDINATOR");
   std::string coordinator = env && *env ? env : "127.0.0.1:50051";
   WorkerOptions options;
+  // Threads of a nominal task's arc integrations (core_solver.h).
+  int nominal_threads =
+      std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, 64);
   proto::ClientTransportOptions transport;
   const char* token_env = std::getenv("GTGEN_TOKEN_FILE");
   if (token_env && *token_env) transport.token_file = token_env;
@@ -42,7 +47,8 @@ int WorkerMain(int argc, char** argv) {
     if (const size_t eq = arg.find('='); eq != std::string::npos) {
       name = arg.substr(0, eq);
       value = arg.substr(eq + 1);
-    } else if (name == "--coordinator" || name == "--threads" || name == "--hostname" ||
+    } else if (name == "--coordinator" || name == "--threads" || name == "--nominal-threads" ||
+               name == "--hostname" ||
                name == "--token-file" || name == "--tls-ca" || name == "--tls-cert" ||
                name == "--tls-key") {
       if (i + 1 >= argc) return Usage(name + ": missing value");
@@ -67,6 +73,13 @@ int WorkerMain(int argc, char** argv) {
         return Usage("--threads='" + value + "': expected an integer in [1, 256]");
       }
       options.threads = static_cast<int>(n);
+    } else if (name == "--nominal-threads") {
+      char* end = nullptr;
+      const long n = std::strtol(value.c_str(), &end, 10);
+      if (value.empty() || *end != '\0' || n < 1 || n > 64) {
+        return Usage("--nominal-threads='" + value + "': expected an integer in [1, 64]");
+      }
+      nominal_threads = static_cast<int>(n);
     } else {
       return Usage("unknown flag " + name);
     }
@@ -87,9 +100,10 @@ int WorkerMain(int argc, char** argv) {
               << channel.status().message() << "\n";
     return 2;
   }
-  CoreSolver solver;
+  CoreSolver solver(nominal_threads);
   Worker worker(*channel, &solver, options);
-  std::cerr << "gtgen-worker: coordinator " << coordinator << "\n";
+  std::cerr << "gtgen-worker: coordinator " << coordinator << ", nominal tasks on "
+            << nominal_threads << " thread" << (nominal_threads == 1 ? "" : "s") << "\n";
 
   std::thread signals([&] {
     int signal_number = 0;

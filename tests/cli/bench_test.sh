@@ -15,8 +15,10 @@ fi
 source "$(dirname "$0")/json_check.sh"
 check "figures present and positive" \
   '[.neighbor_solve_median_s, .neighbor_solve_max_s, .neighbor_integration_equivalents,
-    .nominal_s, .table_local_s, .min_time_climb_s, .chord_neighbor.solve_median_s,
+    .nominal_s, .nominal_threaded_s, .table_local_s, .min_time_climb_s, .chord_neighbor.solve_median_s,
     .chord_neighbor.integration_equivalents] | all(. > 0)'
+check "the nominal with its arcs on 2 threads is bit-identical to 1 thread" \
+  '.nominal_threaded_identical == true and .table_local_threads == 2'
 check "16 neighbor solves (4 points x +-h, +-gamma)" '.neighbor_solves == 16'
 check "Newton in at most 4 iterations (median)" '.neighbor_newton_iterations_median <= 4'
 check "chord steps need fewer integrations and Jacobians than Newton" \
