@@ -198,7 +198,7 @@ void PrintStatus(const v1::JobStatus& s) {
 int Submit(const std::vector<std::string>& args) {
   Context ctx("submit");
   auto flags = ParseFlags(args, {"aircraft", "final-time", "grid", "delta-h", "delta-gamma", "rtol"},
-                          {"variable-mass"},
+                          {"variable-mass", "no-reuse-nominal"},
                           &ctx);
   if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
   if (!flags->positional().empty()) {
@@ -246,6 +246,7 @@ int Submit(const std::vector<std::string>& args) {
     o->set_integration_rtol(*v);
   }
   if (flags->Has("variable-mass")) o->set_variable_mass(true);
+  if (flags->Has("no-reuse-nominal")) o->set_reuse_nominal(false);
   v1::SubmitJobResponse response;
   const grpc::Status s = CallWithRetry(
       [&](grpc::ClientContext* c) { return ctx.stub->SubmitJob(c, request, &response); });
@@ -552,8 +553,11 @@ int RunServiceCommand(const std::string& command, const std::vector<std::string>
 
 std::string ServiceUsage() {
   return "  submit    [--aircraft f4|PATH] [--final-time S] [--grid N] [--delta-h FT]\n"
-         "            [--delta-gamma RAD] [--rtol R] [--variable-mass] [--json]\n"
-         "                                                   prints the job id\n"
+         "            [--delta-gamma RAD] [--rtol R] [--variable-mass] [--no-reuse-nominal]\n"
+         "            [--json]                               prints the job id; the nominal\n"
+         "                                                   path of an earlier job of the same\n"
+         "                                                   aircraft, rtol, final time and mass\n"
+         "                                                   model is reused unless told not to\n"
          "  watch     JOB [--json]                            progress until the job ends\n"
          "  status    JOB [--json]\n"
          "  jobs      [--limit N] [--json]\n"

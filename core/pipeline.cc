@@ -248,7 +248,8 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
                              double liftoff_energy_ft, const ProblemOptions& options,
                              int threads, NominalResult* out,
                              std::vector<typename ShootingSolverT<System>::Mat>* transitions,
-                             std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
+                             std::vector<typename ShootingSolverT<System>::Vec>* grid_states,
+                             bool transitions_known = false) {
   using Vec = typename ShootingSolverT<System>::Vec;
   typename ShootingSolverT<System>::Options so;
   so.rtol = options.integration_rtol;
@@ -260,8 +261,12 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
   auto range = RangeAlongT(sys, solution, problem.x0, options.integration_rtol, scale);
   if (!range.ok()) return range.status();
   out->range_ft = *range;
-  if (absl::Status st = solver.ArcTransitions(problem, solution, transitions); !st.ok()) {
-    return st;
+  // Known (a stored nominal's, ReuseNominal): what ArcTransitions would give,
+  // CVODES being deterministic.
+  if (!transitions_known || static_cast<int>(transitions->size()) != solution.arcs()) {
+    if (absl::Status st = solver.ArcTransitions(problem, solution, transitions); !st.ok()) {
+      return st;
+    }
   }
   const DashPoint& dash = out->dash;
   // Energy along the nominal: the table ends where energy stops rising, or at
@@ -429,6 +434,125 @@ absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const Probl
       return st;
     }
   }
+  out.statistics.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b) {
+  return a.integration_rtol == b.integration_rtol && a.final_time_s == b.final_time_s &&
+         a.variable_mass == b.variable_mass;
+}
+
+namespace {
+
+// ReuseNominal's check: the stored path's shooting residual for this
+// aircraft (one integration of every arc, no sensitivities needed: the
+// stored transition matrices stand in for the Jacobian, which a
+// zero-iteration solve does not use).
+template <class System>
+absl::Status CheckStoredPath(const System& sys, const ShootingSolutionT<System::kDim>& solution,
+                             const ShootingProblemT<System::kStates>& problem,
+                             const Eigen::Matrix<double, System::kDim, 1>& scale,
+                             const std::vector<typename ShootingSolverT<System>::Mat>& phis,
+                             const ProblemOptions& options, int threads) {
+  typename ShootingSolverT<System>::Options so;
+  so.rtol = options.integration_rtol;
+  so.scale = scale;
+  so.threads = threads;
+  so.max_iterations = 0;
+  so.tolerance = kReuseResidualTolerance;
+  auto solver = ShootingSolverT<System>::Create(sys, so);
+  if (!solver.ok()) return solver.status();
+  ShootingSolutionT<System::kDim> copy = solution;
+  const SolveReport r = (*solver)->Solve(problem, &copy, phis.empty() ? nullptr : &phis);
+  if (!r.converged()) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "stored nominal: shooting residual %.3e for this aircraft and options (accepted up to "
+        "%.1e; worst node %d): not this problem's nominal (%s)",
+        r.residual_norm, kReuseResidualTolerance, r.worst_node, r.message));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const ProblemOptions& options,
+                                           const ProblemOptions& earlier_options,
+                                           const NominalResult& earlier,
+                                           const std::string& reused_from, int threads) {
+  if (absl::Status st = ValidateOptionsFor(aircraft, options); !st.ok()) return st;
+  const auto start = std::chrono::steady_clock::now();
+  if (!SameNominalProblem(options, earlier_options)) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "stored nominal: solved with integration_rtol %g, final_time_s %g, variable_mass %d; "
+        "this job has %g, %g, %d",
+        earlier_options.integration_rtol, earlier_options.final_time_s,
+        earlier_options.variable_mass, options.integration_rtol, options.final_time_s,
+        options.variable_mass));
+  }
+  if (earlier.variable_mass != options.variable_mass) {
+    return absl::FailedPreconditionError(
+        "stored nominal: variable_mass of the result differs from its options");
+  }
+  const double terrain_ft = aircraft.limits().terrain_altitude_ft;
+  NominalResult out;
+  out.dash = earlier.dash;
+  out.liftoff_energy_ft = earlier.liftoff_energy_ft;
+  out.final_time_s = earlier.final_time_s;
+  out.final_load_factor = earlier.final_load_factor;
+  out.hamiltonian_drift = earlier.hamiltonian_drift;
+  out.initial_weight_lbf = earlier.initial_weight_lbf;
+  out.final_weight_lbf = earlier.final_weight_lbf;
+  out.variable_mass = earlier.variable_mass;
+  out.reused_from = reused_from;
+  if (options.variable_mass) {
+    if (earlier.initial_weight_lbf != aircraft.weight_lbf()) {
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "stored nominal: initial weight %.3f lbf, the aircraft's is %.3f lbf",
+          earlier.initial_weight_lbf, aircraft.weight_lbf()));
+    }
+    const VariableMassSystem sys(aircraft);
+    ShootingProblem8 problem;
+    problem.x0 << earlier.liftoff_energy_ft, terrain_ft, 0.0, aircraft.weight_lbf();
+    problem.xf << earlier.dash.energy_ft, earlier.dash.altitude_ft, 0.0, 0.0;
+    const Vec8 scale = MassShootingScale(earlier.dash, aircraft.weight_lbf());
+    if (absl::Status st = CheckStoredPath(sys, earlier.mass_solution, problem, scale,
+                                          earlier.mass_arc_transitions, options, threads);
+        !st.ok()) {
+      return st;
+    }
+    out.mass_solution = earlier.mass_solution;
+    out.mass_arc_transitions = earlier.mass_arc_transitions;
+    if (absl::Status st = CompleteNominal(sys, out.mass_solution, problem, scale,
+                                          out.liftoff_energy_ft, options, threads, &out,
+                                          &out.mass_arc_transitions, &out.mass_grid_states,
+                                          /*transitions_known=*/true);
+        !st.ok()) {
+      return st;
+    }
+  } else {
+    const StateEulerSystem sys(aircraft);
+    ShootingProblem problem;
+    problem.x0 << earlier.liftoff_energy_ft, terrain_ft, 0.0;
+    problem.xf << earlier.dash.energy_ft, earlier.dash.altitude_ft, 0.0;
+    const Vec6 scale = ShootingScale(earlier.dash);
+    if (absl::Status st = CheckStoredPath(sys, earlier.solution, problem, scale,
+                                          earlier.arc_transitions, options, threads);
+        !st.ok()) {
+      return st;
+    }
+    out.solution = earlier.solution;
+    out.arc_transitions = earlier.arc_transitions;
+    if (absl::Status st = CompleteNominal(sys, out.solution, problem, scale,
+                                          out.liftoff_energy_ft, options, threads, &out,
+                                          &out.arc_transitions, &out.grid_states,
+                                          /*transitions_known=*/true);
+        !st.ok()) {
+      return st;
+    }
+  }
+  out.statistics.solves = 0;
   out.statistics.wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
@@ -868,7 +992,8 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
   meta["nominal"] = {{"solution", nominal.variable_mass ? ToJson(nominal.mass_solution)
                                                         : ToJson(nominal.solution)},
                      {"solves", nominal.statistics.solves},
-                     {"wall_s", nominal.statistics.wall_s}};
+                     {"wall_s", nominal.statistics.wall_s},
+                     {"reused_from", nominal.reused_from}};
   meta["solves"] = {{"count", static_cast<int>(iterations.size())},
                     {"newton_iterations_median", Median(iterations)},
                     {"wall_s", wall},
@@ -941,7 +1066,8 @@ nlohmann::json ToJson(const ProblemOptions& o) {
           {"delta_gamma_rad", o.delta_gamma_rad},
           {"integration_rtol", o.integration_rtol},
           {"heading_to_go_deg", o.heading_to_go_deg},
-          {"variable_mass", o.variable_mass}};
+          {"variable_mass", o.variable_mass},
+          {"reuse_nominal", o.reuse_nominal}};
 }
 
 absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
@@ -954,6 +1080,7 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
     o.integration_rtol = j.value("integration_rtol", 1e-11);
     o.heading_to_go_deg = j.value("heading_to_go_deg", std::vector<double>{0.0});
     o.variable_mass = j.value("variable_mass", false);
+    o.reuse_nominal = j.value("reuse_nominal", true);
     if (absl::Status st = ValidateOptions(o); !st.ok()) return st;
     return o;
   } catch (const std::exception& e) {
@@ -985,6 +1112,7 @@ nlohmann::json ToJson(const NominalResult& n) {
           {"solution", n.variable_mass ? ToJson(n.mass_solution) : ToJson(n.solution)},
           {"arc_transitions", transitions},
           {"grid", grid},
+          {"reused_from", n.reused_from},
           {"statistics",
            {{"solves", n.statistics.solves},
             {"newton_iterations", n.statistics.newton_iterations},
@@ -1037,6 +1165,7 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
             MatricesFromJson<6>(j.at("arc_transitions"), n.solution.arcs(), "arc_transitions");
       }
     }
+    n.reused_from = j.value("reused_from", std::string());
     const auto& st = j.at("statistics");
     n.statistics.solves = st.value("solves", 0);
     n.statistics.newton_iterations = st.value("newton_iterations", std::vector<int>());

@@ -41,7 +41,16 @@ struct ProblemOptions {
   // Weight as a state (report §2.11.1, mass_nominal.h): dW/dt = -T/Isp with
   // the aircraft's specific_impulse_s, lambda_W(t_f) = 0. Off: constant weight.
   bool variable_mass = false;
+  // The service may take the nominal path from an earlier job of the same
+  // aircraft and nominal problem (SameNominalProblem; ReuseNominal) instead
+  // of solving it again. The table is bit-identical either way.
+  bool reuse_nominal = true;
 };
+
+// True if nominals solved under `a` and `b` are the same path: the options
+// the nominal depends on (integration_rtol, final_time_s, variable_mass) are
+// equal. The grid, the perturbations and reuse_nominal do not enter it.
+bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b);
 
 // INVALID_ARGUMENT naming the field: grid_points < 2 or > 2000, delta_h_ft or
 // delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),
@@ -88,6 +97,9 @@ struct NominalResult {
   ShootingSolution8 mass_solution;
   std::vector<Vec8> mass_grid_states;
   std::vector<Mat8> mass_arc_transitions;
+  // Set when the path was taken from an earlier result (ReuseNominal): where
+  // it came from, e.g. "job 12". Empty: solved here.
+  std::string reused_from;
 };
 
 // Retry ladder of SolveNeighbor (issue 4). A solve is deterministic, so a
@@ -162,6 +174,22 @@ using ProgressFn = std::function<void(const std::string& stage, double fraction)
 absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
                                            const ProgressFn& progress = nullptr,
                                            int threads = 1);
+// The nominal of `options` from an earlier result of the same aircraft:
+// its converged path is checked (its shooting residual, re-integrated for
+// this aircraft at these options, within kReuseResidualTolerance, the
+// acceptance of the solve that produced it) and completed for this job's grid
+// (range, arc transition matrices, grid states), as SolveNominal completes a
+// fresh path. For the same aircraft the result equals SolveNominal's bit for
+// bit except `statistics` (of this check) and `reused_from`. FAILED_PRECONDITION
+// naming the option or the residual if `earlier` is not this problem's
+// nominal.
+absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const ProblemOptions& options,
+                                           const ProblemOptions& earlier_options,
+                                           const NominalResult& earlier,
+                                           const std::string& reused_from, int threads = 1);
+// Scaled residual max-norm up to which a stored nominal path is accepted: the
+// shooting tolerance 1e-10 times the noise-floor factor 50 of a converged solve.
+inline constexpr double kReuseResidualTolerance = 5e-9;
 std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal);
 // Solves one neighbor task by the retry ladder above (kMaxNeighborAttempts).
 // Never fails with a Status for non-convergence: that is in result.report,

@@ -163,6 +163,64 @@ TEST(Pipeline, NeighborResultsSurviveJsonRoundTrip) {
   }
 }
 
+// The nominal document without what differs between a solved and a reused
+// nominal (the statistics of the stage that produced it, and the provenance).
+nlohmann::json PathPart(const NominalResult& n) {
+  nlohmann::json j = ToJson(n);
+  j.erase("statistics");
+  j.erase("reused_from");
+  return j;
+}
+
+// A stored nominal (through its JSON document, as the service keeps it)
+// serves a later job bit for bit: on the same grid it gives the same
+// document, and on another grid the document a cold solve of that grid gives.
+TEST(NominalReuse, StoredPathGivesTheColdSolveBitForBit) {
+  const Fixture& f = F4();
+  auto stored = NominalResultFromJson(nlohmann::json::parse(ToJson(f.nominal).dump()));
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  auto same = ReuseNominal(f.aircraft, f.options, f.options, *stored, "job 1");
+  ASSERT_TRUE(same.ok()) << same.status();
+  EXPECT_EQ(same->reused_from, "job 1");
+  EXPECT_EQ(same->statistics.solves, 0);
+  EXPECT_TRUE(PathPart(*same) == PathPart(f.nominal));
+
+  ProblemOptions other = f.options;
+  other.grid_points = 6;
+  other.delta_h_ft = 0.1;  // the perturbations do not enter the nominal either
+  auto reused = ReuseNominal(f.aircraft, other, f.options, *stored, "job 1", 2);
+  ASSERT_TRUE(reused.ok()) << reused.status();
+  auto cold = SolveNominal(f.aircraft, other, nullptr, 2);
+  ASSERT_TRUE(cold.ok()) << cold.status();
+  ASSERT_EQ(reused->grid.size(), 6u);
+  EXPECT_TRUE(PathPart(*reused) == PathPart(*cold));
+  std::printf("reused nominal: %.3f s against %.3f s for the cold solve (2 threads)\n",
+              reused->statistics.wall_s, cold->statistics.wall_s);
+}
+
+TEST(NominalReuse, RefusesAnotherProblemOrAnotherAircraft) {
+  const Fixture& f = F4();
+  ProblemOptions finer = f.options;
+  finer.integration_rtol = 1e-12;
+  auto r = ReuseNominal(f.aircraft, finer, f.options, f.nominal, "job 1");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(r.status().message().find("integration_rtol"), std::string::npos) << r.status();
+
+  ProblemOptions fixed = f.options;
+  fixed.final_time_s = 400.0;
+  r = ReuseNominal(f.aircraft, fixed, f.options, f.nominal, "job 1");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition) << r.status();
+
+  // Same options, an aircraft 1 % lighter: the stored path is not its
+  // extremal, and the residual check says so.
+  const Aircraft lighter = f.aircraft.WithWeight(0.99 * f.aircraft.weight_lbf());
+  r = ReuseNominal(lighter, f.options, f.options, f.nominal, "job 1");
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(r.status().message().find("shooting residual"), std::string::npos) << r.status();
+  EXPECT_TRUE(SameNominalProblem(f.options, f.options));
+  EXPECT_FALSE(SameNominalProblem(f.options, finer));
+}
+
 TEST(Pipeline, NominalArcTransitionsSurviveJsonAndSpeedUpTheNeighborWithoutChangingIt) {
   const Fixture& f = F4();
   ASSERT_EQ(static_cast<int>(f.nominal.arc_transitions.size()), f.nominal.solution.arcs());

@@ -22,6 +22,7 @@ core::ProblemOptions FromProto(const v1::ProblemOptions& options) {
   if (options.has_delta_gamma_rad()) o.delta_gamma_rad = options.delta_gamma_rad();
   if (options.has_integration_rtol()) o.integration_rtol = options.integration_rtol();
   if (options.has_variable_mass()) o.variable_mass = options.variable_mass();
+  if (options.has_reuse_nominal()) o.reuse_nominal = options.reuse_nominal();
   if (options.heading_to_go_deg_size() > 0) {
     o.heading_to_go_deg.assign(options.heading_to_go_deg().begin(),
                                options.heading_to_go_deg().end());
@@ -37,6 +38,7 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
   o.set_delta_gamma_rad(options.delta_gamma_rad);
   o.set_integration_rtol(options.integration_rtol);
   o.set_variable_mass(options.variable_mass);
+  o.set_reuse_nominal(options.reuse_nominal);
   for (double h : options.heading_to_go_deg) o.add_heading_to_go_deg(h);
   return o;
 }

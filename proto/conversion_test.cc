@@ -15,6 +15,7 @@ TEST(Conversion, UnsetOptionsKeepCoreDefaults) {
   EXPECT_EQ(o.final_time_s, defaults.final_time_s);
   EXPECT_EQ(o.heading_to_go_deg, defaults.heading_to_go_deg);
   EXPECT_FALSE(o.variable_mass);
+  EXPECT_TRUE(o.reuse_nominal);
 }
 
 TEST(Conversion, OptionsRoundTrip) {
@@ -26,8 +27,10 @@ TEST(Conversion, OptionsRoundTrip) {
   o.integration_rtol = 1e-10;
   o.heading_to_go_deg = {0.0, 30.0};
   o.variable_mass = true;
+  o.reuse_nominal = false;
   const core::ProblemOptions back = FromProto(ToProto(o));
   EXPECT_TRUE(back.variable_mass);
+  EXPECT_FALSE(back.reuse_nominal);
   EXPECT_EQ(back.final_time_s, o.final_time_s);
   EXPECT_EQ(back.grid_points, o.grid_points);
   EXPECT_EQ(back.delta_h_ft, o.delta_h_ft);

@@ -49,6 +49,8 @@ constexpr size_t kMaxAircraftJsonBytes = 1u << 20;  // aircraft.document.aircraf
 constexpr size_t kMaxAircraftFileBytes = 4u << 20;  // each aircraft.document.files entry
 constexpr int kMaxAircraftFiles = 32;
 constexpr int kMaxHeadings = 360;
+// Stored nominals of the same aircraft examined for a new job's nominal task.
+constexpr int kReuseCandidates = 16;
 
 // What the pipeline does not check: sizes, and options the wire can express
 // but the core reads differently (an explicit final_time_s of 0 is "auto" to
@@ -417,6 +419,24 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
   if (!in.nominal_result_json.empty()) context.set_nominal_result_json(in.nominal_result_json[0]);
   if (need_nominal && context.nominal_result_json().empty()) {
     return absl::InternalError(absl::StrCat("job ", job_id, ": neighbor task leased before the nominal result was stored"));
+  }
+  if (!need_nominal && context.nominal_result_json().empty()) {
+    // The nominal task: offer the most recent stored nominal of the same
+    // aircraft and nominal problem (the worker checks and completes it,
+    // core::ReuseNominal, or solves from cold if it does not fit).
+    auto options = pipeline_->ParseOptions(in.options_json);
+    if (options.ok() && options->reuse_nominal) {
+      auto stored = store_->StoredNominalsLike(job_id, kReuseCandidates);
+      if (!stored.ok()) return stored.status();
+      for (const storage::StoredNominal& s : *stored) {
+        auto earlier = pipeline_->ParseOptions(s.options_json);
+        if (!earlier.ok() || !core::SameNominalProblem(*options, *earlier)) continue;
+        context.set_reusable_nominal_json(s.result_json);
+        context.set_reusable_nominal_options_json(s.options_json);
+        context.set_reusable_nominal_job_id(std::to_string(s.job_id));
+        break;
+      }
+    }
   }
   if (!context.nominal_result_json().empty()) {
     std::lock_guard<std::mutex> lock(mu_);

@@ -792,6 +792,31 @@ absl::StatusOr<JobInputs> Store::LoadJobContext(int64_t job_id) {
   return in;
 }
 
+absl::StatusOr<std::vector<StoredNominal>> Store::StoredNominalsLike(int64_t job_id, int limit) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement job, db_->Prepare("SELECT aircraft_id FROM jobs WHERE id = ?"));
+  job.Bind(1, job_id);
+  GTGEN_ASSIGN_OR_RETURN(bool found, job.Step());
+  if (!found) return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
+  const int64_t aircraft_id = job.ColumnInt(0);
+  GTGEN_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT j.id, j.options_json, s.result_json FROM jobs j JOIN tasks t ON "
+                   "t.job_id = j.id JOIN solutions s ON s.task_id = t.id WHERE "
+                   "j.aircraft_id = ? AND j.id != ? AND t.kind = 'nominal' AND "
+                   "t.heading_index = 0 AND t.state = 'DONE' ORDER BY j.id DESC LIMIT ?"));
+  st.Bind(1, aircraft_id);
+  st.Bind(2, job_id);
+  st.Bind(3, limit > 0 ? limit : 1);
+  std::vector<StoredNominal> out;
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back({st.ColumnInt(0), st.ColumnText(1), st.ColumnText(2)});
+  }
+  return out;
+}
+
 absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
   GTGEN_ASSIGN_OR_RETURN(JobInputs in, LoadJobContext(job_id));
   std::lock_guard<std::mutex> lock(mu_);

@@ -162,6 +162,13 @@ struct JobInputs {
   std::vector<std::string> neighbor_result_json;  // same order
 };
 
+// A nominal result stored by an earlier job (StoredNominalsLike).
+struct StoredNominal {
+  int64_t job_id = 0;
+  std::string options_json;  // that job's
+  std::string result_json;   // its heading-0 nominal task's result
+};
+
 struct ExpiredLease {
   int64_t task_id = 0;
   int64_t job_id = 0;
@@ -241,6 +248,10 @@ class Store {
   // Context a worker needs for a job's tasks: aircraft, options, nominal
   // results (empty strings until the nominal is done).
   absl::StatusOr<JobInputs> LoadJobContext(int64_t job_id);
+  // Nominal results (heading index 0) of other jobs with the same aircraft as
+  // `job_id` (the same stored aircraft row: aircraft are deduplicated by
+  // content), most recent job first, at most `limit`. NOT_FOUND unknown job.
+  absl::StatusOr<std::vector<StoredNominal>> StoredNominalsLike(int64_t job_id, int limit);
   // Stores the table and its points; RUNNING -> DONE. FAILED_PRECONDITION if
   // the job is no longer RUNNING (cancelled meanwhile).
   absl::Status FinishJob(int64_t job_id, std::string_view table_json,

@@ -433,5 +433,54 @@ TEST(Store, ListJobsIsMostRecentFirst) {
   EXPECT_EQ(store->ListJobs(1)->size(), 1u);
 }
 
+// The nominal results another job may reuse: only done nominal tasks of jobs
+// with the same stored aircraft, never the asking job's own, newest first.
+TEST(Store, StoredNominalsAreThoseOfOtherJobsWithTheSameAircraft) {
+  auto store = OpenMemory();
+  auto worker = store->RegisterWorker("host", 1, 1, 1000);
+  ASSERT_TRUE(worker.ok());
+  auto finish_nominal = [&](const std::string& result) {
+    auto lease = store->LeaseTask(*worker, 2000, kLeaseMs);
+    ASSERT_TRUE(lease.ok() && lease->has_value()) << lease.status();
+    ASSERT_EQ((*lease)->kind, TaskKind::kNominal);
+    ASSERT_TRUE(store->CompleteTask(*worker, (*lease)->id, FakeSolution(result),
+                                    CompletionEffects(), 3000)
+                    .ok());
+  };
+  const int64_t a = CreateTestJob(store.get());
+  finish_nominal(R"({"nominal": "a"})");
+  const int64_t b = CreateTestJob(store.get());
+  finish_nominal(R"({"nominal": "b"})");
+  // Another aircraft (other document text): not a candidate.
+  AircraftRecord other = TestAircraft();
+  other.document_json = R"({"name": "test-jet", "weight_lbf": 1})";
+  NewTask nominal;
+  nominal.payload_json = R"({"heading_to_go_deg": 0})";
+  auto c = store->CreateJob(other, R"({"grid_points": 2})", 11, {nominal}, 1000);
+  ASSERT_TRUE(c.ok());
+  finish_nominal(R"({"nominal": "c"})");
+  // A job whose nominal is not done yet: not a candidate either.
+  const int64_t d = CreateTestJob(store.get());
+
+  auto for_d = store->StoredNominalsLike(d, 10);
+  ASSERT_TRUE(for_d.ok()) << for_d.status();
+  ASSERT_EQ(for_d->size(), 2u);
+  EXPECT_EQ((*for_d)[0].job_id, b);
+  EXPECT_EQ((*for_d)[0].result_json, R"({"nominal": "b"})");
+  EXPECT_EQ((*for_d)[0].options_json, R"({"grid_points": 2})");
+  EXPECT_EQ((*for_d)[1].job_id, a);
+  auto for_a = store->StoredNominalsLike(a, 10);
+  ASSERT_TRUE(for_a.ok());
+  ASSERT_EQ(for_a->size(), 1u);
+  EXPECT_EQ((*for_a)[0].job_id, b);
+  auto for_c = store->StoredNominalsLike(*c, 10);
+  ASSERT_TRUE(for_c.ok());
+  EXPECT_TRUE(for_c->empty());
+  auto limited = store->StoredNominalsLike(d, 1);
+  ASSERT_TRUE(limited.ok());
+  EXPECT_EQ(limited->size(), 1u);
+  EXPECT_EQ(store->StoredNominalsLike(999, 10).status().code(), absl::StatusCode::kNotFound);
+}
+
 }  // namespace
 }  // namespace gtgen::storage

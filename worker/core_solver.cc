@@ -1,5 +1,7 @@
 #include "worker/core_solver.h"
 
+#include <iostream>
+
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -58,6 +60,19 @@ absl::StatusOr<std::shared_ptr<CoreSolver::JobModel>> CoreSolver::Model(
   return model;
 }
 
+absl::StatusOr<core::NominalResult> CoreSolver::ReuseStoredNominal(
+    const JobModel& model, const v1::JobContext& context) const {
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json nj,
+                         ParseJson(context.reusable_nominal_json(), "reusable_nominal_json"));
+  GTGEN_ASSIGN_OR_RETURN(core::NominalResult earlier, core::NominalResultFromJson(nj));
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json oj, ParseJson(context.reusable_nominal_options_json(),
+                                                      "reusable_nominal_options_json"));
+  GTGEN_ASSIGN_OR_RETURN(core::ProblemOptions earlier_options, core::ProblemOptionsFromJson(oj));
+  return core::ReuseNominal(model.aircraft, model.options, earlier_options, earlier,
+                            absl::StrCat("job ", context.reusable_nominal_job_id()),
+                            nominal_threads_);
+}
+
 absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::JobContext& context) {
   const bool neighbor = task.kind() == v1::TASK_KIND_NEIGHBOR;
   if (!neighbor && task.kind() != v1::TASK_KIND_NOMINAL) {
@@ -66,6 +81,15 @@ absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::Jo
   }
   GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<JobModel> model, Model(context, neighbor));
   if (!neighbor) {
+    if (!context.reusable_nominal_json().empty() && model->options.reuse_nominal) {
+      // A stored nominal offered by the coordinator: checked and completed
+      // for this job's grid; if it does not fit, solved from cold below.
+      auto reused = ReuseStoredNominal(*model, context);
+      if (reused.ok()) return core::ToJson(*reused).dump();
+      std::cerr << "gtgen-worker: job " << context.job_id() << ": stored nominal of job "
+                << context.reusable_nominal_job_id() << " not used ("
+                << reused.status().message() << "); solving from cold\n";
+    }
     GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal,
                            core::SolveNominal(model->aircraft, model->options, nullptr,
                                               nominal_threads_));

@@ -29,6 +29,9 @@ class CoreSolver : public TaskSolver {
     core::ProblemOptions options;
     std::shared_ptr<const core::NominalResult> nominal;  // null until known
   };
+  // core::ReuseNominal on the context's reusable nominal.
+  absl::StatusOr<core::NominalResult> ReuseStoredNominal(const JobModel& model,
+                                                         const v1::JobContext& context) const;
   // The parsed model of `context`'s job (parsing once per job).
   absl::StatusOr<std::shared_ptr<JobModel>> Model(const v1::JobContext& context, bool need_nominal);
 

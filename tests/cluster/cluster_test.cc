@@ -173,5 +173,43 @@ TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
   }
 }
 
+// A later job of the same aircraft and nominal problem takes the stored
+// nominal path (core::ReuseNominal in the worker) instead of solving it: on
+// another grid its table is the table of a cold solve bit for bit, and
+// --no-reuse-nominal solves from cold.
+TEST_F(ClusterTest, LaterJobReusesTheStoredNominalWithIdenticalGains) {
+  auto run = [&](const std::string& flags) -> std::string {
+    const ShellRun submitted = Gtgen("submit --aircraft f4 " + flags + " --json");
+    EXPECT_EQ(submitted.exit_code, 0) << submitted.out;
+    if (submitted.exit_code != 0) return "";
+    const std::string job = nlohmann::json::parse(submitted.out).at("job_id").get<std::string>();
+    const ShellRun watched = Gtgen("watch " + job + " 2>&1");
+    EXPECT_EQ(watched.exit_code, 0) << watched.out;
+    return job;
+  };
+  auto exported = [&](const std::string& job) {
+    const std::string out = dir_ + "/table-" + job + ".json";
+    const ShellRun e = Gtgen("export " + job + " --format json --out '" + out + "'");
+    EXPECT_EQ(e.exit_code, 0) << e.out;
+    std::ifstream file(out);
+    return nlohmann::json::parse(file);
+  };
+  const std::string first = run("--grid 4");
+  const std::string reused = run("--grid 5");
+  const std::string cold = run("--grid 5 --no-reuse-nominal");
+  ASSERT_FALSE(first.empty() || reused.empty() || cold.empty());
+  const nlohmann::json a = exported(first), b = exported(reused), c = exported(cold);
+  EXPECT_EQ(a["nominal"]["reused_from"], "");
+  EXPECT_EQ(b["nominal"]["reused_from"], "job " + first);
+  EXPECT_EQ(b["nominal"]["solves"], 0);
+  EXPECT_EQ(c["nominal"]["reused_from"], "");
+  EXPECT_GT(c["nominal"]["solves"].get<int>(), 0);
+  ASSERT_EQ(b["gains"].size(), 5u);
+  EXPECT_TRUE(b["gains"] == c["gains"]) << "reused and cold tables differ";
+  EXPECT_TRUE(b["splines"] == c["splines"]);
+  EXPECT_EQ(b["liftoff_energy_ft"], a["liftoff_energy_ft"]);
+  EXPECT_EQ(b["range_ft"], c["range_ft"]);
+}
+
 }  // namespace
 }  // namespace gtgen
