@@ -447,14 +447,14 @@ bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b) {
 namespace {
 
 // ReuseNominal's check: the stored path's shooting residual for this
-// aircraft (one integration of every arc, no sensitivities needed: the
-// stored transition matrices stand in for the Jacobian, which a
-// zero-iteration solve does not use).
+// aircraft, integrated as the solve that produced it integrated it (with the
+// sensitivities in the error test: a plain integration at the same rtol
+// leaves residuals near 5e-9 on the long arcs, measured on the F-4, against
+// 1e-11 to 2e-10 this way).
 template <class System>
 absl::Status CheckStoredPath(const System& sys, const ShootingSolutionT<System::kDim>& solution,
                              const ShootingProblemT<System::kStates>& problem,
                              const Eigen::Matrix<double, System::kDim, 1>& scale,
-                             const std::vector<typename ShootingSolverT<System>::Mat>& phis,
                              const ProblemOptions& options, int threads) {
   typename ShootingSolverT<System>::Options so;
   so.rtol = options.integration_rtol;
@@ -465,7 +465,7 @@ absl::Status CheckStoredPath(const System& sys, const ShootingSolutionT<System::
   auto solver = ShootingSolverT<System>::Create(sys, so);
   if (!solver.ok()) return solver.status();
   ShootingSolutionT<System::kDim> copy = solution;
-  const SolveReport r = (*solver)->Solve(problem, &copy, phis.empty() ? nullptr : &phis);
+  const SolveReport r = (*solver)->Solve(problem, &copy);
   if (!r.converged()) {
     return absl::FailedPreconditionError(absl::StrFormat(
         "stored nominal: shooting residual %.3e for this aircraft and options (accepted up to "
@@ -517,8 +517,8 @@ absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const Probl
     problem.x0 << earlier.liftoff_energy_ft, terrain_ft, 0.0, aircraft.weight_lbf();
     problem.xf << earlier.dash.energy_ft, earlier.dash.altitude_ft, 0.0, 0.0;
     const Vec8 scale = MassShootingScale(earlier.dash, aircraft.weight_lbf());
-    if (absl::Status st = CheckStoredPath(sys, earlier.mass_solution, problem, scale,
-                                          earlier.mass_arc_transitions, options, threads);
+    if (absl::Status st =
+            CheckStoredPath(sys, earlier.mass_solution, problem, scale, options, threads);
         !st.ok()) {
       return st;
     }
@@ -537,8 +537,8 @@ absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const Probl
     problem.x0 << earlier.liftoff_energy_ft, terrain_ft, 0.0;
     problem.xf << earlier.dash.energy_ft, earlier.dash.altitude_ft, 0.0;
     const Vec6 scale = ShootingScale(earlier.dash);
-    if (absl::Status st = CheckStoredPath(sys, earlier.solution, problem, scale,
-                                          earlier.arc_transitions, options, threads);
+    if (absl::Status st =
+            CheckStoredPath(sys, earlier.solution, problem, scale, options, threads);
         !st.ok()) {
       return st;
     }

@@ -198,6 +198,31 @@ TEST(NominalReuse, StoredPathGivesTheColdSolveBitForBit) {
               reused->statistics.wall_s, cold->statistics.wall_s);
 }
 
+// With the weight as a state the stored 8-vector path is checked against
+// its own terminal point (the arriving aircraft's dash point) and initial
+// weight, and reproduces the solved nominal bit for bit.
+TEST(NominalReuse, VariableMassPathIsReusedBitForBit) {
+  const Fixture& f = F4();
+  ProblemOptions mass = f.options;
+  mass.grid_points = 6;
+  mass.variable_mass = true;
+  auto solved = SolveNominal(f.aircraft, mass, nullptr, 2);
+  ASSERT_TRUE(solved.ok()) << solved.status();
+  auto stored = NominalResultFromJson(nlohmann::json::parse(ToJson(*solved).dump()));
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  auto reused = ReuseNominal(f.aircraft, mass, mass, *stored, "job 2", 2);
+  ASSERT_TRUE(reused.ok()) << reused.status();
+  EXPECT_TRUE(reused->variable_mass);
+  EXPECT_TRUE(PathPart(*reused) == PathPart(*solved));
+  // Not for constant weight, nor for a heavier aircraft.
+  EXPECT_EQ(ReuseNominal(f.aircraft, f.options, mass, *stored, "job 2").status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  const Aircraft heavier = f.aircraft.WithWeight(1.01 * f.aircraft.weight_lbf());
+  auto wrong = ReuseNominal(heavier, mass, mass, *stored, "job 2");
+  EXPECT_EQ(wrong.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(wrong.status().message().find("initial weight"), std::string::npos) << wrong.status();
+}
+
 TEST(NominalReuse, RefusesAnotherProblemOrAnotherAircraft) {
   const Fixture& f = F4();
   ProblemOptions finer = f.options;

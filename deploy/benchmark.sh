@@ -12,6 +12,10 @@
 #   GTGEN_BENCH_WORKERS  worker counts to run, in order (default "1 2")
 #   GTGEN_BENCH_LOCAL    1: also run `gtgen local` with the same flags in process
 #                        (--threads 2) and print its wall time and peak memory
+#   GTGEN_BENCH_STORED_NOMINAL  1: before the timed job, run a small job of the
+#                        same aircraft and nominal problem (--grid 4, untimed) on
+#                        the same cluster, so that the timed job reuses its
+#                        stored nominal path (the rows say "nominal stored")
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${GTGEN_BUILD_DIR:-build}
@@ -19,7 +23,7 @@ GTGEN=$BUILD/client/gtgen
 [[ -x $GTGEN ]] || { echo "benchmark: no $GTGEN (build first)" >&2; exit 1; }
 WORKER_COUNTS=${GTGEN_BENCH_WORKERS:-1 2}
 work=$(mktemp -d /tmp/gtgen-bench-XXXXXX)
-trap 'for d in "$work"/w*; do GTGEN_CLUSTER_DIR=$d deploy/local-cluster.sh stop >/dev/null 2>&1 || true; done; rm -rf "$work"' EXIT
+trap 'for d in "$work"/run*; do GTGEN_CLUSTER_DIR=$d deploy/local-cluster.sh stop >/dev/null 2>&1 || true; done; rm -rf "$work"' EXIT
 
 # Peak resident set size [MiB] of the live process whose pid is in file $1.
 peak_mib() {
@@ -31,11 +35,20 @@ peak_mib() {
 }
 
 declare -A seconds
+run=0
 for workers in $WORKER_COUNTS; do
-  dir=$work/w$workers
+  # A fresh folder and database for every run (a stored nominal only if asked).
+  run=$((run + 1))
+  dir=$work/run$run-w$workers
   GTGEN_CLUSTER_DIR=$dir GTGEN_BUILD_DIR=$BUILD GTGEN_PORT=0 GTGEN_WORKERS=$workers \
     deploy/local-cluster.sh start >/dev/null
   export GTGEN_COORDINATOR=$(<"$dir/address")
+  label=""
+  if [[ ${GTGEN_BENCH_STORED_NOMINAL:-0} == 1 ]]; then
+    warm=$("$GTGEN" submit --aircraft f4 "$@" --grid 4 2>/dev/null)
+    "$GTGEN" watch "$warm" >/dev/null
+    label=", nominal stored"
+  fi
   start=$(date +%s.%N)
   job=$("$GTGEN" submit --aircraft f4 "$@" 2>/dev/null)
   "$GTGEN" watch "$job" >/dev/null
@@ -43,8 +56,8 @@ for workers in $WORKER_COUNTS; do
   seconds[$workers]=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
   tasks=$("$GTGEN" status "$job" --json | sed -n 's/.*"tasks_total": \([0-9]*\).*/\1/p')
   solve=$("$GTGEN" status "$job" --json | sed -n 's/.*"solve_wall_s": \([0-9.]*\).*/\1/p')
-  printf '| %d worker%s | %s tasks | %.1f s wall | %.1f s of solves |\n' "$workers" \
-    "$([[ $workers == 1 ]] && echo '' || echo s)" "$tasks" "${seconds[$workers]}" "$solve"
+  printf '| %d worker%s%s | %s tasks | %.1f s wall | %.1f s of solves |\n' "$workers" \
+    "$([[ $workers == 1 ]] && echo '' || echo s)" "$label" "$tasks" "${seconds[$workers]}" "$solve"
   memory="coordinator $(peak_mib "$dir/coordinator.pid") MiB"
   for ((i = 1; i <= workers; i++)); do
     memory+=", worker-$i $(peak_mib "$dir/worker-$i.pid") MiB"
