@@ -475,6 +475,26 @@ absl::Status CheckStoredPath(const System& sys, const ShootingSolutionT<System::
   return absl::OkStatus();
 }
 
+// The stored path checked (CheckStoredPath), copied into `out` and completed
+// for this job's grid with its stored transition matrices.
+template <class System>
+absl::Status ReusePath(const System& sys, const ShootingSolutionT<System::kDim>& stored,
+                       const std::vector<typename ShootingSolverT<System>::Mat>& transitions,
+                       const ShootingProblemT<System::kStates>& problem,
+                       const Eigen::Matrix<double, System::kDim, 1>& scale,
+                       const ProblemOptions& options, int threads, NominalResult* out,
+                       ShootingSolutionT<System::kDim>* solution,
+                       std::vector<typename ShootingSolverT<System>::Mat>* out_transitions,
+                       std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
+  if (absl::Status st = CheckStoredPath(sys, stored, problem, scale, options, threads); !st.ok()) {
+    return st;
+  }
+  *solution = stored;
+  *out_transitions = transitions;
+  return CompleteNominal(sys, *solution, problem, scale, problem.x0[0], options, threads, out,
+                         out_transitions, grid_states, /*transitions_known=*/true);
+}
+
 }  // namespace
 
 absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const ProblemOptions& options,
@@ -517,17 +537,9 @@ absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const Probl
     problem.x0 << earlier.liftoff_energy_ft, terrain_ft, 0.0, aircraft.weight_lbf();
     problem.xf << earlier.dash.energy_ft, earlier.dash.altitude_ft, 0.0, 0.0;
     const Vec8 scale = MassShootingScale(earlier.dash, aircraft.weight_lbf());
-    if (absl::Status st =
-            CheckStoredPath(sys, earlier.mass_solution, problem, scale, options, threads);
-        !st.ok()) {
-      return st;
-    }
-    out.mass_solution = earlier.mass_solution;
-    out.mass_arc_transitions = earlier.mass_arc_transitions;
-    if (absl::Status st = CompleteNominal(sys, out.mass_solution, problem, scale,
-                                          out.liftoff_energy_ft, options, threads, &out,
-                                          &out.mass_arc_transitions, &out.mass_grid_states,
-                                          /*transitions_known=*/true);
+    if (absl::Status st = ReusePath(sys, earlier.mass_solution, earlier.mass_arc_transitions,
+                                    problem, scale, options, threads, &out, &out.mass_solution,
+                                    &out.mass_arc_transitions, &out.mass_grid_states);
         !st.ok()) {
       return st;
     }
@@ -537,17 +549,9 @@ absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const Probl
     problem.x0 << earlier.liftoff_energy_ft, terrain_ft, 0.0;
     problem.xf << earlier.dash.energy_ft, earlier.dash.altitude_ft, 0.0;
     const Vec6 scale = ShootingScale(earlier.dash);
-    if (absl::Status st =
-            CheckStoredPath(sys, earlier.solution, problem, scale, options, threads);
-        !st.ok()) {
-      return st;
-    }
-    out.solution = earlier.solution;
-    out.arc_transitions = earlier.arc_transitions;
-    if (absl::Status st = CompleteNominal(sys, out.solution, problem, scale,
-                                          out.liftoff_energy_ft, options, threads, &out,
-                                          &out.arc_transitions, &out.grid_states,
-                                          /*transitions_known=*/true);
+    if (absl::Status st = ReusePath(sys, earlier.solution, earlier.arc_transitions, problem,
+                                    scale, options, threads, &out, &out.solution,
+                                    &out.arc_transitions, &out.grid_states);
         !st.ok()) {
       return st;
     }
