@@ -384,6 +384,7 @@ absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& 
 absl::StatusOr<NominalResult> SolveNominal(const Aircraft& aircraft, const ProblemOptions& options,
                                            const ProgressFn& progress, int threads) {
   if (absl::Status st = ValidateOptionsFor(aircraft, options); !st.ok()) return st;
+  threads = std::clamp(threads, 1, kMaxShootingThreads);
   const auto start = std::chrono::steady_clock::now();
   auto dash = FindDashPoint(aircraft);
   if (!dash.ok()) return dash.status();
@@ -502,6 +503,7 @@ absl::StatusOr<NominalResult> ReuseNominal(const Aircraft& aircraft, const Probl
                                            const NominalResult& earlier,
                                            const std::string& reused_from, int threads) {
   if (absl::Status st = ValidateOptionsFor(aircraft, options); !st.ok()) return st;
+  threads = std::clamp(threads, 1, kMaxShootingThreads);
   const auto start = std::chrono::steady_clock::now();
   if (!SameNominalProblem(options, earlier_options)) {
     return absl::FailedPreconditionError(absl::StrFormat(

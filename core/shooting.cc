@@ -42,10 +42,10 @@ std::string DescribeSolve(const SolveReport& r) {
 template <class System>
 absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>::Create(
     const System& system, Options options) {
-  if (options.threads < 1 || options.threads > 64) {
+  if (options.threads < 1 || options.threads > kMaxShootingThreads) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("shooting options: threads = %d, must be between 1 and 64",
-                        options.threads));
+        absl::StrFormat("shooting options: threads = %d, must be between 1 and %d",
+                        options.threads, kMaxShootingThreads));
   }
   std::unique_ptr<ShootingSolverT> solver(new ShootingSolverT());
   solver->system_ = &system;

@@ -113,6 +113,8 @@ struct ShootingOptionsT {
 using ShootingOptions = ShootingOptionsT<6>;
 using ShootingOptions8 = ShootingOptionsT<8>;
 
+// Largest ShootingOptions::threads (callers with a larger thread budget clamp).
+inline constexpr int kMaxShootingThreads = 64;
 // Required residual reduction per chord step before the Jacobian is renewed.
 inline constexpr double kChordContraction = 0.1;
 // rtol of the chord steps' plain integrations, relative to ShootingOptions::rtol.

@@ -331,6 +331,48 @@ TEST_F(ShootingTest, ChordStepsConvergeToTheNewtonSolution) {
   }
 }
 
+// Arcs integrated on several threads: the same iterates, residuals and
+// evaluation counts as on one thread, bit for bit (each arc is a fresh CVODES
+// start from its own vector), for Newton and for chord steps; the thread
+// count is bounded.
+TEST_F(ShootingTest, ThreadedArcsGiveBitIdenticalSolves) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  for (const bool chord : {false, true}) {
+    ShootingOptions one = options_, three = options_;
+    one.reuse_jacobian = three.reuse_jacobian = chord;
+    three.threads = 3;
+    std::unique_ptr<ShootingSolver> s1, s3;
+    ASSERT_NO_FATAL_FAILURE(MakeSolver(one, &s1));
+    ASSERT_NO_FATAL_FAILURE(MakeSolver(three, &s3));
+    ShootingSolution a = guess, b = guess;
+    const SolveReport ra = s1->Solve(problem, &a);
+    const SolveReport rb = s3->Solve(problem, &b);
+    ASSERT_TRUE(ra.converged()) << ra.message;
+    ASSERT_TRUE(rb.converged()) << rb.message;
+    EXPECT_EQ(ra.iterations, rb.iterations) << "chord " << chord;
+    EXPECT_EQ(ra.residual_history, rb.residual_history) << "chord " << chord;
+    EXPECT_EQ(ra.rhs_evaluations, rb.rhs_evaluations) << "chord " << chord;
+    EXPECT_EQ(ra.jacobian_evaluations, rb.jacobian_evaluations) << "chord " << chord;
+    for (int j = 0; j < a.arcs(); ++j) {
+      EXPECT_TRUE(a.nodes[j] == b.nodes[j]) << "chord " << chord << ", node " << j;
+    }
+    auto ka = s1->CostateSensitivity(problem, a);
+    auto kb = s3->CostateSensitivity(problem, b);
+    ASSERT_TRUE(ka.ok() && kb.ok());
+    EXPECT_TRUE(*ka == *kb) << "chord " << chord;
+  }
+  for (const int bad : {0, kMaxShootingThreads + 1}) {
+    ShootingOptions o = options_;
+    o.threads = bad;
+    auto s = ShootingSolver::Create(*system_, o);
+    EXPECT_EQ(s.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(s.status().message().find("threads"), std::string::npos) << s.status();
+  }
+}
+
 TEST_F(ShootingTest, OneIterationFromAPerturbedGuessReportsMaxIterationsWithDiagnostics) {
   Vec6 y0;
   ShootingSolution truth, solution;
