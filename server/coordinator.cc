@@ -426,8 +426,14 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
     // core::ReuseNominal, or solves from cold if it does not fit).
     auto options = pipeline_->ParseOptions(in.options_json);
     if (options.ok() && options->reuse_nominal) {
+      // Reuse only saves time: a failed lookup leaves the task to a cold solve.
       auto stored = store_->StoredNominalsLike(job_id, kReuseCandidates);
-      if (!stored.ok()) return stored.status();
+      if (!stored.ok()) {
+        std::cerr << "gtgen-coordinator: job " << job_id
+                  << ": no stored nominal offered (lookup failed: " << stored.status().message()
+                  << ")\n";
+        stored = std::vector<storage::StoredNominal>();
+      }
       for (const storage::StoredNominal& s : *stored) {
         auto earlier = pipeline_->ParseOptions(s.options_json);
         if (!earlier.ok() || !core::SameNominalProblem(*options, *earlier)) continue;

@@ -346,6 +346,29 @@ TEST_F(CoordinatorTest, CancelledJobRefusesResultsAndLosesLeases) {
   EXPECT_FALSE(Lease(w)->has_task());
 }
 
+// A job's nominal task carries the most recent stored nominal of the same
+// aircraft and nominal problem (the worker checks and completes it,
+// core::ReuseNominal); the first job's has none.
+TEST_F(CoordinatorTest, NominalTaskIsOfferedTheStoredNominalOfAnEarlierJob) {
+  const std::string w = Register("a");
+  const std::string first = Submit(2);
+  auto t1 = Lease(w);
+  ASSERT_TRUE(t1.ok() && t1->has_task()) << t1.status();
+  EXPECT_EQ(t1->task().kind(), v1::TASK_KIND_NOMINAL);
+  EXPECT_TRUE(t1->task().context().reusable_nominal_json().empty());
+  ASSERT_TRUE(Complete(w, t1->task(), NominalResult(2)).ok());
+  // The nominal stays stored when its job ends otherwise.
+  ASSERT_TRUE(coordinator_->CancelJob(first).ok());
+  const std::string second = Submit(3);
+  auto t2 = Lease(w);
+  ASSERT_TRUE(t2.ok() && t2->has_task()) << t2.status();
+  EXPECT_EQ(t2->task().job_id(), second);
+  EXPECT_EQ(t2->task().kind(), v1::TASK_KIND_NOMINAL);
+  EXPECT_EQ(t2->task().context().reusable_nominal_json(), NominalResult(2));
+  EXPECT_EQ(t2->task().context().reusable_nominal_job_id(), first);
+  EXPECT_FALSE(t2->task().context().reusable_nominal_options_json().empty());
+}
+
 TEST_F(CoordinatorTest, LongPollWakesWhenAJobArrives) {
   const std::string w = Register("a");
   auto empty = Lease(w, 20);
