@@ -248,8 +248,7 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
                              double liftoff_energy_ft, const ProblemOptions& options,
                              int threads, NominalResult* out,
                              std::vector<typename ShootingSolverT<System>::Mat>* transitions,
-                             std::vector<typename ShootingSolverT<System>::Vec>* grid_states,
-                             bool transitions_known = false) {
+                             std::vector<typename ShootingSolverT<System>::Vec>* grid_states) {
   using Vec = typename ShootingSolverT<System>::Vec;
   typename ShootingSolverT<System>::Options so;
   so.rtol = options.integration_rtol;
@@ -261,9 +260,9 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
   auto range = RangeAlongT(sys, solution, problem.x0, options.integration_rtol, scale);
   if (!range.ok()) return range.status();
   out->range_ft = *range;
-  // Known (a stored nominal's, ReuseNominal): what ArcTransitions would give,
-  // CVODES being deterministic.
-  if (!transitions_known || static_cast<int>(transitions->size()) != solution.arcs()) {
+  // Already one per arc (a stored nominal's, ReuseNominal): what
+  // ArcTransitions would give, CVODES being deterministic.
+  if (static_cast<int>(transitions->size()) != solution.arcs()) {
     if (absl::Status st = solver.ArcTransitions(problem, solution, transitions); !st.ok()) {
       return st;
     }
@@ -493,7 +492,7 @@ absl::Status ReusePath(const System& sys, const ShootingSolutionT<System::kDim>&
   *solution = stored;
   *out_transitions = transitions;
   return CompleteNominal(sys, *solution, problem, scale, problem.x0[0], options, threads, out,
-                         out_transitions, grid_states, /*transitions_known=*/true);
+                         out_transitions, grid_states);
 }
 
 }  // namespace

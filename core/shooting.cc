@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <atomic>
 #include <thread>
 
 #include <Eigen/LU>
@@ -197,16 +198,26 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
   }
   // 2. The integrations, arc k of `todo` on lane k % lanes (lane 0 on this
   // thread). Each arc is integrated from its own initial vector by a fresh
-  // CVODES start, so the lane does not change its result.
+  // CVODES start, so the lane does not change its result. Arcs after a failed
+  // one are not needed (step 3 stops there): a lane skips them once the
+  // failure is known, and on one lane that is every arc after it.
   const bool chord = !jac && chord_integrator_ != nullptr;
+  std::atomic<int> first_failed{n_arcs};
   auto run_lane = [&](int lane, int lanes) {
     OdeIntegrator& integ =
         chord ? (lane == 0 ? *chord_integrator_ : *lane_chord_integrators_[lane - 1])
               : (lane == 0 ? *integrator_ : *lane_integrators_[lane - 1]);
     for (size_t k = lane; k < todo.size(); k += lanes) {
-      Arc& a = arcs[todo[k]];
-      const double t0 = solution.node_times_s[todo[k]], t1 = solution.node_times_s[todo[k] + 1];
+      const int j = todo[k];
+      if (j > first_failed.load()) break;
+      Arc& a = arcs[j];
+      const double t0 = solution.node_times_s[j], t1 = solution.node_times_s[j + 1];
       a.status = IntegrateArcOn(integ, t0, a.y0, t1, &a.y1, jac && !a.known ? &a.phi : nullptr);
+      if (!a.status.ok()) {
+        int seen = first_failed.load();
+        while (j < seen && !first_failed.compare_exchange_weak(seen, j)) {
+        }
+      }
     }
   };
   const int lanes = std::min<int>(options_.threads, static_cast<int>(todo.size()));
