@@ -166,8 +166,8 @@ nlohmann::json Setting(const core::Aircraft& aircraft, const core::ProblemOption
                       {"delta_gamma_rad", o.delta_gamma_rad},
                       {"rtol", o.integration_rtol},
                       {"solves", solves},
-                      {"newton_iterations_median", Median(iterations)},
-                      {"newton_iterations_max",
+                      {"iterations_median", Median(iterations)},
+                      {"iterations_max",
                        iterations.empty() ? 0.0
                                           : *std::max_element(iterations.begin(), iterations.end())},
                       {"wall_s", wall_s}};
@@ -188,7 +188,7 @@ void PrintTable(const std::string& title, const nlohmann::json& rows, const char
                 const char* gain) {
   std::printf("\n%s\n", title.c_str());
   std::printf("%-16s %8s %8s %12s %12s %12s %7s %8s\n", key, "dig_med", "dig_min", "cen/ex_med",
-              "cen/ex_max", "one/ex_med", "newton", "wall_s");
+              "cen/ex_max", "one/ex_med", "iters", "wall_s");
   for (const auto& r : rows) {
     if (!r["ok"].get<bool>()) {
       std::printf("%-16.3g failed: %s\n", r[key].get<double>(),
@@ -200,7 +200,7 @@ void PrintTable(const std::string& title, const nlohmann::json& rows, const char
                 g["agreement_digits_median"].get<double>(), g["agreement_digits_min"].get<double>(),
                 g["central_vs_exact_median"].get<double>(), g["central_vs_exact_max"].get<double>(),
                 g["one_sided_vs_exact_median"].get<double>(),
-                r["newton_iterations_median"].get<double>(), r["wall_s"].get<double>());
+                r["iterations_median"].get<double>(), r["wall_s"].get<double>());
   }
 }
 

@@ -337,12 +337,13 @@ int RunBench(const std::vector<std::string>& args) {
     }
     return absl::OkStatus();
   };
-  NeighborBench newton, chord;
-  if (absl::Status st = bench_neighbors({}, &newton); !st.ok()) return Fail(st);
-  core::NeighborSolveOptions chord_options;
-  chord_options.chord = true;
-  if (absl::Status st = bench_neighbors(chord_options, &chord); !st.ok()) return Fail(st);
-  const std::vector<double>& wall = newton.wall;
+  // The tables' method (chord steps, the default), then damped Newton beside it.
+  NeighborBench chord, newton;
+  if (absl::Status st = bench_neighbors({}, &chord); !st.ok()) return Fail(st);
+  core::NeighborSolveOptions newton_options;
+  newton_options.chord = false;
+  if (absl::Status st = bench_neighbors(newton_options, &newton); !st.ok()) return Fail(st);
+  const std::vector<double>& wall = chord.wall;
   // 3. The whole table in process.
   const auto t2 = Clock::now();
   auto table = core::RunLocal(*aircraft, o, *threads);
@@ -404,12 +405,15 @@ int RunBench(const std::vector<std::string>& args) {
       {"neighbor_solves", wall.size()},
       {"neighbor_solve_median_s", median(wall)},
       {"neighbor_solve_max_s", wall.empty() ? 0.0 : *std::max_element(wall.begin(), wall.end())},
-      {"neighbor_newton_iterations_median", median(newton.iterations)},
-      {"neighbor_rhs_evaluations_median", median(newton.rhs)},
-      {"neighbor_jacobian_evaluations_median", median(newton.jac)},
-      {"neighbor_integration_equivalents", median(newton.ratio)},
-      {"neighbor_central_vs_exact", gain_errors(newton)},
-      {"chord_neighbor", summary(chord)},
+      {"neighbor_method", "chord"},
+      // Chord steps are simplified Newton iterations; the key keeps its name
+      // so that runs stay comparable.
+      {"neighbor_newton_iterations_median", median(chord.iterations)},
+      {"neighbor_rhs_evaluations_median", median(chord.rhs)},
+      {"neighbor_jacobian_evaluations_median", median(chord.jac)},
+      {"neighbor_integration_equivalents", median(chord.ratio)},
+      {"neighbor_central_vs_exact", gain_errors(chord)},
+      {"newton_neighbor", summary(newton)},
       {"nominal_s", seconds(t0, t1)},
       {"nominal_solves", nominal->statistics.solves},
       {"nominal_threaded_s", seconds(t1a, t1b)},

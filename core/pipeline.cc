@@ -576,6 +576,7 @@ std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal) {
 namespace {
 
 constexpr char kStrategyNewton[] = "newton";
+constexpr char kStrategyChord[] = "chord";
 constexpr char kStrategyContinuation[] = "perturbation_continuation";
 constexpr char kStrategyDenseMesh[] = "dense_mesh_continuation";
 constexpr double kFirstContinuationStep = 0.25;   // attempt 2, of the perturbation
@@ -805,10 +806,10 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
   problem.x0 += delta;
   const int max_attempts = std::clamp(solve_options.max_attempts, 1, kMaxNeighborAttempts);
 
-  // Attempt 1: Newton from the nominal's tail.
+  // Attempt 1: chord steps (or Newton) from the nominal's tail.
   Solution guess = tail;
   NeighborAttempt first;
-  first.strategy = kStrategyNewton;
+  first.strategy = solve_options.chord ? kStrategyChord : kStrategyNewton;
   first.report = solver.Solve(problem, &guess, tail_phis.empty() ? nullptr : &tail_phis);
   first.solves = 1;
   first.fraction_reached = first.report.converged() ? 1.0 : 0.0;

@@ -104,8 +104,10 @@ struct NominalResult {
 
 // Retry ladder of SolveNeighbor (issue 4). A solve is deterministic, so a
 // plain retry would repeat its failure; each retry changes the strategy:
-//   1. "newton": damped Newton from the nominal's tail at the full perturbation
-//      (the only attempt when it converges: the usual path);
+//   1. "chord" (or "newton" with NeighborSolveOptions::chord off): chord steps
+//      from the nominal's tail at the full perturbation, the first Jacobian
+//      from the nominal's transition matrices and renewed only when a step
+//      contracts poorly (the only attempt when it converges: the usual path);
 //   2. "perturbation_continuation": the same problem with the perturbation
 //      scaled by s, s = 1/4 first, each solve warm-started from the last
 //      converged one, starting at s = 0 from the nominal's tail (which solves
@@ -134,7 +136,7 @@ inline constexpr double kMinContinuationStep = 1.0 / 64.0;  // of the perturbati
 // termination, residual, residual history and worst node of its last solve;
 // the message names the strategy's progress.
 struct NeighborAttempt {
-  std::string strategy;           // "newton", "perturbation_continuation", ...
+  std::string strategy;           // "chord" or "newton", "perturbation_continuation", ...
   SolveReport report;
   int solves = 0;                 // shooting solves made by this attempt
   double fraction_reached = 0.0;  // of the perturbation, at its last converged solve (1: done)
@@ -144,13 +146,14 @@ struct NeighborAttempt {
 // defaults.
 struct NeighborSolveOptions {
   int max_attempts = kMaxNeighborAttempts;  // clamped to [1, kMaxNeighborAttempts]
-  int max_iterations = 0;  // > 0: Newton iteration limit of attempts 1-2 (3 doubles it)
-  // Chord steps (ShootingOptions::reuse_jacobian) instead of Newton: the first
-  // Jacobian, from the nominal's transition matrices, is kept while it
-  // contracts; trials are plain integrations at rtol/10. About 4x cheaper,
-  // but the gains lose digits (docs/benchmarks.md), so only `gtgen bench`
-  // uses it, to measure that trade.
-  bool chord = false;
+  int max_iterations = 0;  // > 0: iteration limit of attempts 1-2 (3 doubles it)
+  // Chord steps (ShootingOptions::reuse_jacobian; the default of the gain
+  // tables): the first Jacobian, from the nominal's transition matrices, is
+  // kept while it contracts, and the trials are plain integrations at
+  // ChordRtol(rtol), 1e-15 by default. Off: damped Newton, every trial
+  // integrated with sensitivities at rtol (about 5x the cost, and no more
+  // accurate: docs/benchmarks.md); `gtgen bench` measures both.
+  bool chord = true;
 };
 
 struct NeighborResult {

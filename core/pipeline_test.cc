@@ -2,9 +2,12 @@
 // path, the gains and the closed loop (issue "numerical core", Done means).
 #include "core/pipeline.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -307,17 +310,17 @@ TEST(NeighborRetry, ConvergedFirstAttemptIsTheOnlyAttempt) {
   const Fixture& f = F4();
   for (const NeighborResult& r : f.results) {
     ASSERT_EQ(r.attempts.size(), 1u);
-    EXPECT_EQ(r.attempts[0].strategy, "newton");
+    EXPECT_EQ(r.attempts[0].strategy, "chord");
     EXPECT_EQ(r.attempts[0].report.iterations, r.report.iterations);
     EXPECT_EQ(r.attempts[0].report.residual_norm, r.report.residual_norm);
   }
 }
 
 // kRetryGridIndex, kRetryDeltaHFt: found by experiment on the 16-point grid
-// (the fixture's; energy-to-go 28.9 ft, 6000 ft above the nominal): plain
-// Newton from the nominal's tail fails there (line search, iteration 18: an
-// arc leaves the valid state region), the continuation in the perturbation
-// converges in 4 solves.
+// (the fixture's; energy-to-go 28.9 ft, 6000 ft above the nominal): the
+// first attempt from the nominal's tail fails there (chord steps, and damped
+// Newton alike: line search at iteration 17, an arc leaves the valid state
+// region), the continuation in the perturbation converges in 4 solves.
 constexpr int kRetryGridIndex = 12;
 constexpr double kRetryDeltaHFt = 6000.0;
 
@@ -329,7 +332,7 @@ TEST(NeighborRetry, ContinuationConvergesWhereNewtonFailsAndMatchesManualContinu
   const NeighborResult r = SolveNeighbor(f.aircraft, options, f.nominal, task);
   ASSERT_GT(r.attempts.size(), 1u);
   EXPECT_FALSE(r.attempts[0].report.converged());
-  EXPECT_EQ(r.attempts[0].strategy, "newton");
+  EXPECT_EQ(r.attempts[0].strategy, "chord");
   ASSERT_TRUE(r.report.converged()) << r.report.message;
   EXPECT_TRUE(r.attempts.back().report.converged());
   EXPECT_EQ(r.attempts.back().fraction_reached, 1.0);
@@ -388,7 +391,7 @@ TEST(NeighborRetry, EveryAttemptFailingFailsTheJobWithTheLastDiagnostics) {
       SolveNeighbor(f.aircraft, options, f.nominal, {k, Perturbation::kMinusH}, solve_options);
   EXPECT_FALSE(r.report.converged());
   ASSERT_EQ(r.attempts.size(), static_cast<size_t>(kMaxNeighborAttempts));
-  EXPECT_EQ(r.attempts[0].strategy, "newton");
+  EXPECT_EQ(r.attempts[0].strategy, "chord");
   EXPECT_EQ(r.attempts[1].strategy, "perturbation_continuation");
   EXPECT_EQ(r.attempts[2].strategy, "dense_mesh_continuation");
   for (const NeighborAttempt& a : r.attempts) {
@@ -452,34 +455,57 @@ TEST(Options, BadValuesNameTheField) {
   EXPECT_NE(ValidateOptions(o).message().find("final_time_s"), std::string::npos);
 }
 
-// Chord-step neighbor solves (NeighborSolveOptions::chord, measured by
-// `gtgen bench`) on the shared nominal: every task converges to Newton's
-// root and does so with under a quarter of Newton's Jacobian evaluations
-// (counts, not times). The two roots are those of residuals integrated
-// differently (plain at rtol/10 against sensitivity-controlled at rtol), so
-// they differ by the integration error amplified through the shooting
-// system: rtol 1e-11 times a sensitivity growth of ~100 along the long
-// tails, 1e-9 relative in C_L(t_0).
-TEST(Gains, ChordNeighborSolvesReachNewtonsRootWithFewerJacobians) {
+// The tables' chord-step neighbor solves (the fixture's) against damped
+// Newton (NeighborSolveOptions::chord off) on the shared nominal. Every task
+// reaches the same root: the two are roots of residuals integrated
+// differently (plain at ChordRtol(rtol) = 1e-15 against sensitivity-
+// controlled at rtol 1e-11), so they differ by Newton's integration error
+// amplified through the shooting system, ~1e-9 relative in C_L(t_0) on the
+// long tails. Chord steps need under a quarter of Newton's Jacobian
+// evaluations (counts, not times), and their central quotients are at least
+// as close to the exact gains: at every grid point to kMinExactDigits, where
+// Newton's leave one point short (its Delta-gamma quotient at the longest
+// tail, 7e-6: docs/benchmarks.md).
+TEST(Gains, ChordSolvesReachNewtonsRootWithAQuarterOfItsJacobiansAndExactGains) {
   constexpr double kSameRootRelTol = 1e-9;
   const Fixture& f = F4();
-  NeighborSolveOptions chord;
-  chord.chord = true;
+  NeighborSolveOptions newton;
+  newton.chord = false;
   long chord_jac = 0, newton_jac = 0;
   double worst = 0.0;
-  for (const NeighborResult& n : f.results) {
-    if (n.task.perturbation == Perturbation::kCenter) continue;
-    const NeighborResult r = SolveNeighbor(f.aircraft, f.options, f.nominal, n.task, chord);
+  std::vector<std::array<double, 5>> newton_cl(f.nominal.grid.size());
+  for (const NeighborResult& c : f.results) {
+    ASSERT_EQ(c.attempts[0].strategy, "chord");
+    if (c.task.perturbation == Perturbation::kCenter) continue;
+    const NeighborResult r = SolveNeighbor(f.aircraft, f.options, f.nominal, c.task, newton);
     ASSERT_TRUE(r.report.converged()) << r.task.grid_index << " " << r.report.message;
-    EXPECT_NEAR(r.cl0, n.cl0, kSameRootRelTol * std::abs(n.cl0))
+    EXPECT_EQ(r.attempts[0].strategy, "newton");
+    EXPECT_NEAR(r.cl0, c.cl0, kSameRootRelTol * std::abs(c.cl0))
         << "grid point " << r.task.grid_index << ", " << PerturbationName(r.task.perturbation);
-    worst = std::max(worst, std::abs(r.cl0 - n.cl0) / std::abs(n.cl0));
-    chord_jac += r.report.jacobian_evaluations;
-    newton_jac += n.report.jacobian_evaluations;
+    worst = std::max(worst, std::abs(r.cl0 - c.cl0) / std::abs(c.cl0));
+    chord_jac += c.report.jacobian_evaluations;
+    newton_jac += r.report.jacobian_evaluations;
+    newton_cl[c.task.grid_index][static_cast<int>(c.task.perturbation)] = r.cl0;
   }
   EXPECT_LT(chord_jac, newton_jac / 4);
-  std::printf("chord vs Newton C_L(t_0): worst %.2e relative; Jacobian evaluations %ld vs %ld\n",
-              worst, chord_jac, newton_jac);
+  double chord_max = 0.0, newton_max = 0.0;
+  for (const GridPoint& g : f.table.points()) {
+    EXPECT_GE(Digits(g.dcl_dh_per_ft, g.exact_dcl_dh_per_ft), kMinExactDigits) << g.index;
+    EXPECT_GE(Digits(g.dcl_dgamma_per_rad, g.exact_dcl_dgamma_per_rad), kMinExactDigits)
+        << g.index;
+    const auto& q = newton_cl[g.index];
+    const double nh = (q[1] - q[2]) / (2.0 * f.options.delta_h_ft);
+    const double ng = (q[3] - q[4]) / (2.0 * f.options.delta_gamma_rad);
+    chord_max = std::max({chord_max,
+                          std::abs(g.dcl_dh_per_ft / g.exact_dcl_dh_per_ft - 1.0),
+                          std::abs(g.dcl_dgamma_per_rad / g.exact_dcl_dgamma_per_rad - 1.0)});
+    newton_max = std::max({newton_max, std::abs(nh / g.exact_dcl_dh_per_ft - 1.0),
+                           std::abs(ng / g.exact_dcl_dgamma_per_rad - 1.0)});
+  }
+  EXPECT_LE(chord_max, newton_max);
+  std::printf("chord vs Newton C_L(t_0): worst %.2e relative; Jacobian evaluations %ld vs %ld; "
+              "central quotients vs exact gains, worst: chord %.2e, Newton %.2e\n",
+              worst, chord_jac, newton_jac, chord_max, newton_max);
 }
 
 // The variable-mass nominal and neighbor results (8-vectors) survive JSON

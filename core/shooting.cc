@@ -22,6 +22,8 @@ constexpr long kMaxStepsPerArc = 50000;
 constexpr double kNoiseFloorFactor = 50.0;
 }  // namespace
 
+double ChordRtol(double rtol) { return std::max(kChordRtolFactor * rtol, kChordMinRtol); }
+
 const char* TerminationName(Termination t) {
   switch (t) {
     case Termination::kConverged: return "converged";
@@ -93,14 +95,11 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     solver->lane_integrators_.push_back(std::move(*lane));
   }
   if (options.reuse_jacobian) {
-    // The chord steps' residuals: plain integrations at a tenth of rtol, as
-    // accurate as the sensitivity integrations, whose error test on the
-    // sensitivities refines the steps (at rtol a plain integration leaves
-    // residuals near 1e-9 on the longest tails, above the tolerance).
+    // The chord steps' residuals: plain integrations at ChordRtol(rtol).
     IntegratorOptions po = io;
     po.sensitivities = 0;
-    po.rtol = kChordRtolFactor * options.rtol;
-    for (double& a : po.atol) a *= kChordRtolFactor;
+    po.rtol = ChordRtol(options.rtol);
+    for (double& a : po.atol) a *= po.rtol / options.rtol;
     auto plain = OdeIntegrator::Create(N, rhs, jac, po);
     if (!plain.ok()) return plain.status();
     solver->chord_integrator_ = std::move(*plain);
@@ -387,9 +386,17 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
       return finish(Termination::kNanDetected, "residual is not finite");
     }
     // Newton converges quadratically, so a last step <= 1e-6 puts the next
-    // change near 1e-12; chord steps converge linearly and must themselves
-    // shrink that far.
-    if (norm <= options_.tolerance && last_step <= (reuse ? kChordStepTolerance : 1e-6)) break;
+    // change near 1e-12; chord steps converge linearly with the observed
+    // contraction theta, and their estimated error must be that small
+    // (kChordErrorTolerance).
+    if (norm <= options_.tolerance) {
+      if (!reuse && last_step <= 1e-6) break;
+      const size_t h = report.residual_history.size();
+      if (reuse && h >= 2) {
+        const double theta = norm / report.residual_history[h - 2];
+        if (theta < 0.5 && theta / (1.0 - theta) * last_step <= kChordErrorTolerance) break;
+      }
+    }
     // Stagnation at the integration noise floor: the residual cannot be
     // computed more accurately than the arcs are integrated (rtol times the
     // growth along an arc). Accept when it is within kNoiseFloorFactor of the

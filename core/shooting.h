@@ -100,9 +100,10 @@ struct ShootingOptionsT {
   double tolerance = 1e-10;     // scaled residual max-norm for convergence
   double min_damping = 1.0 / 1048576.0;
   // Chord steps: keep the factorized Jacobian while each step cuts the
-  // residual by kChordContraction or more (trial residuals are then plain
-  // integrations, without sensitivities). For solves that start close to the
-  // solution (the neighbor solves); the nominal's continuation keeps Newton.
+  // residual by kChordContraction or more; trial residuals are then plain
+  // integrations (no sensitivities) at the tight chord rtol below. For solves
+  // that start close to the solution (the neighbor solves of the gain
+  // tables); the nominal's continuation keeps Newton.
   bool reuse_jacobian = false;
   // Arcs of one residual/Jacobian evaluation integrated on this many threads
   // (each with its own CVODES instances). Every arc is integrated exactly as
@@ -117,14 +118,27 @@ using ShootingOptions8 = ShootingOptionsT<8>;
 inline constexpr int kMaxShootingThreads = 64;
 // Required residual reduction per chord step before the Jacobian is renewed.
 inline constexpr double kChordContraction = 0.1;
-// rtol of the chord steps' plain integrations, relative to ShootingOptions::rtol.
-inline constexpr double kChordRtolFactor = 0.1;
-// Scaled step below which chord iterations stop (with the residual below the
-// tolerance). In practice the stagnation test at the integration noise floor
-// ends them first (two iterations without halving the residual): below the
-// tolerance a poor contraction is that noise, not a stale Jacobian, so the
-// Jacobian is not renewed there.
-inline constexpr double kChordStepTolerance = 1e-15;
+// rtol of the chord steps' plain integrations: ShootingOptions::rtol times
+// kChordRtolFactor, but not below kChordMinRtol (CVODES refuses accuracy
+// near the unit round-off, 2.2e-16); atol follows in the same ratio. The
+// root of a chord solve is that of these residuals. They must be this tight:
+// a quotient of two neighbor solves divides their integration errors by
+// 2 delta_h, and a plain integration at rtol/10 cost the gains 1.5 digits,
+// while at 1e-15 they are as good as Newton's sensitivity-controlled ones
+// (docs/benchmarks.md). With Adams methods of high order the tighter
+// tolerance costs few extra steps (~1.2x at 1e-15 against 1e-13).
+inline constexpr double kChordRtolFactor = 1e-4;
+inline constexpr double kChordMinRtol = 1e-15;
+double ChordRtol(double rtol);
+// Chord steps converge linearly: they stop when the residual is below the
+// tolerance, contracts (theta = this residual / the previous one < 1/2) and
+// the estimated error of the iterate, theta / (1 - theta) times the last
+// scaled step, is at most kChordErrorTolerance -- the change that Newton's
+// stop (last step <= 1e-6, quadratic) expects next. Or at the integration
+// noise floor by the stagnation test (two iterations without halving the
+// residual): below the tolerance a poor contraction is that noise, not a
+// stale Jacobian, so the Jacobian is not renewed there.
+inline constexpr double kChordErrorTolerance = 1e-12;
 
 // Damped Newton on the multiple-shooting system of `System` (StateEulerSystem
 // or VariableMassSystem; explicitly instantiated for both in shooting.cc).
@@ -196,7 +210,7 @@ class ShootingSolverT {
   static absl::Status IntegrateArcOn(OdeIntegrator& integrator, double t0, const Vec& y0,
                                      double t1, Vec* y1, Mat* phi);
   std::unique_ptr<OdeIntegrator> integrator_;
-  std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, rtol * kChordRtolFactor
+  std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, at ChordRtol(rtol)
   // Options::threads - 1 more of each, for the other threads of Evaluate.
   std::vector<std::unique_ptr<OdeIntegrator>> lane_integrators_;
   std::vector<std::unique_ptr<OdeIntegrator>> lane_chord_integrators_;
