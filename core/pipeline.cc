@@ -810,7 +810,11 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
   Solution guess = tail;
   NeighborAttempt first;
   first.strategy = solve_options.chord ? kStrategyChord : kStrategyNewton;
-  first.report = solver.Solve(problem, &guess, tail_phis.empty() ? nullptr : &tail_phis);
+  // The tail's arcs after the first are the converged nominal's: chord steps
+  // take their first residual from the first, perturbed arc alone (Newton
+  // integrates them all, as it always did).
+  first.report = solver.Solve(problem, &guess, tail_phis.empty() ? nullptr : &tail_phis,
+                              /*known_arcs_converged=*/solve_options.chord);
   first.solves = 1;
   first.fraction_reached = first.report.converged() ? 1.0 : 0.0;
   out.attempts.push_back(first);

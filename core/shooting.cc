@@ -155,7 +155,8 @@ template <class System>
 absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Solution& solution,
                                                Eigen::VectorXd* residual, Eigen::MatrixXd* jac,
                                                std::vector<Mat>* phis,
-                                               const std::vector<Mat>* known_phis) {
+                                               const std::vector<Mat>* known_phis,
+                                               bool known_converged) {
   const int n_arcs = solution.arcs();
   const int size = N * (n_arcs - 1) + n;
   const Vec& sc = options_.scale;
@@ -168,6 +169,7 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
     Vec y0, y1;
     Mat phi;
     bool known = false, cached = false;
+    bool converged = false;  // known, and its residual rows taken as zero
     absl::Status status;
   };
   std::vector<Arc> arcs(n_arcs);
@@ -187,10 +189,11 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
     a.cached = jac && !a.known && j < static_cast<int>(arc_cache_.size()) &&
                arc_cache_[j].t0 == solution.node_times_s[j] &&
                arc_cache_[j].t1 == solution.node_times_s[j + 1] && arc_cache_[j].y0 == a.y0;
+    a.converged = a.known && known_converged;
     if (a.cached) {
       a.y1 = arc_cache_[j].y1;
       a.phi = arc_cache_[j].phi;
-    } else {
+    } else if (!a.converged) {
       todo.push_back(j);
     }
     if (a.known) a.phi = (*known_phis)[j];
@@ -249,7 +252,9 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
     // Row r of this arc's block is component yr(r) of y1: all N at a
     // continuity condition, the terminal components at the last arc.
     auto yr = [&](int r) { return last ? term[r] : r; };
-    if (!last) {
+    if (a.converged) {
+      residual->segment(row, last ? n : N).setZero();
+    } else if (!last) {
       residual->template segment<N>(row) = (y1 - solution.nodes[j + 1]).cwiseQuotient(sc);
     } else {
       for (int r = 0; r < n; ++r) {
@@ -313,7 +318,8 @@ int WorstNode(const Eigen::VectorXd& residual, int dim) {
 
 template <class System>
 SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* solution,
-                                           const std::vector<Mat>* initial_phis) {
+                                           const std::vector<Mat>* initial_phis,
+                                           bool known_arcs_converged) {
   const auto start = std::chrono::steady_clock::now();
   const IntegratorStats stats0 = integrator_stats();
   SolveReport report;
@@ -358,7 +364,8 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
   const Vec& sc = options_.scale;
   Eigen::VectorXd f, f_trial;
   Eigen::MatrixXd jac, jac_trial;
-  absl::Status st = Evaluate(problem, *solution, &f, &jac, nullptr, initial_phis);
+  absl::Status st =
+      Evaluate(problem, *solution, &f, &jac, nullptr, initial_phis, known_arcs_converged);
   if (!st.ok()) {
     // No residual exists: report it as infinite, the failing arc's end node worst.
     report.residual_norm = std::numeric_limits<double>::infinity();

@@ -167,8 +167,14 @@ class ShootingSolverT {
   // `initial_phis` (optional): the transition matrices d y(t_{j+1})/d y(t_j)
   // of the guess's arcs, if already known (a zero matrix: unknown, integrate);
   // they replace the sensitivity integrations of the first Jacobian only.
+  // `known_arcs_converged`: the arcs with a known matrix are those of a
+  // converged solution (their conditions hold to its tolerance), so the first
+  // evaluation takes their residual rows as zero instead of integrating them
+  // (the neighbor solves: arcs of the nominal's tail, only the first one
+  // perturbed). The trials integrate every arc, so the root is unchanged.
   SolveReport Solve(const Problem& problem, Solution* solution,
-                    const std::vector<Mat>* initial_phis = nullptr);
+                    const std::vector<Mat>* initial_phis = nullptr,
+                    bool known_arcs_converged = false);
   // The arcs' transition matrices at `solution` (one sensitivity integration).
   absl::Status ArcTransitions(const Problem& problem, const Solution& solution,
                               std::vector<Mat>* phis);
@@ -203,7 +209,8 @@ class ShootingSolverT {
   absl::Status Evaluate(const Problem& problem, const Solution& solution,
                         Eigen::VectorXd* residual, Eigen::MatrixXd* jac,
                         std::vector<Mat>* phis = nullptr,
-                        const std::vector<Mat>* known_phis = nullptr);
+                        const std::vector<Mat>* known_phis = nullptr,
+                        bool known_converged = false);
   const System* system_ = nullptr;
   Options options_;
   // Integrates on `integrator` (lane 0's or another thread's).

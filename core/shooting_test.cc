@@ -331,6 +331,56 @@ TEST_F(ShootingTest, ChordStepsConvergeToTheNewtonSolution) {
   }
 }
 
+// The neighbor pattern: a converged solution, its arcs' transition matrices,
+// and a perturbed initial state. Taking the known arcs as converged at the
+// first evaluation (known_arcs_converged) integrates only the first arc
+// there: the initial residual is that arc's alone, and the chord solve
+// reaches the same root with fewer right-hand-side evaluations.
+TEST_F(ShootingTest, KnownConvergedArcsAreNotIntegratedAtTheFirstEvaluation) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  ShootingSolution converged = guess;
+  ASSERT_TRUE(solver_->Solve(problem, &converged).converged());
+  std::vector<Mat6> phis;
+  ASSERT_TRUE(solver_->ArcTransitions(problem, converged, &phis).ok());
+  phis[0].setZero();  // the first arc starts at the perturbed state: integrated
+  ShootingProblem perturbed = problem;
+  perturbed.x0[kAltitude] += 0.05;
+  ShootingOptions chord_options = options_;
+  chord_options.reuse_jacobian = true;
+  const Vec6& sc = options_.scale;
+  SolveReport reports[2];
+  ShootingSolution roots[2];
+  for (const bool skip : {false, true}) {
+    std::unique_ptr<ShootingSolver> chord;
+    ASSERT_NO_FATAL_FAILURE(MakeSolver(chord_options, &chord));
+    roots[skip] = converged;
+    reports[skip] = chord->Solve(perturbed, &roots[skip], &phis, skip);
+    ASSERT_TRUE(reports[skip].converged()) << skip << ": " << reports[skip].message;
+  }
+  // The first residual: only arc 0's rows (continuity at node 1) are nonzero.
+  Eigen::VectorXd f0;
+  {
+    std::unique_ptr<ShootingSolver> plain;
+    ASSERT_NO_FATAL_FAILURE(MakeSolver(options_, &plain));
+    ShootingSolution at = converged;
+    at.nodes[0].head<3>() = perturbed.x0;
+    Vec6 y1;
+    Mat6 phi;  // integrated with sensitivities, as the solver's first arc
+    ASSERT_TRUE(plain->IntegrateArc(at.node_times_s[0], at.nodes[0], at.node_times_s[1], &y1,
+                                    &phi).ok());
+    f0 = (y1 - at.nodes[1]).cwiseQuotient(sc);
+  }
+  EXPECT_NEAR(reports[true].residual_history[0], f0.lpNorm<Eigen::Infinity>(),
+              1e-12 * f0.lpNorm<Eigen::Infinity>());
+  EXPECT_LT(reports[true].rhs_evaluations, reports[false].rhs_evaluations);
+  for (int i = 3; i < 6; ++i) {
+    EXPECT_NEAR(roots[true].nodes[0][i] / sc[i], roots[false].nodes[0][i] / sc[i], 1e-9) << i;
+  }
+}
+
 // Arcs integrated on several threads: the same iterates, residuals and
 // evaluation counts as on one thread, bit for bit (each arc is a fresh CVODES
 // start from its own vector), for Newton and for chord steps; the thread
