@@ -150,7 +150,7 @@ struct NeighborSolveOptions {
   // Chord steps (ShootingOptions::reuse_jacobian; the default of the gain
   // tables): the first Jacobian, from the nominal's transition matrices, is
   // kept while it contracts, and the trials are plain integrations at
-  // ChordRtol(rtol), 1e-15 by default. Off: damped Newton, every trial
+  // kChordRtol = 1e-15 whatever the rtol. Off: damped Newton, every trial
   // integrated with sensitivities at rtol (about 5x the cost, and no more
   // accurate: docs/benchmarks.md); `gtgen bench` measures both.
   bool chord = true;

@@ -458,7 +458,7 @@ TEST(Options, BadValuesNameTheField) {
 // The tables' chord-step neighbor solves (the fixture's) against damped
 // Newton (NeighborSolveOptions::chord off) on the shared nominal. Every task
 // reaches the same root: the two are roots of residuals integrated
-// differently (plain at ChordRtol(rtol) = 1e-15 against sensitivity-
+// differently (plain at kChordRtol = 1e-15 against sensitivity-
 // controlled at rtol 1e-11), so they differ by Newton's integration error
 // amplified through the shooting system, ~1e-9 relative in C_L(t_0) on the
 // long tails. Chord steps need under a quarter of Newton's Jacobian

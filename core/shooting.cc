@@ -22,8 +22,6 @@ constexpr long kMaxStepsPerArc = 50000;
 constexpr double kNoiseFloorFactor = 50.0;
 }  // namespace
 
-double ChordRtol(double rtol) { return std::max(kChordRtolFactor * rtol, kChordMinRtol); }
-
 const char* TerminationName(Termination t) {
   switch (t) {
     case Termination::kConverged: return "converged";
@@ -95,11 +93,11 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     solver->lane_integrators_.push_back(std::move(*lane));
   }
   if (options.reuse_jacobian) {
-    // The chord steps' residuals: plain integrations at ChordRtol(rtol).
+    // The chord steps' residuals: plain integrations at kChordRtol.
     IntegratorOptions po = io;
     po.sensitivities = 0;
-    po.rtol = ChordRtol(options.rtol);
-    for (double& a : po.atol) a *= po.rtol / options.rtol;
+    po.rtol = kChordRtol;
+    for (int i = 0; i < N; ++i) po.atol[i] = kChordRtol * options.scale[i];
     auto plain = OdeIntegrator::Create(N, rhs, jac, po);
     if (!plain.ok()) return plain.status();
     solver->chord_integrator_ = std::move(*plain);
@@ -454,8 +452,10 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     }
     report.iterations = it + 1;
     if (!accepted && reuse && !lu_current) {
-      // Retry this iteration with the Jacobian at the current iterate.
-      absl::Status js = Evaluate(problem, *solution, &f, &jac);
+      // Retry this iteration with the Jacobian at the current iterate (its
+      // residual stays the chord integrations' one).
+      Eigen::VectorXd f_sensitivity;
+      absl::Status js = Evaluate(problem, *solution, &f_sensitivity, &jac);
       if (!js.ok()) {
         return finish(Termination::kIntegratorFailure,
                       absl::StrFormat("Jacobian at iteration %d: %s", it + 1, js.message()));
@@ -484,8 +484,10 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
       // Jacobian.
       const bool converging = norm <= options_.tolerance;
       if (!converging && (alpha < 1.0 || norm > kChordContraction * previous)) {
-        // Poor contraction: a fresh Jacobian at the new iterate.
-        absl::Status js = Evaluate(problem, *solution, &f, &jac);
+        // Poor contraction: a fresh Jacobian at the new iterate (the
+        // residual stays the trial's, integrated at kChordRtol).
+        Eigen::VectorXd f_sensitivity;
+        absl::Status js = Evaluate(problem, *solution, &f_sensitivity, &jac);
         if (!js.ok()) {
           return finish(Termination::kIntegratorFailure,
                         absl::StrFormat("Jacobian at iteration %d: %s", it + 1, js.message()));

@@ -118,18 +118,17 @@ using ShootingOptions8 = ShootingOptionsT<8>;
 inline constexpr int kMaxShootingThreads = 64;
 // Required residual reduction per chord step before the Jacobian is renewed.
 inline constexpr double kChordContraction = 0.1;
-// rtol of the chord steps' plain integrations: ShootingOptions::rtol times
-// kChordRtolFactor, but not below kChordMinRtol (CVODES refuses accuracy
-// near the unit round-off, 2.2e-16); atol follows in the same ratio. The
-// root of a chord solve is that of these residuals. They must be this tight:
-// a quotient of two neighbor solves divides their integration errors by
-// 2 delta_h, and a plain integration at rtol/10 cost the gains 1.5 digits,
-// while at 1e-15 they are as good as Newton's sensitivity-controlled ones
-// (docs/benchmarks.md). With Adams methods of high order the tighter
-// tolerance costs few extra steps (~1.2x at 1e-15 against 1e-13).
-inline constexpr double kChordRtolFactor = 1e-4;
-inline constexpr double kChordMinRtol = 1e-15;
-double ChordRtol(double rtol);
+// rtol of the chord steps' plain integrations, whatever ShootingOptions::rtol
+// (atol = kChordRtol * scale); CVODES refuses accuracy near the unit
+// round-off, 2.2e-16. The root of a chord solve is that of these residuals,
+// and they must be this tight: a quotient of two neighbor solves divides
+// their integration errors by 2 delta_h. Plain integrations at rtol/10 cost
+// the gains 1.5 digits, and at 1e-4 rtol the residual of the longest tails
+// stalled near 1e-9 for rtol 1e-7; at 1e-15 the gains are as good as Newton's
+// sensitivity-controlled ones (docs/benchmarks.md). ShootingOptions::rtol
+// stays that of the sensitivity integrations (the Jacobians). With Adams
+// methods of high order the tight tolerance costs few extra steps.
+inline constexpr double kChordRtol = 1e-15;
 // Chord steps converge linearly: they stop when the residual is below the
 // tolerance, contracts (theta = this residual / the previous one < 1/2) and
 // the estimated error of the iterate, theta / (1 - theta) times the last
@@ -217,7 +216,7 @@ class ShootingSolverT {
   static absl::Status IntegrateArcOn(OdeIntegrator& integrator, double t0, const Vec& y0,
                                      double t1, Vec* y1, Mat* phi);
   std::unique_ptr<OdeIntegrator> integrator_;
-  std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, at ChordRtol(rtol)
+  std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, at kChordRtol
   // Options::threads - 1 more of each, for the other threads of Evaluate.
   std::vector<std::unique_ptr<OdeIntegrator>> lane_integrators_;
   std::vector<std::unique_ptr<OdeIntegrator>> lane_chord_integrators_;
