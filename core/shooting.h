@@ -8,7 +8,7 @@
 // final weight). Each arc is integrated by CVODES with forward
 // sensitivities with respect to the arc's initial vector, which gives the
 // shooting Jacobian to integration accuracy. Damped Newton on the
-// block-bordered system (dense LU).
+// block-bordered system (dense LU), or chord steps (reuse_jacobian below).
 // Tolerances: integration rtol (default 1e-11) with atol = rtol * scale of each
 // component; Newton stops when the scaled residual max-norm is < 1e-10 and the
 // last damped step is <= 1e-6 (scaled, so that the quadratic convergence puts
