@@ -581,7 +581,7 @@ constexpr char kStrategyContinuation[] = "perturbation_continuation";
 constexpr char kStrategyDenseMesh[] = "dense_mesh_continuation";
 constexpr double kFirstContinuationStep = 0.25;   // attempt 2, of the perturbation
 constexpr double kDenseMeshFirstStep = 0.125;     // attempt 3
-constexpr int kDenseMeshIterationFactor = 2;      // attempt 3: Newton iterations per solve
+constexpr int kDenseMeshIterationFactor = 2;      // attempt 3: iterations per solve
 constexpr int kFastSolveIterations = 4;           // a step solved this fast grows
 constexpr double kStepGrowth = 1.5;
 
@@ -861,7 +861,7 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
                                unperturbed ? 1.0 : kDenseMeshFirstStep, kStrategyDenseMesh);
       final_solver = dense_solver.get();
       c.attempt.report.message =
-          absl::StrFormat("%d arcs (each of the %d halved), at most %d Newton iterations per "
+          absl::StrFormat("%d arcs (each of the %d halved), at most %d iterations per "
                           "solve; %s",
                           start.arcs(), reached.arcs(), dense_options.max_iterations,
                           c.attempt.report.message);

@@ -406,7 +406,7 @@ class LadderFailingSolver : public worker::TaskSolver {
       return core_.Solve(task, context);
     }
     // The last grid point (energy-to-go ~4 ft) 1000 ft below the nominal:
-    // no extremal exists there, and one Newton iteration per solve keeps it
+    // no extremal exists there, and one iteration per solve keeps it
     // fast. A real ladder, not a made-up document.
     auto aircraft = core::Aircraft::FromDocument(proto::FromProto(context.aircraft()));
     auto options =
@@ -458,7 +458,7 @@ TEST_F(BadInputServiceTest, UnconvergedNeighborFailsTheJobWithItsAttemptsInTheSt
   for (const std::string& part :
        {absl::StrCat("grid point ", k, " "), std::string("minus_h"),
         absl::StrCat("after ", core::kMaxNeighborAttempts, " attempts"),
-        std::string("(newton, perturbation_continuation, dense_mesh_continuation)"),
+        std::string("(chord, perturbation_continuation, dense_mesh_continuation)"),
         absl::StrCat("after ", report.at("iterations").get<int>(), " iterations"),
         absl::StrCat("worst node ", report.at("worst_node").get<int>())}) {
     EXPECT_THAT(last.reason(), HasSubstr(part));
