@@ -386,6 +386,20 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   bool lu_current = false;  // lu factorizes the Jacobian at the current iterate
   bool have_lu = false;
+  // A fresh chord Jacobian at the current iterate (one sensitivity
+  // integration). The residual stays the chord integrations' one, at
+  // kChordRtol: the sensitivity evaluation's own residual is only as accurate
+  // as rtol.
+  auto renew_jacobian = [&](int iteration) -> absl::Status {
+    Eigen::VectorXd f_sensitivity;
+    absl::Status js = Evaluate(problem, *solution, &f_sensitivity, &jac);
+    if (!js.ok()) {
+      return absl::Status(js.code(),
+                          absl::StrFormat("Jacobian at iteration %d: %s", iteration, js.message()));
+    }
+    have_lu = false;
+    return absl::OkStatus();
+  };
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (!std::isfinite(norm)) {
       return finish(Termination::kNanDetected, "residual is not finite");
@@ -452,15 +466,10 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     }
     report.iterations = it + 1;
     if (!accepted && reuse && !lu_current) {
-      // Retry this iteration with the Jacobian at the current iterate (its
-      // residual stays the chord integrations' one).
-      Eigen::VectorXd f_sensitivity;
-      absl::Status js = Evaluate(problem, *solution, &f_sensitivity, &jac);
-      if (!js.ok()) {
-        return finish(Termination::kIntegratorFailure,
-                      absl::StrFormat("Jacobian at iteration %d: %s", it + 1, js.message()));
+      // Retry this iteration with the Jacobian at the current iterate.
+      if (absl::Status js = renew_jacobian(it + 1); !js.ok()) {
+        return finish(Termination::kIntegratorFailure, std::string(js.message()));
       }
-      have_lu = false;
       continue;
     }
     if (!accepted) {
@@ -484,15 +493,10 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
       // Jacobian.
       const bool converging = norm <= options_.tolerance;
       if (!converging && (alpha < 1.0 || norm > kChordContraction * previous)) {
-        // Poor contraction: a fresh Jacobian at the new iterate (the
-        // residual stays the trial's, integrated at kChordRtol).
-        Eigen::VectorXd f_sensitivity;
-        absl::Status js = Evaluate(problem, *solution, &f_sensitivity, &jac);
-        if (!js.ok()) {
-          return finish(Termination::kIntegratorFailure,
-                        absl::StrFormat("Jacobian at iteration %d: %s", it + 1, js.message()));
+        // Poor contraction: a fresh Jacobian at the new iterate.
+        if (absl::Status js = renew_jacobian(it + 1); !js.ok()) {
+          return finish(Termination::kIntegratorFailure, std::string(js.message()));
         }
-        have_lu = false;
       }
     }
   }
