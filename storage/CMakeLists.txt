@@ -11,3 +11,5 @@ target_link_libraries(gtgen_storage
 
 gtgen_add_test(NAME storage_store_test SOURCES store_test.cc LABELS unit
                DEPS gtgen::storage gtgen::testing nlohmann_json::nlohmann_json SQLite::SQLite3)
+gtgen_add_test(NAME storage_sqlite_test SOURCES sqlite_test.cc LABELS unit
+               DEPS gtgen::storage)

@@ -39,7 +39,10 @@ absl::StatusOr<std::unique_ptr<Database>> Database::Open(const std::string& path
   return std::unique_ptr<Database>(new Database(db));
 }
 
-Database::~Database() { sqlite3_close_v2(db_); }
+Database::~Database() {
+  for (auto& [sql, entry] : cache_) sqlite3_finalize(entry->stmt);
+  sqlite3_close_v2(db_);
+}
 
 absl::Status Database::Exec(std::string_view sql) {
   if (fault_injector_ && sql != "ROLLBACK") {
@@ -54,25 +57,57 @@ absl::Status Database::Exec(std::string_view sql) {
 }
 
 absl::StatusOr<Statement> Database::Prepare(std::string_view sql) {
+  const std::string key(sql);
+  auto it = cache_.find(key);
+  if (it != cache_.end() && !it->second->in_use) {
+    it->second->in_use = true;
+    return Statement(this, it->second->stmt, &it->second->sql, &it->second->in_use);
+  }
   sqlite3_stmt* stmt = nullptr;
-  const int rc = sqlite3_prepare_v2(db_, sql.data(), static_cast<int>(sql.size()), &stmt, nullptr);
+  const bool cache = it == cache_.end();
+  const int rc = sqlite3_prepare_v3(db_, sql.data(), static_cast<int>(sql.size()),
+                                    cache ? SQLITE_PREPARE_PERSISTENT : 0, &stmt, nullptr);
+  ++statements_compiled_;
   if (rc != SQLITE_OK) return Error(rc, absl::StrCat("prepare '", std::string(sql.substr(0, 60)), "'"));
-  return Statement(this, stmt, std::string(sql));
+  if (!cache) {  // the cached one is in use: a one-off statement
+    Statement st(this, stmt, nullptr, nullptr);
+    st.owned_sql_ = key;
+    st.sql_ = &st.owned_sql_;
+    return st;
+  }
+  auto entry = std::make_unique<CachedStatement>();
+  entry->sql = key;
+  entry->stmt = stmt;
+  entry->in_use = true;
+  CachedStatement* e = entry.get();
+  cache_.emplace(key, std::move(entry));
+  return Statement(this, e->stmt, &e->sql, &e->in_use);
 }
 
 int64_t Database::LastInsertRowId() const { return sqlite3_last_insert_rowid(db_); }
 int Database::Changes() const { return sqlite3_changes(db_); }
 
-Statement::Statement(Database* db, sqlite3_stmt* stmt, std::string sql)
-    : db_(db), stmt_(stmt), sql_(std::move(sql)) {}
+Statement::Statement(Database* db, sqlite3_stmt* stmt, const std::string* sql, bool* in_use)
+    : db_(db), stmt_(stmt), sql_(sql), in_use_(in_use) {}
 
 Statement::Statement(Statement&& other) noexcept
-    : db_(other.db_), stmt_(other.stmt_), sql_(std::move(other.sql_)),
-      bind_status_(std::move(other.bind_status_)) {
+    : db_(other.db_), stmt_(other.stmt_), sql_(other.sql_), owned_sql_(std::move(other.owned_sql_)),
+      in_use_(other.in_use_), bind_status_(std::move(other.bind_status_)) {
+  if (!in_use_) sql_ = &owned_sql_;
   other.stmt_ = nullptr;
+  other.in_use_ = nullptr;
 }
 
-Statement::~Statement() { sqlite3_finalize(stmt_); }
+Statement::~Statement() {
+  if (!stmt_) return;
+  if (in_use_) {  // back to the cache, ready for the next Prepare of this text
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
+    *in_use_ = false;
+  } else {
+    sqlite3_finalize(stmt_);
+  }
+}
 
 Statement& Statement::Bind(int index, int64_t value) {
   const int rc = sqlite3_bind_int64(stmt_, index, value);
@@ -102,12 +137,12 @@ Statement& Statement::BindNull(int index) {
 absl::StatusOr<bool> Statement::Step() {
   if (!bind_status_.ok()) return bind_status_;
   if (db_->fault_injector_) {
-    if (absl::Status s = db_->fault_injector_(sql_); !s.ok()) return s;
+    if (absl::Status s = db_->fault_injector_(*sql_); !s.ok()) return s;
   }
   const int rc = sqlite3_step(stmt_);
   if (rc == SQLITE_ROW) return true;
   if (rc == SQLITE_DONE) return false;
-  return db_->Error(rc, absl::StrCat("step '", sql_.substr(0, 60), "'"));
+  return db_->Error(rc, absl::StrCat("step '", sql_->substr(0, 60), "'"));
 }
 
 absl::Status Statement::Run() {

@@ -6,6 +6,12 @@
 //   anything else                        -> INTERNAL
 // Not thread-safe: one Database is used by one thread at a time (Store holds
 // a mutex around it). A Statement must not outlive its Database.
+//
+// Prepared statements are cached by their SQL text: Prepare() hands out the
+// cached statement when it is not in use (compiled once per connection), and a
+// Statement returns it to the cache, reset and with its bindings cleared, when
+// it is destroyed. A second Statement of the same text while the first is
+// alive is prepared afresh and finalized after use.
 #ifndef GTGEN_STORAGE_SQLITE_H_
 #define GTGEN_STORAGE_SQLITE_H_
 
@@ -14,6 +20,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -54,10 +61,12 @@ class Statement {
 
  private:
   friend class Database;
-  Statement(Database* db, sqlite3_stmt* stmt, std::string sql);
+  Statement(Database* db, sqlite3_stmt* stmt, const std::string* sql, bool* in_use);
   Database* db_;
   sqlite3_stmt* stmt_;
-  std::string sql_;
+  const std::string* sql_;  // the cache entry's text, or owned_sql_
+  std::string owned_sql_;   // for a statement outside the cache
+  bool* in_use_;            // the cache entry's flag; nullptr outside the cache
   absl::Status bind_status_;
 };
 
@@ -72,6 +81,9 @@ class Database {
   absl::Status Exec(std::string_view sql);
   absl::StatusOr<Statement> Prepare(std::string_view sql);
   int64_t LastInsertRowId() const;
+  // Statements compiled by sqlite3_prepare (cache misses and uncached
+  // duplicates), for tests of the cache.
+  int64_t statements_compiled() const { return statements_compiled_; }
   int Changes() const;
 
   // Fault injection for tests: when set, it is called before every statement
@@ -86,8 +98,16 @@ class Database {
 
  private:
   friend class Statement;
+  struct CachedStatement {
+    std::string sql;
+    sqlite3_stmt* stmt = nullptr;
+    bool in_use = false;
+  };
   explicit Database(sqlite3* db) : db_(db) {}
   sqlite3* db_;
+  // Node-based: entries keep their addresses while Statements point at them.
+  std::unordered_map<std::string, std::unique_ptr<CachedStatement>> cache_;
+  int64_t statements_compiled_ = 0;
   std::function<absl::Status(std::string_view)> fault_injector_;
 };
 
