@@ -687,6 +687,7 @@ std::vector<double> HalvedArcs(const std::vector<double>& times) {
 }  // namespace
 
 double NeighborWallSeconds(const NeighborResult& result) {
+  if (result.wall_s > 0.0) return result.wall_s;
   if (result.attempts.empty()) return result.report.wall_s;
   double wall = 0.0;
   for (const NeighborAttempt& a : result.attempts) wall += a.report.wall_s;
@@ -895,6 +896,11 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
 NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
                              const NominalResult& nominal, const NeighborTask& task,
                              const NeighborSolveOptions& solve_options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto timed = [&](NeighborResult r) {
+    r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return r;
+  };
   if (options.variable_mass != nominal.variable_mass) {
     NeighborResult out;
     out.task = task;
@@ -907,10 +913,10 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
   }
   if (nominal.variable_mass) {
     const VariableMassSystem sys(aircraft);
-    return SolveNeighborT(sys, options, nominal, task, solve_options);
+    return timed(SolveNeighborT(sys, options, nominal, task, solve_options));
   }
   const StateEulerSystem sys(aircraft);
-  return SolveNeighborT(sys, options, nominal, task, solve_options);
+  return timed(SolveNeighborT(sys, options, nominal, task, solve_options));
 }
 
 absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions& options,
@@ -1222,6 +1228,7 @@ nlohmann::json ToJson(const NeighborResult& r) {
           {"solution", r.mass_solution.node_times_s.empty() ? ToJson(r.solution)
                                                             : ToJson(r.mass_solution)},
           {"cl0", r.cl0},
+          {"wall_s", r.wall_s},
           {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
           {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad},
           {"exact_dcl_dw_per_lbf", r.exact_dcl_dw_per_lbf}};
@@ -1267,6 +1274,11 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j) {
       r.solution = *s;
     }
     r.cl0 = j.at("cl0").get<double>();
+    r.wall_s = j.value("wall_s", 0.0);
+    if (!(r.wall_s >= 0.0) || !std::isfinite(r.wall_s)) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("task result: wall_s = %g: must be a finite time >= 0 s", r.wall_s));
+    }
     r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
     r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);
     r.exact_dcl_dw_per_lbf = j.value("exact_dcl_dw_per_lbf", 0.0);

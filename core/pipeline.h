@@ -163,6 +163,10 @@ struct NeighborResult {
   ShootingSolution solution;         // converged (or last) solution of this solve
   ShootingSolution8 mass_solution;   // the same with variable mass (`solution` empty then)
   double cl0 = 0.0;                  // C_L at the start of the solve
+  // Wall time of the whole task [s]: the solver's setup, every attempt and,
+  // for kCenter, the exact gains' sensitivity integration. 0 in results
+  // written before it was recorded (NeighborWallSeconds then sums the attempts).
+  double wall_s = 0.0;
   // kCenter only: exact gains from the implicit-function theorem.
   double exact_dcl_dh_per_ft = 0.0;
   double exact_dcl_dgamma_per_rad = 0.0;
@@ -204,6 +208,8 @@ NeighborResult SolveNeighbor(const Aircraft& aircraft, const ProblemOptions& opt
                              const NeighborSolveOptions& solve_options = {});
 // Wall time [s] of all attempts of a result (its report's for a result without
 // attempts).
+// The task's wall time: result.wall_s, or the sum of its attempts' solve
+// times for a result without it.
 double NeighborWallSeconds(const NeighborResult& result);
 // FAILED_PRECONDITION if a task result is missing or did not converge (the
 // message names the grid point and perturbation, says how many attempts were

@@ -166,6 +166,37 @@ TEST(Pipeline, NeighborResultsSurviveJsonRoundTrip) {
   }
 }
 
+// A task's wall time covers the whole task: the attempts, and for the centre
+// task the exact gains' sensitivity integration after them.
+TEST(Pipeline, NeighborWallTimeCoversTheAttemptsAndTheExactGains) {
+  const Fixture& f = F4();
+  int centres = 0;
+  for (const NeighborResult& r : f.results) {
+    double attempts = 0.0;
+    for (const NeighborAttempt& a : r.attempts) attempts += a.report.wall_s;
+    ASSERT_GT(attempts, 0.0);
+    EXPECT_GT(r.wall_s, attempts) << "grid point " << r.task.grid_index;
+    EXPECT_EQ(NeighborWallSeconds(r), r.wall_s);
+    if (r.task.perturbation == Perturbation::kCenter) ++centres;
+    auto back = NeighborResultFromJson(nlohmann::json::parse(ToJson(r).dump()));
+    ASSERT_TRUE(back.ok()) << back.status();
+    EXPECT_EQ(back->wall_s, r.wall_s);
+    // A result written before the task's time was recorded: its attempts'.
+    nlohmann::json old = ToJson(r);
+    old.erase("wall_s");
+    auto earlier = NeighborResultFromJson(old);
+    ASSERT_TRUE(earlier.ok()) << earlier.status();
+    EXPECT_EQ(NeighborWallSeconds(*earlier), attempts);
+  }
+  EXPECT_GT(centres, 0);
+  nlohmann::json bad = ToJson(f.results[0]);
+  bad["wall_s"] = -1.0;
+  auto refused = NeighborResultFromJson(bad);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find("wall_s = -1"), std::string::npos)
+      << refused.status().message();
+}
+
 // The nominal document without what differs between a solved and a reused
 // nominal (the statistics of the stage that produced it, and the provenance).
 nlohmann::json PathPart(const NominalResult& n) {
