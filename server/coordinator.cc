@@ -135,10 +135,11 @@ Coordinator::~Coordinator() { Stop(); }
 
 int64_t Coordinator::Now() const { return options_.clock(); }
 
-void Coordinator::NotifyChange() {
+void Coordinator::NotifyChange(bool job_may_have_ended) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     ++generation_;
+    if (job_may_have_ended) ++ended_;
   }
   changed_.notify_all();
 }
@@ -185,7 +186,7 @@ absl::Status Coordinator::ExpireLeases() {
     std::cerr << "gtgen-coordinator: job " << e.job_id << ", task " << e.task_id << ": lease of "
               << e.worker_id << " expired; " << (e.requeued ? "requeued" : "job failed") << "\n";
   }
-  if (!expired.empty()) NotifyChange();
+  if (!expired.empty()) NotifyChange(/*job_may_have_ended=*/true);
   return absl::OkStatus();
 }
 
@@ -275,12 +276,15 @@ absl::Status Coordinator::WatchJob(const std::string& job_id,
                                    const std::function<bool(const v1::JobStatus&)>& send,
                                    const std::function<bool()>& cancelled) {
   std::string last;
+  const auto min_interval = std::chrono::milliseconds(std::max(0, options_.watch_min_interval_ms));
   while (true) {
-    uint64_t seen;
+    uint64_t seen, seen_ended;
     {
       std::lock_guard<std::mutex> lock(mu_);
       seen = generation_;
+      seen_ended = ended_;
     }
+    const auto read_at = std::chrono::steady_clock::now();
     GTGEN_ASSIGN_OR_RETURN(v1::JobStatus status, GetJob(job_id));
     std::string bytes = status.SerializeAsString();
     if (bytes != last) {
@@ -291,6 +295,10 @@ absl::Status Coordinator::WatchJob(const std::string& job_id,
     std::unique_lock<std::mutex> lock(mu_);
     changed_.wait_for(lock, std::chrono::milliseconds(options_.watch_poll_ms),
                       [&] { return generation_ != seen || stopping_; });
+    // Coalesce the changes of the next min_interval into one read, unless the
+    // job may have ended.
+    changed_.wait_until(lock, read_at + min_interval,
+                        [&] { return ended_ != seen_ended || stopping_; });
     if (stopping_) return absl::UnavailableError("coordinator shutting down");
     if (cancelled && cancelled()) return absl::CancelledError("watch cancelled by the client");
   }
@@ -299,7 +307,7 @@ absl::Status Coordinator::WatchJob(const std::string& job_id,
 absl::StatusOr<v1::JobStatus> Coordinator::CancelJob(const std::string& job_id) {
   GTGEN_ASSIGN_OR_RETURN(int64_t id, ParseJobId(job_id));
   GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->CancelJob(id, Now()));
-  NotifyChange();
+  NotifyChange(/*job_may_have_ended=*/true);
   return ToStatus(record);
 }
 
@@ -547,7 +555,7 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
     NotifyChange();
     GTGEN_RETURN_IF_ERROR(ReduceJob(task.job_id));
   }
-  NotifyChange();
+  NotifyChange(/*job_may_have_ended=*/response.accepted() && !failure.empty());
   return response;
 }
 
@@ -582,7 +590,7 @@ absl::Status Coordinator::ReduceJob(int64_t job_id) {
               << "\n";
     stored = store_->FailJob(job_id, absl::StrCat("reduction: ", table.status().message()), Now());
   }
-  NotifyChange();
+  NotifyChange(/*job_may_have_ended=*/true);
   return stored;
 }
 
@@ -598,7 +606,7 @@ absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskReq
   std::cerr << "gtgen-coordinator: task " << request.task_id() << " failed on "
             << request.worker_id() << ": " << request.message()
             << (requeued ? " (requeued)" : " (job failed)") << "\n";
-  NotifyChange();
+  NotifyChange(/*job_may_have_ended=*/!requeued);
   v1::FailTaskResponse response;
   response.set_requeued(requeued);
   return response;

@@ -42,6 +42,10 @@ struct CoordinatorOptions {
   int max_lease_wait_ms = 10000;      // cap on LeaseTaskRequest.wait_ms
   int reaper_interval_ms = 250;       // how often expired leases are looked for
   int watch_poll_ms = 500;            // WatchJob re-checks at least this often
+  // WatchJob reads a job's status at most once per this interval while the job
+  // runs (its tasks change it hundreds of times a second); the end of a job
+  // (done, failed, cancelled) is sent at once. 0: after every change.
+  int watch_min_interval_ms = 50;
   // Milliseconds since the Unix epoch; tests substitute their own clock.
   std::function<int64_t()> clock;
 };
@@ -61,8 +65,9 @@ class Coordinator {
   // Client-facing.
   absl::StatusOr<v1::SubmitJobResponse> SubmitJob(const v1::SubmitJobRequest& request);
   absl::StatusOr<v1::JobStatus> GetJob(const std::string& job_id);
-  // Calls `send` with the current status and after every change until the job
-  // is terminal (OK), `send` returns false or `cancelled()` is true (CANCELLED).
+  // Calls `send` with the current status and after changes (at most one status
+  // per watch_min_interval_ms, the job's end at once) until the job is
+  // terminal (OK), `send` returns false or `cancelled()` is true (CANCELLED).
   absl::Status WatchJob(const std::string& job_id,
                         const std::function<bool(const v1::JobStatus&)>& send,
                         const std::function<bool()>& cancelled);
@@ -85,7 +90,9 @@ class Coordinator {
 
  private:
   int64_t Now() const;
-  void NotifyChange();
+  // Wakes every waiting call; `job_may_have_ended`: also watchers that are
+  // holding back a status for watch_min_interval_ms.
+  void NotifyChange(bool job_may_have_ended = false);
   absl::StatusOr<v1::JobStatus> ToStatus(const storage::JobRecord& job);
   absl::Status CheckWorker(const std::string& worker_id);
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
@@ -100,6 +107,7 @@ class Coordinator {
   std::mutex mu_;
   std::condition_variable changed_;
   uint64_t generation_ = 0;  // bumped on every state change
+  uint64_t ended_ = 0;       // bumped when a job may have ended (NotifyChange(true))
   bool stopping_ = false;
   std::set<int64_t> reducing_;
   std::map<int64_t, v1::JobContext> contexts_;                       // with nominal results

@@ -26,12 +26,11 @@ class CoordinatorTest : public ::testing::Test {
     auto store = storage::Store::Open(":memory:");
     ASSERT_TRUE(store.ok()) << store.status();
     store_ = std::move(*store);
-    CoordinatorOptions options;
-    options.lease_ms = kLeaseMs;
-    options.max_attempts = 2;
-    options.watch_poll_ms = 50;
-    options.clock = [this] { return now_ms_.load(); };
-    coordinator_ = std::make_unique<Coordinator>(store_.get(), &pipeline_, options);
+    options_.lease_ms = kLeaseMs;
+    options_.max_attempts = 2;
+    options_.watch_poll_ms = 50;
+    options_.clock = [this] { return now_ms_.load(); };
+    coordinator_ = std::make_unique<Coordinator>(store_.get(), &pipeline_, options_);
   }
 
   std::string Submit(int grid_points) {
@@ -87,6 +86,7 @@ class CoordinatorTest : public ::testing::Test {
   std::atomic<int64_t> now_ms_{1'000'000};
   std::unique_ptr<storage::Store> store_;
   FakePipeline pipeline_;
+  CoordinatorOptions options_;
   std::unique_ptr<Coordinator> coordinator_;
 };
 
@@ -404,6 +404,45 @@ TEST_F(CoordinatorTest, WatchStreamsProgressUntilDone) {
   for (size_t i = 1; i < seen.size(); ++i) {
     EXPECT_GE(seen[i].tasks_done(), seen[i - 1].tasks_done());
   }
+}
+
+// While a job runs, its changes within watch_min_interval_ms reach a watcher
+// as one status; its end is sent at once, not after the interval.
+TEST_F(CoordinatorTest, WatchCoalescesProgressButSendsTheEndAtOnce) {
+  options_.watch_min_interval_ms = 5000;
+  options_.watch_poll_ms = 10000;
+  coordinator_ = std::make_unique<Coordinator>(store_.get(), &pipeline_, options_);
+  const std::string job = Submit(4);
+  const std::string w = Register("a");
+  using Clock = std::chrono::steady_clock;
+  std::vector<v1::JobStatus> seen;
+  Clock::time_point done_seen;
+  std::thread watcher([&] {
+    absl::Status s = coordinator_->WatchJob(
+        job,
+        [&](const v1::JobStatus& st) {
+          seen.push_back(st);
+          done_seen = Clock::now();
+          return true;
+        },
+        nullptr);
+    EXPECT_TRUE(s.ok()) << s;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  int tasks = 0;
+  RunAll({w}, [&](const v1::Task& t) {
+    ++tasks;
+    return t.kind() == v1::TASK_KIND_NOMINAL ? NominalResult(4) : std::string("{}");
+  });
+  const Clock::time_point finished = Clock::now();
+  watcher.join();
+  ASSERT_GE(tasks, 20);  // each lease and completion is a change
+  ASSERT_FALSE(seen.empty());
+  EXPECT_EQ(seen.back().state(), v1::JOB_STATE_DONE);
+  // The first status, at most one coalesced progress status, and the end.
+  EXPECT_LE(seen.size(), 3u);
+  // Sent at once: long before the 5 s interval (or the 10 s poll) is over.
+  EXPECT_LT(std::chrono::duration<double>(done_seen - finished).count(), 2.0);
 }
 
 TEST_F(CoordinatorTest, RecoverReducesJobsLeftUnreducedByACrash) {
