@@ -878,7 +878,12 @@ NeighborResult SolveNeighborT(const System& sys, const ProblemOptions& options,
   y0.template head<n>() = problem.x0;
   out.cl0 = sys.Cl(y0);
   if (out.report.converged() && task.perturbation == Perturbation::kCenter) {
-    auto dl = final_solver->CostateSensitivity(problem, guess);
+    // Converged on the tail's own mesh, the unperturbed solution is the
+    // nominal's tail (to the shooting tolerance): its arcs after the first have
+    // the nominal's transition matrices, and only the first arc is integrated.
+    const bool tail_mesh = final_solver == &solver && !tail_phis.empty() &&
+                           guess.arcs() == static_cast<int>(tail_phis.size());
+    auto dl = final_solver->CostateSensitivity(problem, guess, tail_mesh ? &tail_phis : nullptr);
     if (!dl.ok()) return fail(std::string(dl.status().message()));
     const Vec grad = sys.ClGradient(y0);
     const Eigen::Matrix<double, n, 1> dcl_dl = grad.template tail<n>();

@@ -111,6 +111,42 @@ TEST(Gains, OneSidedQuotientsAgreeAndCentralMatchesExact) {
   EXPECT_GE(good, kFractionOfPoints * f.table.points().size());
 }
 
+// The centre task's exact gains take the tail's arcs after the first from the
+// nominal's transition matrices (only the first arc is integrated): they equal
+// the gains from a full sensitivity integration at the converged solution to
+// the shooting tolerance (1e-10 scaled; observed 3.3e-10 relative, bound 1e-8).
+TEST(Gains, ExactGainsFromTheNominalsMatricesEqualAFullSensitivityIntegration) {
+  constexpr double kExactGainRelTol = 1e-8;
+  const Fixture& f = F4();
+  StateEulerSystem sys(f.aircraft);
+  ShootingOptions so;
+  so.rtol = f.options.integration_rtol;
+  so.scale = ShootingScale(f.nominal.dash);
+  auto solver = ShootingSolver::Create(sys, so);
+  ASSERT_TRUE(solver.ok());
+  int centres = 0;
+  for (const NeighborResult& r : f.results) {
+    if (r.task.perturbation != Perturbation::kCenter) continue;
+    ++centres;
+    const int k = r.task.grid_index;
+    ShootingProblem problem;
+    problem.x0 = f.nominal.grid_states[k].head<3>();
+    problem.xf = Eigen::Vector3d(f.nominal.dash.energy_ft, f.nominal.dash.altitude_ft, 0.0);
+    auto dl = (*solver)->CostateSensitivity(problem, r.solution);  // every arc integrated
+    ASSERT_TRUE(dl.ok()) << dl.status();
+    Vec6 y0 = r.solution.nodes[0];
+    y0.head<3>() = problem.x0;
+    const Vec6 grad = sys.ClGradient(y0);
+    const Eigen::Vector3d dcl_dl = grad.tail<3>();
+    const double dh = grad[kAltitude] + dcl_dl.dot(dl->col(1));
+    const double dgamma = grad[kPathAngle] + dcl_dl.dot(dl->col(2));
+    EXPECT_NEAR(r.exact_dcl_dh_per_ft, dh, kExactGainRelTol * std::abs(dh)) << "grid point " << k;
+    EXPECT_NEAR(r.exact_dcl_dgamma_per_rad, dgamma, kExactGainRelTol * std::abs(dgamma))
+        << "grid point " << k;
+  }
+  EXPECT_EQ(centres, static_cast<int>(f.nominal.grid.size()));
+}
+
 TEST(Gains, GridIsUniformInLogEnergyToGoAndEndsBeforeOvershoot) {
   const Fixture& f = F4();
   const auto& p = f.table.points();
