@@ -12,6 +12,7 @@
 #   GTGEN_WORKERS         number of workers              (default 2)
 #   GTGEN_WORKER_THREADS  threads per worker             (default 1)
 #   GTGEN_NOMINAL_THREADS threads of a nominal task      (default: the machine's cores)
+#   GTGEN_WORKER_FLAGS    more gtgen-worker flags, e.g. --separate-lease (default none)
 #   GTGEN_DB              SQLite file                    (default $GTGEN_CLUSTER_DIR/gtgen.db)
 # After `start`, $GTGEN_CLUSTER_DIR/address holds HOST:PORT; point the client
 # at it with: export GTGEN_COORDINATOR=$(cat "$GTGEN_CLUSTER_DIR/address")
@@ -24,6 +25,7 @@ HOST=${GTGEN_HOST:-127.0.0.1}
 WORKERS=${GTGEN_WORKERS:-2}
 THREADS=${GTGEN_WORKER_THREADS:-1}
 NOMINAL_THREADS=${GTGEN_NOMINAL_THREADS:-}
+read -r -a WORKER_FLAGS <<<"${GTGEN_WORKER_FLAGS:-}"
 DB=${GTGEN_DB:-$DIR/gtgen.db}
 COORDINATOR_BIN=$BUILD/server/gtgen-coordinator
 WORKER_BIN=$BUILD/worker/gtgen-worker
@@ -126,7 +128,7 @@ cmd_start() {
 
   for ((i = 1; i <= WORKERS; i++)); do
     nohup "$WORKER_BIN" --coordinator "$address" --threads "$THREADS" \
-      ${NOMINAL_THREADS:+--nominal-threads "$NOMINAL_THREADS"} \
+      ${NOMINAL_THREADS:+--nominal-threads "$NOMINAL_THREADS"} ${WORKER_FLAGS[@]+"${WORKER_FLAGS[@]}"} \
       >"$DIR/worker-$i.log" 2>&1 </dev/null &
     echo $! >"$DIR/worker-$i.pid"
   done

@@ -556,6 +556,21 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
     GTGEN_RETURN_IF_ERROR(ReduceJob(task.job_id));
   }
   NotifyChange(/*job_may_have_ended=*/response.accepted() && !failure.empty());
+  if (request.has_lease_next()) {
+    // The worker's next task in the same call. The completion is stored
+    // whatever happens here: a failed lease leaves the worker to LeaseTask.
+    v1::LeaseTaskRequest next = request.lease_next();
+    next.set_worker_id(request.worker_id());
+    next.set_wait_ms(0);
+    auto leased = LeaseTask(next, nullptr);
+    if (!leased.ok()) {
+      std::cerr << "gtgen-coordinator: next task for " << request.worker_id()
+                << " not leased with the completion of task " << task.id << ": "
+                << leased.status() << "\n";
+    } else if (leased->has_task()) {
+      *response.mutable_next_task() = std::move(*leased->mutable_task());
+    }
+  }
   return response;
 }
 

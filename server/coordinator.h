@@ -8,6 +8,8 @@
 //   CompleteTask (nominal)  stores the solution and, in the same transaction,
 //               the neighbor tasks planned by core::PlanNeighborTasks
 //   CompleteTask (last)     core::Reduce -> table stored, job DONE
+//   CompleteTask with lease_next  also leases the worker's next task (as
+//               LeaseTask without waiting), in one round trip per task
 //   FailTask / lease expiry -> back to the queue, or the job FAILS after
 //               max_attempts
 // Duplicate completions are ignored (accepted=false); results of tasks whose

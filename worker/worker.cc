@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <exception>
 #include <iostream>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -146,42 +147,48 @@ void Worker::CacheContext(const v1::JobContext& context) {
 void Worker::SolveLoop(int thread_index) {
   (void)thread_index;
   int attempt = 0;
+  std::optional<v1::Task> next;  // leased with the last completion
   while (true) {
-    v1::LeaseTaskRequest request;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (stopping_) return;
-      request.set_worker_id(worker_id_);
-    }
-    request.set_wait_ms(options_.lease_wait_ms);
-    for (const std::string& id : CachedJobIds()) request.add_cached_job_ids(id);
-    grpc::ClientContext ctx;
-    SetDeadline(&ctx, options_.lease_wait_ms + kRpcTimeoutMs);
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (stopping_) return;
-      pending_.insert(&ctx);
-    }
     v1::LeaseTaskResponse response;
-    const grpc::Status s = stub_->LeaseTask(&ctx, request, &response);
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      pending_.erase(&ctx);
-      if (stopping_) return;
-    }
-    if (!s.ok()) {
-      if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
-        std::cerr << "gtgen-worker: " << s.error_message() << "; registering again\n";
-        if (!Register().ok()) return;
+    if (next) {
+      *response.mutable_task() = std::move(*next);
+      next.reset();
+    } else {
+      v1::LeaseTaskRequest request;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (stopping_) return;
+        request.set_worker_id(worker_id_);
+      }
+      request.set_wait_ms(options_.lease_wait_ms);
+      for (const std::string& id : CachedJobIds()) request.add_cached_job_ids(id);
+      grpc::ClientContext ctx;
+      SetDeadline(&ctx, options_.lease_wait_ms + kRpcTimeoutMs);
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (stopping_) return;
+        pending_.insert(&ctx);
+      }
+      const grpc::Status s = stub_->LeaseTask(&ctx, request, &response);
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        pending_.erase(&ctx);
+        if (stopping_) return;
+      }
+      if (!s.ok()) {
+        if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+          std::cerr << "gtgen-worker: " << s.error_message() << "; registering again\n";
+          if (!Register().ok()) return;
+          continue;
+        }
+        if (attempt == 0) {
+          std::cerr << "gtgen-worker: LeaseTask: " << absl::StatusCodeToString(
+                           static_cast<absl::StatusCode>(s.error_code()))
+                    << ": " << s.error_message() << "; retrying\n";
+        }
+        if (!Backoff(&attempt)) return;
         continue;
       }
-      if (attempt == 0) {
-        std::cerr << "gtgen-worker: LeaseTask: " << absl::StatusCodeToString(
-                         static_cast<absl::StatusCode>(s.error_code()))
-                  << ": " << s.error_message() << "; retrying\n";
-      }
-      if (!Backoff(&attempt)) return;
-      continue;
     }
     attempt = 0;
     if (!response.has_task()) continue;
@@ -212,12 +219,12 @@ void Worker::SolveLoop(int thread_index) {
     }
     const double wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    Report(task, result, wall_s);
+    next = Report(task, result, wall_s);
   }
 }
 
-void Worker::Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
-                    double wall_s) {
+std::optional<v1::Task> Worker::Report(const v1::Task& task,
+                                       const absl::StatusOr<std::string>& result, double wall_s) {
   bool lost;
   std::string worker_id;
   {
@@ -229,7 +236,7 @@ void Worker::Report(const v1::Task& task, const absl::StatusOr<std::string>& res
   if (lost) {
     std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
               << ": lease lost while solving; result discarded\n";
-    return;
+    return std::nullopt;
   }
   absl::StatusOr<std::string> to_send = result;
   int attempt = 0;
@@ -244,6 +251,18 @@ void Worker::Report(const v1::Task& task, const absl::StatusOr<std::string>& res
       request.set_attempt(task.attempt());
       request.set_result_json(*to_send);
       request.set_wall_s(wall_s);
+      bool stopping;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        stopping = stopping_;
+      }
+      if (options_.lease_with_completion && !stopping) {
+        // The next task in the same round trip (none while stopping).
+        for (const std::string& id : CachedJobIds()) {
+          request.mutable_lease_next()->add_cached_job_ids(id);
+        }
+        request.mutable_lease_next()->set_worker_id(worker_id);
+      }
       v1::CompleteTaskResponse response;
       s = stub_->CompleteTask(&ctx, request, &response);
       if (s.ok()) {
@@ -253,7 +272,8 @@ void Worker::Report(const v1::Task& task, const absl::StatusOr<std::string>& res
                     << wall_s << " s" << (response.accepted() ? "" : " (duplicate, ignored)")
                     << "\n";
         }
-        return;
+        if (response.has_next_task()) return std::move(*response.mutable_next_task());
+        return std::nullopt;
       }
       if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
         // The coordinator could not read the result: report it as a failure.
@@ -276,17 +296,17 @@ void Worker::Report(const v1::Task& task, const absl::StatusOr<std::string>& res
         ++tasks_failed_;
         std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: "
                   << to_send.status() << (response.requeued() ? " (requeued)" : "") << "\n";
-        return;
+        return std::nullopt;
       }
     }
     if (!Retryable(s.error_code()) || attempt >= 8) {
       std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << ": report refused: "
                 << absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code())) << ": "
                 << s.error_message() << "\n";
-      return;
+      return std::nullopt;
     }
     int backoff = attempt;
-    if (!Backoff(&backoff)) return;
+    if (!Backoff(&backoff)) return std::nullopt;
     ++attempt;
   }
 }

@@ -15,6 +15,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 
@@ -31,6 +32,9 @@ struct WorkerOptions {
   int lease_wait_ms = 2000;   // long-poll of LeaseTask
   std::string hostname;       // reported to the coordinator; default: gethostname()
   bool verbose = true;        // one log line per task on stderr
+  // Each completion also leases the next task (CompleteTaskRequest.lease_next):
+  // one round trip per task instead of two.
+  bool lease_with_completion = true;
 };
 
 class Worker {
@@ -55,7 +59,10 @@ class Worker {
   void HeartbeatLoop();
   // Sleeps with backoff; false if stopping.
   bool Backoff(int* attempt);
-  void Report(const v1::Task& task, const absl::StatusOr<std::string>& result, double wall_s);
+  // Reports the task's result; returns the next task if one was leased with
+  // the completion.
+  std::optional<v1::Task> Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
+                                 double wall_s);
   std::vector<std::string> CachedJobIds();
   void CacheContext(const v1::JobContext& context);
 

@@ -24,6 +24,8 @@ int Usage(const std::string& error) {
                "127.0.0.1:50051) [--threads N]\n"
                "         [--nominal-threads N (default: this machine's cores, at most 64)]\n"
                "         [--token-file FILE (default $GTGEN_TOKEN_FILE)]\n"
+               "         [--separate-lease (lease each task by its own call, not with the\n"
+               "          previous task's completion)]\n"
                "         [--tls-ca FILE [--tls-cert FILE --tls-key FILE]]\n";
   return 2;
 }
@@ -54,7 +56,10 @@ int WorkerMain(int argc, char** argv) {
       if (i + 1 >= argc) return Usage(name + ": missing value");
       value = argv[++i];
     }
-    if (name == "--coordinator") {
+    if (name == "--separate-lease") {
+      if (!value.empty()) return Usage("--separate-lease takes no value");
+      options.lease_with_completion = false;
+    } else if (name == "--coordinator") {
       coordinator = value;
     } else if (name == "--token-file") {
       transport.token_file = value;
