@@ -406,6 +406,61 @@ TEST_F(CoordinatorTest, WatchStreamsProgressUntilDone) {
   }
 }
 
+// A completion with lease_next leases the worker's next task in the same call:
+// as LeaseTask would (attempt 1, the context unless cached), never another
+// worker's, and nothing when the queue is empty or the completion is refused.
+TEST_F(CoordinatorTest, CompletionLeasesTheNextTaskInTheSameCall) {
+  const std::string job = Submit(2);
+  const std::string w1 = Register("a"), w2 = Register("b");
+  auto nominal = Lease(w1);
+  ASSERT_TRUE(nominal.ok() && nominal->has_task());
+  auto complete = [&](const std::string& worker, const v1::Task& task, const std::string& result,
+                      bool cached) {
+    v1::CompleteTaskRequest request;
+    request.set_worker_id(worker);
+    request.set_task_id(task.task_id());
+    request.set_attempt(task.attempt());
+    request.set_result_json(result);
+    request.mutable_lease_next()->set_worker_id(w2);  // ignored: the completing worker's
+    request.mutable_lease_next()->set_wait_ms(5000);  // ignored: no waiting
+    if (cached) request.mutable_lease_next()->add_cached_job_ids(job);
+    return coordinator_->CompleteTask(request);
+  };
+  auto done = complete(w1, nominal->task(), NominalResult(2), /*cached=*/false);
+  ASSERT_TRUE(done.ok()) << done.status();
+  EXPECT_TRUE(done->accepted());
+  ASSERT_TRUE(done->has_next_task());
+  v1::Task next = done->next_task();
+  EXPECT_EQ(next.kind(), v1::TASK_KIND_NEIGHBOR);
+  EXPECT_EQ(next.attempt(), 1);
+  EXPECT_EQ(next.context().nominal_result_json(), NominalResult(2));
+  EXPECT_EQ(next.lease_deadline_unix_ms(), now_ms_ + kLeaseMs);
+  auto stored = store_->GetTask(next.task_id());
+  ASSERT_TRUE(stored.ok());
+  EXPECT_EQ(stored->state, storage::TaskState::kLeased);
+  EXPECT_EQ(stored->lease_owner, w1);
+  // Another worker cannot complete it, and the refused completion leases nothing.
+  auto refused = complete(w2, next, "{}", /*cached=*/true);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+  // Cached context: omitted. Every task of the job goes to w1 this way.
+  int tasks = 1;
+  while (true) {
+    done = complete(w1, next, "{}", /*cached=*/true);
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_TRUE(done->accepted());
+    ++tasks;
+    if (!done->has_next_task()) break;
+    next = done->next_task();
+    EXPECT_FALSE(next.has_context());
+  }
+  EXPECT_EQ(tasks, 11);  // the nominal and 2 grid points x 5 perturbations
+  EXPECT_FALSE(Lease(w2)->has_task());
+  auto status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_DONE) << status->reason();
+  ASSERT_EQ(status->workers_size(), 1);
+  EXPECT_EQ(status->workers(0).tasks_done(), 11);
+}
+
 // While a job runs, its changes within watch_min_interval_ms reach a watcher
 // as one status; its end is sent at once, not after the interval.
 TEST_F(CoordinatorTest, WatchCoalescesProgressButSendsTheEndAtOnce) {

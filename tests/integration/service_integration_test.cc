@@ -83,10 +83,11 @@ class ServiceTest : public ::testing::Test {
         grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
   }
 
-  void StartWorkers(int count, int solve_ms) {
+  void StartWorkers(int count, int solve_ms, bool lease_with_completion = true) {
     for (int i = 0; i < count; ++i) {
       solvers_.push_back(std::make_unique<FakeSolver>(solve_ms));
       worker::WorkerOptions options;
+      options.lease_with_completion = lease_with_completion;
       options.hostname = "worker-host-" + std::to_string(i);
       options.lease_wait_ms = 500;
       options.verbose = false;
@@ -177,6 +178,22 @@ TEST_F(ServiceTest, TwoWorkersRunAJobToDone) {
   const grpc::Status s = stub_->QueryGains(&ctx, q, &p);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::OUT_OF_RANGE);
   EXPECT_THAT(s.error_message(), HasSubstr("[1, 100]"));
+}
+
+// Workers that lease each task by its own LeaseTask call (--separate-lease)
+// and workers that lease it with their last completion share one job.
+TEST_F(ServiceTest, WorkersLeasingEitherWayShareAJob) {
+  StartServer();
+  StartWorkers(1, 5, /*lease_with_completion=*/false);
+  StartWorkers(1, 5, /*lease_with_completion=*/true);
+  const std::string job = Submit(6);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_done(), 31);
+  ASSERT_EQ(done.workers_size(), 2);
+  EXPECT_GT(done.workers(0).tasks_done(), 0);
+  EXPECT_GT(done.workers(1).tasks_done(), 0);
+  EXPECT_EQ(solvers_[0]->solves + solvers_[1]->solves, 31);
 }
 
 TEST_F(ServiceTest, ErrorsCrossTheWireWithTheirCodes) {
