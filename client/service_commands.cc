@@ -134,6 +134,7 @@ nlohmann::json StatusJson(const v1::JobStatus& s) {
       {"created_unix_ms", s.created_unix_ms()},
       {"started_unix_ms", s.started_unix_ms()},
       {"finished_unix_ms", s.finished_unix_ms()},
+      {"nominals_done_unix_ms", s.nominals_done_unix_ms()},
       {"solve_wall_s", s.solve_wall_s()},
       {"workers", workers},
   };
@@ -187,6 +188,12 @@ void PrintStatus(const v1::JobStatus& s) {
   std::printf("  tasks:    %d/%d done, %d failed, %d running\n", s.tasks_done(), s.tasks_total(),
               s.tasks_failed(), s.tasks_running());
   if (s.started_unix_ms()) std::printf("  elapsed:  %s\n", Seconds(ElapsedS(s)).c_str());
+  if (s.started_unix_ms() && s.nominals_done_unix_ms()) {
+    std::printf("  nominal:  done after %s\n",
+                Seconds(std::max<int64_t>(0, s.nominals_done_unix_ms() - s.started_unix_ms()) /
+                        1000.0)
+                    .c_str());
+  }
   for (const auto& w : s.workers()) {
     std::printf("  worker:   %s (%s) solved %d\n", w.worker_id().c_str(), w.hostname().c_str(),
                 w.tasks_done());

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Benchmark (not a test): the full default F-4 job (`gtgen submit --aircraft f4`,
 # every option at its default) on a local cluster with one worker, then with
-# two, each on a fresh database; prints the wall times and the speedup as
-# Markdown rows for docs/benchmarks.md, and the peak memory (VmHWM, the peak
+# two, each on a fresh database; prints the wall times, the job's two phases
+# (the nominal; the neighbor solves with the reduction, from the job status)
+# and the speedups as Markdown rows for docs/benchmarks.md, and the peak memory (VmHWM, the peak
 # resident set size, from /proc/PID/status read after the job is DONE and just
 # before the processes are stopped) of the coordinator and of each worker.
 #
@@ -34,7 +35,7 @@ peak_mib() {
   awk -v k="$kib" 'BEGIN { printf "%.1f", k / 1024 }'
 }
 
-declare -A seconds
+declare -A seconds neighbor_s
 run=0
 for workers in $WORKER_COUNTS; do
   # A fresh folder and database for every run (a stored nominal only if asked).
@@ -54,10 +55,20 @@ for workers in $WORKER_COUNTS; do
   "$GTGEN" watch "$job" >/dev/null
   end=$(date +%s.%N)
   seconds[$workers]=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
-  tasks=$("$GTGEN" status "$job" --json | sed -n 's/.*"tasks_total": \([0-9]*\).*/\1/p')
-  solve=$("$GTGEN" status "$job" --json | sed -n 's/.*"solve_wall_s": \([0-9.]*\).*/\1/p')
-  printf '| %d worker%s%s | %s tasks | %.1f s wall | %.1f s of solves |\n' "$workers" \
-    "$([[ $workers == 1 ]] && echo '' || echo s)" "$label" "$tasks" "${seconds[$workers]}" "$solve"
+  status=$("$GTGEN" status "$job" --json)
+  field() { sed -n "s/.*\"$1\": \([0-9.e+-]*\).*/\1/p" <<<"$status"; }
+  tasks=$(field tasks_total)
+  solve=$(field solve_wall_s)
+  # The job's phases from its status: the nominal (first lease to the nominal's
+  # completion), then the neighbor solves and the reduction (to DONE).
+  started=$(field started_unix_ms)
+  nominal_done=$(field nominals_done_unix_ms)
+  finished=$(field finished_unix_ms)
+  nominal_s=$(awk -v a="$started" -v b="$nominal_done" 'BEGIN { print (b - a) / 1000 }')
+  neighbor_s[$workers]=$(awk -v a="$nominal_done" -v b="$finished" 'BEGIN { print (b - a) / 1000 }')
+  printf '| %d worker%s%s | %s tasks | %.2f s wall | %.1f s of solves | nominal %.2f s, neighbors and reduction %.2f s |\n' \
+    "$workers" "$([[ $workers == 1 ]] && echo '' || echo s)" "$label" "$tasks" \
+    "${seconds[$workers]}" "$solve" "$nominal_s" "${neighbor_s[$workers]}"
   memory="coordinator $(peak_mib "$dir/coordinator.pid") MiB"
   for ((i = 1; i <= workers; i++)); do
     memory+=", worker-$i $(peak_mib "$dir/worker-$i.pid") MiB"
@@ -67,7 +78,9 @@ for workers in $WORKER_COUNTS; do
   GTGEN_CLUSTER_DIR=$dir deploy/local-cluster.sh stop >/dev/null
 done
 if [[ -n ${seconds[1]:-} && -n ${seconds[2]:-} ]]; then
-  printf '| speedup | | %.2fx | |\n' "$(awk -v a="${seconds[1]}" -v b="${seconds[2]}" 'BEGIN { print a / b }')"
+  printf '| speedup | | %.2fx | | neighbors and reduction %.2fx |\n' \
+    "$(awk -v a="${seconds[1]}" -v b="${seconds[2]}" 'BEGIN { print a / b }')" \
+    "$(awk -v a="${neighbor_s[1]}" -v b="${neighbor_s[2]}" 'BEGIN { print a / b }')"
 fi
 
 if [[ ${GTGEN_BENCH_LOCAL:-0} == 1 ]]; then

@@ -206,6 +206,7 @@ absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& jo
   s.set_created_unix_ms(job.created_unix_ms);
   s.set_started_unix_ms(job.started_unix_ms);
   s.set_finished_unix_ms(job.finished_unix_ms);
+  s.set_nominals_done_unix_ms(job.nominals_done_unix_ms);
   s.set_solve_wall_s(job.solve_wall_s);
   if (!job.grid_json.empty()) {
     const nlohmann::json grid = nlohmann::json::parse(job.grid_json, nullptr, false);

@@ -359,6 +359,18 @@ absl::StatusOr<JobRecord> Store::GetJobLocked(int64_t job_id) {
   {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
+        db_->Prepare("SELECT COUNT(*), COUNT(s.task_id), MAX(s.created_unix_ms) FROM tasks t "
+                     "LEFT JOIN solutions s ON s.task_id = t.id WHERE t.job_id = ? AND "
+                     "t.kind = 'nominal' AND t.state != 'CANCELLED'"));
+    st.Bind(1, job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row && st.ColumnInt(0) > 0 && st.ColumnInt(0) == st.ColumnInt(1)) {
+      job.nominals_done_unix_ms = st.ColumnInt(2);
+    }
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
         db_->Prepare("SELECT s.worker_id, COALESCE(w.hostname, ''), COUNT(*) FROM solutions s "
                      "LEFT JOIN workers w ON w.id = s.worker_id WHERE s.job_id = ? "
                      "GROUP BY s.worker_id ORDER BY s.worker_id"));

@@ -89,6 +89,8 @@ struct JobRecord {
   int64_t started_unix_ms = 0;
   int64_t finished_unix_ms = 0;
   int64_t updated_unix_ms = 0;
+  // When the last of the job's nominal tasks completed; 0 until all have.
+  int64_t nominals_done_unix_ms = 0;
   double solve_wall_s = 0.0;  // [s] sum over completed solves
   std::string grid_json;      // {"energy_to_go_ft": [...], "heading_to_go_deg": [...]} or ""
   std::vector<WorkerShare> workers;  // who solved this job's tasks

@@ -162,6 +162,7 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   EXPECT_EQ(job->started_unix_ms, 2000);
   EXPECT_EQ(job->tasks_total, 11);
   EXPECT_EQ(job->tasks_running, 1);
+  EXPECT_EQ(job->nominals_done_unix_ms, 0);  // the nominal is leased, not done
 
   CompletionEffects effects;
   effects.new_tasks = NeighborTasks(2);
@@ -177,6 +178,7 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   EXPECT_EQ(job->tasks_total, 11);
   EXPECT_EQ(job->tasks_done, 1);
   EXPECT_EQ(job->grid_json, effects.grid_json);
+  EXPECT_EQ(job->nominals_done_unix_ms, 3000);  // its completion
 
   auto context = store->LoadJobContext(job_id);
   ASSERT_TRUE(context.ok());
@@ -207,6 +209,7 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   EXPECT_EQ(job->tasks_done, 11);
   EXPECT_EQ(job->tasks_failed, 1);  // the one that did not converge
   EXPECT_NEAR(job->solve_wall_s, 11 * 0.25, 1e-12);
+  EXPECT_EQ(job->nominals_done_unix_ms, 3000);  // not moved by the neighbor tasks
   ASSERT_EQ(job->workers.size(), 2u);
   EXPECT_EQ(job->workers[0].tasks_done + job->workers[1].tasks_done, 11);
 
@@ -241,6 +244,27 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   EXPECT_TRUE(store->JobsAwaitingReduce()->empty());
   EXPECT_EQ(store->CancelJob(job_id, 9500).status().code(),
             absl::StatusCode::kFailedPrecondition);
+}
+
+// With two heading-to-go values a job has two nominal tasks: its nominal
+// phase ends when the second is done.
+TEST(Store, NominalPhaseEndsWithTheLastNominalTask) {
+  auto store = OpenMemory();
+  NewTask first, second;
+  first.payload_json = R"({"heading_to_go_deg": 0})";
+  second.heading_index = 1;
+  second.payload_json = R"({"heading_to_go_deg": 30})";
+  auto job_id = store->CreateJob(TestAircraft(), R"({"grid_points": 2})", 22, {first, second}, 1000);
+  ASSERT_TRUE(job_id.ok()) << job_id.status();
+  auto w = store->RegisterWorker("host", 1, 1, 1000);
+  ASSERT_TRUE(w.ok());
+  auto a = store->LeaseTask(*w, 2000, kLeaseMs);
+  auto b = store->LeaseTask(*w, 2000, kLeaseMs);
+  ASSERT_TRUE(a.ok() && a->has_value() && b.ok() && b->has_value());
+  ASSERT_TRUE(store->CompleteTask(*w, (*a)->id, FakeSolution("{}"), {}, 3000).ok());
+  EXPECT_EQ(store->GetJob(*job_id)->nominals_done_unix_ms, 0);
+  ASSERT_TRUE(store->CompleteTask(*w, (*b)->id, FakeSolution("{}"), {}, 3500).ok());
+  EXPECT_EQ(store->GetJob(*job_id)->nominals_done_unix_ms, 3500);
 }
 
 TEST(Store, DuplicateCompletionIsIgnored) {
