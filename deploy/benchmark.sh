@@ -10,7 +10,8 @@
 #   GTGEN_BUILD_DIR=build deploy/benchmark.sh [extra submit flags, e.g. --grid 20]
 #
 # Environment (optional):
-#   GTGEN_BENCH_WORKERS  worker counts to run, in order (default "1 2")
+#   GTGEN_BENCH_WORKERS  worker counts to run, in order (default "1 2"); repeat
+#                        them ("1 2 1 2 1 2") for medians: the speedup rows use them
 #   GTGEN_BENCH_LOCAL    1: also run `gtgen local` with the same flags in process
 #                        (--threads 2) and print its wall time and peak memory
 #   GTGEN_BENCH_STORED_NOMINAL  1: before the timed job, run a small job of the
@@ -54,7 +55,8 @@ for workers in $WORKER_COUNTS; do
   job=$("$GTGEN" submit --aircraft f4 "$@" 2>/dev/null)
   "$GTGEN" watch "$job" >/dev/null
   end=$(date +%s.%N)
-  seconds[$workers]=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
+  wall=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
+  seconds[$workers]+="$wall "
   status=$("$GTGEN" status "$job" --json)
   field() { sed -n "s/.*\"$1\": \([0-9.e+-]*\).*/\1/p" <<<"$status"; }
   tasks=$(field tasks_total)
@@ -65,10 +67,11 @@ for workers in $WORKER_COUNTS; do
   nominal_done=$(field nominals_done_unix_ms)
   finished=$(field finished_unix_ms)
   nominal_s=$(awk -v a="$started" -v b="$nominal_done" 'BEGIN { print (b - a) / 1000 }')
-  neighbor_s[$workers]=$(awk -v a="$nominal_done" -v b="$finished" 'BEGIN { print (b - a) / 1000 }')
+  neighbors=$(awk -v a="$nominal_done" -v b="$finished" 'BEGIN { print (b - a) / 1000 }')
+  neighbor_s[$workers]+="$neighbors "
   printf '| %d worker%s%s | %s tasks | %.2f s wall | %.1f s of solves | nominal %.2f s, neighbors and reduction %.2f s |\n' \
     "$workers" "$([[ $workers == 1 ]] && echo '' || echo s)" "$label" "$tasks" \
-    "${seconds[$workers]}" "$solve" "$nominal_s" "${neighbor_s[$workers]}"
+    "$wall" "$solve" "$nominal_s" "$neighbors"
   memory="coordinator $(peak_mib "$dir/coordinator.pid") MiB"
   for ((i = 1; i <= workers; i++)); do
     memory+=", worker-$i $(peak_mib "$dir/worker-$i.pid") MiB"
@@ -77,10 +80,16 @@ for workers in $WORKER_COUNTS; do
     "$([[ $workers == 1 ]] && echo '' || echo s)" "$memory"
   GTGEN_CLUSTER_DIR=$dir deploy/local-cluster.sh stop >/dev/null
 done
+# Median of the numbers in $1 (the runs of one worker count).
+median() { tr ' ' '\n' <<<"$1" | sed '/^$/d' | sort -g | awk '{ v[NR] = $1 } END {
+  print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
 if [[ -n ${seconds[1]:-} && -n ${seconds[2]:-} ]]; then
-  printf '| speedup | | %.2fx | | neighbors and reduction %.2fx |\n' \
-    "$(awk -v a="${seconds[1]}" -v b="${seconds[2]}" 'BEGIN { print a / b }')" \
-    "$(awk -v a="${neighbor_s[1]}" -v b="${neighbor_s[2]}" 'BEGIN { print a / b }')"
+  # With repeated counts (GTGEN_BENCH_WORKERS="1 2 1 2 1 2"): the medians.
+  w1=$(median "${seconds[1]}") w2=$(median "${seconds[2]}")
+  n1=$(median "${neighbor_s[1]}") n2=$(median "${neighbor_s[2]}")
+  printf '| speedup (medians: %s s / %s s) | | %.2fx | | neighbors and reduction %.2fx (%s s / %s s) |\n' \
+    "$w1" "$w2" "$(awk -v a="$w1" -v b="$w2" 'BEGIN { print a / b }')" \
+    "$(awk -v a="$n1" -v b="$n2" 'BEGIN { print a / b }')" "$n1" "$n2"
 fi
 
 if [[ ${GTGEN_BENCH_LOCAL:-0} == 1 ]]; then
