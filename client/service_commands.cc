@@ -340,7 +340,8 @@ int Cancel(const std::vector<std::string>& args) {
   return 0;
 }
 
-// Solves per second over the last ~5 s of updates.
+// Solves per second over the last ~5 s of updates (fed once the job's nominal
+// phase is over).
 class RateMeter {
  public:
   void Add(int done) {
@@ -401,7 +402,9 @@ int Watch(const std::vector<std::string>& args) {
     v1::JobStatus status;
     while (reader->Read(&status)) {
       attempt = 0;
-      meter.Add(status.tasks_done());
+      // The rate of the neighbor phase: the nominal's tasks are few and long,
+      // and would make the first ETA minutes too long (until then ETA "-").
+      if (status.nominals_done_unix_ms() != 0) meter.Add(status.tasks_done());
       last = status;
       have_last = true;
       const std::string state = proto::JobStateName(status.state());
