@@ -1,5 +1,6 @@
 #include "server/coordinator.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -466,6 +467,10 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
   if (request.wait_ms() < 0) {
     return absl::InvalidArgumentError(absl::StrCat("wait_ms=", request.wait_ms(), ": must be >= 0"));
   }
+  if (request.max_tasks() < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_tasks=", request.max_tasks(), ": must be >= 0 (0 or 1: one task)"));
+  }
   const int wait_ms = std::min(request.wait_ms(), options_.max_lease_wait_ms);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
   while (true) {
@@ -475,23 +480,29 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
       if (stopping_) return absl::UnavailableError("coordinator shutting down");
       seen = generation_;
     }
-    GTGEN_ASSIGN_OR_RETURN(std::optional<storage::TaskRecord> task,
-                           store_->LeaseTask(request.worker_id(), Now(), options_.lease_ms));
-    if (task) {
+    const int max_tasks = std::clamp(request.max_tasks(), 1, options_.max_tasks_per_lease);
+    GTGEN_ASSIGN_OR_RETURN(
+        std::vector<storage::TaskRecord> tasks,
+        store_->LeaseTasks(request.worker_id(), Now(), options_.lease_ms, max_tasks));
+    if (!tasks.empty()) {
       NotifyChange();
       v1::LeaseTaskResponse response;
-      v1::Task* t = response.mutable_task();
-      t->set_task_id(task->id);
-      t->set_job_id(std::to_string(task->job_id));
-      t->set_kind(ToProtoKind(task->kind));
-      t->set_attempt(task->attempts);
-      t->set_payload_json(task->payload_json);
-      t->set_lease_deadline_unix_ms(task->lease_deadline_unix_ms);
-      const bool neighbor = task->kind == storage::TaskKind::kNeighbor;
-      bool cached = false;
-      for (const auto& id : request.cached_job_ids()) cached |= id == t->job_id();
-      if (!(neighbor && cached)) {
-        GTGEN_ASSIGN_OR_RETURN(*t->mutable_context(), Context(task->job_id, neighbor));
+      for (size_t i = 0; i < tasks.size(); ++i) {
+        const storage::TaskRecord& task = tasks[i];
+        v1::Task* t = i == 0 ? response.mutable_task() : response.add_more_tasks();
+        t->set_task_id(task.id);
+        t->set_job_id(std::to_string(task.job_id));
+        t->set_kind(ToProtoKind(task.kind));
+        t->set_attempt(task.attempts);
+        t->set_payload_json(task.payload_json);
+        t->set_lease_deadline_unix_ms(task.lease_deadline_unix_ms);
+        if (i > 0) continue;  // same job: the first one carries the context
+        const bool neighbor = task.kind == storage::TaskKind::kNeighbor;
+        bool cached = false;
+        for (const auto& id : request.cached_job_ids()) cached |= id == t->job_id();
+        if (!(neighbor && cached)) {
+          GTGEN_ASSIGN_OR_RETURN(*t->mutable_context(), Context(task.job_id, neighbor));
+        }
       }
       return response;
     }
@@ -570,6 +581,110 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
                 << leased.status() << "\n";
     } else if (leased->has_task()) {
       *response.mutable_next_task() = std::move(*leased->mutable_task());
+      for (v1::Task& more : *leased->mutable_more_tasks()) {
+        *response.add_more_next_tasks() = std::move(more);
+      }
+    }
+  }
+  return response;
+}
+
+absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
+    const v1::CompleteTasksRequest& request) {
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  if (request.results_size() == 0) {
+    return absl::InvalidArgumentError("results: empty (nothing to complete)");
+  }
+  v1::CompleteTasksResponse response;
+  // Neighbor results go to the store in one transaction; a nominal result
+  // (it plans the job's tasks) goes through CompleteTask on its own.
+  std::vector<storage::TaskCompletion> batch;
+  std::vector<int> batch_index;  // outcome slot of each batch entry
+  for (const v1::TaskResult& r : request.results()) {
+    v1::TaskResultOutcome* outcome = response.add_outcomes();
+    outcome->set_task_id(r.task_id());
+    auto fail = [outcome](const absl::Status& s) {
+      outcome->set_accepted(false);
+      outcome->set_error_code(static_cast<int32_t>(s.code()));
+      outcome->set_error_message(std::string(s.message()));
+    };
+    absl::StatusOr<storage::TaskRecord> task = store_->GetTask(r.task_id());
+    if (!task.ok()) {
+      if (task.status().code() != absl::StatusCode::kNotFound) return task.status();
+      fail(task.status());
+      continue;
+    }
+    if (task->state == storage::TaskState::kDone) {
+      outcome->set_accepted(false);  // duplicate: ignored
+      continue;
+    }
+    if (task->kind == storage::TaskKind::kNominal) {
+      v1::CompleteTaskRequest single;
+      single.set_worker_id(request.worker_id());
+      single.set_task_id(r.task_id());
+      single.set_attempt(r.attempt());
+      single.set_result_json(r.result_json());
+      single.set_wall_s(r.wall_s());
+      absl::StatusOr<v1::CompleteTaskResponse> done = CompleteTask(single);
+      if (done.ok()) {
+        outcome->set_accepted(done->accepted());
+      } else {
+        fail(done.status());
+      }
+      continue;
+    }
+    auto summary = pipeline_->Summarize(task->kind, r.result_json());
+    if (!summary.ok()) {
+      fail(absl::InvalidArgumentError(absl::StrCat("job ", task->job_id, ", task ", task->id,
+                                                   ": result_json: ",
+                                                   summary.status().message())));
+      continue;
+    }
+    storage::TaskCompletion c;
+    c.task_id = r.task_id();
+    c.attempt = r.attempt();
+    c.solution = std::move(*summary);
+    c.solution.result_json = r.result_json();
+    if (c.solution.wall_s <= 0.0) c.solution.wall_s = r.wall_s();
+    batch.push_back(std::move(c));
+    batch_index.push_back(response.outcomes_size() - 1);
+  }
+  std::set<int64_t> ready;  // jobs whose every task is done now
+  if (!batch.empty()) {
+    GTGEN_ASSIGN_OR_RETURN(std::vector<absl::StatusOr<storage::CompleteResult>> results,
+                           store_->CompleteTasks(request.worker_id(), batch, Now()));
+    for (size_t i = 0; i < results.size(); ++i) {
+      v1::TaskResultOutcome* outcome = response.mutable_outcomes(batch_index[i]);
+      if (!results[i].ok()) {
+        outcome->set_accepted(false);
+        outcome->set_error_code(static_cast<int32_t>(results[i].status().code()));
+        outcome->set_error_message(std::string(results[i].status().message()));
+        continue;
+      }
+      outcome->set_accepted(results[i]->outcome == storage::CompleteOutcome::kAccepted);
+      if (outcome->accepted() && results[i]->job_ready_to_reduce) {
+        GTGEN_ASSIGN_OR_RETURN(storage::TaskRecord task, store_->GetTask(batch[i].task_id));
+        ready.insert(task.job_id);
+      }
+    }
+  }
+  if (!ready.empty()) NotifyChange();
+  for (int64_t job_id : ready) GTGEN_RETURN_IF_ERROR(ReduceJob(job_id));
+  NotifyChange();
+  if (request.has_lease_next()) {
+    v1::LeaseTaskRequest next = request.lease_next();
+    next.set_worker_id(request.worker_id());
+    next.set_wait_ms(0);
+    auto leased = LeaseTask(next, nullptr);
+    if (!leased.ok()) {
+      std::cerr << "gtgen-coordinator: next tasks for " << request.worker_id()
+                << " not leased with a batch of " << request.results_size()
+                << " completions: " << leased.status() << "\n";
+    } else if (leased->has_task()) {
+      *response.add_next_tasks() = std::move(*leased->mutable_task());
+      for (v1::Task& more : *leased->mutable_more_tasks()) {
+        *response.add_next_tasks() = std::move(more);
+      }
     }
   }
   return response;

@@ -10,6 +10,10 @@
 //   CompleteTask (last)     core::Reduce -> table stored, job DONE
 //   CompleteTask with lease_next  also leases the worker's next task (as
 //               LeaseTask without waiting), in one round trip per task
+//   LeaseTask with max_tasks  several neighbor tasks of one job in one lease
+//               (at most the lease's share of the queue; see Store::LeaseTasks)
+//   CompleteTasks  a batch of results (neighbor results in one transaction,
+//               each with its own outcome), optionally leasing the next batch
 //   FailTask / lease expiry -> back to the queue, or the job FAILS after
 //               max_attempts
 // Duplicate completions are ignored (accepted=false); results of tasks whose
@@ -42,6 +46,7 @@ struct CoordinatorOptions {
   int heartbeat_interval_ms = 3000;   // told to workers
   int max_attempts = 3;               // leases per task before the job fails
   int max_lease_wait_ms = 10000;      // cap on LeaseTaskRequest.wait_ms
+  int max_tasks_per_lease = 32;       // cap on LeaseTaskRequest.max_tasks
   int reaper_interval_ms = 250;       // how often expired leases are looked for
   int watch_poll_ms = 500;            // WatchJob re-checks at least this often
   // WatchJob reads a job's status at most once per this interval while the job
@@ -85,6 +90,8 @@ class Coordinator {
                                                    const std::function<bool()>& cancelled);
   absl::StatusOr<v1::HeartbeatResponse> Heartbeat(const v1::HeartbeatRequest& request);
   absl::StatusOr<v1::CompleteTaskResponse> CompleteTask(const v1::CompleteTaskRequest& request);
+  // Results in one call; neighbor results in one store transaction.
+  absl::StatusOr<v1::CompleteTasksResponse> CompleteTasks(const v1::CompleteTasksRequest& request);
   absl::StatusOr<v1::FailTaskResponse> FailTask(const v1::FailTaskRequest& request);
 
   // One pass of the lease reaper (the background thread calls it).

@@ -461,6 +461,137 @@ TEST_F(CoordinatorTest, CompletionLeasesTheNextTaskInTheSameCall) {
   EXPECT_EQ(status->workers(0).tasks_done(), 11);
 }
 
+// A worker leases several neighbor tasks at once and reports them in one call;
+// each result gets its own outcome, and the job runs to its end this way.
+TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
+  const std::string job = Submit(4);  // the nominal and 4 x 5 neighbor tasks
+  const std::string w1 = Register("a"), w2 = Register("b");
+  v1::LeaseTaskRequest bad_lease;
+  bad_lease.set_worker_id(w1);
+  bad_lease.set_max_tasks(-1);
+  auto refused = coordinator_->LeaseTask(bad_lease, nullptr);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("max_tasks"));
+
+  v1::LeaseTaskRequest lease;
+  lease.set_worker_id(w1);
+  lease.set_max_tasks(8);
+  auto nominal = coordinator_->LeaseTask(lease, nullptr);
+  ASSERT_TRUE(nominal.ok() && nominal->has_task()) << nominal.status();
+  EXPECT_EQ(nominal->task().kind(), v1::TASK_KIND_NOMINAL);
+  EXPECT_EQ(nominal->more_tasks_size(), 0);  // a nominal task is leased alone
+
+  auto batch_of = [&](const std::string& worker, const std::vector<v1::Task>& tasks,
+                      const std::function<std::string(const v1::Task&)>& result) {
+    v1::CompleteTasksRequest request;
+    request.set_worker_id(worker);
+    for (const v1::Task& t : tasks) {
+      v1::TaskResult* r = request.add_results();
+      r->set_task_id(t.task_id());
+      r->set_attempt(t.attempt());
+      r->set_result_json(result(t));
+      r->set_wall_s(0.25);
+    }
+    request.mutable_lease_next()->set_max_tasks(8);
+    request.mutable_lease_next()->add_cached_job_ids(job);
+    return coordinator_->CompleteTasks(request);
+  };
+  v1::CompleteTasksRequest empty;
+  empty.set_worker_id(w1);
+  auto nothing = coordinator_->CompleteTasks(empty);
+  EXPECT_EQ(nothing.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(nothing.status().message()), HasSubstr("results"));
+  auto stranger = batch_of("w-unknown", {nominal->task()}, [](const v1::Task&) { return "{}"; });
+  EXPECT_EQ(stranger.status().code(), absl::StatusCode::kNotFound);
+
+  // The nominal's result in a batch: it plans the neighbor tasks, and the next
+  // batch is leased with it. Two live workers: a share of 20 / 4 = 5.
+  v1::CompleteTasksRequest first;
+  first.set_worker_id(w1);
+  v1::TaskResult* r = first.add_results();
+  r->set_task_id(nominal->task().task_id());
+  r->set_attempt(nominal->task().attempt());
+  r->set_result_json(NominalResult(4));
+  first.mutable_lease_next()->set_max_tasks(8);
+  auto done = coordinator_->CompleteTasks(first);
+  ASSERT_TRUE(done.ok()) << done.status();
+  ASSERT_EQ(done->outcomes_size(), 1);
+  EXPECT_TRUE(done->outcomes(0).accepted());
+  EXPECT_EQ(done->outcomes(0).error_code(), 0);
+  ASSERT_EQ(done->next_tasks_size(), 5);
+  EXPECT_EQ(done->next_tasks(0).context().nominal_result_json(), NominalResult(4));
+  for (int i = 0; i < done->next_tasks_size(); ++i) {
+    const v1::Task& t = done->next_tasks(i);
+    EXPECT_EQ(t.kind(), v1::TASK_KIND_NEIGHBOR);
+    EXPECT_EQ(t.job_id(), job);
+    if (i > 0) {
+      EXPECT_FALSE(t.has_context());
+    }
+    EXPECT_EQ(store_->GetTask(t.task_id())->lease_owner, w1);
+  }
+
+  // One unreadable result in the batch: refused alone, the others stored.
+  std::vector<v1::Task> mine(done->next_tasks().begin(), done->next_tasks().end());
+  const int64_t unreadable = mine[2].task_id();
+  done = batch_of(w1, mine, [&](const v1::Task& t) {
+    return t.task_id() == unreadable ? std::string("not json") : std::string("{}");
+  });
+  ASSERT_TRUE(done.ok()) << done.status();
+  ASSERT_EQ(done->outcomes_size(), 5);
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(done->outcomes(i).task_id(), mine[i].task_id());
+    if (i == 2) {
+      EXPECT_FALSE(done->outcomes(i).accepted());
+      EXPECT_EQ(done->outcomes(i).error_code(),
+                static_cast<int>(absl::StatusCode::kInvalidArgument));
+      EXPECT_THAT(done->outcomes(i).error_message(), HasSubstr("result_json"));
+    } else {
+      EXPECT_TRUE(done->outcomes(i).accepted()) << done->outcomes(i).error_message();
+    }
+  }
+  EXPECT_EQ(store_->GetTask(unreadable)->state, storage::TaskState::kLeased);
+  // From the other worker: a result already stored is a duplicate, and one of
+  // a task leased to w1 is refused as a lost lease; w1 keeps that task.
+  ASSERT_GT(done->next_tasks_size(), 0);
+  const v1::Task w1s = done->next_tasks(0);
+  auto again = batch_of(w2, {mine[0], w1s}, [](const v1::Task&) { return "{}"; });
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_FALSE(again->outcomes(0).accepted());
+  EXPECT_EQ(again->outcomes(0).error_code(), 0);  // a duplicate
+  EXPECT_FALSE(again->outcomes(1).accepted());
+  EXPECT_EQ(again->outcomes(1).error_code(),
+            static_cast<int>(absl::StatusCode::kFailedPrecondition));
+  EXPECT_THAT(again->outcomes(1).error_message(), HasSubstr("lease lost"));
+  EXPECT_EQ(store_->GetTask(w1s.task_id())->lease_owner, w1);
+  v1::FailTaskRequest fail;
+  fail.set_worker_id(w1);
+  fail.set_task_id(unreadable);
+  fail.set_attempt(mine[2].attempt());
+  fail.set_message("result refused");
+  ASSERT_TRUE(coordinator_->FailTask(fail)->requeued());
+
+  // The rest of the job in batches, alternating the two workers.
+  std::vector<std::vector<v1::Task>> held = {
+      {done->next_tasks().begin(), done->next_tasks().end()},
+      {again->next_tasks().begin(), again->next_tasks().end()}};
+  int completed = 5;  // the nominal and four neighbor tasks
+  for (int round = 0; round < 100 && (!held[0].empty() || !held[1].empty()); ++round) {
+    const int k = round % 2;
+    if (held[k].empty()) continue;
+    auto out = batch_of(k == 0 ? w1 : w2, held[k], [](const v1::Task&) { return "{}"; });
+    ASSERT_TRUE(out.ok()) << out.status();
+    for (const auto& o : out->outcomes()) {
+      EXPECT_TRUE(o.accepted()) << o.error_message();
+      completed += o.accepted() ? 1 : 0;
+    }
+    held[k].assign(out->next_tasks().begin(), out->next_tasks().end());
+  }
+  EXPECT_EQ(completed, 21);
+  auto status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_DONE) << status->reason();
+  EXPECT_EQ(status->tasks_done(), 21);
+}
+
 // While a job runs, its changes within watch_min_interval_ms reach a watcher
 // as one status; its end is sent at once, not after the interval.
 TEST_F(CoordinatorTest, WatchCoalescesProgressButSendsTheEndAtOnce) {

@@ -147,6 +147,13 @@ grpc::Status WorkerServiceImpl::CompleteTask(grpc::ServerContext* ctx,
   return Handle(resp, [&] { return coordinator_->CompleteTask(*req); });
 }
 
+grpc::Status WorkerServiceImpl::CompleteTasks(grpc::ServerContext* ctx,
+                                              const v1::CompleteTasksRequest* req,
+                                              v1::CompleteTasksResponse* resp) {
+  if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  return Handle(resp, [&] { return coordinator_->CompleteTasks(*req); });
+}
+
 grpc::Status WorkerServiceImpl::FailTask(grpc::ServerContext* ctx, const v1::FailTaskRequest* req,
                                          v1::FailTaskResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;

@@ -69,6 +69,8 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
                          v1::HeartbeatResponse*) override;
   grpc::Status CompleteTask(grpc::ServerContext*, const v1::CompleteTaskRequest*,
                             v1::CompleteTaskResponse*) override;
+  grpc::Status CompleteTasks(grpc::ServerContext*, const v1::CompleteTasksRequest*,
+                             v1::CompleteTasksResponse*) override;
   grpc::Status FailTask(grpc::ServerContext*, const v1::FailTaskRequest*,
                         v1::FailTaskResponse*) override;
 

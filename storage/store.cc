@@ -499,22 +499,68 @@ absl::StatusOr<bool> Store::WorkerExists(std::string_view worker_id) {
 
 absl::StatusOr<std::optional<TaskRecord>> Store::LeaseTask(std::string_view worker_id,
                                                            int64_t now_ms, int64_t lease_ms) {
+  GTGEN_ASSIGN_OR_RETURN(std::vector<TaskRecord> tasks, LeaseTasks(worker_id, now_ms, lease_ms, 1));
+  if (tasks.empty()) return std::optional<TaskRecord>();
+  return std::optional<TaskRecord>(std::move(tasks.front()));
+}
+
+absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worker_id,
+                                                          int64_t now_ms, int64_t lease_ms,
+                                                          int max_tasks) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
-  int64_t task_id = 0, job_id = 0;
+  std::vector<int64_t> task_ids;
+  int64_t job_id = 0;
+  TaskKind kind = TaskKind::kNominal;
   {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
-        db_->Prepare("SELECT t.id, t.job_id FROM tasks t JOIN jobs j ON j.id = t.job_id "
+        db_->Prepare("SELECT t.id, t.job_id, t.kind FROM tasks t JOIN jobs j ON j.id = t.job_id "
                      "WHERE t.state = 'QUEUED' AND j.state IN ('QUEUED', 'RUNNING') "
                      "ORDER BY t.job_id, t.id LIMIT 1"));
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) return std::optional<TaskRecord>();
-    task_id = st.ColumnInt(0);
+    if (!row) return std::vector<TaskRecord>();
+    task_ids.push_back(st.ColumnInt(0));
     job_id = st.ColumnInt(1);
+    kind = st.ColumnText(2) == "neighbor" ? TaskKind::kNeighbor : TaskKind::kNominal;
   }
-  {
+  if (kind == TaskKind::kNeighbor && max_tasks > 1) {
+    // This lease's share: the job's queued neighbor tasks over twice the live
+    // workers (leased or renewed within lease_ms, this one included), so that
+    // the end of the queue still spreads over every worker.
+    int64_t queued = 0, live = 1;
+    {
+      GTGEN_ASSIGN_OR_RETURN(Statement st,
+                             db_->Prepare("SELECT COUNT(*) FROM tasks WHERE job_id = ? AND "
+                                          "state = 'QUEUED' AND kind = 'neighbor'"));
+      st.Bind(1, job_id);
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (row) queued = st.ColumnInt(0);
+    }
+    {
+      GTGEN_ASSIGN_OR_RETURN(Statement st,
+                             db_->Prepare("SELECT COUNT(*) FROM workers WHERE id != ? AND "
+                                          "last_seen_unix_ms >= ?"));
+      st.Bind(1, worker_id).Bind(2, now_ms - lease_ms);
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (row) live += st.ColumnInt(0);
+    }
+    const int64_t share = std::min<int64_t>(max_tasks, std::max<int64_t>(1, queued / (2 * live)));
+    if (share > 1) {
+      GTGEN_ASSIGN_OR_RETURN(Statement st,
+                             db_->Prepare("SELECT id FROM tasks WHERE job_id = ? AND state = "
+                                          "'QUEUED' AND kind = 'neighbor' AND id > ? ORDER BY id "
+                                          "LIMIT ?"));
+      st.Bind(1, job_id).Bind(2, task_ids.front()).Bind(3, share - 1);
+      while (true) {
+        GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+        if (!row) break;
+        task_ids.push_back(st.ColumnInt(0));
+      }
+    }
+  }
+  for (int64_t task_id : task_ids) {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
                            db_->Prepare("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
                                         "lease_owner = ?, lease_deadline_unix_ms = ?, "
@@ -535,9 +581,14 @@ absl::StatusOr<std::optional<TaskRecord>> Store::LeaseTask(std::string_view work
     st.Bind(1, now_ms).Bind(2, worker_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
-  GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
+  std::vector<TaskRecord> tasks;
+  tasks.reserve(task_ids.size());
+  for (int64_t task_id : task_ids) {
+    GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
+    tasks.push_back(std::move(task));
+  }
   GTGEN_RETURN_IF_ERROR(txn.Commit());
-  return std::optional<TaskRecord>(std::move(task));
+  return tasks;
 }
 
 absl::StatusOr<std::vector<int64_t>> Store::RenewLeases(std::string_view worker_id,
@@ -587,11 +638,53 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
+  bool wrote = false;
+  GTGEN_ASSIGN_OR_RETURN(CompleteResult result,
+                         CompleteTaskLocked(worker_id, task_id, solution, effects, now_ms,
+                                            attempt, &wrote));
+  if (!wrote) return result;  // a duplicate: rolls back, nothing changed
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return result;
+}
+
+absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteTasks(
+    std::string_view worker_id, const std::vector<TaskCompletion>& completions, int64_t now_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Transaction txn(db_.get());
+  GTGEN_RETURN_IF_ERROR(txn.status());
+  std::vector<absl::StatusOr<CompleteResult>> outcomes;
+  outcomes.reserve(completions.size());
+  bool any_written = false;
+  const CompletionEffects none;
+  for (const TaskCompletion& c : completions) {
+    bool wrote = false;
+    absl::StatusOr<CompleteResult> r = CompleteTaskLocked(worker_id, c.task_id, c.solution, none,
+                                                          now_ms, c.attempt, &wrote);
+    any_written |= wrote;
+    // The checks fail before anything is written; any other error is the
+    // store's, and the whole batch rolls back.
+    if (!r.ok() && (wrote || (r.status().code() != absl::StatusCode::kNotFound &&
+                              r.status().code() != absl::StatusCode::kFailedPrecondition))) {
+      return r.status();
+    }
+    outcomes.push_back(std::move(r));
+  }
+  if (any_written) GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return outcomes;
+}
+
+absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker_id,
+                                                         int64_t task_id,
+                                                         const SolutionRecord& solution,
+                                                         const CompletionEffects& effects,
+                                                         int64_t now_ms, int attempt,
+                                                         bool* wrote) {
+  *wrote = false;
   GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
   CompleteResult result;
   if (task.state == TaskState::kDone) {
     result.outcome = CompleteOutcome::kDuplicate;
-    return result;  // rolls back: nothing changed
+    return result;
   }
   GTGEN_ASSIGN_OR_RETURN(JobState job_state, JobStateLocked(task.job_id));
   if (job_state != JobState::kRunning) {
@@ -609,6 +702,7 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
                                                       attempt, " is stale (current attempt ",
                                                       task.attempts, ")"));
   }
+  *wrote = true;
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
                            db_->Prepare("UPDATE tasks SET state = 'DONE', lease_deadline_unix_ms = 0, "
@@ -662,7 +756,6 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;
   }
-  GTGEN_RETURN_IF_ERROR(txn.Commit());
   return result;
 }
 

@@ -129,6 +129,13 @@ struct CompletionEffects {
   std::string grid_json;           // if not empty: the job's grid axes
 };
 
+// One result of a Store::CompleteTasks batch.
+struct TaskCompletion {
+  int64_t task_id = 0;
+  int attempt = 0;  // > 0: must equal the task's current attempt
+  SolutionRecord solution;
+};
+
 enum class CompleteOutcome { kAccepted, kDuplicate };
 
 struct CompleteResult {
@@ -217,6 +224,13 @@ class Store {
   // now_ms + lease_ms; the job becomes RUNNING. nullopt: nothing queued.
   absl::StatusOr<std::optional<TaskRecord>> LeaseTask(std::string_view worker_id, int64_t now_ms,
                                                       int64_t lease_ms);
+  // As LeaseTask, and if the task is a neighbor task, up to max_tasks - 1 more
+  // queued neighbor tasks of the same job (lowest ids first), all under the
+  // same deadline, in one transaction. A lease takes at most its share of the
+  // job's queued neighbor tasks: their count over twice the live workers (seen
+  // within lease_ms, `worker_id` included), at least one. Empty: nothing queued.
+  absl::StatusOr<std::vector<TaskRecord>> LeaseTasks(std::string_view worker_id, int64_t now_ms,
+                                                     int64_t lease_ms, int max_tasks);
   // Extends the leases of `task_ids` held by `worker_id`; returns those it no
   // longer holds.
   absl::StatusOr<std::vector<int64_t>> RenewLeases(std::string_view worker_id,
@@ -232,6 +246,13 @@ class Store {
                                               const SolutionRecord& solution,
                                               const CompletionEffects& effects, int64_t now_ms,
                                               int attempt = 0);
+  // Several completions without effects (neighbor tasks) in one transaction.
+  // Each gets what CompleteTask would return for it alone: kDuplicate,
+  // NOT_FOUND or FAILED_PRECONDITION leave that one unstored and the others
+  // go on; any other error (the store's) rolls the whole batch back and is
+  // returned.
+  absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> CompleteTasks(
+      std::string_view worker_id, const std::vector<TaskCompletion>& completions, int64_t now_ms);
   // A failure reported by the worker holding the lease. The task goes back to
   // the queue if !permanent and attempts < max_attempts; otherwise the task
   // and its job FAIL (reason names the task and quotes `message`). Returns
@@ -273,6 +294,12 @@ class Store {
   absl::StatusOr<JobRecord> GetJobLocked(int64_t job_id);
   absl::StatusOr<TaskRecord> GetTaskLocked(int64_t task_id);
   absl::StatusOr<JobState> JobStateLocked(int64_t job_id);
+  // CompleteTask's checks and writes inside the caller's transaction; *wrote is
+  // false when it returns before writing (a duplicate, or a failed check).
+  absl::StatusOr<CompleteResult> CompleteTaskLocked(std::string_view worker_id, int64_t task_id,
+                                                    const SolutionRecord& solution,
+                                                    const CompletionEffects& effects,
+                                                    int64_t now_ms, int attempt, bool* wrote);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms);
   absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms);
 

@@ -435,6 +435,154 @@ TEST(Store, FailedStatementRollsBackTheWholeStateChange) {
   EXPECT_EQ(store->GetJob(job_id)->tasks_total, 11);
 }
 
+// A job whose nominal is done, with `grid_points` x 5 neighbor tasks queued.
+int64_t JobWithQueuedNeighbors(Store* store, const std::string& worker, int grid_points) {
+  const int64_t job_id = CreateTestJob(store);
+  auto nominal = store->LeaseTask(worker, 1000, kLeaseMs);
+  EXPECT_TRUE(nominal.ok() && nominal->has_value());
+  CompletionEffects effects;
+  effects.new_tasks = NeighborTasks(grid_points);
+  effects.grid_json = R"({"energy_to_go_ft": [1]})";
+  EXPECT_TRUE(store->CompleteTask(worker, (*nominal)->id, FakeSolution("{}"), effects, 1000).ok());
+  return job_id;
+}
+
+TEST(Store, LeaseTasksTakesNeighborTasksOfOneJobUpToItsShareOfTheQueue) {
+  auto store = OpenMemory();
+  auto w1 = store->RegisterWorker("a", 1, 1, 1000);
+  auto w2 = store->RegisterWorker("b", 2, 1, 1000);
+  ASSERT_TRUE(w1.ok() && w2.ok());
+  // A nominal task is leased alone whatever max_tasks asks.
+  const int64_t job_id = CreateTestJob(store.get());
+  auto alone = store->LeaseTasks(*w1, 1000, kLeaseMs, 8);
+  ASSERT_TRUE(alone.ok()) << alone.status();
+  ASSERT_EQ(alone->size(), 1u);
+  EXPECT_EQ(alone->front().kind, TaskKind::kNominal);
+  CompletionEffects effects;
+  effects.new_tasks = NeighborTasks(8);  // 40 neighbor tasks
+  effects.grid_json = R"({"energy_to_go_ft": [1]})";
+  ASSERT_TRUE(
+      store->CompleteTask(*w1, alone->front().id, FakeSolution("{}"), effects, 1500).ok());
+
+  // Two live workers (both seen within the lease time): a lease's share is
+  // 40 / 4 = 10, capped by max_tasks.
+  auto batch = store->LeaseTasks(*w1, 1600, kLeaseMs, 8);
+  ASSERT_TRUE(batch.ok()) << batch.status();
+  ASSERT_EQ(batch->size(), 8u);
+  int64_t previous = 0;
+  for (const TaskRecord& t : *batch) {
+    EXPECT_EQ(t.kind, TaskKind::kNeighbor);
+    EXPECT_EQ(t.job_id, job_id);
+    EXPECT_EQ(t.state, TaskState::kLeased);
+    EXPECT_EQ(t.lease_owner, *w1);
+    EXPECT_EQ(t.lease_deadline_unix_ms, 1600 + kLeaseMs);
+    EXPECT_EQ(t.attempts, 1);
+    EXPECT_GT(t.id, previous);  // the oldest tasks, in order
+    previous = t.id;
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_running, 8);
+  // 32 left: the share is 32 / 4 = 8; then 24 / 4 = 6.
+  EXPECT_EQ(store->LeaseTasks(*w2, 1700, kLeaseMs, 16)->size(), 8u);
+  EXPECT_EQ(store->LeaseTasks(*w2, 1700, kLeaseMs, 16)->size(), 6u);
+  // Once the other worker has not been seen for a lease time, this one is the
+  // only live worker: 18 left, a share of 18 / 2 = 9.
+  EXPECT_EQ(store->LeaseTasks(*w2, 1700 + 2 * kLeaseMs, kLeaseMs, 16)->size(), 9u);
+  // Near the end of the queue a lease is one task: 9 / 2 = 4, then 5 / 2 = 2,
+  // 3 / 2 = 1, 2 / 2 = 1, 1 / 2 -> 1.
+  const int64_t later = 1700 + 2 * kLeaseMs;
+  std::vector<size_t> sizes;
+  while (true) {
+    auto more = store->LeaseTasks(*w2, later, kLeaseMs, 16);
+    ASSERT_TRUE(more.ok()) << more.status();
+    if (more->empty()) break;
+    sizes.push_back(more->size());
+  }
+  EXPECT_EQ(sizes, (std::vector<size_t>{4, 2, 1, 1, 1}));
+  EXPECT_EQ(store->GetJob(job_id)->tasks_running, 40);
+}
+
+TEST(Store, CompleteTasksGivesEachResultItsOwnOutcome) {
+  auto store = OpenMemory();
+  auto w1 = store->RegisterWorker("a", 1, 1, 1000);
+  auto w2 = store->RegisterWorker("b", 2, 1, 1000);
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), *w1, 2);  // 10 neighbor tasks
+  auto mine = store->LeaseTasks(*w1, 1100, kLeaseMs, 3);
+  auto theirs = store->LeaseTask(*w2, 1100, kLeaseMs);
+  ASSERT_TRUE(mine.ok() && theirs.ok() && theirs->has_value());
+  ASSERT_EQ(mine->size(), 2u);  // 10 / (2 * 2) = 2
+  // The first of mine is done already: its second result is a duplicate.
+  ASSERT_TRUE(store->CompleteTask(*w1, (*mine)[0].id, FakeSolution("{}"), {}, 1150).ok());
+
+  std::vector<TaskCompletion> batch(5);
+  batch[0].task_id = (*mine)[0].id;     // duplicate
+  batch[1].task_id = (*mine)[1].id;     // accepted
+  batch[2].task_id = (*theirs)->id;     // leased to the other worker
+  batch[3].task_id = 987654;            // unknown
+  batch[4].task_id = (*mine)[1].id;     // the same task twice in one batch
+  batch[4].attempt = 1;
+  for (TaskCompletion& c : batch) c.solution = FakeSolution(R"({"n": 1})");
+  auto out = store->CompleteTasks(*w1, batch, 1200);
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->size(), 5u);
+  ASSERT_TRUE((*out)[0].ok());
+  EXPECT_EQ((*out)[0]->outcome, CompleteOutcome::kDuplicate);
+  ASSERT_TRUE((*out)[1].ok()) << (*out)[1].status();
+  EXPECT_EQ((*out)[1]->outcome, CompleteOutcome::kAccepted);
+  EXPECT_FALSE((*out)[1]->job_ready_to_reduce);
+  EXPECT_EQ((*out)[2].status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string((*out)[2].status().message()), ::testing::HasSubstr("lease lost"));
+  EXPECT_EQ((*out)[3].status().code(), absl::StatusCode::kNotFound);
+  ASSERT_TRUE((*out)[4].ok());
+  EXPECT_EQ((*out)[4]->outcome, CompleteOutcome::kDuplicate);
+
+  auto job = store->GetJob(job_id);
+  EXPECT_EQ(job->tasks_done, 3);  // the nominal and my two
+  EXPECT_EQ(job->tasks_running, 1);
+  EXPECT_EQ(store->GetTask((*theirs)->id)->state, TaskState::kLeased);
+}
+
+TEST(Store, CompleteTasksRollsBackTheWholeBatchOnAStoreError) {
+  auto store = OpenMemory();
+  auto w = store->RegisterWorker("a", 1, 1, 1000);
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), *w, 2);
+  auto leased = store->LeaseTasks(*w, 1100, kLeaseMs, 16);
+  ASSERT_TRUE(leased.ok());
+  ASSERT_EQ(leased->size(), 5u);  // 10 / 2
+  std::vector<TaskCompletion> batch;
+  for (const TaskRecord& t : *leased) {
+    TaskCompletion c;
+    c.task_id = t.id;
+    c.attempt = t.attempts;
+    c.solution = FakeSolution(R"({"n": 1})");
+    batch.push_back(c);
+  }
+  int inserts = 0;
+  store->SetFaultInjector([&](std::string_view sql) {
+    if (sql.find("INSERT INTO solutions") != std::string_view::npos && ++inserts == 3) {
+      return absl::UnavailableError("injected: disk busy");
+    }
+    return absl::OkStatus();
+  });
+  auto out = store->CompleteTasks(*w, batch, 1200);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.status().code(), absl::StatusCode::kUnavailable);
+  store->SetFaultInjector(nullptr);
+  // Nothing of the batch is stored, not even the two results before the fault.
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1);
+  EXPECT_EQ(store->GetSolutions(job_id)->size(), 1u);
+  for (const TaskRecord& t : *leased) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+  // The same batch is stored once the fault is gone; the last result makes the
+  // job ready to reduce only if it is the job's last task (5 remain queued).
+  out = store->CompleteTasks(*w, batch, 1300);
+  ASSERT_TRUE(out.ok()) << out.status();
+  for (const auto& r : *out) {
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_EQ(r->outcome, CompleteOutcome::kAccepted);
+    EXPECT_FALSE(r->job_ready_to_reduce);
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 6);
+}
+
 TEST(Store, UnknownTaskIsNotFound) {
   auto store = OpenMemory();
   auto w = store->RegisterWorker("a", 1, 1, 0);

@@ -144,16 +144,31 @@ void Worker::CacheContext(const v1::JobContext& context) {
   }
 }
 
+void Worker::FillLeaseRequest(v1::LeaseTaskRequest* request) {
+  for (const std::string& id : CachedJobIds()) request->add_cached_job_ids(id);
+  if (options_.max_tasks_per_lease > 1) request->set_max_tasks(options_.max_tasks_per_lease);
+}
+
 void Worker::SolveLoop(int thread_index) {
   (void)thread_index;
   int attempt = 0;
-  std::optional<v1::Task> next;  // leased with the last completion
+  std::deque<v1::Task> queue;      // leased, not yet solved
+  std::vector<Finished> finished;  // solved neighbor results waiting for their batch
+  const bool batching = options_.max_tasks_per_lease > 1;
+  // New leases join the queue; a context they carry is cached at once (the
+  // batch's first task carries it for the others).
+  auto take = [this, &queue](std::vector<v1::Task> tasks) {
+    for (const v1::Task& t : tasks) {
+      if (t.has_context()) CacheContext(t.context());
+    }
+    std::lock_guard<std::mutex> lock(mu_);
+    for (v1::Task& t : tasks) {
+      active_.insert(t.task_id());
+      queue.push_back(std::move(t));
+    }
+  };
   while (true) {
-    v1::LeaseTaskResponse response;
-    if (next) {
-      *response.mutable_task() = std::move(*next);
-      next.reset();
-    } else {
+    if (queue.empty()) {
       v1::LeaseTaskRequest request;
       {
         std::lock_guard<std::mutex> lock(mu_);
@@ -161,7 +176,7 @@ void Worker::SolveLoop(int thread_index) {
         request.set_worker_id(worker_id_);
       }
       request.set_wait_ms(options_.lease_wait_ms);
-      for (const std::string& id : CachedJobIds()) request.add_cached_job_ids(id);
+      FillLeaseRequest(&request);
       grpc::ClientContext ctx;
       SetDeadline(&ctx, options_.lease_wait_ms + kRpcTimeoutMs);
       {
@@ -169,11 +184,12 @@ void Worker::SolveLoop(int thread_index) {
         if (stopping_) return;
         pending_.insert(&ctx);
       }
+      v1::LeaseTaskResponse response;
       const grpc::Status s = stub_->LeaseTask(&ctx, request, &response);
       {
         std::lock_guard<std::mutex> lock(mu_);
         pending_.erase(&ctx);
-        if (stopping_) return;
+        if (stopping_ && !(s.ok() && response.has_task())) return;
       }
       if (!s.ok()) {
         if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
@@ -189,42 +205,154 @@ void Worker::SolveLoop(int thread_index) {
         if (!Backoff(&attempt)) return;
         continue;
       }
+      attempt = 0;
+      if (!response.has_task()) continue;
+      std::vector<v1::Task> leased;
+      leased.push_back(std::move(*response.mutable_task()));
+      for (v1::Task& t : *response.mutable_more_tasks()) leased.push_back(std::move(t));
+      take(std::move(leased));
     }
-    attempt = 0;
-    if (!response.has_task()) continue;
-    const v1::Task& task = response.task();
-    v1::JobContext context;
-    if (task.has_context()) {
-      context = task.context();
-      CacheContext(context);
-    } else {
-      std::lock_guard<std::mutex> lock(mu_);
-      auto it = contexts_.find(task.job_id());
-      if (it != contexts_.end()) context = it->second;
-    }
+    v1::Task task = std::move(queue.front());
+    queue.pop_front();
     {
       std::lock_guard<std::mutex> lock(mu_);
-      active_.insert(task.task_id());
-    }
-    const auto start = std::chrono::steady_clock::now();
-    absl::StatusOr<std::string> result;
-    try {
-      if (context.job_id().empty()) {
-        result = absl::InternalError(absl::StrCat("no context for job ", task.job_id()));
-      } else {
-        result = solver_->Solve(task, context);
+      if (lost_.erase(task.task_id()) > 0) {
+        // Cancelled or expired while it waited in this batch.
+        active_.erase(task.task_id());
+        std::cerr << "gtgen-worker " << worker_id_ << ": " << Describe(task)
+                  << ": lease lost before solving; skipped\n";
+        task.clear_task_id();
       }
-    } catch (const std::exception& e) {
-      result = absl::ResourceExhaustedError(absl::StrCat("exception in solve: ", e.what()));
     }
-    const double wall_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    next = Report(task, result, wall_s);
+    if (task.task_id() != 0) {
+      v1::JobContext context;
+      if (task.has_context()) {
+        context = task.context();
+      } else {
+        std::lock_guard<std::mutex> lock(mu_);
+        auto it = contexts_.find(task.job_id());
+        if (it != contexts_.end()) context = it->second;
+      }
+      const auto start = std::chrono::steady_clock::now();
+      absl::StatusOr<std::string> result;
+      try {
+        if (context.job_id().empty()) {
+          result = absl::InternalError(absl::StrCat("no context for job ", task.job_id()));
+        } else {
+          result = solver_->Solve(task, context);
+        }
+      } catch (const std::exception& e) {
+        result = absl::ResourceExhaustedError(absl::StrCat("exception in solve: ", e.what()));
+      }
+      const double wall_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (batching && result.ok() && task.kind() == v1::TASK_KIND_NEIGHBOR) {
+        finished.push_back(Finished{std::move(task), std::move(*result), wall_s});
+      } else {
+        // A nominal result or a failure: reported at once, on its own.
+        take(Report(task, result, wall_s, queue.empty() && finished.empty()));
+      }
+    }
+    if (queue.empty() && !finished.empty()) {
+      take(ReportBatch(std::move(finished), true));
+      finished.clear();
+    }
   }
 }
 
-std::optional<v1::Task> Worker::Report(const v1::Task& task,
-                                       const absl::StatusOr<std::string>& result, double wall_s) {
+std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool lease_next) {
+  std::string worker_id;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    worker_id = worker_id_;
+    std::vector<Finished> kept;
+    for (Finished& f : finished) {
+      if (lost_.erase(f.task.task_id()) > 0) {
+        active_.erase(f.task.task_id());
+        std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task)
+                  << ": lease lost while solving; result discarded\n";
+      } else {
+        kept.push_back(std::move(f));
+      }
+    }
+    finished = std::move(kept);
+  }
+  if (finished.empty()) return {};
+  auto release = [this, &finished] {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const Finished& f : finished) active_.erase(f.task.task_id());
+  };
+  v1::CompleteTasksRequest request;
+  request.set_worker_id(worker_id);
+  for (const Finished& f : finished) {
+    v1::TaskResult* r = request.add_results();
+    r->set_task_id(f.task.task_id());
+    r->set_attempt(f.task.attempt());
+    r->set_result_json(f.result_json);
+    r->set_wall_s(f.wall_s);
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    lease_next = lease_next && options_.lease_with_completion && !stopping_;
+  }
+  if (lease_next) {
+    request.mutable_lease_next()->set_worker_id(worker_id);
+    FillLeaseRequest(request.mutable_lease_next());
+  }
+  int attempt = 0;
+  while (true) {
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx, kRpcTimeoutMs);
+    v1::CompleteTasksResponse response;
+    const grpc::Status s = stub_->CompleteTasks(&ctx, request, &response);
+    if (s.ok()) {
+      release();
+      for (int i = 0; i < response.outcomes_size() && i < static_cast<int>(finished.size()); ++i) {
+        const v1::TaskResultOutcome& o = response.outcomes(i);
+        const Finished& f = finished[i];
+        if (o.error_code() == 0) {
+          ++tasks_completed_;
+          if (options_.verbose) {
+            std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task) << " done in "
+                      << f.wall_s << " s" << (o.accepted() ? "" : " (duplicate, ignored)") << "\n";
+          }
+        } else if (o.error_code() == static_cast<int32_t>(absl::StatusCode::kInvalidArgument)) {
+          // The coordinator could not read the result: report it as a failure.
+          {
+            std::lock_guard<std::mutex> lock(mu_);
+            active_.insert(f.task.task_id());
+          }
+          Report(f.task, absl::InternalError(absl::StrCat("result refused: ", o.error_message())),
+                 f.wall_s, false);
+        } else {
+          std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task)
+                    << ": report refused: "
+                    << absl::StatusCodeToString(static_cast<absl::StatusCode>(o.error_code()))
+                    << ": " << o.error_message() << "\n";
+        }
+      }
+      return {response.mutable_next_tasks()->begin(), response.mutable_next_tasks()->end()};
+    }
+    if (!Retryable(s.error_code()) || attempt >= 8) {
+      release();
+      std::cerr << "gtgen-worker " << worker_id << ": " << finished.size()
+                << " results (first " << Describe(finished.front().task) << "): report refused: "
+                << absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code())) << ": "
+                << s.error_message() << "\n";
+      return {};
+    }
+    int backoff = attempt;
+    if (!Backoff(&backoff)) {
+      release();
+      return {};
+    }
+    ++attempt;
+  }
+}
+
+std::vector<v1::Task> Worker::Report(const v1::Task& task,
+                                     const absl::StatusOr<std::string>& result, double wall_s,
+                                     bool lease_next) {
   bool lost;
   std::string worker_id;
   {
@@ -236,7 +364,7 @@ std::optional<v1::Task> Worker::Report(const v1::Task& task,
   if (lost) {
     std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
               << ": lease lost while solving; result discarded\n";
-    return std::nullopt;
+    return {};
   }
   absl::StatusOr<std::string> to_send = result;
   int attempt = 0;
@@ -256,12 +384,10 @@ std::optional<v1::Task> Worker::Report(const v1::Task& task,
         std::lock_guard<std::mutex> lock(mu_);
         stopping = stopping_;
       }
-      if (options_.lease_with_completion && !stopping) {
+      if (lease_next && options_.lease_with_completion && !stopping) {
         // The next task in the same round trip (none while stopping).
-        for (const std::string& id : CachedJobIds()) {
-          request.mutable_lease_next()->add_cached_job_ids(id);
-        }
         request.mutable_lease_next()->set_worker_id(worker_id);
+        FillLeaseRequest(request.mutable_lease_next());
       }
       v1::CompleteTaskResponse response;
       s = stub_->CompleteTask(&ctx, request, &response);
@@ -272,8 +398,12 @@ std::optional<v1::Task> Worker::Report(const v1::Task& task,
                     << wall_s << " s" << (response.accepted() ? "" : " (duplicate, ignored)")
                     << "\n";
         }
-        if (response.has_next_task()) return std::move(*response.mutable_next_task());
-        return std::nullopt;
+        std::vector<v1::Task> next;
+        if (response.has_next_task()) {
+          next.push_back(std::move(*response.mutable_next_task()));
+          for (v1::Task& t : *response.mutable_more_next_tasks()) next.push_back(std::move(t));
+        }
+        return next;
       }
       if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
         // The coordinator could not read the result: report it as a failure.
@@ -296,17 +426,17 @@ std::optional<v1::Task> Worker::Report(const v1::Task& task,
         ++tasks_failed_;
         std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: "
                   << to_send.status() << (response.requeued() ? " (requeued)" : "") << "\n";
-        return std::nullopt;
+        return {};
       }
     }
     if (!Retryable(s.error_code()) || attempt >= 8) {
       std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << ": report refused: "
                 << absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code())) << ": "
                 << s.error_message() << "\n";
-      return std::nullopt;
+      return {};
     }
     int backoff = attempt;
-    if (!Backoff(&backoff)) return std::nullopt;
+    if (!Backoff(&backoff)) return {};
     ++attempt;
   }
 }

@@ -1,8 +1,11 @@
 // The worker loop: registers with the coordinator, then `threads` loops each
-// lease a task (long-poll), solve it with a TaskSolver and report CompleteTask
-// or FailTask; one heartbeat thread renews the leases of the tasks being
-// solved and drops those the coordinator says are lost (cancelled job,
-// expired lease). UNAVAILABLE and ABORTED are retried with exponential
+// lease a task or a batch of neighbor tasks (long-poll), solve them in turn
+// with a TaskSolver and report them: a batch's results together
+// (CompleteTasks, which also leases the next batch), a nominal result alone
+// (CompleteTask), a failure at once (FailTask). One heartbeat thread renews
+// the leases of the tasks held and drops those the coordinator says are lost
+// (cancelled job, expired lease): a lost task still waiting in its batch is
+// skipped. UNAVAILABLE and ABORTED are retried with exponential
 // backoff; NOT_FOUND for the worker id (a coordinator with a new database)
 // re-registers. Thread-safe: Stop() may be called from any thread.
 // `solver` must outlive the Worker.
@@ -18,6 +21,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include <grpcpp/grpcpp.h>
 
@@ -35,6 +39,10 @@ struct WorkerOptions {
   // Each completion also leases the next task (CompleteTaskRequest.lease_next):
   // one round trip per task instead of two.
   bool lease_with_completion = true;
+  // Neighbor tasks leased at once (LeaseTaskRequest.max_tasks) and their
+  // results sent together (CompleteTasks) when the batch is solved; the
+  // coordinator gives fewer near the end of a job's queue. 1: one at a time.
+  int max_tasks_per_lease = 16;
 };
 
 class Worker {
@@ -45,8 +53,9 @@ class Worker {
   // Registers, then serves until Stop(). Returns OK after Stop(), or the error
   // that made registration impossible (other than UNAVAILABLE, which is retried).
   absl::Status Run();
-  // Asks Run() to return: stops leasing and cancels pending long-polls; tasks
-  // being solved finish first and are reported.
+  // Asks Run() to return: stops leasing and cancels pending long-polls; the
+  // tasks already leased (one batch at most per thread) are solved and
+  // reported first.
   void Stop();
 
   std::string worker_id() const;
@@ -61,8 +70,19 @@ class Worker {
   bool Backoff(int* attempt);
   // Reports the task's result; returns the next task if one was leased with
   // the completion.
-  std::optional<v1::Task> Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
-                                 double wall_s);
+  std::vector<v1::Task> Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
+                               double wall_s, bool lease_next);
+  // A solved neighbor result waiting to be sent with its batch.
+  struct Finished {
+    v1::Task task;
+    std::string result_json;
+    double wall_s = 0.0;
+  };
+  // Sends `finished` in one CompleteTasks call (results refused as unreadable
+  // are reported as failures); returns the tasks leased with it.
+  std::vector<v1::Task> ReportBatch(std::vector<Finished> finished, bool lease_next);
+  // LeaseTaskRequest fields for this worker (cached contexts, max_tasks).
+  void FillLeaseRequest(v1::LeaseTaskRequest* request);
   std::vector<std::string> CachedJobIds();
   void CacheContext(const v1::JobContext& context);
 
@@ -75,7 +95,7 @@ class Worker {
   bool stopping_ = false;
   std::string worker_id_;
   int heartbeat_interval_ms_ = 3000;
-  std::set<int64_t> active_;                     // tasks being solved
+  std::set<int64_t> active_;                     // tasks leased and not yet reported
   std::set<int64_t> lost_;                       // of those, lost per the coordinator
   std::map<std::string, v1::JobContext> contexts_;  // job id -> context with nominal
   std::deque<std::string> context_order_;

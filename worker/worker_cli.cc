@@ -26,6 +26,8 @@ int Usage(const std::string& error) {
                "         [--token-file FILE (default $GTGEN_TOKEN_FILE)]\n"
                "         [--separate-lease (lease each task by its own call, not with the\n"
                "          previous task's completion)]\n"
+               "         [--batch N (neighbor tasks leased and reported together, default 16;\n"
+               "          1: one at a time)]\n"
                "         [--tls-ca FILE [--tls-cert FILE --tls-key FILE]]\n";
   return 2;
 }
@@ -50,7 +52,7 @@ int WorkerMain(int argc, char** argv) {
       name = arg.substr(0, eq);
       value = arg.substr(eq + 1);
     } else if (name == "--coordinator" || name == "--threads" || name == "--nominal-threads" ||
-               name == "--hostname" ||
+               name == "--hostname" || name == "--batch" ||
                name == "--token-file" || name == "--tls-ca" || name == "--tls-cert" ||
                name == "--tls-key") {
       if (i + 1 >= argc) return Usage(name + ": missing value");
@@ -78,6 +80,13 @@ int WorkerMain(int argc, char** argv) {
         return Usage("--threads='" + value + "': expected an integer in [1, 256]");
       }
       options.threads = static_cast<int>(n);
+    } else if (name == "--batch") {
+      char* end = nullptr;
+      const long n = std::strtol(value.c_str(), &end, 10);
+      if (value.empty() || *end != '\0' || n < 1 || n > 64) {
+        return Usage("--batch='" + value + "': expected an integer in [1, 64]");
+      }
+      options.max_tasks_per_lease = static_cast<int>(n);
     } else if (name == "--nominal-threads") {
       char* end = nullptr;
       const long n = std::strtol(value.c_str(), &end, 10);

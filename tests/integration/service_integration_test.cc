@@ -83,11 +83,14 @@ class ServiceTest : public ::testing::Test {
         grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
   }
 
-  void StartWorkers(int count, int solve_ms, bool lease_with_completion = true) {
+  // max_tasks_per_lease 0: the worker's default.
+  void StartWorkers(int count, int solve_ms, bool lease_with_completion = true,
+                    int max_tasks_per_lease = 0) {
     for (int i = 0; i < count; ++i) {
       solvers_.push_back(std::make_unique<FakeSolver>(solve_ms));
       worker::WorkerOptions options;
       options.lease_with_completion = lease_with_completion;
+      if (max_tasks_per_lease > 0) options.max_tasks_per_lease = max_tasks_per_lease;
       options.hostname = "worker-host-" + std::to_string(i);
       options.lease_wait_ms = 500;
       options.verbose = false;
@@ -180,20 +183,25 @@ TEST_F(ServiceTest, TwoWorkersRunAJobToDone) {
   EXPECT_THAT(s.error_message(), HasSubstr("[1, 100]"));
 }
 
-// Workers that lease each task by its own LeaseTask call (--separate-lease)
-// and workers that lease it with their last completion share one job.
+// Workers of every leasing kind on one job: one task per call with a separate
+// lease, one task per call leased with the completion, batches of 8 (leased
+// and reported together).
 TEST_F(ServiceTest, WorkersLeasingEitherWayShareAJob) {
   StartServer();
-  StartWorkers(1, 5, /*lease_with_completion=*/false);
-  StartWorkers(1, 5, /*lease_with_completion=*/true);
-  const std::string job = Submit(6);
+  StartWorkers(1, 5, /*lease_with_completion=*/false, /*max_tasks_per_lease=*/1);
+  StartWorkers(1, 5, /*lease_with_completion=*/true, /*max_tasks_per_lease=*/1);
+  StartWorkers(1, 5, /*lease_with_completion=*/true, /*max_tasks_per_lease=*/8);
+  const std::string job = Submit(12);
   const v1::JobStatus done = WatchToEnd(job);
   EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
-  EXPECT_EQ(done.tasks_done(), 31);
-  ASSERT_EQ(done.workers_size(), 2);
-  EXPECT_GT(done.workers(0).tasks_done(), 0);
-  EXPECT_GT(done.workers(1).tasks_done(), 0);
-  EXPECT_EQ(solvers_[0]->solves + solvers_[1]->solves, 31);
+  EXPECT_EQ(done.tasks_done(), 61);
+  ASSERT_EQ(done.workers_size(), 3);
+  int solves = 0;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_GT(done.workers(i).tasks_done(), 0) << done.workers(i).worker_id();
+    solves += solvers_[i]->solves;
+  }
+  EXPECT_EQ(solves, 61);  // every task solved once: no lease lost, none solved twice
 }
 
 TEST_F(ServiceTest, ErrorsCrossTheWireWithTheirCodes) {
