@@ -569,24 +569,33 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   }
   NotifyChange(/*job_may_have_ended=*/response.accepted() && !failure.empty());
   if (request.has_lease_next()) {
-    // The worker's next task in the same call. The completion is stored
-    // whatever happens here: a failed lease leaves the worker to LeaseTask.
-    v1::LeaseTaskRequest next = request.lease_next();
-    next.set_worker_id(request.worker_id());
-    next.set_wait_ms(0);
-    auto leased = LeaseTask(next, nullptr);
-    if (!leased.ok()) {
-      std::cerr << "gtgen-coordinator: next task for " << request.worker_id()
-                << " not leased with the completion of task " << task.id << ": "
-                << leased.status() << "\n";
-    } else if (leased->has_task()) {
-      *response.mutable_next_task() = std::move(*leased->mutable_task());
-      for (v1::Task& more : *leased->mutable_more_tasks()) {
+    v1::LeaseTaskResponse next = LeaseNext(request.lease_next(), request.worker_id(),
+                                           absl::StrCat("the completion of task ", task.id));
+    if (next.has_task()) {
+      *response.mutable_next_task() = std::move(*next.mutable_task());
+      for (v1::Task& more : *next.mutable_more_tasks()) {
         *response.add_more_next_tasks() = std::move(more);
       }
     }
   }
   return response;
+}
+
+v1::LeaseTaskResponse Coordinator::LeaseNext(const v1::LeaseTaskRequest& lease_next,
+                                             const std::string& worker_id,
+                                             const std::string& with) {
+  // The completion is stored whatever happens here: a failed lease leaves the
+  // worker to call LeaseTask.
+  v1::LeaseTaskRequest next = lease_next;
+  next.set_worker_id(worker_id);
+  next.set_wait_ms(0);
+  auto leased = LeaseTask(next, nullptr);
+  if (!leased.ok()) {
+    std::cerr << "gtgen-coordinator: next tasks for " << worker_id << " not leased with " << with
+              << ": " << leased.status() << "\n";
+    return v1::LeaseTaskResponse();
+  }
+  return std::move(*leased);
 }
 
 absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
@@ -672,19 +681,12 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   for (int64_t job_id : ready) GTGEN_RETURN_IF_ERROR(ReduceJob(job_id));
   NotifyChange();
   if (request.has_lease_next()) {
-    v1::LeaseTaskRequest next = request.lease_next();
-    next.set_worker_id(request.worker_id());
-    next.set_wait_ms(0);
-    auto leased = LeaseTask(next, nullptr);
-    if (!leased.ok()) {
-      std::cerr << "gtgen-coordinator: next tasks for " << request.worker_id()
-                << " not leased with a batch of " << request.results_size()
-                << " completions: " << leased.status() << "\n";
-    } else if (leased->has_task()) {
-      *response.add_next_tasks() = std::move(*leased->mutable_task());
-      for (v1::Task& more : *leased->mutable_more_tasks()) {
-        *response.add_next_tasks() = std::move(more);
-      }
+    v1::LeaseTaskResponse next =
+        LeaseNext(request.lease_next(), request.worker_id(),
+                  absl::StrCat("a batch of ", request.results_size(), " completions"));
+    if (next.has_task()) {
+      *response.add_next_tasks() = std::move(*next.mutable_task());
+      for (v1::Task& more : *next.mutable_more_tasks()) *response.add_next_tasks() = std::move(more);
     }
   }
   return response;

@@ -105,6 +105,10 @@ class Coordinator {
   absl::StatusOr<v1::JobStatus> ToStatus(const storage::JobRecord& job);
   absl::Status CheckWorker(const std::string& worker_id);
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
+  // LeaseTask without waiting for `worker_id` (a completion's lease_next); a
+  // failure is logged, naming `with`, and leases nothing.
+  v1::LeaseTaskResponse LeaseNext(const v1::LeaseTaskRequest& lease_next,
+                                  const std::string& worker_id, const std::string& with);
   // Reduces a job whose tasks are all done: stores the table or fails the job.
   absl::Status ReduceJob(int64_t job_id);
   absl::StatusOr<std::shared_ptr<const TableView>> Table(int64_t job_id);

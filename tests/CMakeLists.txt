@@ -6,6 +6,11 @@ if(GTGEN_BUILD_SERVICE)
   add_subdirectory(integration)
   add_subdirectory(cluster)
   add_subdirectory(faults)
+  # gtgen-worker's flag validation (exit status 2, the flag named).
+  add_test(NAME cli_worker_flags
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/worker_flags_test.sh
+                   $<TARGET_FILE:gtgen-worker>)
+  set_tests_properties(cli_worker_flags PROPERTIES LABELS unit TIMEOUT 120)
 endif()
 
 # Command-line checks of `gtgen local` input validation.

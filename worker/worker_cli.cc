@@ -8,6 +8,7 @@
 #include <string>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "proto/transport.h"
 #include "worker/core_solver.h"
 #include "worker/worker.h"
@@ -30,6 +31,19 @@ int Usage(const std::string& error) {
                "          1: one at a time)]\n"
                "         [--tls-ca FILE [--tls-cert FILE --tls-key FILE]]\n";
   return 2;
+}
+
+// An integer in [lo, hi] into *out; false (and *out unchanged) otherwise.
+bool ParseInt(const std::string& value, long lo, long hi, int* out) {
+  char* end = nullptr;
+  const long n = std::strtol(value.c_str(), &end, 10);
+  if (value.empty() || *end != '\0' || n < lo || n > hi) return false;
+  *out = static_cast<int>(n);
+  return true;
+}
+
+int BadInt(const std::string& name, const std::string& value, long lo, long hi) {
+  return Usage(absl::StrCat(name, "='", value, "': expected an integer in [", lo, ", ", hi, "]"));
 }
 
 }  // namespace
@@ -74,26 +88,11 @@ int WorkerMain(int argc, char** argv) {
     } else if (name == "--hostname") {
       options.hostname = value;
     } else if (name == "--threads") {
-      char* end = nullptr;
-      const long n = std::strtol(value.c_str(), &end, 10);
-      if (value.empty() || *end != '\0' || n < 1 || n > 256) {
-        return Usage("--threads='" + value + "': expected an integer in [1, 256]");
-      }
-      options.threads = static_cast<int>(n);
+      if (!ParseInt(value, 1, 256, &options.threads)) return BadInt(name, value, 1, 256);
     } else if (name == "--batch") {
-      char* end = nullptr;
-      const long n = std::strtol(value.c_str(), &end, 10);
-      if (value.empty() || *end != '\0' || n < 1 || n > 64) {
-        return Usage("--batch='" + value + "': expected an integer in [1, 64]");
-      }
-      options.max_tasks_per_lease = static_cast<int>(n);
+      if (!ParseInt(value, 1, 64, &options.max_tasks_per_lease)) return BadInt(name, value, 1, 64);
     } else if (name == "--nominal-threads") {
-      char* end = nullptr;
-      const long n = std::strtol(value.c_str(), &end, 10);
-      if (value.empty() || *end != '\0' || n < 1 || n > 64) {
-        return Usage("--nominal-threads='" + value + "': expected an integer in [1, 64]");
-      }
-      nominal_threads = static_cast<int>(n);
+      if (!ParseInt(value, 1, 64, &nominal_threads)) return BadInt(name, value, 1, 64);
     } else {
       return Usage("unknown flag " + name);
     }
