@@ -313,6 +313,33 @@ TEST_F(ServiceTest, CancelStopsTheJob) {
   EXPECT_EQ(Get(job).tasks_running(), 0);
 }
 
+// A worker holding a batch stops solving it when the job is cancelled: the
+// next heartbeat reports the batch's tasks lost, and those still waiting are
+// skipped instead of solved.
+TEST_F(ServiceTest, CancelledTasksWaitingInABatchAreSkipped) {
+  StartServer("127.0.0.1:0", /*lease_ms=*/400);  // heartbeats every 100 ms
+  StartWorkers(1, 100, /*lease_with_completion=*/true, /*max_tasks_per_lease=*/16);
+  const std::string job = Submit(20);  // 100 neighbor tasks: a first batch of 16
+  const auto until = std::chrono::steady_clock::now() + kJobTimeout;
+  while (solvers_[0]->solves < 3 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  v1::CancelJobRequest request;
+  request.set_job_id(job);
+  v1::JobStatus status;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->CancelJob(&ctx, request, &status).ok());
+  }
+  const int at_cancel = solvers_[0]->solves;
+  // Solving the rest of the batch would take 13 x 100 ms.
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  EXPECT_LE(solvers_[0]->solves - at_cancel, 5)
+      << "solves after the cancel: the batch's lost tasks were solved, not skipped";
+  EXPECT_EQ(Get(job).state(), v1::JOB_STATE_CANCELLED);
+  EXPECT_EQ(Get(job).tasks_running(), 0);
+}
+
 TEST_F(ServiceTest, HealthServiceReportsServing) {
   StartServer();
   // grpc.health.v1.Health/Check with an empty HealthCheckRequest; the
