@@ -20,6 +20,9 @@ namespace {
 constexpr size_t kMaxCachedContexts = 8;
 constexpr int kMaxMessageBytes = 256 << 20;
 constexpr int kRpcTimeoutMs = 30000;
+// A batch's solved results are sent when the batch is done, or before the
+// next solve once the first of them has waited this long (slow solves).
+constexpr int kMaxResultHoldMs = 1000;
 
 bool Retryable(grpc::StatusCode code) {
   return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::ABORTED;
@@ -154,6 +157,7 @@ void Worker::SolveLoop(int thread_index) {
   int attempt = 0;
   std::deque<v1::Task> queue;      // leased, not yet solved
   std::vector<Finished> finished;  // solved neighbor results waiting for their batch
+  std::chrono::steady_clock::time_point finished_since;  // when finished's first was solved
   const bool batching = options_.max_tasks_per_lease > 1;
   // New leases join the queue; a context they carry is cached at once (the
   // batch's first task carries it for the others).
@@ -247,14 +251,20 @@ void Worker::SolveLoop(int thread_index) {
       const double wall_s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       if (batching && result.ok() && task.kind() == v1::TASK_KIND_NEIGHBOR) {
+        if (finished.empty()) finished_since = std::chrono::steady_clock::now();
         finished.push_back(Finished{std::move(task), std::move(*result), wall_s});
       } else {
         // A nominal result or a failure: reported at once, on its own.
         take(Report(task, result, wall_s, queue.empty() && finished.empty()));
       }
     }
-    if (queue.empty() && !finished.empty()) {
-      take(ReportBatch(std::move(finished), true));
+    if (!finished.empty() &&
+        (queue.empty() || std::chrono::steady_clock::now() - finished_since >
+                              std::chrono::milliseconds(kMaxResultHoldMs))) {
+      // The batch is solved (then the next one is leased with its results),
+      // or its first results have waited long enough behind slow solves.
+      const bool lease_next = queue.empty();
+      take(ReportBatch(std::move(finished), lease_next));
       finished.clear();
     }
   }

@@ -340,6 +340,30 @@ TEST_F(ServiceTest, CancelledTasksWaitingInABatchAreSkipped) {
   EXPECT_EQ(Get(job).tasks_running(), 0);
 }
 
+// Results solved early in a batch of slow solves are stored within about a
+// second, not held until the whole batch is solved.
+TEST_F(ServiceTest, SlowSolvesInABatchAreReportedBeforeTheBatchEnds) {
+  StartServer();
+  StartWorkers(1, 300, /*lease_with_completion=*/true, /*max_tasks_per_lease=*/16);
+  const auto start = std::chrono::steady_clock::now();
+  const std::string job = Submit(20);  // a first batch of 16: 4.8 s of solves
+  // The nominal at 0.3 s; the batch's first result at 0.6 s is sent with the
+  // first result solved after it has waited 1 s, at about 1.8 s.
+  int done = 0;
+  while (std::chrono::steady_clock::now() - start < std::chrono::milliseconds(3000)) {
+    done = Get(job).tasks_done();
+    if (done >= 3) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_GE(done, 3) << "the batch's first results were held back";
+  EXPECT_LT(solvers_[0]->solves, 1 + 16) << "the whole first batch was solved already";
+  v1::CancelJobRequest request;
+  request.set_job_id(job);
+  v1::JobStatus status;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(stub_->CancelJob(&ctx, request, &status).ok());
+}
+
 TEST_F(ServiceTest, HealthServiceReportsServing) {
   StartServer();
   // grpc.health.v1.Health/Check with an empty HealthCheckRequest; the
