@@ -5,7 +5,8 @@
 # (the nominal; the neighbor solves with the reduction, from the job status)
 # and the speedups as Markdown rows for docs/benchmarks.md, and the peak memory (VmHWM, the peak
 # resident set size, from /proc/PID/status read after the job is DONE and just
-# before the processes are stopped) of the coordinator and of each worker.
+# before the processes are stopped) of the coordinator and of each worker, and
+# the coordinator's CPU time during the timed job (/proc/PID/stat).
 #
 #   GTGEN_BUILD_DIR=build deploy/benchmark.sh [extra submit flags, e.g. --grid 20]
 #
@@ -36,6 +37,15 @@ peak_mib() {
   awk -v k="$kib" 'BEGIN { printf "%.1f", k / 1024 }'
 }
 
+# CPU time [ms] (user + system) the live process whose pid is in file $1 has
+# used so far, from /proc/PID/stat (fields 14 and 15, after the command name).
+cpu_ms() {
+  local pid
+  pid=$(<"$1")
+  sed 's/^.*) //' "/proc/$pid/stat" 2>/dev/null |
+    awk -v hz="$(getconf CLK_TCK)" '{ printf "%d", ($12 + $13) * 1000 / hz }'
+}
+
 declare -A seconds neighbor_s
 run=0
 for workers in $WORKER_COUNTS; do
@@ -51,10 +61,12 @@ for workers in $WORKER_COUNTS; do
     "$GTGEN" watch "$warm" >/dev/null
     label=", nominal stored"
   fi
+  cpu0=$(cpu_ms "$dir/coordinator.pid")
   start=$(date +%s.%N)
   job=$("$GTGEN" submit --aircraft f4 "$@" 2>/dev/null)
   "$GTGEN" watch "$job" >/dev/null
   end=$(date +%s.%N)
+  cpu1=$(cpu_ms "$dir/coordinator.pid")
   wall=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
   seconds[$workers]+="$wall "
   status=$("$GTGEN" status "$job" --json)
@@ -76,8 +88,8 @@ for workers in $WORKER_COUNTS; do
   for ((i = 1; i <= workers; i++)); do
     memory+=", worker-$i $(peak_mib "$dir/worker-$i.pid") MiB"
   done
-  printf '| %d worker%s | peak RSS (VmHWM) | %s |\n' "$workers" \
-    "$([[ $workers == 1 ]] && echo '' || echo s)" "$memory"
+  printf '| %d worker%s | peak RSS (VmHWM) | %s | coordinator CPU during the job %d ms |\n' \
+    "$workers" "$([[ $workers == 1 ]] && echo '' || echo s)" "$memory" "$((cpu1 - cpu0))"
   GTGEN_CLUSTER_DIR=$dir deploy/local-cluster.sh stop >/dev/null
 done
 # Median of the numbers in $1 (the runs of one worker count).
