@@ -604,6 +604,10 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   if (request.results_size() == 0) {
     return absl::InvalidArgumentError("results: empty (nothing to complete)");
   }
+  if (request.results_size() > kMaxResultsPerCall) {
+    return absl::InvalidArgumentError(absl::StrCat("results: ", request.results_size(),
+                                                   " in one call, at most ", kMaxResultsPerCall));
+  }
   v1::CompleteTasksResponse response;
   // Neighbor results go to the store in one transaction; a nominal result
   // (it plans the job's tasks) goes through CompleteTask on its own.

@@ -41,6 +41,10 @@
 
 namespace gtgen::server {
 
+// CompleteTasksRequest.results accepted in one call (a worker sends one
+// lease's batch, at most CoordinatorOptions::max_tasks_per_lease).
+inline constexpr int kMaxResultsPerCall = 256;
+
 struct CoordinatorOptions {
   int64_t lease_ms = 30000;           // a lease not renewed for this long expires
   int heartbeat_interval_ms = 3000;   // told to workers

@@ -501,6 +501,12 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
   auto nothing = coordinator_->CompleteTasks(empty);
   EXPECT_EQ(nothing.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(nothing.status().message()), HasSubstr("results"));
+  v1::CompleteTasksRequest too_many;
+  too_many.set_worker_id(w1);
+  for (int i = 0; i <= kMaxResultsPerCall; ++i) too_many.add_results()->set_task_id(i + 1);
+  auto refused_batch = coordinator_->CompleteTasks(too_many);
+  EXPECT_EQ(refused_batch.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(refused_batch.status().message()), HasSubstr("at most 256"));
   auto stranger = batch_of("w-unknown", {nominal->task()}, [](const v1::Task&) { return "{}"; });
   EXPECT_EQ(stranger.status().code(), absl::StatusCode::kNotFound);
 
