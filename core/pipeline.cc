@@ -444,6 +444,13 @@ bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b) {
          a.variable_mass == b.variable_mass;
 }
 
+std::string NominalProblemKey(const ProblemOptions& options) {
+  // +0.0 for -0.0: they compare equal but print differently.
+  return absl::StrFormat("integration_rtol=%a;final_time_s=%a;variable_mass=%d",
+                         options.integration_rtol + 0.0, options.final_time_s + 0.0,
+                         options.variable_mass ? 1 : 0);
+}
+
 namespace {
 
 // ReuseNominal's check: the stored path's shooting residual for this

@@ -51,6 +51,9 @@ struct ProblemOptions {
 // the nominal depends on (integration_rtol, final_time_s, variable_mass) are
 // equal. The grid, the perturbations and reuse_nominal do not enter it.
 bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b);
+// A text equal for two options exactly when SameNominalProblem is true (the
+// doubles in hexadecimal, so that equal values give equal text).
+std::string NominalProblemKey(const ProblemOptions& options);
 
 // INVALID_ARGUMENT naming the field: grid_points < 2 or > 2000, delta_h_ft or
 // delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),

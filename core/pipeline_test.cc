@@ -316,6 +316,27 @@ TEST(NominalReuse, RefusesAnotherProblemOrAnotherAircraft) {
   EXPECT_FALSE(SameNominalProblem(f.options, finer));
 }
 
+TEST(NominalReuse, ProblemKeysAreEqualExactlyForTheSameNominalProblem) {
+  std::vector<ProblemOptions> variants(7);
+  variants[1].integration_rtol = 1e-12;
+  variants[2].integration_rtol = std::nextafter(1e-11, 1.0);  // one ulp apart
+  variants[3].final_time_s = 400.0;
+  variants[4].variable_mass = true;
+  variants[5].grid_points = 12;  // not part of the nominal problem
+  variants[5].delta_h_ft = 0.5;
+  variants[5].reuse_nominal = false;
+  variants[6].final_time_s = -0.0;  // equal to the default 0 (automatic)
+  for (const ProblemOptions& a : variants) {
+    for (const ProblemOptions& b : variants) {
+      EXPECT_EQ(NominalProblemKey(a) == NominalProblemKey(b), SameNominalProblem(a, b))
+          << NominalProblemKey(a) << " vs " << NominalProblemKey(b);
+    }
+  }
+  EXPECT_NE(NominalProblemKey(variants[0]), NominalProblemKey(variants[2]));
+  EXPECT_EQ(NominalProblemKey(variants[0]), NominalProblemKey(variants[5]));
+  EXPECT_EQ(NominalProblemKey(variants[0]), NominalProblemKey(variants[6]));
+}
+
 TEST(Pipeline, NominalArcTransitionsSurviveJsonAndSpeedUpTheNeighborWithoutChangingIt) {
   const Fixture& f = F4();
   ASSERT_EQ(static_cast<int>(f.nominal.arc_transitions.size()), f.nominal.solution.arcs());

@@ -257,9 +257,17 @@ absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJob
     return validated.status();
   }
   ValidatedJob job = std::move(*validated);
+  // A job that may reuse a stored nominal lets its nominal task wait while
+  // another job's nominal of the same problem is being solved, and then
+  // reuses that one instead of solving it a second time at the same time.
+  storage::NominalSharing sharing;
+  if (auto parsed = pipeline_->ParseOptions(job.options_json); parsed.ok()) {
+    sharing.nominal_key = core::NominalProblemKey(*parsed);
+    sharing.waits_for_nominal = parsed->reuse_nominal;
+  }
   GTGEN_ASSIGN_OR_RETURN(int64_t job_id,
                          store_->CreateJob(job.aircraft, job.options_json, job.tasks_planned,
-                                           job.initial_tasks, Now()));
+                                           job.initial_tasks, Now(), sharing));
   NotifyChange();
   GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->GetJob(job_id));
   v1::SubmitJobResponse response;

@@ -369,6 +369,37 @@ TEST_F(CoordinatorTest, NominalTaskIsOfferedTheStoredNominalOfAnEarlierJob) {
   EXPECT_FALSE(t2->task().context().reusable_nominal_options_json().empty());
 }
 
+// Two jobs of the same aircraft and nominal problem submitted together: the
+// second's nominal waits while the first's is solved, then reuses it.
+TEST_F(CoordinatorTest, AConcurrentJobWaitsForTheSameNominalAndReusesIt) {
+  const std::string w1 = Register("a"), w2 = Register("b");
+  const std::string first = Submit(2);
+  const std::string second = Submit(3);
+  auto t1 = Lease(w1);
+  ASSERT_TRUE(t1.ok() && t1->has_task()) << t1.status();
+  EXPECT_EQ(t1->task().job_id(), first);
+  auto idle = Lease(w2);  // the second job's nominal waits
+  ASSERT_TRUE(idle.ok()) << idle.status();
+  EXPECT_FALSE(idle->has_task());
+  ASSERT_TRUE(Complete(w1, t1->task(), NominalResult(2)).ok());
+  // The first job's neighbor tasks come first (the older job), then the
+  // second job's nominal, offered the first job's.
+  int neighbors = 0;
+  while (true) {
+    auto t = Lease(w2);
+    ASSERT_TRUE(t.ok() && t->has_task()) << t.status();
+    if (t->task().kind() == v1::TASK_KIND_NOMINAL) {
+      EXPECT_EQ(t->task().job_id(), second);
+      EXPECT_EQ(t->task().context().reusable_nominal_json(), NominalResult(2));
+      EXPECT_EQ(t->task().context().reusable_nominal_job_id(), first);
+      break;
+    }
+    EXPECT_EQ(t->task().job_id(), first);
+    ++neighbors;
+  }
+  EXPECT_EQ(neighbors, 10);
+}
+
 TEST_F(CoordinatorTest, LongPollWakesWhenAJobArrives) {
   const std::string w = Register("a");
   auto empty = Lease(w, 20);

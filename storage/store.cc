@@ -109,6 +109,13 @@ CREATE TABLE spline_tables (
   created_unix_ms INTEGER NOT NULL
 );
 )sql",
+    // 1 -> 2: jobs say which nominal problem they solve, and whether their
+    // nominal task waits for another job's nominal of the same problem being
+    // solved now (to reuse it) instead of solving it at the same time.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN nominal_key TEXT NOT NULL DEFAULT '';  -- core::NominalProblemKey
+ALTER TABLE jobs ADD COLUMN waits_for_nominal INTEGER NOT NULL DEFAULT 0;
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -265,7 +272,8 @@ void Store::SetFaultInjector(std::function<absl::Status(std::string_view sql)> i
 
 absl::StatusOr<int64_t> Store::CreateJob(const AircraftRecord& aircraft,
                                          std::string_view options_json, int tasks_planned,
-                                         const std::vector<NewTask>& tasks, int64_t now_ms) {
+                                         const std::vector<NewTask>& tasks, int64_t now_ms,
+                                         const NominalSharing& sharing) {
   std::lock_guard<std::mutex> lock(mu_);
   nlohmann::json files = nlohmann::json::object();
   for (const auto& [name, text] : aircraft.files) files[name] = text;
@@ -294,9 +302,16 @@ absl::StatusOr<int64_t> Store::CreateJob(const AircraftRecord& aircraft,
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
                            db_->Prepare("INSERT INTO jobs (aircraft_id, options_json, state, "
-                                        "tasks_planned, created_unix_ms, updated_unix_ms) "
-                                        "VALUES (?, ?, 'QUEUED', ?, ?, ?)"));
-    st.Bind(1, aircraft_id).Bind(2, options_json).Bind(3, tasks_planned).Bind(4, now_ms).Bind(5, now_ms);
+                                        "tasks_planned, created_unix_ms, updated_unix_ms, "
+                                        "nominal_key, waits_for_nominal) "
+                                        "VALUES (?, ?, 'QUEUED', ?, ?, ?, ?, ?)"));
+    st.Bind(1, aircraft_id)
+        .Bind(2, options_json)
+        .Bind(3, tasks_planned)
+        .Bind(4, now_ms)
+        .Bind(5, now_ms)
+        .Bind(6, sharing.nominal_key)
+        .Bind(7, sharing.waits_for_nominal && !sharing.nominal_key.empty() ? 1 : 0);
     GTGEN_RETURN_IF_ERROR(st.Run());
     job_id = db_->LastInsertRowId();
   }
@@ -516,9 +531,16 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
   {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
-        db_->Prepare("SELECT t.id, t.job_id, t.kind FROM tasks t JOIN jobs j ON j.id = t.job_id "
-                     "WHERE t.state = 'QUEUED' AND j.state IN ('QUEUED', 'RUNNING') "
-                     "ORDER BY t.job_id, t.id LIMIT 1"));
+        db_->Prepare(
+            "SELECT t.id, t.job_id, t.kind FROM tasks t JOIN jobs j ON j.id = t.job_id "
+            "WHERE t.state = 'QUEUED' AND j.state IN ('QUEUED', 'RUNNING') "
+            // A nominal task that waits for the same problem's nominal of
+            // another job, leased now: its result will be offered for reuse.
+            "AND NOT (t.kind = 'nominal' AND j.waits_for_nominal = 1 AND EXISTS ("
+            "SELECT 1 FROM tasks t2 JOIN jobs j2 ON j2.id = t2.job_id WHERE t2.kind = 'nominal' "
+            "AND t2.state = 'LEASED' AND t2.heading_index = t.heading_index AND j2.id != j.id "
+            "AND j2.aircraft_id = j.aircraft_id AND j2.nominal_key = j.nominal_key)) "
+            "ORDER BY t.job_id, t.id LIMIT 1"));
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) return std::vector<TaskRecord>();
     task_ids.push_back(st.ColumnInt(0));

@@ -2,7 +2,8 @@
 //
 // Tables (schema in store.cc, versioned by PRAGMA user_version):
 //   aircraft      the aircraft document as submitted (aircraft.json + CSV texts)
-//   jobs          one row per job: options JSON, state, reason, timestamps
+//   jobs          one row per job: options JSON, state, reason, timestamps,
+//                 its nominal problem's key (NominalSharing)
 //   tasks         one row per task: kind, grid point, payload JSON, state,
 //                 attempts, lease owner and lease deadline
 //   workers       registered workers
@@ -42,7 +43,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -129,6 +130,17 @@ struct CompletionEffects {
   std::string grid_json;           // if not empty: the job's grid axes
 };
 
+// Which nominal problem a job solves, and whether its nominal task waits for
+// another job's nominal of the same problem while that one is being solved.
+// LeaseTask then skips the waiting task (it stays QUEUED) until the other one
+// is no longer LEASED: done, so that it can be offered for reuse, or failed,
+// cancelled or requeued. Only heading-index-equal nominal tasks of jobs with
+// the same aircraft row and key wait for each other. Empty key: never waits.
+struct NominalSharing {
+  std::string nominal_key;         // core::NominalProblemKey
+  bool waits_for_nominal = false;  // the job reuses a stored nominal
+};
+
 // One result of a Store::CompleteTasks batch.
 struct TaskCompletion {
   int64_t task_id = 0;
@@ -204,7 +216,7 @@ class Store {
   // tasks; returns the job id.
   absl::StatusOr<int64_t> CreateJob(const AircraftRecord& aircraft, std::string_view options_json,
                                     int tasks_planned, const std::vector<NewTask>& tasks,
-                                    int64_t now_ms);
+                                    int64_t now_ms, const NominalSharing& sharing = {});
   // NOT_FOUND "job 7 not found".
   absl::StatusOr<JobRecord> GetJob(int64_t job_id);
   // Most recent first.
@@ -221,7 +233,8 @@ class Store {
   absl::StatusOr<bool> WorkerExists(std::string_view worker_id);
 
   // Leases the oldest queued task of the oldest active job to `worker_id` until
-  // now_ms + lease_ms; the job becomes RUNNING. nullopt: nothing queued.
+  // now_ms + lease_ms; the job becomes RUNNING. nullopt: nothing queued. A
+  // nominal task waiting for another job's (NominalSharing) is passed over.
   absl::StatusOr<std::optional<TaskRecord>> LeaseTask(std::string_view worker_id, int64_t now_ms,
                                                       int64_t lease_ms);
   // As LeaseTask, and if the task is a neighbor task, up to max_tasks - 1 more

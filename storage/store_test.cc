@@ -64,6 +64,16 @@ std::vector<NewTask> NeighborTasks(int grid_points) {
   return tasks;
 }
 
+int64_t CreateSharingJob(Store* store, const AircraftRecord& aircraft, const std::string& key,
+                         bool waits, int64_t now_ms = 1000) {
+  NewTask nominal;
+  nominal.payload_json = R"({"heading_to_go_deg": 0})";
+  auto id = store->CreateJob(aircraft, R"({"grid_points": 2})", 11, {nominal}, now_ms,
+                             NominalSharing{key, waits});
+  EXPECT_TRUE(id.ok()) << id.status();
+  return *id;
+}
+
 TEST(Store, MemoryDatabaseIsAtCurrentSchemaVersion) {
   auto store = OpenMemory();
   auto version = store->SchemaVersion();
@@ -99,6 +109,41 @@ TEST_F(StoreFile, ReopeningKeepsJobsAndUsesWal) {
   EXPECT_EQ(job->state, JobState::kQueued);
   EXPECT_EQ(job->aircraft_name, "test-jet");
   EXPECT_TRUE(std::filesystem::exists(Path("gtgen.db-wal")));
+}
+
+// A database of schema version 1 (before jobs had a nominal key) is migrated
+// when opened: its jobs keep their tasks and never wait for another nominal.
+TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
+  int64_t old_job = 0;
+  {
+    auto store = Store::Open(Path("v1.db"));
+    ASSERT_TRUE(store.ok()) << store.status();
+    old_job = CreateTestJob(store->get());
+  }
+  {
+    // Back to version 1: without the columns version 2 added.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(Path("v1.db").c_str(), &db), SQLITE_OK);
+    for (const char* sql : {"ALTER TABLE jobs DROP COLUMN nominal_key",
+                            "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
+                            "PRAGMA user_version = 1"}) {
+      ASSERT_EQ(sqlite3_exec(db, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sql;
+    }
+    sqlite3_close(db);
+  }
+  auto store = Store::Open(Path("v1.db"));
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto w = (*store)->RegisterWorker("a", 1, 1, 1000);
+  // A new job of the same aircraft and "problem" as the old one's empty key
+  // does not wait for it, nor the old one for the new.
+  const int64_t fresh = CreateSharingJob(store->get(), TestAircraft(), "K", true);
+  auto first = (*store)->LeaseTask(*w, 1100, kLeaseMs);
+  ASSERT_TRUE(first.ok() && first->has_value()) << first.status();
+  EXPECT_EQ((*first)->job_id, old_job);
+  auto second = (*store)->LeaseTask(*w, 1100, kLeaseMs);
+  ASSERT_TRUE(second.ok() && second->has_value()) << second.status();
+  EXPECT_EQ((*second)->job_id, fresh);
 }
 
 TEST_F(StoreFile, NewerSchemaIsRefused) {
@@ -581,6 +626,63 @@ TEST(Store, CompleteTasksRollsBackTheWholeBatchOnAStoreError) {
     EXPECT_FALSE(r->job_ready_to_reduce);
   }
   EXPECT_EQ(store->GetJob(job_id)->tasks_done, 6);
+}
+
+TEST(Store, NominalTaskWaitsWhileTheSameProblemsNominalIsBeingSolved) {
+  auto store = OpenMemory();
+  auto w = store->RegisterWorker("a", 1, 1, 1000);
+  AircraftRecord other = TestAircraft();
+  other.document_json = R"({"name": "test-jet", "weight_lbf": 1})";
+  const int64_t a = CreateSharingJob(store.get(), TestAircraft(), "K", true);
+  const int64_t b = CreateSharingJob(store.get(), TestAircraft(), "K", true);   // waits for a
+  const int64_t c = CreateSharingJob(store.get(), TestAircraft(), "K2", true);  // another problem
+  const int64_t d = CreateSharingJob(store.get(), TestAircraft(), "K", false);  // solves its own
+  const int64_t e = CreateSharingJob(store.get(), other, "K", true);            // another aircraft
+  auto lease = [&](std::vector<int64_t>* task_ids = nullptr) {
+    auto t = store->LeaseTask(*w, 1100, kLeaseMs);
+    EXPECT_TRUE(t.ok()) << t.status();
+    if (!t.ok() || !t->has_value()) return int64_t{0};
+    if (task_ids) task_ids->push_back((*t)->id);
+    return (*t)->job_id;
+  };
+  std::vector<int64_t> ids;
+  EXPECT_EQ(lease(&ids), a);
+  // b's nominal is passed over while a's is leased; the others are not.
+  EXPECT_EQ(lease(), c);
+  EXPECT_EQ(lease(&ids), d);
+  EXPECT_EQ(lease(), e);
+  EXPECT_EQ(lease(), 0);
+  EXPECT_EQ(store->GetJob(b)->state, JobState::kQueued);
+  // b waits while any other job's nominal of its problem and aircraft is
+  // leased: a's, and d's too (d solves its own, but b can reuse it).
+  ASSERT_TRUE(store->CompleteTask(*w, ids[0], FakeSolution("{}"), {}, 1200).ok());
+  EXPECT_EQ(lease(), 0);
+  ASSERT_TRUE(store->CompleteTask(*w, ids[1], FakeSolution("{}"), {}, 1300).ok());
+  EXPECT_EQ(lease(), b);
+}
+
+TEST(Store, AWaitingNominalIsReleasedWhenTheOtherIsCancelledOrExpires) {
+  auto store = OpenMemory();
+  auto w = store->RegisterWorker("a", 1, 1, 1000);
+  const int64_t a = CreateSharingJob(store.get(), TestAircraft(), "K", true);
+  const int64_t b = CreateSharingJob(store.get(), TestAircraft(), "K", true);
+  auto first = store->LeaseTask(*w, 1100, kLeaseMs);
+  ASSERT_TRUE(first.ok() && first->has_value());
+  EXPECT_EQ((*first)->job_id, a);
+  EXPECT_FALSE(store->LeaseTask(*w, 1100, kLeaseMs)->has_value());
+  // a's lease expires: a's nominal is queued again, and as the older task it
+  // is leased first; b's waits again.
+  ASSERT_TRUE(store->ExpireLeases(1100 + kLeaseMs + 1, kMaxAttempts).ok());
+  auto again = store->LeaseTask(*w, 3000, kLeaseMs);
+  ASSERT_TRUE(again.ok() && again->has_value());
+  EXPECT_EQ((*again)->job_id, a);
+  EXPECT_EQ((*again)->attempts, 2);
+  EXPECT_FALSE(store->LeaseTask(*w, 3000, kLeaseMs)->has_value());
+  // a is cancelled: b's nominal no longer waits.
+  ASSERT_TRUE(store->CancelJob(a, 3100).ok());
+  auto mine = store->LeaseTask(*w, 3200, kLeaseMs);
+  ASSERT_TRUE(mine.ok() && mine->has_value()) << mine.status();
+  EXPECT_EQ((*mine)->job_id, b);
 }
 
 TEST(Store, UnknownTaskIsNotFound) {
