@@ -19,6 +19,11 @@
 #                        same aircraft and nominal problem (--grid 4, untimed) on
 #                        the same cluster, so that the timed job reuses its
 #                        stored nominal path (the rows say "nominal stored")
+#   GTGEN_BENCH_JOBS     N > 1: submit the job N times at once and time until
+#                        every one is DONE (the later ones wait for the first's
+#                        nominal and reuse it unless the flags say
+#                        --no-reuse-nominal); the row reports the first and the
+#                        last DONE, the other figures are the first job's
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${GTGEN_BUILD_DIR:-build}
@@ -64,9 +69,21 @@ for workers in $WORKER_COUNTS; do
   cpu0=$(cpu_ms "$dir/coordinator.pid")
   start=$(date +%s.%N)
   job=$("$GTGEN" submit --aircraft f4 "$@" 2>/dev/null)
+  others=()
+  for ((k = 1; k < ${GTGEN_BENCH_JOBS:-1}; k++)); do
+    others+=("$("$GTGEN" submit --aircraft f4 "$@" 2>/dev/null)")
+  done
   "$GTGEN" watch "$job" >/dev/null
   end=$(date +%s.%N)
+  for other in "${others[@]}"; do "$GTGEN" watch "$other" >/dev/null; done
+  all_end=$(date +%s.%N)
   cpu1=$(cpu_ms "$dir/coordinator.pid")
+  if ((${#others[@]} > 0)); then
+    printf '| %d workers, %d jobs at once%s | first DONE after %.2f s | all DONE after %.2f s |\n' \
+      "$workers" "$((${#others[@]} + 1))" "$label" \
+      "$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')" \
+      "$(awk -v a="$start" -v b="$all_end" 'BEGIN { print b - a }')"
+  fi
   wall=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
   seconds[$workers]+="$wall "
   status=$("$GTGEN" status "$job" --json)
