@@ -9,6 +9,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <optional>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -44,9 +46,15 @@ class FakeSolver : public worker::TaskSolver {
     if (context.nominal_result_json().empty()) {
       return absl::FailedPreconditionError("neighbor task without nominal");
     }
+    if (hook) {
+      if (auto r = hook(task)) return *r;
+    }
     return std::string("{\"converged\": true}");
   }
   std::atomic<int> solves{0};
+  // Neighbor tasks: a result of its own instead of the fake one (set before
+  // the worker starts; called from the worker's thread).
+  std::function<std::optional<absl::StatusOr<std::string>>(const v1::Task&)> hook;
 
  private:
   int solve_ms_;
@@ -103,6 +111,22 @@ class ServiceTest : public ::testing::Test {
         EXPECT_TRUE(s.ok()) << s;
       });
     }
+  }
+
+  // One worker on `solver` (owned by the caller, e.g. solvers_).
+  void StartWorkerWithSolver(FakeSolver* solver, int max_tasks_per_lease) {
+    worker::WorkerOptions options;
+    options.hostname = "worker-host-hooked";
+    options.lease_wait_ms = 500;
+    options.verbose = false;
+    options.max_tasks_per_lease = max_tasks_per_lease;
+    workers_.push_back(std::make_unique<worker::Worker>(
+        grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()), solver, options));
+    worker::Worker* w = workers_.back().get();
+    threads_.emplace_back([w] {
+      const absl::Status s = w->Run();
+      EXPECT_TRUE(s.ok()) << s;
+    });
   }
 
   void TearDown() override {
@@ -362,6 +386,49 @@ TEST_F(ServiceTest, SlowSolvesInABatchAreReportedBeforeTheBatchEnds) {
   v1::JobStatus status;
   grpc::ClientContext ctx;
   ASSERT_TRUE(stub_->CancelJob(&ctx, request, &status).ok());
+}
+
+// A retryable failure in the middle of a batch is reported at once and the
+// task requeued; the batch's other results are stored with the batch.
+TEST_F(ServiceTest, ARetryableFailureInABatchIsRequeuedAndTheRestOfTheBatchIsStored) {
+  StartServer();
+  solvers_.push_back(std::make_unique<FakeSolver>(2));
+  std::atomic<int> neighbors{0};
+  std::atomic<int64_t> failed_task{0};
+  solvers_.back()->hook = [&](const v1::Task& t) -> std::optional<absl::StatusOr<std::string>> {
+    if (++neighbors == 3) {
+      failed_task = t.task_id();
+      return absl::UnavailableError("injected: solver restarted");
+    }
+    return std::nullopt;
+  };
+  StartWorkerWithSolver(solvers_.back().get(), /*max_tasks_per_lease=*/16);
+  const std::string job = Submit(4);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_done(), 21);
+  EXPECT_EQ(solvers_.back()->solves, 22);  // the failed attempt and its retry
+  EXPECT_NE(failed_task, 0);
+}
+
+// A result the coordinator cannot read, in a batch: refused alone, reported
+// by the worker as a failure naming it, and the job fails with that reason.
+TEST_F(ServiceTest, AnUnreadableResultInABatchFailsTheJobNamingIt) {
+  StartServer();
+  solvers_.push_back(std::make_unique<FakeSolver>(2));
+  std::atomic<int> neighbors{0};
+  solvers_.back()->hook = [&](const v1::Task&) -> std::optional<absl::StatusOr<std::string>> {
+    if (++neighbors == 3) return std::string("not json");
+    return std::nullopt;
+  };
+  StartWorkerWithSolver(solvers_.back().get(), /*max_tasks_per_lease=*/16);
+  const std::string job = Submit(4);
+  const v1::JobStatus end = WatchToEnd(job);
+  EXPECT_EQ(end.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(end.reason(), HasSubstr("result refused"));
+  EXPECT_THAT(end.reason(), HasSubstr("result_json"));
+  // The batch's readable results were stored before the failure was reported.
+  EXPECT_GE(end.tasks_done(), 1 + 2);
 }
 
 TEST_F(ServiceTest, HealthServiceReportsServing) {
