@@ -135,6 +135,7 @@ nlohmann::json StatusJson(const v1::JobStatus& s) {
       {"started_unix_ms", s.started_unix_ms()},
       {"finished_unix_ms", s.finished_unix_ms()},
       {"nominals_done_unix_ms", s.nominals_done_unix_ms()},
+      {"waiting_for_nominal_of_job_id", s.waiting_for_nominal_of_job_id()},
       {"solve_wall_s", s.solve_wall_s()},
       {"workers", workers},
   };
@@ -187,6 +188,11 @@ void PrintStatus(const v1::JobStatus& s) {
   }
   std::printf("  tasks:    %d/%d done, %d failed, %d running\n", s.tasks_done(), s.tasks_total(),
               s.tasks_failed(), s.tasks_running());
+  if (!s.waiting_for_nominal_of_job_id().empty()) {
+    std::printf("  waiting:  for job %s's nominal (same aircraft and problem, being solved; "
+                "it will be reused)\n",
+                s.waiting_for_nominal_of_job_id().c_str());
+  }
   if (s.started_unix_ms()) std::printf("  elapsed:  %s\n", Seconds(ElapsedS(s)).c_str());
   if (s.started_unix_ms() && s.nominals_done_unix_ms()) {
     std::printf("  nominal:  done after %s\n",
@@ -378,7 +384,11 @@ std::string ProgressLine(const v1::JobStatus& s, double rate, bool bar) {
   if (remaining == 0 && s.tasks_total() > 0) eta = Seconds(0);
   std::snprintf(buf, sizeof(buf), "%d/%d tasks, %d failed, %.1f solves/s, ETA %s",
                 s.tasks_done(), s.tasks_total(), s.tasks_failed(), rate, eta.c_str());
-  return line + buf;
+  line += buf;
+  if (!s.waiting_for_nominal_of_job_id().empty()) {
+    line += absl::StrCat(", waiting for job ", s.waiting_for_nominal_of_job_id(), "'s nominal");
+  }
+  return line;
 }
 
 int Watch(const std::vector<std::string>& args) {

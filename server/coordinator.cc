@@ -208,6 +208,9 @@ absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& jo
   s.set_started_unix_ms(job.started_unix_ms);
   s.set_finished_unix_ms(job.finished_unix_ms);
   s.set_nominals_done_unix_ms(job.nominals_done_unix_ms);
+  if (job.waiting_for_nominal_of_job != 0) {
+    s.set_waiting_for_nominal_of_job_id(std::to_string(job.waiting_for_nominal_of_job));
+  }
   s.set_solve_wall_s(job.solve_wall_s);
   if (!job.grid_json.empty()) {
     const nlohmann::json grid = nlohmann::json::parse(job.grid_json, nullptr, false);

@@ -381,6 +381,11 @@ TEST_F(CoordinatorTest, AConcurrentJobWaitsForTheSameNominalAndReusesIt) {
   auto idle = Lease(w2);  // the second job's nominal waits
   ASSERT_TRUE(idle.ok()) << idle.status();
   EXPECT_FALSE(idle->has_task());
+  auto waiting = coordinator_->GetJob(second);
+  ASSERT_TRUE(waiting.ok()) << waiting.status();
+  EXPECT_EQ(waiting->state(), v1::JOB_STATE_QUEUED);
+  EXPECT_EQ(waiting->waiting_for_nominal_of_job_id(), first);
+  EXPECT_TRUE(coordinator_->GetJob(first)->waiting_for_nominal_of_job_id().empty());
   ASSERT_TRUE(Complete(w1, t1->task(), NominalResult(2)).ok());
   // The first job's neighbor tasks come first (the older job), then the
   // second job's nominal, offered the first job's.
@@ -390,6 +395,7 @@ TEST_F(CoordinatorTest, AConcurrentJobWaitsForTheSameNominalAndReusesIt) {
     ASSERT_TRUE(t.ok() && t->has_task()) << t.status();
     if (t->task().kind() == v1::TASK_KIND_NOMINAL) {
       EXPECT_EQ(t->task().job_id(), second);
+      EXPECT_TRUE(coordinator_->GetJob(second)->waiting_for_nominal_of_job_id().empty());
       EXPECT_EQ(t->task().context().reusable_nominal_json(), NominalResult(2));
       EXPECT_EQ(t->task().context().reusable_nominal_job_id(), first);
       break;

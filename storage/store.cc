@@ -383,6 +383,20 @@ absl::StatusOr<JobRecord> Store::GetJobLocked(int64_t job_id) {
       job.nominals_done_unix_ms = st.ColumnInt(2);
     }
   }
+  if (job.tasks_running == 0 && job.tasks_queued > 0) {
+    // The predicate of LeaseTasks that passes a waiting nominal task over.
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT MIN(j2.id) FROM jobs j JOIN tasks t ON t.job_id = j.id "
+                     "JOIN jobs j2 ON j2.id != j.id AND j2.aircraft_id = j.aircraft_id AND "
+                     "j2.nominal_key = j.nominal_key JOIN tasks t2 ON t2.job_id = j2.id AND "
+                     "t2.kind = 'nominal' AND t2.state = 'LEASED' AND "
+                     "t2.heading_index = t.heading_index WHERE j.id = ? AND "
+                     "j.waits_for_nominal = 1 AND t.kind = 'nominal' AND t.state = 'QUEUED'"));
+    st.Bind(1, job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row) job.waiting_for_nominal_of_job = st.ColumnInt(0);
+  }
   {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,

@@ -92,6 +92,9 @@ struct JobRecord {
   int64_t updated_unix_ms = 0;
   // When the last of the job's nominal tasks completed; 0 until all have.
   int64_t nominals_done_unix_ms = 0;
+  // Another job whose nominal this job's queued nominal task waits for
+  // (NominalSharing); 0: none.
+  int64_t waiting_for_nominal_of_job = 0;
   double solve_wall_s = 0.0;  // [s] sum over completed solves
   std::string grid_json;      // {"energy_to_go_ft": [...], "heading_to_go_deg": [...]} or ""
   std::vector<WorkerShare> workers;  // who solved this job's tasks

@@ -653,11 +653,16 @@ TEST(Store, NominalTaskWaitsWhileTheSameProblemsNominalIsBeingSolved) {
   EXPECT_EQ(lease(), e);
   EXPECT_EQ(lease(), 0);
   EXPECT_EQ(store->GetJob(b)->state, JobState::kQueued);
+  EXPECT_EQ(store->GetJob(b)->waiting_for_nominal_of_job, a);  // the oldest it waits for
+  EXPECT_EQ(store->GetJob(a)->waiting_for_nominal_of_job, 0);
+  EXPECT_EQ(store->GetJob(c)->waiting_for_nominal_of_job, 0);
   // b waits while any other job's nominal of its problem and aircraft is
   // leased: a's, and d's too (d solves its own, but b can reuse it).
   ASSERT_TRUE(store->CompleteTask(*w, ids[0], FakeSolution("{}"), {}, 1200).ok());
   EXPECT_EQ(lease(), 0);
+  EXPECT_EQ(store->GetJob(b)->waiting_for_nominal_of_job, d);
   ASSERT_TRUE(store->CompleteTask(*w, ids[1], FakeSolution("{}"), {}, 1300).ok());
+  EXPECT_EQ(store->GetJob(b)->waiting_for_nominal_of_job, 0);
   EXPECT_EQ(lease(), b);
 }
 
