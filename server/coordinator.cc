@@ -491,7 +491,8 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
       if (stopping_) return absl::UnavailableError("coordinator shutting down");
       seen = generation_;
     }
-    const int max_tasks = std::clamp(request.max_tasks(), 1, options_.max_tasks_per_lease);
+    const int max_tasks =
+        std::clamp(request.max_tasks(), 1, std::max(1, options_.max_tasks_per_lease));
     GTGEN_ASSIGN_OR_RETURN(
         std::vector<storage::TaskRecord> tasks,
         store_->LeaseTasks(request.worker_id(), Now(), options_.lease_ms, max_tasks));
