@@ -158,7 +158,9 @@ void Worker::SolveLoop(int thread_index) {
   std::deque<v1::Task> queue;      // leased, not yet solved
   std::vector<Finished> finished;  // solved neighbor results waiting for their batch
   std::chrono::steady_clock::time_point finished_since;  // when finished's first was solved
-  const bool batching = options_.max_tasks_per_lease > 1;
+  auto batching = [this] {
+    return options_.max_tasks_per_lease > 1 && !no_complete_tasks_rpc_.load();
+  };
   // New leases join the queue; a context they carry is cached at once (the
   // batch's first task carries it for the others).
   auto take = [this, &queue](std::vector<v1::Task> tasks) {
@@ -250,7 +252,7 @@ void Worker::SolveLoop(int thread_index) {
       }
       const double wall_s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (batching && result.ok() && task.kind() == v1::TASK_KIND_NEIGHBOR) {
+      if (batching() && result.ok() && task.kind() == v1::TASK_KIND_NEIGHBOR) {
         if (finished.empty()) finished_since = std::chrono::steady_clock::now();
         finished.push_back(Finished{std::move(task), std::move(*result), wall_s});
       } else {
@@ -315,6 +317,23 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     SetDeadline(&ctx, kRpcTimeoutMs);
     v1::CompleteTasksResponse response;
     const grpc::Status s = stub_->CompleteTasks(&ctx, request, &response);
+    if (s.error_code() == grpc::StatusCode::UNIMPLEMENTED) {
+      // A coordinator older than CompleteTasks: one result per call from now
+      // on (it ignores max_tasks, so it leases one task at a time too).
+      if (!no_complete_tasks_rpc_.exchange(true)) {
+        std::cerr << "gtgen-worker " << worker_id
+                  << ": the coordinator has no CompleteTasks (an older version); reporting one "
+                     "result per call\n";
+      }
+      std::vector<v1::Task> next;
+      for (size_t i = 0; i < finished.size(); ++i) {
+        const bool last = i + 1 == finished.size();
+        std::vector<v1::Task> leased = Report(finished[i].task, finished[i].result_json,
+                                              finished[i].wall_s, lease_next && last);
+        for (v1::Task& t : leased) next.push_back(std::move(t));
+      }
+      return next;
+    }
     if (s.ok()) {
       release();
       for (int i = 0; i < response.outcomes_size() && i < static_cast<int>(finished.size()); ++i) {

@@ -102,6 +102,7 @@ class Worker {
   std::set<grpc::ClientContext*> pending_;       // in-flight long-polls, cancelled by Stop()
   std::atomic<int> tasks_completed_{0};
   std::atomic<int> tasks_failed_{0};
+  std::atomic<bool> no_complete_tasks_rpc_{false};  // the coordinator answered UNIMPLEMENTED
 };
 
 // gtgen-worker --coordinator HOST:PORT [--threads N]: serves until SIGINT or

@@ -73,6 +73,41 @@ class TempDir {
   std::string path_;
 };
 
+// The worker service of a coordinator older than CompleteTasks (and than
+// LeaseTaskRequest.max_tasks): every other call goes to the real service;
+// gRPC answers CompleteTasks UNIMPLEMENTED.
+class OldWorkerService : public v1::WorkerService::Service {
+ public:
+  explicit OldWorkerService(server::Coordinator* coordinator) : impl_(coordinator) {}
+  grpc::Status RegisterWorker(grpc::ServerContext* c, const v1::RegisterWorkerRequest* q,
+                              v1::RegisterWorkerResponse* r) override {
+    return impl_.RegisterWorker(c, q, r);
+  }
+  grpc::Status LeaseTask(grpc::ServerContext* c, const v1::LeaseTaskRequest* q,
+                         v1::LeaseTaskResponse* r) override {
+    v1::LeaseTaskRequest old = *q;
+    old.clear_max_tasks();  // unknown to the old coordinator
+    return impl_.LeaseTask(c, &old, r);
+  }
+  grpc::Status Heartbeat(grpc::ServerContext* c, const v1::HeartbeatRequest* q,
+                         v1::HeartbeatResponse* r) override {
+    return impl_.Heartbeat(c, q, r);
+  }
+  grpc::Status CompleteTask(grpc::ServerContext* c, const v1::CompleteTaskRequest* q,
+                            v1::CompleteTaskResponse* r) override {
+    v1::CompleteTaskRequest old = *q;
+    old.mutable_lease_next()->clear_max_tasks();
+    return impl_.CompleteTask(c, &old, r);
+  }
+  grpc::Status FailTask(grpc::ServerContext* c, const v1::FailTaskRequest* q,
+                        v1::FailTaskResponse* r) override {
+    return impl_.FailTask(c, q, r);
+  }
+
+ private:
+  server::WorkerServiceImpl impl_;
+};
+
 class ServiceTest : public ::testing::Test {
  protected:
   void StartServer(const std::string& listen = "127.0.0.1:0", int64_t lease_ms = 2000) {
@@ -429,6 +464,35 @@ TEST_F(ServiceTest, AnUnreadableResultInABatchFailsTheJobNamingIt) {
   EXPECT_THAT(end.reason(), HasSubstr("result_json"));
   // The batch's readable results were stored before the failure was reported.
   EXPECT_GE(end.tasks_done(), 1 + 2);
+}
+
+// A batching worker against a coordinator without CompleteTasks: its first
+// batch call is answered UNIMPLEMENTED, and it reports each result by itself
+// from then on; nothing is lost or solved twice.
+TEST_F(ServiceTest, ABatchingWorkerFallsBackToOneResultPerCallForAnOlderCoordinator) {
+  StartServer();
+  OldWorkerService old_service(server_->coordinator());
+  grpc::ServerBuilder builder;
+  int old_port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &old_port);
+  builder.RegisterService(&old_service);
+  std::unique_ptr<grpc::Server> old_server = builder.BuildAndStart();
+  ASSERT_NE(old_server, nullptr);
+  ASSERT_GT(old_port, 0);
+  address_ = "127.0.0.1:" + std::to_string(old_port);  // the workers' address
+  StartWorkers(1, 2, /*lease_with_completion=*/true, /*max_tasks_per_lease=*/16);
+  const std::string job = Submit(4);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_done(), 21);
+  EXPECT_EQ(solvers_[0]->solves, 21);
+  for (auto& w : workers_) w->Stop();
+  for (auto& t : threads_) t.join();
+  // Counted once each call has returned (the job may be DONE before that).
+  EXPECT_EQ(workers_[0]->tasks_completed(), 21);
+  workers_.clear();
+  threads_.clear();
+  old_server->Shutdown();
 }
 
 TEST_F(ServiceTest, HealthServiceReportsServing) {
