@@ -624,7 +624,8 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   // Neighbor results go to the store in one transaction; a nominal result
   // (it plans the job's tasks) goes through CompleteTask on its own.
   std::vector<storage::TaskCompletion> batch;
-  std::vector<int> batch_index;  // outcome slot of each batch entry
+  std::vector<int> batch_index;      // outcome slot of each batch entry
+  std::vector<int64_t> batch_job;    // job of each batch entry
   for (const v1::TaskResult& r : request.results()) {
     v1::TaskResultOutcome* outcome = response.add_outcomes();
     outcome->set_task_id(r.task_id());
@@ -673,6 +674,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     if (c.solution.wall_s <= 0.0) c.solution.wall_s = r.wall_s();
     batch.push_back(std::move(c));
     batch_index.push_back(response.outcomes_size() - 1);
+    batch_job.push_back(task->job_id);
   }
   std::set<int64_t> ready;  // jobs whose every task is done now
   if (!batch.empty()) {
@@ -687,10 +689,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
         continue;
       }
       outcome->set_accepted(results[i]->outcome == storage::CompleteOutcome::kAccepted);
-      if (outcome->accepted() && results[i]->job_ready_to_reduce) {
-        GTGEN_ASSIGN_OR_RETURN(storage::TaskRecord task, store_->GetTask(batch[i].task_id));
-        ready.insert(task.job_id);
-      }
+      if (outcome->accepted() && results[i]->job_ready_to_reduce) ready.insert(batch_job[i]);
     }
   }
   if (!ready.empty()) NotifyChange();

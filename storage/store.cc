@@ -155,6 +155,15 @@ std::string DescribeTask(const TaskRecord& t) {
   return absl::StrCat("task ", t.id, " (grid point ", t.grid_index, ", ", t.perturbation, ")");
 }
 
+// NominalSharing's rule, over a task t of job j and a task t2 of job j2:
+// t is a nominal task of a job that waits for a nominal being solved, and t2
+// is such a nominal (same aircraft row, key and heading index, leased now).
+// LeaseTasks passes t over while a t2 exists; GetJob names the oldest j2.
+#define GTGEN_WAITING_NOMINAL "t.kind = 'nominal' AND j.waits_for_nominal = 1"
+#define GTGEN_NOMINAL_BEING_SOLVED_FOR_IT                                           \
+  "t2.kind = 'nominal' AND t2.state = 'LEASED' AND t2.heading_index = t.heading_index " \
+  "AND j2.id != j.id AND j2.aircraft_id = j.aircraft_id AND j2.nominal_key = j.nominal_key"
+
 constexpr const char* kTaskColumns =
     "id, job_id, kind, heading_index, grid_index, perturbation, payload_json, state, attempts, "
     "lease_owner, lease_deadline_unix_ms, error";
@@ -384,15 +393,13 @@ absl::StatusOr<JobRecord> Store::GetJobLocked(int64_t job_id) {
     }
   }
   if (job.tasks_running == 0 && job.tasks_queued > 0) {
-    // The predicate of LeaseTasks that passes a waiting nominal task over.
+    // The job LeaseTasks makes this job's queued nominal task wait for.
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare("SELECT MIN(j2.id) FROM jobs j JOIN tasks t ON t.job_id = j.id "
-                     "JOIN jobs j2 ON j2.id != j.id AND j2.aircraft_id = j.aircraft_id AND "
-                     "j2.nominal_key = j.nominal_key JOIN tasks t2 ON t2.job_id = j2.id AND "
-                     "t2.kind = 'nominal' AND t2.state = 'LEASED' AND "
-                     "t2.heading_index = t.heading_index WHERE j.id = ? AND "
-                     "j.waits_for_nominal = 1 AND t.kind = 'nominal' AND t.state = 'QUEUED'"));
+                     "JOIN tasks t2 JOIN jobs j2 ON j2.id = t2.job_id WHERE j.id = ? AND "
+                     "t.state = 'QUEUED' AND " GTGEN_WAITING_NOMINAL " AND "
+                     GTGEN_NOMINAL_BEING_SOLVED_FOR_IT));
     st.Bind(1, job_id);
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (row) job.waiting_for_nominal_of_job = st.ColumnInt(0);
@@ -550,10 +557,8 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
             "WHERE t.state = 'QUEUED' AND j.state IN ('QUEUED', 'RUNNING') "
             // A nominal task that waits for the same problem's nominal of
             // another job, leased now: its result will be offered for reuse.
-            "AND NOT (t.kind = 'nominal' AND j.waits_for_nominal = 1 AND EXISTS ("
-            "SELECT 1 FROM tasks t2 JOIN jobs j2 ON j2.id = t2.job_id WHERE t2.kind = 'nominal' "
-            "AND t2.state = 'LEASED' AND t2.heading_index = t.heading_index AND j2.id != j.id "
-            "AND j2.aircraft_id = j.aircraft_id AND j2.nominal_key = j.nominal_key)) "
+            "AND NOT (" GTGEN_WAITING_NOMINAL " AND EXISTS (SELECT 1 FROM tasks t2 JOIN jobs j2 "
+            "ON j2.id = t2.job_id WHERE " GTGEN_NOMINAL_BEING_SOLVED_FOR_IT ")) "
             "ORDER BY t.job_id, t.id LIMIT 1"));
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) return std::vector<TaskRecord>();
