@@ -38,3 +38,7 @@ set_tests_properties(cli_variable_mass PROPERTIES LABELS unit TIMEOUT 300)
 add_test(NAME cli_bench
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bench_test.sh $<TARGET_FILE:gtgen>)
 set_tests_properties(cli_bench PROPERTIES LABELS unit TIMEOUT 300)
+
+# Golden files: every table and climb compared with the documents of 7c418a3.
+gtgen_add_test(NAME golden_tables_test SOURCES golden/golden_tables_test.cc LABELS unit
+               DEPS gtgen::core gtgen::testing TIMEOUT 600)
