@@ -10,7 +10,7 @@
 //           steps, on the same default nominal (so the grid is identical and the
 //           exact gains can be compared across rtol), or with --own-nominal on a
 //           nominal solved at that rtol.
-// Every setting is reduced by core::Reduce, so the agreement digits and the
+// Every setting is reduced by core::ReduceToGainTable, so the agreement digits and the
 // central quotients are exactly the pipeline's. Per setting and gain: median
 // and minimum agreement digits of the one-sided quotients, median and maximum
 // relative difference |central - exact| / |exact| and of the worse one-sided
@@ -35,7 +35,12 @@
 #include "client/flags.h"
 #include "core/aircraft.h"
 #include "core/gain_table.h"
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 
 namespace gtgen::client {
 
@@ -171,7 +176,7 @@ nlohmann::json Setting(const core::Aircraft& aircraft, const core::ProblemOption
                        iterations.empty() ? 0.0
                                           : *std::max_element(iterations.begin(), iterations.end())},
                       {"wall_s", wall_s}};
-  auto table = core::Reduce(aircraft, o, nominal, results);
+  auto table = core::ReduceToGainTable(aircraft, o, nominal, results);
   if (!table.ok()) {
     s["ok"] = false;
     s["error"] = std::string(table.status().message());

@@ -20,7 +20,12 @@
 #include "core/climb.h"
 #include "core/envelope.h"
 #include "core/nominal.h"
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 #include "core/shooting.h"
 #include "core/simulate.h"
 

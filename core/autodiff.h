@@ -30,17 +30,24 @@ atan(const AutoDiffScalar<DerType>& x) {
 
 namespace gtgen::core {
 
+// First derivatives with respect to an N-vector, and those nested once more
+// (value, gradient and Hessian), for a system of any dimension N.
+template <int N>
+using AdGradient = Eigen::AutoDiffScalar<Eigen::Matrix<double, N, 1>>;
+template <int N>
+using AdHessian = Eigen::AutoDiffScalar<Eigen::Matrix<AdGradient<N>, N, 1>>;
+
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
-using Ad1 = Eigen::AutoDiffScalar<Vec6>;
+using Ad1 = AdGradient<6>;
 using Ad1Vec6 = Eigen::Matrix<Ad1, 6, 1>;
-using Ad2 = Eigen::AutoDiffScalar<Ad1Vec6>;
+using Ad2 = AdHessian<6>;
 // The same for the 8-vector of the variable-mass system (dynamics.h).
 using Vec8 = Eigen::Matrix<double, 8, 1>;
 using Mat8 = Eigen::Matrix<double, 8, 8>;
-using Ad1x8 = Eigen::AutoDiffScalar<Vec8>;
+using Ad1x8 = AdGradient<8>;
 using Ad1x8Vec8 = Eigen::Matrix<Ad1x8, 8, 1>;
-using Ad2x8 = Eigen::AutoDiffScalar<Ad1x8Vec8>;
+using Ad2x8 = AdHessian<8>;
 
 inline double Value(double x) { return x; }
 template <typename Der>

@@ -24,6 +24,7 @@
 #include "core/aircraft.h"
 #include "core/atmosphere.h"
 #include "core/autodiff.h"
+#include "core/hamiltonian_flow.h"
 #include "core/units.h"
 
 namespace gtgen::core {
@@ -121,6 +122,11 @@ class StateEulerSystem {
     const FlightPoint<T> p = Flight(y[kEnergy], y[kAltitude]);
     return HamiltonianAt(y, p, OptimalCl(y, p));
   }
+  // The optimal C_L at y.
+  template <typename T>
+  T OptimalClAt(const T* y) const {
+    return OptimalCl(y, Flight(y[kEnergy], y[kAltitude]));
+  }
 
   double Hamiltonian(const Vec6& y) const { return Hamiltonian<double>(y.data()); }
   double Cl(const Vec6& y) const;
@@ -207,6 +213,10 @@ class VariableMassSystem {
   T Hamiltonian(const T* y) const {
     const FlightPoint<T> p = base_.Flight(y[kMassEnergy], y[kMassAltitude]);
     return HamiltonianAt(y, p, OptimalCl(y, p));
+  }
+  template <typename T>
+  T OptimalClAt(const T* y) const {
+    return OptimalCl(y, base_.Flight(y[kMassEnergy], y[kMassAltitude]));
   }
 
   double Hamiltonian(const Vec8& y) const { return Hamiltonian<double>(y.data()); }

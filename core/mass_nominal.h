@@ -41,20 +41,11 @@ inline constexpr double kFirstFuelFlowStep = 0.25;
 // ~1 ft of energy per 1000 lbf, so this leaves it fixed to ~1e-3 ft.
 inline constexpr double kArrivalWeightTolLbf = 0.5;
 
-struct MassNominalPath {
-  DashPoint dash;             // of the arriving aircraft (weight final_weight_lbf, step 3)
-  ShootingProblem8 problem;   // x0 = (E_0, h_0, gamma_0, W_0), xf = (E_d, h_d, 0, 0) of `dash`
-  ShootingSolution8 solution;
-  SolveReport report;         // of the last solve
-  double liftoff_energy_ft = 0.0;
-  double final_time_s = 0.0;
-  double initial_load_factor = 0.0;
-  double final_load_factor = 0.0;
-  double final_weight_lbf = 0.0;
-  double dash_weight_lbf = 0.0;  // the weight `dash` is for (within kArrivalWeightTolLbf of W(t_f))
-  SolveStatistics statistics;  // of steps 1-4
-  std::vector<std::string> log;
-};
+// The variable-mass nominal: `dash` is of the arriving aircraft (weight
+// final_weight_lbf, step 3), problem.x0 = (E_0, h_0, gamma_0, W_0),
+// problem.xf = (E_d, h_d, 0, 0) of `dash`, dash_weight_lbf within
+// kArrivalWeightTolLbf of W(t_f); statistics of steps 1-4.
+using MassNominalPath = NominalPathT<VariableMassSystem>;
 
 // Shooting scales of the 8-vector: the constant-weight ones (nominal.h), W_0
 // for W, and for lambda_W the range sensitivity |lambda_E| E_d / W_0 [ft/lbf].

@@ -141,6 +141,8 @@ absl::StatusOr<NominalPath> ComputeNominal(
     }
   } log_copy{&path, log};
   path.dash = dash;
+  path.final_weight_lbf = system.aircraft().weight_lbf();
+  path.dash_weight_lbf = system.aircraft().weight_lbf();
   // Continuation runs at a looser tolerance (kCoarseRtol); the last solves,
   // the lift-off refinement and the final polish at options.rtol.
   ShootingOptions so;

@@ -45,18 +45,24 @@ struct NominalOptions {
   int threads = 1;  // arcs of each shooting evaluation on this many threads (bit-identical)
 };
 
-struct NominalPath {
-  DashPoint dash;
-  ShootingProblem problem;
-  ShootingSolution solution;
+// A converged nominal path of `System` (StateEulerSystem here,
+// VariableMassSystem in mass_nominal.h) and how it was reached.
+template <class System>
+struct NominalPathT {
+  DashPoint dash;                // with variable mass: of the arriving aircraft
+  ShootingProblemT<System::kStates> problem;
+  ShootingSolutionT<System::kDim> solution;
   SolveReport report;            // of the last solve
   double liftoff_energy_ft = 0.0;
   double final_time_s = 0.0;
   double initial_load_factor = 0.0;
   double final_load_factor = 0.0;
+  double final_weight_lbf = 0.0;  // W(t_f): the aircraft's weight at constant weight
+  double dash_weight_lbf = 0.0;   // the weight `dash` is for
   SolveStatistics statistics;
   std::vector<std::string> log;  // one line per continuation step
 };
+using NominalPath = NominalPathT<StateEulerSystem>;
 
 // Shooting scales derived from the dash point (atol = rtol * scale).
 Vec6 ShootingScale(const DashPoint& dash);

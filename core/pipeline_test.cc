@@ -1,6 +1,11 @@
 // End-to-end checks of the numerical core on the F-4 default: the nominal
 // path, the gains and the closed loop (issue "numerical core", Done means).
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 
 #include <algorithm>
 #include <array>
@@ -48,7 +53,7 @@ const Fixture& F4() {
     for (const NeighborTask& t : PlanNeighborTasks(f->nominal)) {
       f->results.push_back(SolveNeighbor(f->aircraft, f->options, f->nominal, t));
     }
-    auto table = Reduce(f->aircraft, f->options, f->nominal, f->results);
+    auto table = ReduceToGainTable(f->aircraft, f->options, f->nominal, f->results);
     EXPECT_TRUE(table.ok()) << table.status();
     f->table = *table;
     return f;
@@ -65,7 +70,7 @@ TEST(Nominal, MeetsTerminalConditionsAndKeepsHamiltonianConstant) {
   so.scale = ShootingScale(f.nominal.dash);
   auto solver = ShootingSolver::Create(sys, so);
   ASSERT_TRUE(solver.ok());
-  const ShootingSolution& s = f.nominal.solution;
+  const ShootingSolution s = ToFixedSolution<6>(f.nominal.solution);
   // Integrate every arc independently and check continuity and the end.
   Vec6 y0 = s.nodes[0];
   y0.head<3>() = Eigen::Vector3d(f.nominal.liftoff_energy_ft, 0.0, 0.0);
@@ -132,7 +137,7 @@ TEST(Gains, ExactGainsFromTheNominalsMatricesEqualAFullSensitivityIntegration) {
     ShootingProblem problem;
     problem.x0 = f.nominal.grid_states[k].head<3>();
     problem.xf = Eigen::Vector3d(f.nominal.dash.energy_ft, f.nominal.dash.altitude_ft, 0.0);
-    auto dl = (*solver)->CostateSensitivity(problem, r.solution);  // every arc integrated
+    auto dl = (*solver)->CostateSensitivity(problem, ToFixedSolution<6>(r.solution));  // every arc integrated
     ASSERT_TRUE(dl.ok()) << dl.status();
     Vec6 y0 = r.solution.nodes[0];
     y0.head<3>() = problem.x0;
@@ -193,7 +198,7 @@ TEST(Pipeline, NeighborResultsSurviveJsonRoundTrip) {
     ASSERT_TRUE(back.ok()) << back.status();
     results.push_back(*back);
   }
-  auto table = Reduce(f.aircraft, f.options, *nominal, results);
+  auto table = ReduceToGainTable(f.aircraft, f.options, *nominal, results);
   ASSERT_TRUE(table.ok()) << table.status();
   for (size_t k = 0; k < table->points().size(); ++k) {
     EXPECT_EQ(table->points()[k].dcl_dh_per_ft, f.table.points()[k].dcl_dh_per_ft);
@@ -282,7 +287,7 @@ TEST(NominalReuse, VariableMassPathIsReusedBitForBit) {
   ASSERT_TRUE(stored.ok()) << stored.status();
   auto reused = ReuseNominal(f.aircraft, mass, mass, *stored, "job 2", 2);
   ASSERT_TRUE(reused.ok()) << reused.status();
-  EXPECT_TRUE(reused->variable_mass);
+  EXPECT_TRUE(reused->variable_mass());
   EXPECT_TRUE(PathPart(*reused) == PathPart(*solved));
   // Not for constant weight, nor for a heavier aircraft.
   EXPECT_EQ(ReuseNominal(f.aircraft, f.options, mass, *stored, "job 2").status().code(),
@@ -369,7 +374,7 @@ TEST(Pipeline, ReduceRefusesAnUnconvergedSolve) {
   const Fixture& f = F4();
   std::vector<NeighborResult> results = f.results;
   results[3].report.termination = Termination::kMaxIterations;
-  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  auto table = ReduceToGainTable(f.aircraft, f.options, f.nominal, results);
   EXPECT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(table.status().message().find("grid point"), std::string::npos);
 }
@@ -496,7 +501,7 @@ TEST(NeighborRetry, EveryAttemptFailingFailsTheJobWithTheLastDiagnostics) {
   for (NeighborResult& x : results) {
     if (x.task.grid_index == k && x.task.perturbation == Perturbation::kMinusH) x = r;
   }
-  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  auto table = ReduceToGainTable(f.aircraft, f.options, f.nominal, results);
   ASSERT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
   const std::string message(table.status().message());
   for (const std::string& part :
@@ -522,7 +527,7 @@ TEST(NeighborRetry, ResultWithoutAttemptsReadsAsOneNewtonAttempt) {
   EXPECT_FALSE(r->report.converged());
   std::vector<NeighborResult> results = f.results;
   results[3] = *r;
-  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  auto table = ReduceToGainTable(f.aircraft, f.options, f.nominal, results);
   EXPECT_EQ(table.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(table.status().message().find("after 1 attempt (newton)"), std::string::npos)
       << table.status().message();
@@ -597,39 +602,43 @@ TEST(Gains, ChordSolvesReachNewtonsRootWithAQuarterOfItsJacobiansAndExactGains) 
 }
 
 // The variable-mass nominal and neighbor results (8-vectors) survive JSON
-// bit for bit; a document whose vectors do not match its variable_mass flag is
-// refused naming the component count. Synthetic values: no solve needed.
+// bit for bit and state their system; a document whose vectors do not match
+// its system is refused naming the component count; documents written before
+// the `system` field load by their variable_mass flag (a nominal) or by the
+// job's system (a neighbor result). Synthetic values: no solve needed.
 TEST(VariableMassJson, NominalAndNeighborRoundTrip) {
   NominalResult n;
   n.dash.energy_ft = 73000.0;
   n.dash.altitude_ft = 23000.0;
   n.dash.lambda_e = -0.8;
-  n.variable_mass = true;
+  n.system = SystemKind::kVariableMass;
   n.initial_weight_lbf = 42000.0;
   n.final_weight_lbf = 32000.5;
   n.liftoff_energy_ft = 10882.1;
   n.final_time_s = 20.0;
-  n.mass_solution.node_times_s = {0.0, 10.0, 20.0};
-  for (int j = 0; j < 2; ++j) n.mass_solution.nodes.push_back(Vec8::Random());
-  n.mass_arc_transitions = {Mat8::Random(), Mat8::Random()};
+  ShootingSolution8 mass_solution;
+  mass_solution.node_times_s = {0.0, 10.0, 20.0};
+  for (int j = 0; j < 2; ++j) mass_solution.nodes.push_back(Vec8::Random());
+  n.solution = ToAnySolution(mass_solution);
+  n.arc_transitions = {Mat8::Random(), Mat8::Random()};
   GridPoint g;
   g.energy_ft = 10882.1;
   n.grid.push_back(g);
-  n.mass_grid_states.push_back(Vec8::Random());
+  n.grid_states.push_back(Vec8::Random());
   const nlohmann::json j = ToJson(n);
+  EXPECT_EQ(j.at("system"), "variable_mass");
   auto back = NominalResultFromJson(nlohmann::json::parse(j.dump()));
   ASSERT_TRUE(back.ok()) << back.status();
-  EXPECT_TRUE(back->variable_mass);
+  EXPECT_EQ(back->system, SystemKind::kVariableMass);
   EXPECT_EQ(back->initial_weight_lbf, n.initial_weight_lbf);
   EXPECT_EQ(back->final_weight_lbf, n.final_weight_lbf);
-  EXPECT_TRUE(back->solution.nodes.empty());
-  ASSERT_EQ(back->mass_solution.nodes.size(), 2u);
+  ASSERT_EQ(back->solution.nodes.size(), 2u);
   for (int k = 0; k < 2; ++k) {
-    EXPECT_EQ(back->mass_solution.nodes[k], n.mass_solution.nodes[k]);
-    EXPECT_EQ(back->mass_arc_transitions[k], n.mass_arc_transitions[k]);
+    EXPECT_EQ(back->solution.nodes[k], n.solution.nodes[k]);
+    EXPECT_EQ(back->arc_transitions[k], n.arc_transitions[k]);
   }
-  ASSERT_EQ(back->mass_grid_states.size(), 1u);
-  EXPECT_EQ(back->mass_grid_states[0], n.mass_grid_states[0]);
+  ASSERT_EQ(back->grid_states.size(), 1u);
+  EXPECT_EQ(back->grid_states[0], n.grid_states[0]);
   // A 6-vector grid state in a variable-mass document.
   nlohmann::json bad = j;
   bad["grid"][0]["state"] = {1, 2, 3, 4, 5, 6};
@@ -637,21 +646,44 @@ TEST(VariableMassJson, NominalAndNeighborRoundTrip) {
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("6 components, not 8"), std::string::npos)
       << refused.status();
-  // A constant-weight document (written before variable mass) reads as such.
-  nlohmann::json old = j;
-  old.erase("variable_mass");
-  EXPECT_FALSE(NominalResultFromJson(old).ok());  // its 8-vectors are not 6-vectors
+  // Written before `system`: the variable_mass flag says it.
+  nlohmann::json before_system = j;
+  before_system.erase("system");
+  auto old_mass = NominalResultFromJson(before_system);
+  ASSERT_TRUE(old_mass.ok()) << old_mass.status();
+  EXPECT_EQ(old_mass->system, SystemKind::kVariableMass);
+  // Written before variable mass: constant weight, and these are not 6-vectors.
+  before_system.erase("variable_mass");
+  EXPECT_FALSE(NominalResultFromJson(before_system).ok());
+  // An unknown system is refused naming the field.
+  nlohmann::json unknown = j;
+  unknown["system"] = "warp_drive";
+  auto refused_system = NominalResultFromJson(unknown);
+  ASSERT_FALSE(refused_system.ok());
+  EXPECT_NE(refused_system.status().message().find("system"), std::string::npos);
 
   NeighborResult r;
   r.task = {0, Perturbation::kPlusH};
+  r.system = SystemKind::kVariableMass;
   r.report.termination = Termination::kConverged;
-  r.mass_solution = n.mass_solution;
+  r.solution = n.solution;
   r.cl0 = 0.1;
-  auto rback = NeighborResultFromJson(nlohmann::json::parse(ToJson(r).dump()));
+  const nlohmann::json rj = nlohmann::json::parse(ToJson(r).dump());
+  auto rback = NeighborResultFromJson(rj);
   ASSERT_TRUE(rback.ok()) << rback.status();
-  EXPECT_TRUE(rback->solution.nodes.empty());
-  ASSERT_EQ(rback->mass_solution.nodes.size(), 2u);
-  EXPECT_EQ(rback->mass_solution.nodes[1], n.mass_solution.nodes[1]);
+  EXPECT_EQ(rback->system, SystemKind::kVariableMass);
+  ASSERT_EQ(rback->solution.nodes.size(), 2u);
+  EXPECT_EQ(rback->solution.nodes[1], n.solution.nodes[1]);
+  // Of another system than the job's: refused.
+  EXPECT_FALSE(NeighborResultFromJson(rj, SystemKind::kConstantWeight).ok());
+  // Written before `system`: read in the job's system, refused without one.
+  nlohmann::json old = rj;
+  old.erase("system");
+  EXPECT_FALSE(NeighborResultFromJson(old).ok());
+  auto old_back = NeighborResultFromJson(old, SystemKind::kVariableMass);
+  ASSERT_TRUE(old_back.ok()) << old_back.status();
+  EXPECT_EQ(old_back->solution.nodes[0], n.solution.nodes[0]);
+  EXPECT_FALSE(NeighborResultFromJson(old, SystemKind::kConstantWeight).ok());
 }
 
 // A neighbor task whose options disagree with the nominal about variable mass

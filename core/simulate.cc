@@ -6,7 +6,12 @@
 #include "absl/strings/str_format.h"
 #include "core/envelope.h"
 #include "core/nominal.h"
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 #include "core/shooting.h"
 
 namespace gtgen::core {
@@ -65,8 +70,9 @@ absl::StatusOr<SimulationResult> SimulateClosedLoop(const Aircraft& aircraft,
   }
   auto problem_options = ProblemOptionsFromJson(meta.at("options"));
   if (!problem_options.ok()) return problem_options.status();
-  auto nominal = ShootingSolutionFromJson(meta.at("nominal").at("solution"));
-  if (!nominal.ok()) return nominal.status();
+  auto any_nominal = AnySolutionFromJson(meta.at("nominal").at("solution"), StateEulerSystem::kDim);
+  if (!any_nominal.ok()) return any_nominal.status();
+  const ShootingSolution nominal = ToFixedSolution<StateEulerSystem::kDim>(*any_nominal);
   const double tf = meta.at("final_time_s").get<double>();
   const double rtol = std::max(problem_options->integration_rtol, 1e-12);
   const double terrain = aircraft.limits().terrain_altitude_ft;
@@ -108,7 +114,7 @@ absl::StatusOr<SimulationResult> SimulateClosedLoop(const Aircraft& aircraft,
   SimulationResult out;
   out.start_time_s = start->time_s;
   out.remaining_time_s = tf - start->time_s;
-  auto y_star = solver.StateAt(*nominal, start->time_s);
+  auto y_star = solver.StateAt(nominal, start->time_s);
   if (!y_star.ok()) return y_star.status();
   const Eigen::Vector3d x_star = y_star->head<3>();
   const Eigen::Vector3d dx(0.0, options.altitude_offset_ft, options.gamma_offset_rad);
@@ -167,11 +173,11 @@ absl::StatusOr<SimulationResult> SimulateClosedLoop(const Aircraft& aircraft,
   ShootingSolution sol;
   sol.node_times_s.push_back(0.0);
   sol.nodes.push_back(*y_star);
-  for (size_t j = 1; j + 1 < nominal->node_times_s.size(); ++j) {
-    const double tj = nominal->node_times_s[j];
+  for (size_t j = 1; j + 1 < nominal.node_times_s.size(); ++j) {
+    const double tj = nominal.node_times_s[j];
     if (tj - start->time_s < 0.25 || tf - tj < 0.25) continue;
     sol.node_times_s.push_back(tj - start->time_s);
-    sol.nodes.push_back(nominal->nodes[j]);
+    sol.nodes.push_back(nominal.nodes[j]);
   }
   sol.node_times_s.push_back(out.remaining_time_s);
   ShootingProblem bvp;

@@ -11,7 +11,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "core/pipeline.h"
+#include "core/problem_options.h"
 #include "proto/gtgen.pb.h"
 
 namespace gtgen::proto {

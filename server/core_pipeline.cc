@@ -5,6 +5,9 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/neighbor_solve.h"
+#include "core/result_json.h"
+#include "core/table_reduction.h"
 #include "proto/status_macros.h"
 
 namespace gtgen::server {
@@ -16,8 +19,7 @@ absl::StatusOr<nlohmann::json> ParseJson(const std::string& text, const char* wh
   return j;
 }
 
-template <int N>
-void CopyNodes(const core::ShootingSolutionT<N>& s, storage::SolutionRecord* out) {
+void CopyNodes(const core::AnySolution& s, storage::SolutionRecord* out) {
   out->node_times_s = s.node_times_s;
   out->nodes.clear();
   for (const auto& node : s.nodes) {
@@ -27,6 +29,19 @@ void CopyNodes(const core::ShootingSolutionT<N>& s, storage::SolutionRecord* out
 
 absl::Status Prefixed(const absl::Status& s, std::string_view prefix) {
   return absl::Status(s.code(), absl::StrCat(std::string(prefix), std::string(s.message())));
+}
+
+// The system a neighbor result states; for one written before results stated
+// it (by a worker older than the field), the system whose dimension its nodes
+// have: only the summary reads it so, the reduction takes the job's system.
+std::optional<core::SystemKind> ResultSystem(const nlohmann::json& j) {
+  if (j.contains("system")) return std::nullopt;
+  auto any = core::AnySolutionFromJson(j.value("solution", nlohmann::json::object()), -1);
+  if (any.ok() && !any->nodes.empty() &&
+      any->nodes[0].size() == core::SystemDimension(core::SystemKind::kVariableMass)) {
+    return core::SystemKind::kVariableMass;
+  }
+  return core::SystemKind::kConstantWeight;
 }
 
 class CoreTableView : public TableView {
@@ -135,23 +150,18 @@ absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKin
                                      nominal.statistics.newton_iterations.end(), 0);
     out.residual_norm = 0.0;  // not reported by the continuation; see result_json
     out.wall_s = nominal.statistics.wall_s;
-    if (nominal.variable_mass) {
-      CopyNodes(nominal.mass_solution, &out);
-    } else {
-      CopyNodes(nominal.solution, &out);
-    }
+    CopyNodes(nominal.solution, &out);
   } else {
-    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult result, core::NeighborResultFromJson(j));
+    // The summary needs no system: the result's own vectors are copied (the
+    // job's reduction checks them against its system).
+    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult result,
+                           core::NeighborResultFromJson(j, ResultSystem(j)));
     out.converged = result.report.converged();
     out.termination = core::TerminationName(result.report.termination);
     out.iterations = result.report.iterations;
     out.residual_norm = result.report.residual_norm;
     out.wall_s = core::NeighborWallSeconds(result);  // of all attempts
-    if (!result.mass_solution.node_times_s.empty()) {
-      CopyNodes(result.mass_solution, &out);
-    } else {
-      CopyNodes(result.solution, &out);
-    }
+    CopyNodes(result.solution, &out);
   }
   return out;
 }
@@ -196,10 +206,11 @@ absl::StatusOr<ReducedTable> CorePipeline::Reduce(const storage::JobInputs& inpu
   for (size_t i = 0; i < inputs.neighbor_result_json.size(); ++i) {
     GTGEN_ASSIGN_OR_RETURN(nlohmann::json rj,
                            ParseJson(inputs.neighbor_result_json[i], "neighbor result"));
-    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult r, core::NeighborResultFromJson(rj));
+    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult r,
+                           core::NeighborResultFromJson(rj, core::SystemOf(options)));
     results.push_back(std::move(r));
   }
-  GTGEN_ASSIGN_OR_RETURN(core::GainTable table, core::Reduce(*aircraft, options, nominal, results));
+  GTGEN_ASSIGN_OR_RETURN(core::GainTable table, core::ReduceToGainTable(*aircraft, options, nominal, results));
   ReducedTable out;
   out.table_json = table.ToJson().dump();
   const double heading_deg = options.heading_to_go_deg.empty() ? 0.0 : options.heading_to_go_deg[0];

@@ -16,7 +16,8 @@
 #include "absl/status/statusor.h"
 #include "core/aircraft.h"
 #include "core/gain_table.h"
-#include "core/pipeline.h"
+#include "core/problem_options.h"
+#include "core/task_results.h"
 #include "storage/store.h"
 
 namespace gtgen::server {

@@ -5,6 +5,9 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/result_json.h"
 #include "proto/conversion.h"
 #include "proto/status_macros.h"
 

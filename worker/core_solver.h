@@ -13,7 +13,8 @@
 #include <string>
 
 #include "core/aircraft.h"
-#include "core/pipeline.h"
+#include "core/problem_options.h"
+#include "core/task_results.h"
 #include "worker/solver.h"
 
 namespace gtgen::worker {

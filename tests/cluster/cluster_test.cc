@@ -24,7 +24,12 @@
 
 #include "core/aircraft.h"
 #include "core/gain_table.h"
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 #include "proto/gtgen.grpc.pb.h"
 
 namespace gtgen {

@@ -1,0 +1,90 @@
+#include "core/problem_options.h"
+
+#include <cmath>
+
+#include "absl/strings/str_format.h"
+
+namespace gtgen::core {
+
+absl::Status ValidateOptions(const ProblemOptions& o) {
+  if (!std::isfinite(o.final_time_s) || o.final_time_s < 0.0) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "final_time_s = %g: must be > 0 (or omitted to choose it from the final load factor)",
+        o.final_time_s));
+  }
+  if (o.grid_points < 2 || o.grid_points > 2000) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("grid_points = %d: must be between 2 and 2000", o.grid_points));
+  }
+  if (!std::isfinite(o.delta_h_ft) || o.delta_h_ft <= 0.0 || o.delta_h_ft > 1000.0) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("delta_h_ft = %g: must be > 0 and <= 1000 ft", o.delta_h_ft));
+  }
+  if (!std::isfinite(o.delta_gamma_rad) || o.delta_gamma_rad <= 0.0 || o.delta_gamma_rad > 0.1) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "delta_gamma_rad = %g: must be > 0 and <= 0.1 rad", o.delta_gamma_rad));
+  }
+  if (!std::isfinite(o.integration_rtol) || o.integration_rtol < 1e-14 ||
+      o.integration_rtol > 1e-6) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "integration_rtol = %g: must be in [1e-14, 1e-6]", o.integration_rtol));
+  }
+  if (o.heading_to_go_deg.size() != 1 || o.heading_to_go_deg[0] != 0.0) {
+    return absl::InvalidArgumentError(
+        "heading_to_go_deg: only the symmetric-flight grid {0} is implemented");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options) {
+  if (absl::Status st = ValidateOptions(options); !st.ok()) return st;
+  if (options.variable_mass && !(aircraft.specific_impulse_s() > 0.0)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "variable_mass: aircraft '%s' has no specific_impulse_s (needed for dW/dt = -T/Isp)",
+        aircraft.name()));
+  }
+  return absl::OkStatus();
+}
+
+bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b) {
+  return a.integration_rtol == b.integration_rtol && a.final_time_s == b.final_time_s &&
+         a.variable_mass == b.variable_mass;
+}
+
+std::string NominalProblemKey(const ProblemOptions& options) {
+  // +0.0 for -0.0: they compare equal but print differently.
+  return absl::StrFormat("integration_rtol=%a;final_time_s=%a;variable_mass=%d",
+                         options.integration_rtol + 0.0, options.final_time_s + 0.0,
+                         options.variable_mass ? 1 : 0);
+}
+
+nlohmann::json ToJson(const ProblemOptions& o) {
+  return {{"final_time_s", o.final_time_s},
+          {"grid_points", o.grid_points},
+          {"delta_h_ft", o.delta_h_ft},
+          {"delta_gamma_rad", o.delta_gamma_rad},
+          {"integration_rtol", o.integration_rtol},
+          {"heading_to_go_deg", o.heading_to_go_deg},
+          {"variable_mass", o.variable_mass},
+          {"reuse_nominal", o.reuse_nominal}};
+}
+
+absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
+  try {
+    ProblemOptions o;  // each absent field keeps its default
+    o.final_time_s = j.value("final_time_s", o.final_time_s);
+    o.grid_points = j.value("grid_points", o.grid_points);
+    o.delta_h_ft = j.value("delta_h_ft", o.delta_h_ft);
+    o.delta_gamma_rad = j.value("delta_gamma_rad", o.delta_gamma_rad);
+    o.integration_rtol = j.value("integration_rtol", o.integration_rtol);
+    o.heading_to_go_deg = j.value("heading_to_go_deg", o.heading_to_go_deg);
+    o.variable_mass = j.value("variable_mass", o.variable_mass);
+    o.reuse_nominal = j.value("reuse_nominal", o.reuse_nominal);
+    if (absl::Status st = ValidateOptions(o); !st.ok()) return st;
+    return o;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("options: %s", e.what()));
+  }
+}
+
+}  // namespace gtgen::core

@@ -1,0 +1,55 @@
+// The options of a gain-table job (the flags of `gtgen local` / `gtgen submit`),
+// their validation and their JSON form. Thread-safe: plain values and pure
+// functions.
+#ifndef GTGEN_CORE_PROBLEM_OPTIONS_H_
+#define GTGEN_CORE_PROBLEM_OPTIONS_H_
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/aircraft.h"
+
+namespace gtgen::core {
+
+struct ProblemOptions {
+  double final_time_s = 0.0;        // 0: chosen so that the final load factor is within 1% of 1
+  int grid_points = 40;             // energy grid points, uniform in ln(E_d - E)
+  double delta_h_ft = 0.05;         // altitude perturbation of the neighbor solves
+  double delta_gamma_rad = 1e-7;    // path-angle perturbation of the neighbor solves
+  double integration_rtol = 1e-11;  // CVODES relative tolerance of every arc
+  std::vector<double> heading_to_go_deg = {0.0};  // symmetric flight: one value, 0
+  // Weight as a state (report §2.11.1, mass_nominal.h): dW/dt = -T/Isp with
+  // the aircraft's specific_impulse_s, lambda_W(t_f) = 0. Off: constant weight.
+  bool variable_mass = false;
+  // The service may take the nominal path from an earlier job of the same
+  // aircraft and nominal problem (SameNominalProblem; ReuseNominal) instead
+  // of solving it again. The table is bit-identical either way.
+  bool reuse_nominal = true;
+};
+
+// True if nominals solved under `a` and `b` are the same path: the options
+// the nominal depends on (integration_rtol, final_time_s, variable_mass) are
+// equal. The grid, the perturbations and reuse_nominal do not enter it.
+bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b);
+// A text equal for two options exactly when SameNominalProblem is true (the
+// doubles in hexadecimal, so that equal values give equal text).
+std::string NominalProblemKey(const ProblemOptions& options);
+
+// INVALID_ARGUMENT naming the field: grid_points < 2 or > 2000, delta_h_ft or
+// delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),
+// integration_rtol outside [1e-14, 1e-6], heading_to_go_deg other than {0}.
+absl::Status ValidateOptions(const ProblemOptions& options);
+// ValidateOptions, and for variable_mass an aircraft with specific_impulse_s.
+absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options);
+
+nlohmann::json ToJson(const ProblemOptions& options);
+// Absent fields take their defaults; the result is validated (ValidateOptions).
+absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j);
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_PROBLEM_OPTIONS_H_

@@ -1,0 +1,286 @@
+#include "core/result_json.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "core/neighbor_solve.h"
+
+namespace gtgen::core {
+
+namespace {
+
+nlohmann::json VecToJson(const Eigen::VectorXd& y) {
+  return std::vector<double>(y.data(), y.data() + y.size());
+}
+
+Eigen::VectorXd VecFromJson(const nlohmann::json& j, int n) {
+  if (!j.is_array() || j.size() != static_cast<size_t>(n)) {
+    throw std::runtime_error(absl::StrFormat("a state vector has %d components, not %d",
+                                             j.is_array() ? static_cast<int>(j.size()) : 0, n));
+  }
+  Eigen::VectorXd y(n);
+  for (int i = 0; i < n; ++i) y[i] = j.at(i).get<double>();
+  return y;
+}
+
+nlohmann::json MatricesToJson(const std::vector<Eigen::MatrixXd>& ms) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& m : ms) out.push_back(std::vector<double>(m.data(), m.data() + m.size()));
+  return out;  // column-major
+}
+
+std::vector<Eigen::MatrixXd> MatricesFromJson(const nlohmann::json& j, int n, int arcs,
+                                              const char* field) {
+  std::vector<Eigen::MatrixXd> out;
+  for (const auto& m : j) {
+    const std::vector<double> v = m.get<std::vector<double>>();
+    if (v.size() != static_cast<size_t>(n * n)) {
+      throw std::runtime_error(absl::StrFormat("%s: a matrix is not %dx%d", field, n, n));
+    }
+    out.push_back(Eigen::Map<const Eigen::MatrixXd>(v.data(), n, n));
+  }
+  if (out.size() != static_cast<size_t>(arcs)) {
+    throw std::runtime_error(absl::StrFormat("%s: not one matrix per arc of the solution", field));
+  }
+  return out;
+}
+
+Termination TerminationFromName(const std::string& name) {
+  for (int t = 0; t <= static_cast<int>(Termination::kLineSearchFailed); ++t) {
+    if (name == TerminationName(static_cast<Termination>(t))) return static_cast<Termination>(t);
+  }
+  return Termination::kMaxIterations;
+}
+
+
+// The system a document states, or `unstated` (nullopt: none) for one
+// written before the field existed. Throws naming the field.
+SystemKind StatedSystem(const nlohmann::json& j, std::optional<SystemKind> unstated) {
+  if (!j.contains("system")) {
+    if (!unstated) throw std::runtime_error("system: not stated (and no system given for it)");
+    return *unstated;
+  }
+  auto kind = SystemKindFromName(j.at("system").get<std::string>());
+  if (!kind.ok()) throw std::runtime_error(std::string(kind.status().message()));
+  return *kind;
+}
+
+}  // namespace
+
+nlohmann::json ToJson(const SolveReport& r) {
+  return {{"termination", TerminationName(r.termination)},
+          {"message", r.message},
+          {"iterations", r.iterations},
+          {"residual_norm", r.residual_norm},
+          {"residual_history", r.residual_history},
+          {"worst_node", r.worst_node},
+          {"hamiltonian_drift", r.hamiltonian_drift},
+          {"wall_s", r.wall_s},
+          {"rhs_evaluations", r.rhs_evaluations},
+          {"jacobian_evaluations", r.jacobian_evaluations},
+          {"integration_steps", r.integration_steps}};
+}
+
+SolveReport SolveReportFromJson(const nlohmann::json& j) {
+  SolveReport r;
+  r.termination = TerminationFromName(j.at("termination").get<std::string>());
+  r.message = j.value("message", "");
+  r.iterations = j.value("iterations", 0);
+  r.residual_norm = j.value("residual_norm", 0.0);
+  r.residual_history = j.value("residual_history", std::vector<double>());
+  r.worst_node = j.value("worst_node", -1);
+  r.hamiltonian_drift = j.value("hamiltonian_drift", 0.0);
+  r.wall_s = j.value("wall_s", 0.0);
+  r.rhs_evaluations = j.value("rhs_evaluations", 0L);
+  r.jacobian_evaluations = j.value("jacobian_evaluations", 0L);
+  r.integration_steps = j.value("integration_steps", 0L);
+  return r;
+}
+
+absl::StatusOr<AnySolution> AnySolutionFromJson(const nlohmann::json& j, int dimension) {
+  try {
+    AnySolution s;
+    s.node_times_s = j.at("node_times_s").get<std::vector<double>>();
+    for (const auto& y : j.at("nodes")) {
+      if (dimension < 0) dimension = y.is_array() ? static_cast<int>(y.size()) : 0;
+      s.nodes.push_back(VecFromJson(y, dimension));
+    }
+    if (s.node_times_s.size() < 2 || s.nodes.size() + 1 != s.node_times_s.size()) {
+      return absl::InvalidArgumentError("solution: node count does not match node times");
+    }
+    return s;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("solution: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const NominalResult& n) {
+  nlohmann::json grid = nlohmann::json::array();
+  for (size_t k = 0; k < n.grid.size(); ++k) {
+    nlohmann::json g = GridPointToJson(n.grid[k]);
+    g["state"] = VecToJson(n.grid_states[k]);
+    grid.push_back(g);
+  }
+  return {{"dash", DashPointToJson(n.dash)},
+          {"system", SystemName(n.system)},
+          {"variable_mass", n.variable_mass()},  // for readers older than `system`
+          {"initial_weight_lbf", n.initial_weight_lbf},
+          {"final_weight_lbf", n.final_weight_lbf},
+          {"liftoff_energy_ft", n.liftoff_energy_ft},
+          {"final_time_s", n.final_time_s},
+          {"final_load_factor", n.final_load_factor},
+          {"range_ft", n.range_ft},
+          {"hamiltonian_drift", n.hamiltonian_drift},
+          {"table_end_energy_to_go_ft", n.table_end_energy_to_go_ft},
+          {"table_end_reason", n.table_end_reason},
+          {"solution", ToJson(n.solution)},
+          {"arc_transitions", MatricesToJson(n.arc_transitions)},
+          {"grid", grid},
+          {"reused_from", n.reused_from},
+          {"statistics",
+           {{"solves", n.statistics.solves},
+            {"newton_iterations", n.statistics.newton_iterations},
+            {"wall_s", n.statistics.wall_s}}}};
+}
+
+absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
+  try {
+    NominalResult n;
+    auto dash = DashPointFromJson(j.at("dash"));
+    if (!dash.ok()) return dash.status();
+    n.dash = *dash;
+    n.liftoff_energy_ft = j.at("liftoff_energy_ft").get<double>();
+    n.final_time_s = j.at("final_time_s").get<double>();
+    n.final_load_factor = j.at("final_load_factor").get<double>();
+    n.range_ft = j.at("range_ft").get<double>();
+    n.hamiltonian_drift = j.at("hamiltonian_drift").get<double>();
+    n.table_end_energy_to_go_ft = j.at("table_end_energy_to_go_ft").get<double>();
+    n.table_end_reason = j.at("table_end_reason").get<std::string>();
+    // Written before `system`: its variable_mass flag (absent: before variable
+    // mass existed, constant weight).
+    n.system = StatedSystem(j, j.value("variable_mass", false) ? SystemKind::kVariableMass
+                                                              : SystemKind::kConstantWeight);
+    const int dim = SystemDimension(n.system);
+    n.initial_weight_lbf = j.value("initial_weight_lbf", 0.0);
+    n.final_weight_lbf = j.value("final_weight_lbf", n.initial_weight_lbf);
+    if (n.variable_mass() && !(n.initial_weight_lbf > 0.0)) {
+      throw std::runtime_error("initial_weight_lbf: must be > 0 with variable_mass");
+    }
+    auto s = AnySolutionFromJson(j.at("solution"), dim);
+    if (!s.ok()) return s.status();
+    n.solution = *std::move(s);
+    for (const auto& g : j.at("grid")) {
+      n.grid.push_back(GridPointFromJsonOrThrow(g));
+      n.grid_states.push_back(VecFromJson(g.at("state"), dim));
+    }
+    if (j.contains("arc_transitions")) {
+      n.arc_transitions =
+          MatricesFromJson(j.at("arc_transitions"), dim, n.solution.arcs(), "arc_transitions");
+    }
+    n.reused_from = j.value("reused_from", std::string());
+    const auto& st = j.at("statistics");
+    n.statistics.solves = st.value("solves", 0);
+    n.statistics.newton_iterations = st.value("newton_iterations", std::vector<int>());
+    n.statistics.wall_s = st.value("wall_s", 0.0);
+    return n;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("nominal result: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const NeighborTask& t) {
+  return {{"grid_index", t.grid_index},
+          {"perturbation", PerturbationName(t.perturbation)}};
+}
+
+absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j) {
+  try {
+    NeighborTask t;
+    t.grid_index = j.at("grid_index").get<int>();
+    const std::string p = j.at("perturbation").get<std::string>();
+    for (int k = 0; k <= 4; ++k) {
+      if (p == PerturbationName(static_cast<Perturbation>(k))) {
+        t.perturbation = static_cast<Perturbation>(k);
+        return t;
+      }
+    }
+    return absl::InvalidArgumentError(absl::StrFormat("task: unknown perturbation '%s'", p));
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("task: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const NeighborResult& r) {
+  nlohmann::json attempts = nlohmann::json::array();
+  for (const NeighborAttempt& a : r.attempts) {
+    attempts.push_back({{"strategy", a.strategy},
+                        {"solves", a.solves},
+                        {"fraction_reached", a.fraction_reached},
+                        {"report", ToJson(a.report)}});
+  }
+  return {{"task", ToJson(r.task)},
+          {"system", SystemName(r.system)},
+          {"report", ToJson(r.report)},
+          {"attempts", attempts},
+          {"solution", ToJson(r.solution)},
+          {"cl0", r.cl0},
+          {"wall_s", r.wall_s},
+          {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
+          {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad},
+          {"exact_dcl_dw_per_lbf", r.exact_dcl_dw_per_lbf}};
+}
+
+absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
+                                                      std::optional<SystemKind> system_if_unstated) {
+  try {
+    NeighborResult r;
+    auto t = NeighborTaskFromJson(j.at("task"));
+    if (!t.ok()) return t.status();
+    r.task = *t;
+    r.system = StatedSystem(j, system_if_unstated);
+    if (system_if_unstated && r.system != *system_if_unstated) {
+      throw std::runtime_error(absl::StrFormat("system: '%s', but the job's is '%s'",
+                                               SystemName(r.system),
+                                               SystemName(*system_if_unstated)));
+    }
+    r.report = SolveReportFromJson(j.at("report"));
+    if (j.contains("attempts")) {
+      for (const auto& a : j.at("attempts")) {
+        NeighborAttempt attempt;
+        attempt.strategy = a.at("strategy").get<std::string>();
+        attempt.solves = a.value("solves", 1);
+        attempt.fraction_reached = a.value("fraction_reached", 0.0);
+        attempt.report = SolveReportFromJson(a.at("report"));
+        r.attempts.push_back(std::move(attempt));
+      }
+    } else {
+      // Written before the retry ladder: one Newton solve, the report's.
+      NeighborAttempt attempt;
+      attempt.strategy = kStrategyNewton;
+      attempt.solves = 1;
+      attempt.fraction_reached = r.report.converged() ? 1.0 : 0.0;
+      attempt.report = r.report;
+      r.attempts.push_back(std::move(attempt));
+    }
+    auto s = AnySolutionFromJson(j.at("solution"), SystemDimension(r.system));
+    if (!s.ok()) return s.status();
+    r.solution = *std::move(s);
+    r.cl0 = j.at("cl0").get<double>();
+    r.wall_s = j.value("wall_s", 0.0);
+    if (!(r.wall_s >= 0.0) || !std::isfinite(r.wall_s)) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("task result: wall_s = %g: must be a finite time >= 0 s", r.wall_s));
+    }
+    r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
+    r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);
+    r.exact_dcl_dw_per_lbf = j.value("exact_dcl_dw_per_lbf", 0.0);
+    return r;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("task result: %s", e.what()));
+  }
+}
+
+}  // namespace gtgen::core

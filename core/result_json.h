@@ -1,0 +1,52 @@
+// JSON documents of the task results of a gain-table job (task_results.h):
+// what workers send, what the coordinator stores and what `gtgen local`
+// writes beside its table. Every result states its system (`"system":
+// "constant_weight" | "variable_mass"`, system.h); its vectors have that
+// system's dimension, checked on reading. Documents written before the field
+// existed still load: a nominal by its `variable_mass` flag, a neighbor
+// result by the system its job names (the caller's `system_if_unstated`).
+// Readers return INVALID_ARGUMENT naming the field; they never throw.
+// Thread-safe: pure functions.
+#ifndef GTGEN_CORE_RESULT_JSON_H_
+#define GTGEN_CORE_RESULT_JSON_H_
+
+#include <optional>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/status/statusor.h"
+#include "core/shooting.h"
+#include "core/system.h"
+#include "core/task_results.h"
+
+namespace gtgen::core {
+
+nlohmann::json ToJson(const SolveReport& report);
+// Fields absent from older documents take their defaults.
+SolveReport SolveReportFromJson(const nlohmann::json& j);
+
+// {"node_times_s": [...], "nodes": [[...], ...]}.
+template <int N>
+nlohmann::json ToJson(const ShootingSolutionT<N>& solution) {
+  nlohmann::json nodes = nlohmann::json::array();
+  for (const auto& y : solution.nodes) {
+    nodes.push_back(std::vector<double>(y.data(), y.data() + y.size()));
+  }
+  return {{"node_times_s", solution.node_times_s}, {"nodes", nodes}};
+}
+// `dimension`: the components of every node (-1: any, the same for all).
+absl::StatusOr<AnySolution> AnySolutionFromJson(const nlohmann::json& j, int dimension);
+
+nlohmann::json ToJson(const NominalResult& nominal);
+absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j);
+nlohmann::json ToJson(const NeighborTask& task);
+absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j);
+nlohmann::json ToJson(const NeighborResult& result);
+// A document with a `system` other than `system_if_unstated` (when given) is
+// refused; one without it needs `system_if_unstated`.
+absl::StatusOr<NeighborResult> NeighborResultFromJson(
+    const nlohmann::json& j, std::optional<SystemKind> system_if_unstated = std::nullopt);
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_RESULT_JSON_H_

@@ -1,0 +1,31 @@
+#include "core/system.h"
+
+#include "absl/strings/str_format.h"
+
+namespace gtgen::core {
+
+const char* SystemName(SystemKind kind) {
+  switch (kind) {
+    case SystemKind::kConstantWeight: return "constant_weight";
+    case SystemKind::kVariableMass: return "variable_mass";
+  }
+  return "unknown";
+}
+
+absl::StatusOr<SystemKind> SystemKindFromName(const std::string& name) {
+  for (SystemKind k : {SystemKind::kConstantWeight, SystemKind::kVariableMass}) {
+    if (name == SystemName(k)) return k;
+  }
+  return absl::InvalidArgumentError(absl::StrFormat(
+      "system: '%s' is not a system (constant_weight, variable_mass)", name.substr(0, 64)));
+}
+
+int SystemDimension(SystemKind kind) {
+  switch (kind) {
+    case SystemKind::kVariableMass: return VariableMassSystem::kDim;
+    case SystemKind::kConstantWeight: break;
+  }
+  return StateEulerSystem::kDim;
+}
+
+}  // namespace gtgen::core
