@@ -42,3 +42,9 @@ set_tests_properties(cli_bench PROPERTIES LABELS unit TIMEOUT 300)
 # Golden files: every table and climb compared with the documents of 7c418a3.
 gtgen_add_test(NAME golden_tables_test SOURCES golden/golden_tables_test.cc LABELS unit
                DEPS gtgen::core gtgen::testing TIMEOUT 600)
+
+if(GTGEN_BUILD_SERVICE)
+  # Documents of earlier versions (tests/data/legacy): a schema-2 database and a table file.
+  gtgen_add_test(NAME legacy_documents_test SOURCES legacy/legacy_documents_test.cc LABELS unit
+                 DEPS gtgen::server gtgen::testing)
+endif()
