@@ -27,6 +27,7 @@
 #include "core/aircraft.h"
 #include "core/envelope.h"
 #include "core/units.h"
+#include "tests/testing/flow_checks.h"
 #include "gtest/gtest.h"
 
 namespace gtgen::core {
@@ -147,7 +148,6 @@ class DynamicsAtState : public ::testing::TestWithParam<StateCase> {
     h_scale_ = std::max(std::abs(system_->Hamiltonian(y_)), p.speed_ft_s);
   }
 
-  Vec6 Step(int j) const { return Vec6::Unit(j) * kRelativeStep * TypicalMagnitude()[j]; }
 
   const Aircraft* aircraft_ = nullptr;
   std::unique_ptr<StateEulerSystem> system_;
@@ -156,73 +156,23 @@ class DynamicsAtState : public ::testing::TestWithParam<StateCase> {
 };
 
 TEST_P(DynamicsAtState, RhsIsTheSymplecticGradientOfTheHamiltonian) {
-  const Vec6 s = TypicalMagnitude();
-  Vec6 grad_fd;  // dH/dy by central differences
-  for (int j = 0; j < 6; ++j) {
-    const Vec6 d = Step(j);
-    grad_fd[j] = (system_->Hamiltonian(Vec6(y_ + d)) - system_->Hamiltonian(Vec6(y_ - d))) /
-                 (2.0 * d[j]);
-  }
-  Vec6 expected;  // dx/dt = dH/dlambda, dlambda/dt = -dH/dx
-  expected.head<3>() = grad_fd.tail<3>();
-  expected.tail<3>() = -grad_fd.head<3>();
-  const Vec6 rhs = system_->Rhs(y_);
-  for (int i = 0; i < 6; ++i) {
-    // Component i of the Rhs is the derivative of H with respect to y_k, k = i +- 3.
-    const int k = i < 3 ? i + 3 : i - 3;
-    EXPECT_NEAR(rhs[i] * s[k], expected[i] * s[k], kGradientTolerance * h_scale_)
-        << "component " << i << " (dH/dy_" << k << ")";
-  }
+  testing::ExpectRhsIsSymplecticGradient(*system_, y_, TypicalMagnitude(), kRelativeStep,
+                                         kGradientTolerance, h_scale_);
 }
 
 TEST_P(DynamicsAtState, RhsAndJacobianRhsEqualsRhs) {
-  Vec6 rhs;
-  Mat6 jac;
-  system_->RhsAndJacobian(y_, &rhs, &jac);
-  const Vec6 rhs1 = system_->Rhs(y_);
-  for (int i = 0; i < 6; ++i) {
-    EXPECT_NEAR(rhs[i], rhs1[i], 1e-14 * (std::abs(rhs1[i]) + 1e-300)) << "component " << i;
-  }
+  testing::ExpectRhsAndJacobianRhsEqualsRhs(*system_, y_, 1e-14);
 }
 
 TEST_P(DynamicsAtState, JacobianMatchesCentralDifferencesOfRhs) {
-  const Vec6 s = TypicalMagnitude();
-  Vec6 rhs;
-  Mat6 jac;
-  system_->RhsAndJacobian(y_, &rhs, &jac);
-  Mat6 jac_fd;
-  for (int j = 0; j < 6; ++j) {
-    const Vec6 d = Step(j);
-    jac_fd.col(j) = (system_->Rhs(Vec6(y_ + d)) - system_->Rhs(Vec6(y_ - d))) / (2.0 * d[j]);
-  }
-  // Scaled Jacobians diag(1/s) J diag(s) [1/s].
-  const Mat6 scaled = s.cwiseInverse().asDiagonal() * jac * s.asDiagonal();
-  const Mat6 scaled_fd = s.cwiseInverse().asDiagonal() * jac_fd * s.asDiagonal();
-  const double largest = scaled.cwiseAbs().maxCoeff();
-  ASSERT_GT(largest, 0.0);
-  for (int i = 0; i < 6; ++i) {
-    for (int j = 0; j < 6; ++j) {
-      EXPECT_NEAR(scaled(i, j), scaled_fd(i, j),
-                  kJacobianRelTolerance * std::abs(scaled(i, j)) + kJacobianAbsTolerance * largest)
-          << "entry (" << i << ", " << j << ")";
-    }
-  }
+  testing::ExpectJacobianMatchesCentralDifferences(*system_, y_, TypicalMagnitude(),
+                                                   kRelativeStep, kJacobianRelTolerance,
+                                                   kJacobianAbsTolerance);
 }
 
 TEST_P(DynamicsAtState, ClGradientMatchesCentralDifferencesOfCl) {
-  const Vec6 s = TypicalMagnitude();
-  const Vec6 grad = system_->ClGradient(y_);
-  Vec6 grad_fd;
-  for (int j = 0; j < 6; ++j) {
-    const Vec6 d = Step(j);
-    grad_fd[j] = (system_->Cl(Vec6(y_ + d)) - system_->Cl(Vec6(y_ - d))) / (2.0 * d[j]);
-  }
-  const double size =
-      std::max(std::abs(system_->Cl(y_)), grad.cwiseProduct(s).cwiseAbs().maxCoeff());
-  for (int j = 0; j < 6; ++j) {
-    EXPECT_NEAR(grad[j] * s[j], grad_fd[j] * s[j], kClGradientTolerance * size)
-        << "component " << j;
-  }
+  const Vec6 grad = testing::ExpectClGradientMatchesCentralDifferences(
+      *system_, y_, TypicalMagnitude(), kRelativeStep, kClGradientTolerance);
   if (GetParam().expect_clamp) {
     // C_L = +-C_Lmax(M(E, h)): no dependence on gamma or the costates.
     EXPECT_EQ(grad[kPathAngle], 0.0);

@@ -30,6 +30,7 @@
 #include "core/aircraft.h"
 #include "core/dynamics.h"
 #include "core/units.h"
+#include "tests/testing/flow_checks.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
 
@@ -168,7 +169,6 @@ class MassDynamicsAtState : public ::testing::TestWithParam<StateCase> {
     h_scale_ = std::max(std::abs(system_->Hamiltonian(y_)), p.speed_ft_s);
   }
 
-  Vec8 Step(int j) const { return Vec8::Unit(j) * kRelativeStep * TypicalMagnitude()[j]; }
 
   std::unique_ptr<VariableMassSystem> system_;
   Vec8 y_;
@@ -176,57 +176,18 @@ class MassDynamicsAtState : public ::testing::TestWithParam<StateCase> {
 };
 
 TEST_P(MassDynamicsAtState, RhsIsTheSymplecticGradientOfTheHamiltonian) {
-  const Vec8 s = TypicalMagnitude();
-  Vec8 grad_fd;  // dH/dy by central differences
-  for (int j = 0; j < 8; ++j) {
-    const Vec8 d = Step(j);
-    grad_fd[j] = (system_->Hamiltonian(Vec8(y_ + d)) - system_->Hamiltonian(Vec8(y_ - d))) /
-                 (2.0 * d[j]);
-  }
-  Vec8 expected;  // dx/dt = dH/dlambda, dlambda/dt = -dH/dx
-  expected.head<4>() = grad_fd.tail<4>();
-  expected.tail<4>() = -grad_fd.head<4>();
-  const Vec8 rhs = system_->Rhs(y_);
-  for (int i = 0; i < 8; ++i) {
-    // Component i of the Rhs is the derivative of H with respect to y_k, k = i +- 4.
-    const int k = i < 4 ? i + 4 : i - 4;
-    EXPECT_NEAR(rhs[i] * s[k], expected[i] * s[k], kGradientTolerance * h_scale_)
-        << "component " << i << " (dH/dy_" << k << ")";
-  }
+  testing::ExpectRhsIsSymplecticGradient(*system_, y_, TypicalMagnitude(), kRelativeStep,
+                                         kGradientTolerance, h_scale_);
 }
 
 TEST_P(MassDynamicsAtState, RhsAndJacobianRhsEqualsRhs) {
-  Vec8 rhs;
-  Mat8 jac;
-  system_->RhsAndJacobian(y_, &rhs, &jac);
-  const Vec8 rhs1 = system_->Rhs(y_);
-  for (int i = 0; i < 8; ++i) {
-    EXPECT_NEAR(rhs[i], rhs1[i], kRoundingTolerance * std::abs(rhs1[i])) << "component " << i;
-  }
+  testing::ExpectRhsAndJacobianRhsEqualsRhs(*system_, y_, kRoundingTolerance);
 }
 
 TEST_P(MassDynamicsAtState, JacobianMatchesCentralDifferencesOfRhs) {
-  const Vec8 s = TypicalMagnitude();
-  Vec8 rhs;
-  Mat8 jac;
-  system_->RhsAndJacobian(y_, &rhs, &jac);
-  Mat8 jac_fd;
-  for (int j = 0; j < 8; ++j) {
-    const Vec8 d = Step(j);
-    jac_fd.col(j) = (system_->Rhs(Vec8(y_ + d)) - system_->Rhs(Vec8(y_ - d))) / (2.0 * d[j]);
-  }
-  // Scaled Jacobians diag(1/s) J diag(s) [1/s].
-  const Mat8 scaled = s.cwiseInverse().asDiagonal() * jac * s.asDiagonal();
-  const Mat8 scaled_fd = s.cwiseInverse().asDiagonal() * jac_fd * s.asDiagonal();
-  const double largest = scaled.cwiseAbs().maxCoeff();
-  ASSERT_GT(largest, 0.0);
-  for (int i = 0; i < 8; ++i) {
-    for (int j = 0; j < 8; ++j) {
-      EXPECT_NEAR(scaled(i, j), scaled_fd(i, j),
-                  kJacobianRelTolerance * std::abs(scaled(i, j)) + kJacobianAbsTolerance * largest)
-          << "entry (" << i << ", " << j << ")";
-    }
-  }
+  const Mat8 jac = testing::ExpectJacobianMatchesCentralDifferences(
+      *system_, y_, TypicalMagnitude(), kRelativeStep, kJacobianRelTolerance,
+      kJacobianAbsTolerance);
   // The Hamiltonian is linear in lambda_W, and the fuel-flow term does not
   // depend on W: d(dW/dt)/d(W, lambda_W) = 0 exactly.
   EXPECT_EQ(jac(kMassWeight, kMassWeight), 0.0);
@@ -235,19 +196,8 @@ TEST_P(MassDynamicsAtState, JacobianMatchesCentralDifferencesOfRhs) {
 }
 
 TEST_P(MassDynamicsAtState, ClGradientMatchesCentralDifferencesOfCl) {
-  const Vec8 s = TypicalMagnitude();
-  const Vec8 grad = system_->ClGradient(y_);
-  Vec8 grad_fd;
-  for (int j = 0; j < 8; ++j) {
-    const Vec8 d = Step(j);
-    grad_fd[j] = (system_->Cl(Vec8(y_ + d)) - system_->Cl(Vec8(y_ - d))) / (2.0 * d[j]);
-  }
-  const double size =
-      std::max(std::abs(system_->Cl(y_)), grad.cwiseProduct(s).cwiseAbs().maxCoeff());
-  for (int j = 0; j < 8; ++j) {
-    EXPECT_NEAR(grad[j] * s[j], grad_fd[j] * s[j], kClGradientTolerance * size)
-        << "component " << j;
-  }
+  const Vec8 grad = testing::ExpectClGradientMatchesCentralDifferences(
+      *system_, y_, TypicalMagnitude(), kRelativeStep, kClGradientTolerance);
   // W cancels in dH/dC_L = 0, and lambda_W does not enter.
   EXPECT_EQ(grad[kMassWeight], 0.0);
   EXPECT_EQ(grad[kMassLambdaW], 0.0);
