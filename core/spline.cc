@@ -66,6 +66,53 @@ std::vector<double> NaturalSecondDerivatives(const std::vector<double>& x,
   return m;
 }
 
+// Second derivatives of the not-a-knot spline (n >= 4): the rows of
+// NaturalSecondDerivatives for 0 < i < n-1, with m_0 and m_{n-1} eliminated by
+// the continuity of the third derivative at x_1 and x_{n-2}:
+//   m_0 = m_1 (1 + h_0/h_1) - m_2 h_0/h_1,
+//   m_{n-1} = m_{n-2} (1 + h_{n-2}/h_{n-3}) - m_{n-3} h_{n-2}/h_{n-3};
+// the tridiagonal system is solved by the Thomas algorithm.
+std::vector<double> NotAKnotSecondDerivatives(const std::vector<double>& x,
+                                              const std::vector<double>& y) {
+  const size_t n = x.size();
+  const size_t k = n - 2;  // unknowns m_1 .. m_{n-2}
+  std::vector<double> lower(k, 0.0), diag(k), upper(k, 0.0), rhs(k);
+  for (size_t r = 0; r < k; ++r) {
+    const size_t i = r + 1;
+    const double h0 = x[i] - x[i - 1];
+    const double h1 = x[i + 1] - x[i];
+    lower[r] = h0;
+    diag[r] = 2.0 * (h0 + h1);
+    upper[r] = h1;
+    rhs[r] = 6.0 * ((y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0);
+  }
+  {
+    const double h0 = x[1] - x[0], h1 = x[2] - x[1];
+    diag[0] += h0 * (1.0 + h0 / h1);
+    upper[0] -= h0 * h0 / h1;
+    lower[0] = 0.0;
+  }
+  {
+    const double ha = x[n - 2] - x[n - 3], hb = x[n - 1] - x[n - 2];
+    diag[k - 1] += hb * (1.0 + hb / ha);
+    lower[k - 1] -= hb * hb / ha;
+    upper[k - 1] = 0.0;
+  }
+  for (size_t r = 1; r < k; ++r) {
+    const double f = lower[r] / diag[r - 1];
+    diag[r] -= f * upper[r - 1];
+    rhs[r] -= f * rhs[r - 1];
+  }
+  std::vector<double> m(n, 0.0);
+  m[k] = rhs[k - 1] / diag[k - 1];
+  for (size_t r = k - 1; r-- > 0;) m[r + 1] = (rhs[r] - upper[r] * m[r + 2]) / diag[r];
+  const double h0 = x[1] - x[0], h1 = x[2] - x[1];
+  m[0] = m[1] * (1.0 + h0 / h1) - m[2] * h0 / h1;
+  const double ha = x[n - 2] - x[n - 3], hb = x[n - 1] - x[n - 2];
+  m[n - 1] = m[n - 2] * (1.0 + hb / ha) - m[n - 3] * hb / ha;
+  return m;
+}
+
 }  // namespace
 
 namespace internal {
@@ -81,7 +128,7 @@ int FindInterval(const std::vector<double>& knots, double x) {
 }  // namespace internal
 
 absl::StatusOr<CubicSpline> CubicSpline::Create(std::vector<double> x, std::vector<double> y,
-                                                std::string_view name) {
+                                                std::string_view name, SplineEnds ends) {
   const std::string prefix = absl::StrCat("spline ", std::string(name), ": ");
   if (x.size() != y.size()) {
     return absl::InvalidArgumentError(
@@ -95,7 +142,8 @@ absl::StatusOr<CubicSpline> CubicSpline::Create(std::vector<double> x, std::vect
     }
   }
   CubicSpline spline;
-  spline.m_ = NaturalSecondDerivatives(x, y);
+  spline.m_ = ends == SplineEnds::kNotAKnot && x.size() >= 4 ? NotAKnotSecondDerivatives(x, y)
+                                                             : NaturalSecondDerivatives(x, y);
   const size_t n = x.size();
   spline.d_.resize(n);
   for (size_t i = 0; i + 1 < n; ++i) {

@@ -4,6 +4,7 @@
 // n >= 3 points. Outside [x_0, x_{n-1}] it extrapolates linearly with the end
 // slope; since a natural spline has zero curvature at its ends this keeps the
 // function C2 everywhere (the costate equations need C2 data, DESIGN.md §2).
+// (With SplineEnds::kNotAKnot, for gain tables, the extrapolation is C1.)
 //
 // BicubicSpline: the tensor product of natural cubic splines on a rectangular
 // lattice z(i, j) = f(x_i, y_j) ("spline lattice"), C2 in both arguments, with
@@ -26,15 +27,26 @@
 
 namespace gtgen::core {
 
+// End conditions of a CubicSpline. kNatural: zero second derivative at both
+// ends (the default, and every spline before issue 15). kNotAKnot: the third
+// derivative continuous at the second and the last-but-one knot (the first
+// two and the last two intervals are one cubic each), which keeps the
+// interpolation error O(h^4) up to the ends where the natural condition
+// leaves O(h^2) wherever f'' != 0 at an end (the error-controlled gain
+// tables, grid_refinement.h). Needs n >= 4 (with 3 points: natural).
+enum class SplineEnds { kNatural = 0, kNotAKnot = 1 };
+
 class CubicSpline {
  public:
   CubicSpline() = default;
-  // Fits the natural cubic spline through (x_i, y_i) (any consistent units).
+  // Fits the cubic spline through (x_i, y_i) (any consistent units) with the
+  // given end conditions (natural by default).
   // Fails with INVALID_ARGUMENT naming `name` if sizes differ, n < 3, any value
   // is not finite, or x is not strictly increasing (the message gives the index
   // and the two offending values).
   static absl::StatusOr<CubicSpline> Create(std::vector<double> x, std::vector<double> y,
-                                            std::string_view name = "spline");
+                                            std::string_view name = "spline",
+                                            SplineEnds ends = SplineEnds::kNatural);
 
   // The spline at x, in the units of y; x in the units of the knots. T is
   // double or an AD type of core/autodiff.h (Ad1, Ad2), whose derivatives are

@@ -442,3 +442,49 @@ TEST(BicubicSpline, CreateRejectsBadInput) {
 
 }  // namespace
 }  // namespace gtgen::core
+
+namespace gtgen::core {
+namespace {
+
+// Not-a-knot ends (issue 15): any cubic is reproduced exactly on irregular
+// knots (the natural condition cannot: its ends have f'' = 0), the third
+// derivative is continuous at the second and last-but-one knots, and the
+// interpolation error of a smooth function falls like h^4 up to the ends.
+TEST(CubicSplineNotAKnot, ReproducesCubicsAndKeepsFourthOrderAtTheEnds) {
+  const std::vector<double> x = {0.0, 0.3, 0.45, 1.1, 1.6, 2.0, 2.9};
+  auto cubic = [](double t) { return 1.0 - 2.0 * t + 0.7 * t * t + 0.4 * t * t * t; };
+  std::vector<double> y;
+  for (double t : x) y.push_back(cubic(t));
+  auto s = CubicSpline::Create(x, y, "cubic", SplineEnds::kNotAKnot);
+  ASSERT_TRUE(s.ok()) << s.status();
+  auto natural = CubicSpline::Create(x, y, "cubic");
+  ASSERT_TRUE(natural.ok());
+  double natural_err = 0.0;
+  for (double t = 0.0; t <= 2.9; t += 0.01) {
+    EXPECT_NEAR((*s)(t), cubic(t), 1e-12) << t;
+    natural_err = std::max(natural_err, std::abs((*natural)(t) - cubic(t)));
+  }
+  EXPECT_GT(natural_err, 1e-3);
+  EXPECT_NEAR(s->Derivative(0.2, 3), s->Derivative(0.35, 3), 1e-9);
+  EXPECT_NEAR(s->Derivative(1.8, 3), s->Derivative(2.5, 3), 1e-9);
+  // exp(t) on [0, 1]: halving h divides the largest error (ends included) by ~16.
+  auto max_error = [](int intervals, SplineEnds ends) {
+    std::vector<double> xs, ys;
+    for (int i = 0; i <= intervals; ++i) {
+      xs.push_back(static_cast<double>(i) / intervals);
+      ys.push_back(std::exp(xs.back()));
+    }
+    auto sp = CubicSpline::Create(xs, ys, "exp", ends);
+    double e = 0.0;
+    for (double t = 0.0; t <= 1.0; t += 1e-4) e = std::max(e, std::abs((*sp)(t) - std::exp(t)));
+    return e;
+  };
+  const double ratio = max_error(8, SplineEnds::kNotAKnot) / max_error(16, SplineEnds::kNotAKnot);
+  EXPECT_GT(ratio, 12.0);
+  EXPECT_LT(ratio, 20.0);
+  const double natural_ratio = max_error(8, SplineEnds::kNatural) / max_error(16, SplineEnds::kNatural);
+  EXPECT_LT(natural_ratio, 6.0);  // O(h^2) at the ends
+}
+
+}  // namespace
+}  // namespace gtgen::core
