@@ -104,11 +104,24 @@ absl::StatusOr<GainTable> GainTable::Create(const DashPoint& dash, std::vector<G
   t.dash_ = dash;
   t.points_ = std::move(points);
   t.metadata_ = std::move(metadata);
-  // Knots increasing in s = ln(energy-to-go): reverse grid order.
+  // Issue 15: the splines' variable, recorded with the grid rule.
+  if (t.metadata_.is_object() && t.metadata_.contains("energy_grid")) {
+    auto axis = EnergyAxis::FromJson(t.metadata_.at("energy_grid").value("axis", nlohmann::json()));
+    if (!axis.ok()) return axis.status();
+    t.axis_ = *axis;
+    const std::string ends = t.metadata_.at("energy_grid").value("spline_ends", "natural");
+    if (ends == "not_a_knot") {
+      t.ends_ = SplineEnds::kNotAKnot;
+    } else if (ends != "natural") {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "gain table: energy_grid.spline_ends '%s' is not 'natural' or 'not_a_knot'", ends));
+    }
+  }
+  // Knots increasing in the coordinate: reverse grid order.
   std::vector<double> s;
   std::vector<double> cl, h, g, kh, kg, eh, eg;
   for (auto it = t.points_.rbegin(); it != t.points_.rend(); ++it) {
-    s.push_back(std::log(it->energy_to_go_ft));
+    s.push_back(t.axis_.Coordinate(it->energy_to_go_ft));
     cl.push_back(it->cl);
     h.push_back(it->h_ft);
     g.push_back(it->gamma_rad);
@@ -118,7 +131,7 @@ absl::StatusOr<GainTable> GainTable::Create(const DashPoint& dash, std::vector<G
     eg.push_back(it->exact_dcl_dgamma_per_rad);
   }
   auto make = [&](std::vector<double> y, const char* name, CubicSpline* out) -> absl::Status {
-    auto sp = CubicSpline::Create(s, std::move(y), name);
+    auto sp = CubicSpline::Create(s, std::move(y), name, t.ends_);
     if (!sp.ok()) return sp.status();
     *out = std::move(*sp);
     return absl::OkStatus();
@@ -148,7 +161,7 @@ absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double headin
         "heading_to_go_deg = %.6g outside the table's range [0, 0] deg (symmetric-flight table)",
         heading_to_go_deg));
   }
-  const double s = std::log(energy_to_go_ft);
+  const double s = axis_.Coordinate(energy_to_go_ft);
   GainQuery q;
   q.energy_to_go_ft = energy_to_go_ft;
   q.heading_to_go_deg = heading_to_go_deg;
@@ -162,8 +175,8 @@ absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double headin
   q.exact_dcl_dgamma_per_rad = exact_dgamma_(s);
   const GridPoint* nearest = &points_.front();
   for (const GridPoint& p : points_) {
-    if (std::abs(std::log(p.energy_to_go_ft) - s) <
-        std::abs(std::log(nearest->energy_to_go_ft) - s)) {
+    if (std::abs(axis_.Coordinate(p.energy_to_go_ft) - s) <
+        std::abs(axis_.Coordinate(nearest->energy_to_go_ft) - s)) {
       nearest = &p;
     }
   }
@@ -175,7 +188,7 @@ absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double headin
 double GainTable::GuidanceCl(double energy_ft, double h_ft, double gamma_rad) const {
   const double delta =
       std::clamp(dash_.energy_ft - energy_ft, min_energy_to_go_ft(), max_energy_to_go_ft());
-  const double s = std::log(delta);
+  const double s = axis_.Coordinate(delta);
   return cl_(s) + dcl_dh_(s) * (h_ft - h_(s)) + dcl_dgamma_(s) * (gamma_rad - gamma_(s));
 }
 
@@ -188,8 +201,9 @@ nlohmann::json GainTable::ToJson() const {
   for (const GridPoint& p : points_) gains.push_back(GridPointToJson(p));
   j["gains"] = gains;
   j["splines"] = {
-      {"variable", "s = ln(energy_to_go_ft)"},
-      {"kind", "natural cubic spline, linear extrapolation"},
+      {"variable", axis_.Describe()},
+      {"kind", ends_ == SplineEnds::kNotAKnot ? "cubic spline, not-a-knot ends, linear extrapolation"
+                                               : "natural cubic spline, linear extrapolation"},
       {"knots", cl_.x()},
       {"cl", SplineToJson(cl_)},
       {"h_ft", SplineToJson(h_)},
@@ -225,6 +239,18 @@ absl::StatusOr<GainTable> GainTable::FromJson(const nlohmann::json& j) {
 
 std::string GainTable::ToCsv() const {
   std::ostringstream out;
+  // Issue 15: an error-controlled table says so in '#' lines before the header
+  // (fixed-grid tables keep the plain header).
+  if (metadata_.is_object() && metadata_.contains("energy_grid") &&
+      metadata_["energy_grid"].value("rule", std::string()) == "tolerance") {
+    const nlohmann::json& g = metadata_["energy_grid"];
+    out << "# energy_grid rule=tolerance points=" << points_.size() << " spline_variable=\""
+        << axis_.Describe() << "\"\n";
+    if (g.contains("tolerance")) out << "# tolerance " << g["tolerance"].dump() << "\n";
+    if (g.contains("interpolation_error")) {
+      out << "# interpolation_error " << g["interpolation_error"].dump() << "\n";
+    }
+  }
   out << "index,energy_ft,energy_to_go_ft,time_s,h_ft,gamma_rad,cl,dcl_dh_per_ft,"
          "dcl_dgamma_per_rad,agreement_digits_h,agreement_digits_gamma,exact_dcl_dh_per_ft,"
          "exact_dcl_dgamma_per_rad\n";

@@ -1,6 +1,7 @@
 // The gain table: the five functions stored on board (DESIGN.md §5),
 //   C_L*(E), h*(E), gamma*(E), dC_L/dh(E), dC_L/dgamma(E),
-// at the grid points and as natural cubic splines in s = ln(E_d - E) [ln ft],
+// at the grid points and as natural cubic splines in s = ln(E_d - E) [ln ft]
+// (or the log-linear coordinate of energy_axis.h, recorded in the table),
 // with the agreement digits of the one-sided quotients and the exact gains.
 // The guidance law is
 //   C_L = C_L*(E) + dC_L/dh(E) (h - h*(E)) + dC_L/dgamma(E) (gamma - gamma*(E)).
@@ -14,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/status/statusor.h"
+#include "core/energy_axis.h"
 #include "core/envelope.h"
 #include "core/spline.h"
 
@@ -62,7 +64,9 @@ class GainTable {
  public:
   GainTable() = default;
   // Builds the splines; INVALID_ARGUMENT if fewer than 3 points or the
-  // energies-to-go are not strictly decreasing along the grid.
+  // energies-to-go are not strictly decreasing along the grid. The splines'
+  // variable is metadata["energy_grid"]["axis"] (energy_axis.h; issue 15),
+  // s = ln(energy_to_go_ft) when absent (tables before it, fixed grids).
   static absl::StatusOr<GainTable> Create(const DashPoint& dash, std::vector<GridPoint> points,
                                           nlohmann::json metadata);
 
@@ -83,6 +87,11 @@ class GainTable {
   // Everything else of the document (aircraft, options, nominal summary, solve
   // statistics): kept as JSON so the file and the export are the same document.
   const nlohmann::json& metadata() const { return metadata_; }
+  // The splines' independent variable (issue 15).
+  const EnergyAxis& axis() const { return axis_; }
+  // Their end conditions (metadata["energy_grid"]["spline_ends"]; natural
+  // when absent).
+  SplineEnds spline_ends() const { return ends_; }
 
   // The table document (`gtgen local --out`, `gtgen export --format json`).
   nlohmann::json ToJson() const;
@@ -94,7 +103,9 @@ class GainTable {
   DashPoint dash_;
   std::vector<GridPoint> points_;
   nlohmann::json metadata_;
-  // Splines in s = ln(energy_to_go_ft), knots increasing in s.
+  EnergyAxis axis_;
+  SplineEnds ends_ = SplineEnds::kNatural;
+  // Splines in axis_.Coordinate(energy_to_go_ft), knots increasing.
   CubicSpline cl_, h_, gamma_, dcl_dh_, dcl_dgamma_, exact_dh_, exact_dgamma_;
 };
 

@@ -212,10 +212,18 @@ absl::Status ValidateOptions(const ProblemOptions& o) {
         "final_time_s = %g: must be > 0 (or omitted to choose it from the final load factor)",
         o.final_time_s));
   }
-  if (o.grid_points < 2 || o.grid_points > 2000) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("grid_points = %d: must be between 2 and 2000", o.grid_points));
+  if (o.grid_points < 0 || o.grid_points == 1 || o.grid_points > 2000) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "grid_points = %d: must be between 2 and 2000 (or 0: error-controlled grid)",
+        o.grid_points));
   }
+  // Issue 15: the error-controlled grid's options.
+  if (o.max_grid_points < kInitialIntervals + 1 || o.max_grid_points > 2000) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "max_grid_points = %d: must be between %d and 2000", o.max_grid_points,
+        kInitialIntervals + 1));
+  }
+  if (absl::Status st = ValidateTableTolerance(o.table_tolerance); !st.ok()) return st;
   if (!std::isfinite(o.delta_h_ft) || o.delta_h_ft <= 0.0 || o.delta_h_ft > 1000.0) {
     return absl::InvalidArgumentError(
         absl::StrFormat("delta_h_ft = %g: must be > 0 and <= 1000 ft", o.delta_h_ft));
@@ -318,6 +326,15 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
         delta_max, out->table_end_reason));
   }
   out->table_end_energy_to_go_ft = delta_min;
+  // ---- Issue 15 hook: the error-controlled grid (grid_refinement.h).
+  if (options.grid_points == 0) {
+    return ChooseRefinedGrid(sys, solution, problem.x0, *transitions, so, samples, mono_end, e_d,
+                             delta_min, delta_max, options.table_tolerance,
+                             options.max_grid_points, &out->grid, grid_states, &out->energy_grid);
+  }
+  out->energy_grid = EnergyGridReport();
+  out->energy_grid.points = options.grid_points;
+  // ---- End of the issue 15 hook.
   // Grid uniform in ln(energy-to-go); times by Newton on E(t) = E_k.
   const int n = options.grid_points;
   double t_prev = 0.0;
@@ -1002,6 +1019,13 @@ absl::StatusOr<GainTable> Reduce(const Aircraft& aircraft, const ProblemOptions&
   meta["hamiltonian_drift"] = nominal.hamiltonian_drift;
   meta["table_end"] = {{"energy_to_go_ft", nominal.table_end_energy_to_go_ft},
                        {"reason", nominal.table_end_reason}};
+  // Issue 15 hook: the grid rule, the splines' variable and the
+  // interpolation error of these splines at the check points.
+  {
+    auto grid_record = RecordForTable(nominal.energy_grid, points);
+    if (!grid_record.ok()) return grid_record.status();
+    meta["energy_grid"] = *grid_record;
+  }
   meta["variable_mass"] = nominal.variable_mass;
   meta["initial_weight_lbf"] = nominal.initial_weight_lbf;
   meta["final_weight_lbf"] = nominal.final_weight_lbf;
@@ -1090,6 +1114,9 @@ absl::StatusOr<ShootingSolution8> MassShootingSolutionFromJson(const nlohmann::j
 nlohmann::json ToJson(const ProblemOptions& o) {
   return {{"final_time_s", o.final_time_s},
           {"grid_points", o.grid_points},
+          {"grid_rule", o.grid_points > 0 ? "fixed" : "tolerance"},  // issue 15
+          {"table_tolerance", ToJson(o.table_tolerance)},
+          {"max_grid_points", o.max_grid_points},
           {"delta_h_ft", o.delta_h_ft},
           {"delta_gamma_rad", o.delta_gamma_rad},
           {"integration_rtol", o.integration_rtol},
@@ -1102,7 +1129,13 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
   try {
     ProblemOptions o;
     o.final_time_s = j.value("final_time_s", 0.0);
-    o.grid_points = j.value("grid_points", 40);
+    o.grid_points = j.value("grid_points", 40);  // documents before issue 15: fixed, 40
+    if (j.contains("table_tolerance")) {
+      auto tol = TableToleranceFromJson(j.at("table_tolerance"));
+      if (!tol.ok()) return tol.status();
+      o.table_tolerance = *tol;
+    }
+    o.max_grid_points = j.value("max_grid_points", kDefaultMaxGridPoints);
     o.delta_h_ft = j.value("delta_h_ft", 0.05);
     o.delta_gamma_rad = j.value("delta_gamma_rad", 1e-7);
     o.integration_rtol = j.value("integration_rtol", 1e-11);
@@ -1140,6 +1173,7 @@ nlohmann::json ToJson(const NominalResult& n) {
           {"solution", n.variable_mass ? ToJson(n.mass_solution) : ToJson(n.solution)},
           {"arc_transitions", transitions},
           {"grid", grid},
+          {"energy_grid", ToJson(n.energy_grid)},  // issue 15
           {"reused_from", n.reused_from},
           {"statistics",
            {{"solves", n.statistics.solves},
@@ -1194,6 +1228,13 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
       }
     }
     n.reused_from = j.value("reused_from", std::string());
+    if (j.contains("energy_grid")) {  // issue 15; before it, a fixed grid
+      auto eg = EnergyGridReportFromJson(j.at("energy_grid"));
+      if (!eg.ok()) return eg.status();
+      n.energy_grid = *eg;
+    } else {
+      n.energy_grid.points = static_cast<int>(n.grid.size());
+    }
     const auto& st = j.at("statistics");
     n.statistics.solves = st.value("solves", 0);
     n.statistics.newton_iterations = st.value("newton_iterations", std::vector<int>());

@@ -26,14 +26,27 @@
 #include "absl/status/statusor.h"
 #include "core/aircraft.h"
 #include "core/gain_table.h"
+#include "core/grid_refinement.h"
 #include "core/shooting.h"
 
 namespace gtgen::core {
 
+// Cap on the points of an error-controlled grid (issue 15: the default F-4
+// table needs at most 60).
+inline constexpr int kDefaultMaxGridPoints = 80;
+
 // Options of a generation job (the flags of `gtgen local` / `gtgen submit`).
 struct ProblemOptions {
   double final_time_s = 0.0;        // 0: chosen so that the final load factor is within 1% of 1
-  int grid_points = 40;             // energy grid points, uniform in ln(E_d - E)
+  // Issue 15 -- the energy grid. grid_points > 0: a fixed grid of that many
+  // points uniform in ln(E_d - E), splines in ln(E_d - E) (the rule before
+  // issue 15, `--grid N`; 40 in documents that predate the rule). 0 (the
+  // default): the error-controlled grid of grid_refinement.h, at most
+  // max_grid_points points, chosen so that the splines meet table_tolerance
+  // between the knots.
+  int grid_points = 0;
+  TableTolerance table_tolerance;
+  int max_grid_points = kDefaultMaxGridPoints;
   double delta_h_ft = 0.05;         // altitude perturbation of the neighbor solves
   double delta_gamma_rad = 1e-7;    // path-angle perturbation of the neighbor solves
   double integration_rtol = 1e-11;  // CVODES relative tolerance of every arc
@@ -55,7 +68,9 @@ bool SameNominalProblem(const ProblemOptions& a, const ProblemOptions& b);
 // doubles in hexadecimal, so that equal values give equal text).
 std::string NominalProblemKey(const ProblemOptions& options);
 
-// INVALID_ARGUMENT naming the field: grid_points < 2 or > 2000, delta_h_ft or
+// INVALID_ARGUMENT naming the field: grid_points < 0, 1 or > 2000,
+// max_grid_points outside [kInitialIntervals + 1, 2000], a table_tolerance
+// field not finite and > 0 (ValidateTableTolerance), delta_h_ft or
 // delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),
 // integration_rtol outside [1e-14, 1e-6], heading_to_go_deg other than {0}.
 absl::Status ValidateOptions(const ProblemOptions& options);
@@ -100,6 +115,9 @@ struct NominalResult {
   ShootingSolution8 mass_solution;
   std::vector<Vec8> mass_grid_states;
   std::vector<Mat8> mass_arc_transitions;
+  // How the grid was chosen (issue 15): the rule, the splines' variable and,
+  // for the error-controlled grid, its tolerance, check points and errors.
+  EnergyGridReport energy_grid;
   // Set when the path was taken from an earlier result (ReuseNominal): where
   // it came from, e.g. "job 12". Empty: solved here.
   std::string reused_from;
