@@ -1,5 +1,5 @@
 set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc)
-list(APPEND GTGEN_CLIENT_SOURCES accuracy_command.cc climb_command.cc)
+list(APPEND GTGEN_CLIENT_SOURCES accuracy_command.cc climb_command.cc table_check_command.cc)
 if(GTGEN_BUILD_SERVICE)
   list(APPEND GTGEN_CLIENT_SOURCES service_commands.cc)
 else()

@@ -10,8 +10,14 @@ namespace {
 void PrintUsage() {
   std::cerr << "usage: gtgen COMMAND [options]\n"
                "  local     --aircraft f4|PATH [--final-time S] [--grid N] [--threads N]\n"
+               "            [--table-tolerance h=FT,gamma=RAD,cl=C,gain=FRACTION]\n"
+               "            [--max-grid-points N]\n"
                "            [--delta-h FT] [--delta-gamma RAD] [--rtol R] [--variable-mass]\n"
                "            [--out table.json] [--json]\n"
+               "            (without --grid: error-controlled grid, default tolerance h=5,\n"
+               "            gamma=2e-4, cl=1e-4, gain=0.002; --grid N: fixed, uniform in ln)\n"
+               "  check-table --table table.json [--points N] [--json]\n"
+               "            (splines against the exact nominal values between the knots)\n"
                "  envelope  --aircraft f4|PATH --json\n"
                "  simulate  --table table.json --altitude-offset FT [--gamma-offset RAD]\n"
                "            [--energy FT] --json\n"
@@ -38,6 +44,7 @@ int main(int argc, char** argv) {
   if (command == "bench") return gtgen::client::RunBench(args);
   if (command == "accuracy") return gtgen::client::RunAccuracy(args);
   if (command == "climb") return gtgen::client::RunClimb(args);
+  if (command == "check-table") return gtgen::client::RunCheckTable(args);
   if (command == "--help" || command == "-h" || command == "help") {
     PrintUsage();
     return 0;

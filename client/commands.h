@@ -20,6 +20,10 @@ int RunAccuracy(const std::vector<std::string>& args);
 // climb_command.cc: climb --min-time (Bryson's F-4 minimum-time climb).
 int RunClimb(const std::vector<std::string>& args);
 
+// table_check_command.cc: check-table (a table's splines against the exact
+// values of its nominal at energies between the knots; issue 15).
+int RunCheckTable(const std::vector<std::string>& args);
+
 // Returns -1 if `command` is not a service command.
 int RunServiceCommand(const std::string& command, const std::vector<std::string>& args);
 // Usage lines of the service commands (empty when built without the service).

@@ -103,9 +103,25 @@ absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
         absl::StrCat("--final-time = ", *flags.Get("final-time"), ": final_time_s must be > 0"));
   }
   o.final_time_s = *tf;
-  auto grid = flags.GetInt("grid", 40);
+  // Issue 15: --grid N is a fixed grid of N points (the rule before the
+  // issue); without it the grid is error-controlled (--table-tolerance,
+  // --max-grid-points).
+  auto grid = flags.GetInt("grid", 0);
   if (!grid.ok()) return grid.status();
+  if (flags.Has("grid") && *grid < 2) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--grid = ", *grid, ": a fixed grid needs >= 2 points (omit --grid for the "
+        "error-controlled grid)"));
+  }
   o.grid_points = *grid;
+  if (auto tol = flags.Get("table-tolerance")) {
+    auto t = core::ParseTableTolerance(*tol);
+    if (!t.ok()) return t.status();
+    o.table_tolerance = *t;
+  }
+  auto cap = flags.GetInt("max-grid-points", core::kDefaultMaxGridPoints);
+  if (!cap.ok()) return cap.status();
+  o.max_grid_points = *cap;
   auto dh = flags.GetDouble("delta-h", 0.05);
   if (!dh.ok()) return dh.status();
   o.delta_h_ft = *dh;
@@ -131,7 +147,7 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
   for (const char* k : {"liftoff_energy_ft", "final_time_s", "final_load_factor", "range_ft",
                         "hamiltonian_drift", "table_end", "solves", "options", "variable_mass",
                         "initial_weight_lbf", "final_weight_lbf", "gain_point_weight_lbf",
-                        "gain_point_exact_dcl_dw_per_lbf"}) {
+                        "gain_point_exact_dcl_dw_per_lbf", "energy_grid"}) {
     if (doc.contains(k)) out[k] = doc[k];
   }
   out["gains"] = doc["gains"];
@@ -141,7 +157,7 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
 int RunLocal(const std::vector<std::string>& args) {
   auto flags = Flags::Parse(args,
                             {"aircraft", "final-time", "grid", "threads", "out", "delta-h",
-                             "delta-gamma", "rtol"},
+                             "delta-gamma", "rtol", "table-tolerance", "max-grid-points"},
                             {"json", "variable-mass"});
   if (!flags.ok()) return Fail(flags.status());
   auto options = OptionsFromFlags(*flags);
@@ -178,6 +194,20 @@ int RunLocal(const std::vector<std::string>& args) {
     if (doc.value("variable_mass", false)) {
       std::printf("variable mass: weight %.1f lbf at lift-off, %.1f lbf at the final time\n",
                   doc["initial_weight_lbf"].get<double>(), doc["final_weight_lbf"].get<double>());
+    }
+    if (doc.contains("energy_grid")) {  // issue 15
+      const nlohmann::json& g = doc["energy_grid"];
+      std::printf("grid: %s, %d points, splines in %s\n", g.value("rule", "").c_str(),
+                  g.value("points", 0), g["axis"].value("variable", "").c_str());
+      if (g.contains("interpolation_error")) {
+        const nlohmann::json& e = g["interpolation_error"];
+        std::printf("interpolation error at %d check points: h %.3g ft, gamma %.3g rad, "
+                    "cl %.3g, dcl_dh %.3g, dcl_dgamma %.3g (fraction); tolerance %s\n",
+                    g.value("check_points", 0), e.value("h_ft", 0.0), e.value("gamma_rad", 0.0),
+                    e.value("cl", 0.0), e.value("dcl_dh_fraction", 0.0),
+                    e.value("dcl_dgamma_fraction", 0.0),
+                    g.value("tolerance_met", false) ? "met" : "NOT met");
+      }
     }
     std::printf("%-12s %-10s %-12s %-14s %-14s %-6s %-6s\n", "E_to_go_ft", "h_ft", "cl",
                 "dcl_dh", "dcl_dgamma", "dig_h", "dig_g");
