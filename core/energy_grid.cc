@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/dynamics.h"
+#include "core/system.h"
 
 namespace gtgen::core {
 
@@ -31,9 +32,10 @@ template <class System>
 absl::StatusOr<EnergyGrid> PlaceEnergyGrid(
     const System& sys, ShootingSolverT<System>& solver,
     const ShootingSolutionT<System::kDim>& solution,
+    const std::vector<typename ShootingSolverT<System>::Mat>& transitions,
     const std::vector<std::pair<double, typename ShootingSolverT<System>::Vec>>& samples,
     const Eigen::Matrix<double, System::kStates, 1>& x0, double liftoff_energy_ft,
-    double dash_energy_ft, int grid_points) {
+    double dash_energy_ft, const ProblemOptions& options) {
   using Vec = typename ShootingSolverT<System>::Vec;
   EnergyGrid out;
   const size_t mono_end = MonotoneEnd(samples, dash_energy_ft);
@@ -65,8 +67,21 @@ absl::StatusOr<EnergyGrid> PlaceEnergyGrid(
         delta_max, out.table_end_reason));
   }
   out.table_end_energy_to_go_ft = delta_min;
+  if (options.grid_points == 0) {  // error-controlled (grid_refinement.h)
+    std::vector<Vec> states;
+    if (absl::Status st = ChooseRefinedGrid(
+            sys, solution, x0, transitions, solver.options(), samples, mono_end, e_d, delta_min,
+            delta_max, options.table_tolerance, options.max_grid_points, &out.points, &states,
+            &out.report);
+        !st.ok()) {
+      return st;
+    }
+    out.states = ConvertAll<Eigen::VectorXd>(states);
+    return out;
+  }
+  out.report.points = options.grid_points;
   // Grid uniform in ln(energy-to-go); times by Newton on E(t) = E_k.
-  const int n = grid_points;
+  const int n = options.grid_points;
   double t_prev = 0.0;
   size_t k_sample = 0;
   for (int k = 0; k < n; ++k) {
@@ -118,8 +133,9 @@ absl::StatusOr<EnergyGrid> PlaceEnergyGrid(
 #define GTGEN_INSTANTIATE_ENERGY_GRID(System)                                               \
   template absl::StatusOr<EnergyGrid> PlaceEnergyGrid<System>(                              \
       const System&, ShootingSolverT<System>&, const ShootingSolutionT<System::kDim>&,      \
+      const std::vector<typename ShootingSolverT<System>::Mat>&,                            \
       const std::vector<std::pair<double, typename ShootingSolverT<System>::Vec>>&,         \
-      const Eigen::Matrix<double, System::kStates, 1>&, double, double, int);
+      const Eigen::Matrix<double, System::kStates, 1>&, double, double, const ProblemOptions&);
 GTGEN_INSTANTIATE_ENERGY_GRID(StateEulerSystem)
 GTGEN_INSTANTIATE_ENERGY_GRID(VariableMassSystem)
 #undef GTGEN_INSTANTIATE_ENERGY_GRID

@@ -108,13 +108,14 @@ absl::Status CompleteNominal(const System& sys, const ShootingSolutionT<System::
   }
   out->hamiltonian_drift = std::max(
       out->hamiltonian_drift, hmax / std::max(1.0, std::abs(sys.Hamiltonian(samples[0].second))));
-  auto grid = PlaceEnergyGrid(sys, solver, solution, samples, problem.x0, liftoff_energy_ft,
-                              out->dash.energy_ft, options.grid_points);
+  auto grid = PlaceEnergyGrid(sys, solver, solution, transitions, samples, problem.x0,
+                              liftoff_energy_ft, out->dash.energy_ft, options);
   if (!grid.ok()) return grid.status();
   out->table_end_energy_to_go_ft = grid->table_end_energy_to_go_ft;
   out->table_end_reason = std::move(grid->table_end_reason);
   out->grid = std::move(grid->points);
   out->grid_states = std::move(grid->states);
+  out->energy_grid = std::move(grid->report);
   out->solution = ToAnySolution(solution);
   out->arc_transitions = ConvertAll<Eigen::MatrixXd>(transitions);
   return absl::OkStatus();

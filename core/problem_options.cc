@@ -12,10 +12,17 @@ absl::Status ValidateOptions(const ProblemOptions& o) {
         "final_time_s = %g: must be > 0 (or omitted to choose it from the final load factor)",
         o.final_time_s));
   }
-  if (o.grid_points < 2 || o.grid_points > 2000) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("grid_points = %d: must be between 2 and 2000", o.grid_points));
+  if (o.grid_points < 0 || o.grid_points == 1 || o.grid_points > 2000) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "grid_points = %d: must be between 2 and 2000 (or 0: error-controlled grid)",
+        o.grid_points));
   }
+  if (o.max_grid_points < kInitialIntervals + 1 || o.max_grid_points > 2000) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "max_grid_points = %d: must be between %d and 2000", o.max_grid_points,
+        kInitialIntervals + 1));
+  }
+  if (absl::Status st = ValidateTableTolerance(o.table_tolerance); !st.ok()) return st;
   if (!std::isfinite(o.delta_h_ft) || o.delta_h_ft <= 0.0 || o.delta_h_ft > 1000.0) {
     return absl::InvalidArgumentError(
         absl::StrFormat("delta_h_ft = %g: must be > 0 and <= 1000 ft", o.delta_h_ft));
@@ -61,6 +68,9 @@ std::string NominalProblemKey(const ProblemOptions& options) {
 nlohmann::json ToJson(const ProblemOptions& o) {
   return {{"final_time_s", o.final_time_s},
           {"grid_points", o.grid_points},
+          {"grid_rule", o.grid_points > 0 ? "fixed" : "tolerance"},
+          {"table_tolerance", ToJson(o.table_tolerance)},
+          {"max_grid_points", o.max_grid_points},
           {"delta_h_ft", o.delta_h_ft},
           {"delta_gamma_rad", o.delta_gamma_rad},
           {"integration_rtol", o.integration_rtol},
@@ -73,7 +83,13 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
   try {
     ProblemOptions o;  // each absent field keeps its default
     o.final_time_s = j.value("final_time_s", o.final_time_s);
-    o.grid_points = j.value("grid_points", o.grid_points);
+    o.grid_points = j.value("grid_points", kLegacyGridPoints);
+    if (j.contains("table_tolerance")) {
+      auto tol = TableToleranceFromJson(j.at("table_tolerance"));
+      if (!tol.ok()) return tol.status();
+      o.table_tolerance = *tol;
+    }
+    o.max_grid_points = j.value("max_grid_points", o.max_grid_points);
     o.delta_h_ft = j.value("delta_h_ft", o.delta_h_ft);
     o.delta_gamma_rad = j.value("delta_gamma_rad", o.delta_gamma_rad);
     o.integration_rtol = j.value("integration_rtol", o.integration_rtol);

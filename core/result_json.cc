@@ -139,6 +139,7 @@ nlohmann::json ToJson(const NominalResult& n) {
           {"solution", ToJson(n.solution)},
           {"arc_transitions", MatricesToJson(n.arc_transitions)},
           {"grid", grid},
+          {"energy_grid", ToJson(n.energy_grid)},
           {"reused_from", n.reused_from},
           {"statistics",
            {{"solves", n.statistics.solves},
@@ -181,6 +182,13 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
           MatricesFromJson(j.at("arc_transitions"), dim, n.solution.arcs(), "arc_transitions");
     }
     n.reused_from = j.value("reused_from", std::string());
+    if (j.contains("energy_grid")) {
+      auto eg = EnergyGridReportFromJson(j.at("energy_grid"));
+      if (!eg.ok()) return eg.status();
+      n.energy_grid = *eg;
+    } else {  // written before the error-controlled grid: a fixed grid
+      n.energy_grid.points = static_cast<int>(n.grid.size());
+    }
     const auto& st = j.at("statistics");
     n.statistics.solves = st.value("solves", 0);
     n.statistics.newton_iterations = st.value("newton_iterations", std::vector<int>());

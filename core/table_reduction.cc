@@ -105,6 +105,13 @@ absl::StatusOr<GainTable> ReduceToGainTable(const Aircraft& aircraft, const Prob
   meta["hamiltonian_drift"] = nominal.hamiltonian_drift;
   meta["table_end"] = {{"energy_to_go_ft", nominal.table_end_energy_to_go_ft},
                        {"reason", nominal.table_end_reason}};
+  // The grid rule, the splines' variable and the interpolation error of these
+  // splines at the check points.
+  {
+    auto grid_record = RecordForTable(nominal.energy_grid, points);
+    if (!grid_record.ok()) return grid_record.status();
+    meta["energy_grid"] = *grid_record;
+  }
   meta["system"] = SystemName(nominal.system);
   meta["variable_mass"] = nominal.variable_mass();
   meta["initial_weight_lbf"] = nominal.initial_weight_lbf;

@@ -20,6 +20,7 @@
 
 #include "core/envelope.h"
 #include "core/gain_table.h"
+#include "core/grid_refinement.h"
 #include "core/shooting.h"
 #include "core/system.h"
 
@@ -58,6 +59,9 @@ struct NominalResult {
   SolveStatistics statistics;        // of the whole nominal stage (continuation)
   double initial_weight_lbf = 0.0;
   double final_weight_lbf = 0.0;     // W(t_f) (the initial weight at constant weight)
+  // How the grid was chosen: the rule, the splines' variable and, for the
+  // error-controlled grid, its tolerance, check points and errors.
+  EnergyGridReport energy_grid;
   // Set when the path was taken from an earlier result (ReuseNominal): where
   // it came from, e.g. "job 12". Empty: solved here.
   std::string reused_from;
