@@ -110,8 +110,8 @@ absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
   if (!grid.ok()) return grid.status();
   if (flags.Has("grid") && *grid < 2) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "--grid = ", *grid, ": a fixed grid needs >= 2 points (omit --grid for the "
-        "error-controlled grid)"));
+        "--grid = ", *grid, ": grid_points must be >= 2 for a fixed grid (omit --grid for "
+        "the error-controlled grid)"));
   }
   o.grid_points = *grid;
   if (auto tol = flags.Get("table-tolerance")) {

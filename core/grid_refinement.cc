@@ -18,8 +18,9 @@ namespace gtgen::core {
 namespace {
 
 constexpr int kQuantities = 5;  // h, gamma, C_L, dC_L/dh, dC_L/dgamma
-constexpr int kMaxEnergyNewtonIterations = 20;
+constexpr int kMaxEnergyNewtonIterations = 100;  // bisection steps included
 constexpr double kEnergyNewtonTimeTol = 1e-12;  // relative to max(1, t)
+constexpr double kEnergyNewtonEnergyTol = 1e-12;  // relative to E (1.3e-7 ft at 128 000 ft)
 
 // Error of a gain value as a fraction of the gain's magnitude there: the
 // largest |value| of the exact value and the two bracketing knots.
@@ -158,13 +159,26 @@ absl::StatusOr<std::pair<double, typename NominalGainsT<System>::Vec>> TimeAtEne
     t += (b.first - a.first) * (energy_ft - a.second[kEnergy]) /
          (b.second[kEnergy] - a.second[kEnergy]);
   }
+  // Safeguarded Newton: E(t) rises through the bracket [lo, hi] of the
+  // integration step; a step leaving it (E' small where the energy rate
+  // nearly vanishes, near the end of the seed-interceptor's climb) is
+  // replaced by bisection, and the bracket shrinks with the sign of E - E_k.
+  double lo = a.first, hi = b.first;
   for (int it = 0; it < kMaxEnergyNewtonIterations; ++it) {
     auto y = gains.StateAt(t);
     if (!y.ok()) return y.status();
+    const double residual = energy_ft - (*y)[kEnergy];
+    if (residual > 0.0) lo = t; else hi = t;
     const double edot = gains.system().Rhs(*y)[kEnergy];
-    const double dt = (energy_ft - (*y)[kEnergy]) / edot;
-    t += dt;
-    if (std::abs(dt) < kEnergyNewtonTimeTol * std::max(1.0, t)) {
+    double next = t + residual / edot;
+    if (!(next > lo && next < hi) && hi > lo) next = 0.5 * (lo + hi);
+    const double dt = next - t;
+    t = next;
+    // Converged in t, or in E: where E' is small (0.05 ft/s near the end of
+    // a climb) the integration's noise in E divided by E' exceeds any time
+    // tolerance, and the energy is what the grid point needs.
+    if (std::abs(dt) < kEnergyNewtonTimeTol * std::max(1.0, t) ||
+        std::abs(residual) <= kEnergyNewtonEnergyTol * std::abs(energy_ft)) {
       auto yf = gains.StateAt(t);
       if (!yf.ok()) return yf.status();
       return std::make_pair(t, *yf);

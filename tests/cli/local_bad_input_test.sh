@@ -43,6 +43,9 @@ a=$(make_aircraft wing)
 sed -i 's/"wing_area_ft2": 530.0/"wing_area_ft2": -530.0/' "$tmp/wing/aircraft.json"
 check "negative wing area" "wing_area_ft2" "$gtgen" local --aircraft "$a"
 check "grid < 2" "grid_points" "$gtgen" local --aircraft f4 --grid 1
+check "table tolerance h = 0" "table_tolerance.h_ft" "$gtgen" local --aircraft f4 --table-tolerance h=0
+check "table tolerance unknown quantity" "speed" "$gtgen" local --aircraft f4 --table-tolerance speed=1
+check "max grid points < 9" "max_grid_points" "$gtgen" local --aircraft f4 --max-grid-points 3
 check "delta h = 0" "delta_h_ft" "$gtgen" local --aircraft f4 --delta-h 0
 check "delta h < 0" "delta_h_ft" "$gtgen" local --aircraft f4 --delta-h -0.05
 check "final time = 0" "final_time_s" "$gtgen" local --aircraft f4 --final-time 0
