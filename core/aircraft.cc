@@ -443,11 +443,20 @@ absl::StatusOr<Aircraft> Aircraft::Build(const AircraftDocument& document, const
   absl::StatusOr<double> terrain =
       RequiredNumber(lj, "terrain_altitude_ft", "limits.terrain_altitude_ft", label);
   if (!terrain.ok()) return terrain.status();
+  absl::StatusOr<std::optional<double>> n_max =
+      OptionalNumber(lj, "max_load_factor", "limits.max_load_factor", label);
+  if (!n_max.ok()) return n_max.status();
+  if (n_max->has_value() && !(**n_max > 1.0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(label, ": limits.max_load_factor = ", **n_max,
+                     ": must be greater than 1 (level flight needs n = 1; absent: no load limit)"));
+  }
   limits.mach_max = *mach_max;
   limits.mach_fairing_gain = *mach_gain;
   limits.dynamic_pressure_max_psf = q_max->value_or(0.0);
   limits.dynamic_pressure_fairing_gain = q_gain_value;
   limits.terrain_altitude_ft = *terrain;
+  limits.max_load_factor = n_max->value_or(0.0);
 
   // Tables.
   absl::StatusOr<std::array<std::string, kTableCount>> names = TableFileNames(root, label);

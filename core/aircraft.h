@@ -35,6 +35,11 @@ struct AircraftLimits {
   double dynamic_pressure_max_psf = 0.0;  // 0: no dynamic-pressure fairing
   double dynamic_pressure_fairing_gain = 150.0;  // g_q, per unit Mach
   double terrain_altitude_ft = 0.0;
+  // Normal load-factor limit n = L/W <= max_load_factor (report §5.2,
+  // beta_4 = n_max W - C_L q S >= 0), "limits.max_load_factor" in the file;
+  // optional, > 1 when given. 0: no load limit. Only the 3-D system
+  // (turning_dynamics.h) bounds C_L by it; the symmetric systems ignore it.
+  double max_load_factor = 0.0;
 };
 
 class Aircraft {

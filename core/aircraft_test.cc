@@ -212,6 +212,7 @@ TEST(Aircraft, BuiltinSeedInterceptorHasTheFileValues) {
   EXPECT_EQ(seed->limits().mach_max, 2.4);
   EXPECT_EQ(seed->limits().dynamic_pressure_max_psf, 2000.0);
   EXPECT_EQ(seed->limits().dynamic_pressure_fairing_gain, 150.0);
+  EXPECT_EQ(seed->limits().max_load_factor, 0.0);  // not given: no load limit
   ExpectTableReproduced(seed->cd0_spline(), "seed-interceptor/cd0.csv");
   ExpectTableReproduced(seed->induced_drag_factor_spline(), "seed-interceptor/cdcl2.csv");
   ExpectTableReproduced(seed->cl_max_spline(), "seed-interceptor/clmax.csv");
@@ -392,6 +393,14 @@ TEST(AircraftErrors, BadScalarsAndLimits) {
               })),
               absl::StatusCode::kInvalidArgument,
               {"aircraft.json: limits.dynamic_pressure_fairing_gain = -3: must be positive"});
+  ExpectError(
+      Aircraft::FromDocument(WithJson([](json& j) { j["limits"]["max_load_factor"] = 1.0; })),
+      absl::StatusCode::kInvalidArgument,
+      {"aircraft.json: limits.max_load_factor = 1: must be greater than 1"});
+  ExpectError(
+      Aircraft::FromDocument(WithJson([](json& j) { j["limits"]["max_load_factor"] = "7g"; })),
+      absl::StatusCode::kInvalidArgument,
+      {"aircraft.json: limits.max_load_factor = \"7g\": must be a number"});
   ExpectError(Aircraft::FromDocument(WithJson([](json& j) { j["weight_lb"] = "heavy"; })),
               absl::StatusCode::kInvalidArgument,
               {"aircraft.json: weight_lb = \"heavy\": must be a number"});
@@ -402,6 +411,11 @@ TEST(AircraftErrors, BadScalarsAndLimits) {
   }));
   ASSERT_TRUE(no_limit.ok()) << no_limit.status();
   EXPECT_EQ(no_limit->Thrust(2.5, 30000.0, 8.9e-4, 994.8), no_limit->RawThrust(2.5, 30000.0));
+  // Without the field there is no load limit.
+  const absl::StatusOr<Aircraft> no_load_limit =
+      Aircraft::FromDocument(WithJson([](json& j) { j["limits"].erase("max_load_factor"); }));
+  ASSERT_TRUE(no_load_limit.ok()) << no_load_limit.status();
+  EXPECT_EQ(no_load_limit->limits().max_load_factor, 0.0);
 }
 
 TEST(AircraftErrors, TooSmallTable) {

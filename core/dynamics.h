@@ -44,11 +44,19 @@ struct FlightPoint {
   T speed_ft_s, rho_slug_ft3, a_ft_s, mach, qbar_psf, cd0, k, cl_max, thrust_lbf;
 };
 
+// The stationary point of H in C_L, lambda_gamma g / (2 K lambda_E V^2),
+// without the bound (also the vertical lift component of the 3-D system,
+// turning_dynamics.h, whose embedding at zero heading relies on the same bits).
+template <typename T>
+T UnconstrainedCl(const T& lambda_e, const T& lambda_gamma, const FlightPoint<T>& p) {
+  return lambda_gamma * kGravityFtPerS2 / (2.0 * p.k * lambda_e * p.speed_ft_s * p.speed_ft_s);
+}
+
 // The minimizing C_L = lambda_gamma g / (2 K lambda_E V^2), clamped to
 // +-C_Lmax (both systems: the weight cancels in dH/dC_L = 0).
 template <typename T>
 T MinimizingCl(const T& lambda_e, const T& lambda_gamma, const FlightPoint<T>& p) {
-  T cl = lambda_gamma * kGravityFtPerS2 / (2.0 * p.k * lambda_e * p.speed_ft_s * p.speed_ft_s);
+  T cl = UnconstrainedCl(lambda_e, lambda_gamma, p);
   if (Value(cl) > Value(p.cl_max)) cl = p.cl_max;
   if (Value(cl) < -Value(p.cl_max)) cl = -p.cl_max;
   return cl;
