@@ -10,6 +10,7 @@
 #include <Eigen/LU>
 
 #include "absl/strings/str_format.h"
+#include "core/turning_dynamics.h"
 
 namespace gtgen::core {
 
@@ -620,6 +621,11 @@ template class ShootingSolverT<VariableMassSystem>;
 template absl::Status Remesh(ShootingSolverT<StateEulerSystem>&, const std::vector<double>&,
                              ShootingSolutionT<6>*);
 template absl::Status Remesh(ShootingSolverT<VariableMassSystem>&, const std::vector<double>&,
+                             ShootingSolutionT<8>*);
+// The 3-D system (turning_dynamics.h): instantiated here because the
+// template's definitions live in this file.
+template class ShootingSolverT<TurningSystem>;
+template absl::Status Remesh(ShootingSolverT<TurningSystem>&, const std::vector<double>&,
                              ShootingSolutionT<8>*);
 
 }  // namespace gtgen::core
