@@ -185,6 +185,7 @@ TEST(Aircraft, BuiltinF4HasTheFileValues) {
   EXPECT_EQ(f4->limits().dynamic_pressure_max_psf, 0.0);
   EXPECT_EQ(f4->limits().dynamic_pressure_fairing_gain, 150.0);  // defaults to the Mach gain
   EXPECT_EQ(f4->limits().terrain_altitude_ft, 0.0);
+  EXPECT_EQ(f4->limits().max_load_factor, 7.0);  // Bryson's Nmax (data/f4/README.md)
   ExpectTableReproduced(f4->cd0_spline(), "f4/cd0.csv");
   ExpectTableReproduced(f4->induced_drag_factor_spline(), "f4/induced_drag_factor.csv");
   ExpectTableReproduced(f4->cl_max_spline(), "f4/cl_max.csv");
