@@ -199,7 +199,12 @@ class TurningSystem {
   static Vec8 Embed(const Vec6& y, double chi_rad = 0.0, double lambda_chi = 0.0);
   static Vec6 SymmetricPart(const Vec8& y);
   // Shooting scales (ShootingOptionsT<8>::scale): the symmetric ones (e.g.
-  // nominal.h ShootingScale) and chi [rad], lambda_chi [ft/rad].
+  // nominal.h ShootingScale) and chi [rad], lambda_chi [ft/rad]. Used for the
+  // F-4 (turning_family_test.cc): chi 1 rad (as gamma) and lambda_chi V_d^2 / g
+  // (~1e5 ft; lambda_chi is the cross-range still to fly, |lambda_chi| <= 7.2e3
+  // ft at psi = 30 deg mid-table): the scaled residual tolerance 1e-10 is then
+  // 1e-5 ft/rad, above the integration error of lambda_chi (rtol 1e-11 times
+  // ~7e3 ft); a scale of 1 would ask for 1e-10 ft/rad, below it.
   static Vec8 Scale(const Vec6& symmetric, double chi_rad, double lambda_chi);
 
  private:
