@@ -10,7 +10,12 @@
 
 #include "core/mass_nominal.h"
 #include "core/nominal.h"
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 
 namespace gtgen::core {
 namespace {
@@ -56,10 +61,10 @@ std::unique_ptr<NominalGains> GainsOf(const Fixture& f, const StateEulerSystem& 
   ShootingOptions so;
   so.rtol = f.options.integration_rtol;
   so.scale = ShootingScale(f.nominal.dash);
-  auto g = NominalGains::Create(sys, f.nominal.solution,
+  auto g = NominalGains::Create(sys, ToFixedSolution<6>(f.nominal.solution),
                                 Eigen::Vector3d(f.nominal.liftoff_energy_ft,
                                                 f.aircraft.limits().terrain_altitude_ft, 0.0),
-                                f.nominal.arc_transitions, so);
+                                ConvertAll<Mat6>(f.nominal.arc_transitions), so);
   EXPECT_TRUE(g.ok()) << g.status();
   return std::move(*g);
 }
@@ -69,10 +74,10 @@ std::unique_ptr<MassNominalGains> MassGainsOf(const Fixture& f, const VariableMa
   so.rtol = f.options.integration_rtol;
   so.scale = MassShootingScale(f.nominal.dash, f.nominal.initial_weight_lbf);
   auto g = MassNominalGains::Create(
-      sys, f.nominal.mass_solution,
+      sys, ToFixedSolution<8>(f.nominal.solution),
       Eigen::Vector4d(f.nominal.liftoff_energy_ft, f.aircraft.limits().terrain_altitude_ft, 0.0,
                       f.nominal.initial_weight_lbf),
-      f.nominal.mass_arc_transitions, so);
+      ConvertAll<Mat8>(f.nominal.arc_transitions), so);
   EXPECT_TRUE(g.ok()) << g.status();
   return std::move(*g);
 }
@@ -92,11 +97,7 @@ NominalResult WithGridPoint(const NominalResult& nominal, double t_s, const Vec&
   g.gamma_rad = y[kPathAngle];
   g.cl = cl;
   n.grid = {g};
-  if constexpr (Vec::RowsAtCompileTime == 8) {
-    n.mass_grid_states = {y};
-  } else {
-    n.grid_states = {y};
-  }
+  n.grid_states = {Eigen::VectorXd(y)};
   return n;
 }
 
@@ -179,11 +180,7 @@ void ExpectGainsMatchNeighborQuotients(const Fixture& f, const System& sys, Gain
     EXPECT_GE(Digits(p->dcl_dgamma_per_rad, qg), kMinDigitsVsNeighborQuotients) << "t = " << t;
     // d lambda(t)/dh and d lambda(t)/dgamma: lambda(t) of the re-solved tails.
     auto lambda0 = [&](const NeighborResult& r) -> Eigen::Matrix<double, n, 1> {
-      if constexpr (n == 4) {
-        return r.mass_solution.nodes[0].template tail<n>();
-      } else {
-        return r.solution.nodes[0].template tail<n>();
-      }
+      return r.solution.nodes[0].template tail<n>();
     };
     const Eigen::Matrix<double, n, 1> sh =
         (lambda0(ph) - lambda0(mh)) / (2.0 * f.options.delta_h_ft);
@@ -221,7 +218,7 @@ TEST(NominalGains, IntegratedTransitionsGiveTheSameGains) {
   so.rtol = f.options.integration_rtol;
   so.scale = ShootingScale(f.nominal.dash);
   auto integrated = NominalGains::Create(
-      sys, f.nominal.solution,
+      sys, ToFixedSolution<6>(f.nominal.solution),
       Eigen::Vector3d(f.nominal.liftoff_energy_ft, f.aircraft.limits().terrain_altitude_ft, 0.0),
       {}, so);
   ASSERT_TRUE(integrated.ok()) << integrated.status();
@@ -253,7 +250,7 @@ TEST(MassNominalGains, AgreeWithCenterTaskAndNeighborQuotients) {
     EXPECT_GE(Digits(p->dcl_dh_per_ft, c.exact_dcl_dh_per_ft), kMinDigitsVsCenterTask);
     EXPECT_GE(Digits(p->dcl_dgamma_per_rad, c.exact_dcl_dgamma_per_rad), kMinDigitsVsCenterTask);
   }
-  ExpectGainsMatchNeighborQuotients(f, sys, *gains, f.nominal.mass_solution.node_times_s);
+  ExpectGainsMatchNeighborQuotients(f, sys, *gains, f.nominal.solution.node_times_s);
 }
 
 }  // namespace

@@ -8,7 +8,12 @@
 #include <gtest/gtest.h>
 
 #include "core/nominal.h"
-#include "core/pipeline.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/problem_options.h"
+#include "core/result_json.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
 
 namespace gtgen::core {
 namespace {
@@ -127,10 +132,10 @@ std::unique_ptr<NominalGains> GainsOf(const Fixture& f) {
   ShootingOptions so;
   so.rtol = f.options.integration_rtol;
   so.scale = ShootingScale(f.nominal.dash);
-  auto g = NominalGains::Create(*sys, f.nominal.solution,
+  auto g = NominalGains::Create(*sys, ToFixedSolution<6>(f.nominal.solution),
                                 Eigen::Vector3d(f.nominal.liftoff_energy_ft,
                                                 f.aircraft.limits().terrain_altitude_ft, 0.0),
-                                f.nominal.arc_transitions, so);
+                                ConvertAll<Mat6>(f.nominal.arc_transitions), so);
   EXPECT_TRUE(g.ok()) << g.status();
   return std::move(*g);
 }
@@ -269,7 +274,7 @@ TEST(EnergyGrid, TableRecordsTheRuleAndPassesTheIndependentCheck) {
   for (const NeighborTask& t : PlanNeighborTasks(f.nominal)) {
     results.push_back(SolveNeighbor(f.aircraft, f.options, f.nominal, t));
   }
-  auto table = Reduce(f.aircraft, f.options, f.nominal, results);
+  auto table = ReduceToGainTable(f.aircraft, f.options, f.nominal, results);
   ASSERT_TRUE(table.ok()) << table.status();
   const nlohmann::json doc = table->ToJson();
   const nlohmann::json& g = doc.at("energy_grid");
