@@ -14,9 +14,6 @@ namespace gtgen::core {
 
 namespace {
 
-constexpr double kLoadFactorTol = 1e-7;  // |n(0) - 1| at the lift-off energy
-constexpr double kCoarseRtol = 1e-9;     // integration tolerance of the continuation
-
 // Everything one continuation needs.
 struct Context {
   const StateEulerSystem* system;
@@ -143,11 +140,12 @@ absl::StatusOr<NominalPath> ComputeNominal(
   path.dash = dash;
   path.final_weight_lbf = system.aircraft().weight_lbf();
   path.dash_weight_lbf = system.aircraft().weight_lbf();
-  // Continuation runs at a looser tolerance (kCoarseRtol); the last solves,
+  // Continuation runs at a looser tolerance (coarse_rtol); the last solves,
   // the lift-off refinement and the final polish at options.rtol.
+  const NominalContinuationOptions& t = options.continuation;
   ShootingOptions so;
-  so.rtol = std::max(options.rtol, kCoarseRtol);
-  so.tolerance = std::max(so.tolerance, 10.0 * so.rtol);
+  so.rtol = std::max(options.rtol, t.coarse_rtol);
+  so.tolerance = std::max(so.tolerance, t.coarse_tolerance_per_rtol * so.rtol);
   so.scale = ShootingScale(dash);
   so.threads = options.threads;
   auto solver_or = ShootingSolver::Create(system, so);
@@ -197,7 +195,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
     int slow = -1;
     for (int i = 0; i < 6; ++i) {
       const auto ev = eig.eigenvalues()[i];
-      if (ev.real() < 0.0 && std::abs(ev.imag()) < 1e-12 &&
+      if (ev.real() < 0.0 && std::abs(ev.imag()) < t.real_eigenvalue_tolerance_per_s &&
           (slow < 0 || std::abs(ev.real()) < std::abs(eig.eigenvalues()[slow].real()))) {
         slow = i;
       }
@@ -238,12 +236,15 @@ absl::StatusOr<NominalPath> ComputeNominal(
     // Lengthen the horizon until the final load factor is close to 1 (half the
     // tolerance, to leave room for the rest of the continuation).
     if (options.fixed_final_time_s <= 0.0) {
-      for (int k = 0; k < 60; ++k) {
+      for (int k = 0; k < t.max_horizon_lengthenings; ++k) {
         auto n = final_n(solution);
         if (!n.ok()) return n.status();
         c.Log(absl::StrFormat("stage 1: t_f = %.2f s, final load factor %.6f", horizon, *n));
-        if (std::abs(*n - 1.0) < 0.5 * options.final_load_factor_tolerance) break;
-        const double new_horizon = horizon * 1.25;
+        if (std::abs(*n - 1.0) <
+            t.near_dash_load_factor_fraction * options.final_load_factor_tolerance) {
+          break;
+        }
+        const double new_horizon = horizon * t.horizon_growth;
         absl::Status st = StretchTail(c, problem, new_horizon, new_horizon, &solution, &r);
         if (!st.ok()) return st;
         horizon = new_horizon;
@@ -254,21 +255,23 @@ absl::StatusOr<NominalPath> ComputeNominal(
     // ---- 2. Homotopy of the initial state at a fixed, long horizon: from the
     // stage-1 start to level flight at the terrain at the energy where the
     // energy-climb schedule leaves the terrain. The horizon allows the climb
-    // (1.5 x the energy-climb time) plus the stage-1 approach.
+    // (climb_time_factor x the energy-climb time) plus the stage-1 approach.
     {
-      const auto climb = EnergyClimbSchedule(system.aircraft(), c.terrain_ft + 1000.0,
-                                             dash.energy_ft - options.initial_energy_deficit_ft, 60);
-      double e_target = c.terrain_ft + 0.2 * (dash.energy_ft - c.terrain_ft);
+      const auto climb = EnergyClimbSchedule(
+          system.aircraft(), c.terrain_ft + t.climb_schedule_start_above_terrain_ft,
+          dash.energy_ft - options.initial_energy_deficit_ft, t.climb_schedule_points);
+      double e_target =
+          c.terrain_ft + t.fallback_target_energy_fraction * (dash.energy_ft - c.terrain_ft);
       double climb_time = 0.0;
       for (size_t k = 0; k + 1 < climb.size(); ++k) {
-        if (climb[k].altitude_ft <= c.terrain_ft + 100.0) e_target = climb[k].energy_ft;
+        if (climb[k].altitude_ft <= c.terrain_ft + t.terrain_band_ft) e_target = climb[k].energy_ft;
         const double ps = 0.5 * (climb[k].specific_excess_power_ft_s +
                                  climb[k + 1].specific_excess_power_ft_s);
         if (climb[k].energy_ft >= e_target && ps > 0.0) {
           climb_time += (climb[k + 1].energy_ft - climb[k].energy_ft) / ps;
         }
       }
-      const double horizon_h = horizon + 1.5 * climb_time;
+      const double horizon_h = horizon + t.climb_time_factor * climb_time;
       absl::Status st = StretchTail(c, problem, horizon_h, horizon_h, &solution, &r);
       if (!st.ok()) return st;
       horizon = horizon_h;
@@ -276,13 +279,13 @@ absl::StatusOr<NominalPath> ComputeNominal(
                             horizon, climb_time, e_target));
       const Eigen::Vector3d x_start = problem.x0;
       const Eigen::Vector3d x_end(e_target, c.terrain_ft, 0.0);
-      double s_done = 0.0, ds = 0.02;
+      double s_done = 0.0, ds = t.homotopy_initial_step;
       // The previous converged step, for the secant predictor.
       ShootingSolution previous;
       double s_previous = 0.0;
       bool have_previous = false;
       while (s_done < 1.0) {
-        if (ds < 1e-5) {
+        if (ds < t.homotopy_min_step) {
           return absl::InternalError(absl::StrFormat(
               "nominal stage 2 (initial-state homotopy) stalled at s = %.5f, E0 = %.1f ft, "
               "h0 = %.1f ft, gamma0 = %.5f rad: %s",
@@ -296,7 +299,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
         SolveReport tr = c.Solve(trial, &guess);
         if (!tr.converged()) {
           c.Log(absl::StrFormat("stage 2: s = %.5f rejected: %s", s_new, DescribeSolve(tr)));
-          ds *= 0.5;
+          ds *= t.step_cut;
           continue;
         }
         problem = trial;
@@ -310,7 +313,9 @@ absl::StatusOr<NominalPath> ComputeNominal(
                               "%d iterations",
                               s_done, problem.x0[0], problem.x0[1],
                               system.LoadFactor(c.Initial(problem, solution)), tr.iterations));
-        if (tr.iterations <= 4) ds = std::min(ds * 1.5, 0.1);
+        if (tr.iterations <= t.easy_solve_iterations) {
+          ds = std::min(ds * t.step_growth, t.homotopy_max_step);
+        }
         report_progress("nominal", 0.05 + 0.6 * s_done);
       }
     }
@@ -343,27 +348,30 @@ absl::StatusOr<NominalPath> ComputeNominal(
   };
   // Walk in energy until n(0) - 1 changes sign, then secant.
   double n_cur = n0_of(problem, solution);
-  double de = -std::copysign(std::min(2000.0, 0.05 * problem.x0[0]), n_cur - 1.0);
+  double de = -std::copysign(
+      std::min(t.liftoff_max_first_step_ft, t.liftoff_step_fraction * problem.x0[0]), n_cur - 1.0);
   ShootingProblem p_prev = problem;
   ShootingSolution s_prev = solution;
   double n_prev = n_cur;
-  bool bracketed = std::abs(n_cur - 1.0) < kLoadFactorTol;
-  for (int k = 0; k < 200 && !bracketed; ++k) {
+  bool bracketed = std::abs(n_cur - 1.0) < t.liftoff_load_factor_tolerance;
+  for (int k = 0; k < t.liftoff_max_walk_steps && !bracketed; ++k) {
     ShootingProblem p = problem;
     ShootingSolution s = solution;
     SolveReport rep;
     const bool walked = k > 0 && p_prev.x0[0] != problem.x0[0];
     if (walked) {
       // Aim at n(0) = 1 by the secant of the last two points when it points
-      // the same way and lies within 3 steps.
+      // the same way and lies within liftoff_secant_reach steps.
       const double slope = (n_cur - n_prev) / (problem.x0[0] - p_prev.x0[0]);
       const double de_secant = -(n_cur - 1.0) / slope;
-      if (de_secant * de > 0.0 && std::abs(de_secant) <= 3.0 * std::abs(de)) de = de_secant;
+      if (de_secant * de > 0.0 && std::abs(de_secant) <= t.liftoff_secant_reach * std::abs(de)) {
+        de = de_secant;
+      }
     }
     if (!move_to_energy(problem.x0[0] + de, &p, &s, &rep, walked ? &s_prev : nullptr,
                         p_prev.x0[0])) {
-      de *= 0.5;
-      if (std::abs(de) < 0.1) {
+      de *= t.step_cut;
+      if (std::abs(de) < t.liftoff_min_step_ft) {
         return absl::InternalError(absl::StrFormat(
             "nominal stage 3 (lift-off energy search) stalled at E0 = %.1f ft, n(0) = %.6f: %s",
             problem.x0[0], n_cur, DescribeSolve(rep)));
@@ -379,10 +387,11 @@ absl::StatusOr<NominalPath> ComputeNominal(
     n_cur = n0_of(problem, solution);
     c.Log(absl::StrFormat("stage 3: E0 = %.1f ft, n(0) = %.8f, t_f = %.2f s", problem.x0[0], n_cur,
                           solution.node_times_s.back()));
-    if ((n_cur - 1.0) * (n_prev - 1.0) <= 0.0 || std::abs(n_cur - 1.0) < kLoadFactorTol) {
+    if ((n_cur - 1.0) * (n_prev - 1.0) <= 0.0 ||
+        std::abs(n_cur - 1.0) < t.liftoff_load_factor_tolerance) {
       bracketed = true;
     }
-    if (rep.iterations <= 4) de *= 1.5;
+    if (rep.iterations <= t.easy_solve_iterations) de *= t.step_growth;
   }
   if (!bracketed) {
     return absl::InternalError(absl::StrFormat(
@@ -397,7 +406,9 @@ absl::StatusOr<NominalPath> ComputeNominal(
     // The last iterate before the current one, for the predictor.
     ShootingSolution s_last = s_prev;
     double e_last = e_a;
-    for (int k = 0; k < 60 && std::abs(n_b) > kLoadFactorTol; ++k) {
+    for (int k = 0;
+         k < t.liftoff_max_secant_iterations && std::abs(n_b) > t.liftoff_load_factor_tolerance;
+         ++k) {
       const double e_new = e_b - n_b * (e_b - e_a) / (n_b - n_a);
       SolveReport rep;
       ShootingSolution s_before = solution;
@@ -414,7 +425,7 @@ absl::StatusOr<NominalPath> ComputeNominal(
         e_a = e_b;
         n_a = n_b;
       } else {
-        n_a *= 0.5;
+        n_a *= 0.5;  // Illinois
       }
       e_b = e_new;
       n_b = n_new;
@@ -430,17 +441,18 @@ absl::StatusOr<NominalPath> ComputeNominal(
   {
     auto set_tf = [&](double tf_new) -> absl::Status {
       const double tf = solution.node_times_s.back();
-      return StretchTail(c, problem, tf_new, std::min(0.5 * tf, 150.0), &solution, &r);
+      return StretchTail(c, problem, tf_new, std::min(t.tail_fraction * tf, t.max_tail_s),
+                         &solution, &r);
     };
     if (options.fixed_final_time_s > 0.0) {
       absl::Status st = set_tf(options.fixed_final_time_s);
       if (!st.ok()) return st;
     } else {
-      const double goal = 0.7 * options.final_load_factor_tolerance;
+      const double goal = t.final_load_factor_goal_fraction * options.final_load_factor_tolerance;
       double t_a = solution.node_times_s.back(), g_a = (*nf - 1.0) - goal;
-      // Second point: move 10% of the tail.
-      double t_b = t_a + (g_a > 0.0 ? 15.0 : -15.0);
-      for (int k = 0; k < 40 && options.adjust_final_time; ++k) {
+      // Second point: final_time_first_step_s longer or shorter.
+      double t_b = t_a + (g_a > 0.0 ? t.final_time_first_step_s : -t.final_time_first_step_s);
+      for (int k = 0; k < t.final_time_max_iterations && options.adjust_final_time; ++k) {
         absl::Status st = set_tf(t_b);
         if (!st.ok()) {
           // A shorter horizon can make the terminal manoeuvre leave the
@@ -457,9 +469,9 @@ absl::StatusOr<NominalPath> ComputeNominal(
         if (!nf.ok()) return nf.status();
         const double g_b = (*nf - 1.0) - goal;
         c.Log(absl::StrFormat("stage 4: t_f = %.4f s, n(t_f) = %.6f", t_b, *nf));
-        if (std::abs(g_b) < 0.05 * goal) break;
+        if (std::abs(g_b) < t.final_time_goal_fraction * goal) break;
         double t_next = t_b - g_b * (t_b - t_a) / (g_b - g_a);
-        t_next = std::clamp(t_next, t_b - 40.0, t_b + 40.0);
+        t_next = std::clamp(t_next, t_b - t.final_time_max_step_s, t_b + t.final_time_max_step_s);
         t_a = t_b;
         g_a = g_b;
         t_b = t_next;
@@ -474,22 +486,23 @@ absl::StatusOr<NominalPath> ComputeNominal(
     return absl::InternalError(absl::StrFormat(
         "nominal: polish at rtol %.1e: %s", options.rtol, DescribeSolve(r)));
   }
-  for (int k = 0; k < 30; ++k) {
+  for (int k = 0; k < t.refinement_max_iterations; ++k) {
     const double n0 = n0_of(problem, solution) - 1.0;
-    if (std::abs(n0) <= kLoadFactorTol) break;
+    if (std::abs(n0) <= t.liftoff_load_factor_tolerance) break;
     // dn0/dE0 by a secant from a small step.
+    const double step_ft = t.refinement_energy_step_ft;
     const double e0 = problem.x0[0];
     ShootingProblem p2 = problem;
     ShootingSolution s2 = solution;
     SolveReport rep;
-    if (!move_to_energy(e0 - 1.0, &p2, &s2, &rep)) {
+    if (!move_to_energy(e0 - step_ft, &p2, &s2, &rep)) {
       return absl::InternalError(
           absl::StrFormat("nominal: lift-off refinement at E0 = %.3f ft: %s", e0,
                           DescribeSolve(rep)));
     }
-    const double slope = (n0 - (n0_of(p2, s2) - 1.0)) / 1.0;
+    const double slope = (n0 - (n0_of(p2, s2) - 1.0)) / step_ft;
     const double e_new = e0 - n0 / slope;
-    if (!move_to_energy(e_new, &problem, &solution, &rep, &s2, e0 - 1.0)) {
+    if (!move_to_energy(e_new, &problem, &solution, &rep, &s2, e0 - step_ft)) {
       return absl::InternalError(absl::StrFormat(
           "nominal: lift-off refinement at E0 = %.3f ft: %s", e_new, DescribeSolve(rep)));
     }
@@ -528,14 +541,13 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
   const AircraftLimits target = aircraft.limits();
   const bool fairings = target.mach_max > 0.0 || target.dynamic_pressure_max_psf > 0.0;
   if (direct.ok() || !fairings) return direct;
-  // Continuation in the fairing gains, from a third of their values.
-  constexpr double kSoftening = 3.0;
-  constexpr double kMaxGainStep = 1.25;
+  // Continuation in the fairing gains, from 1 / softening of their values.
+  const NominalFairingOptions& fairing = options.fairing;
   std::vector<std::string> history = {
       absl::StrFormat("direct route failed: %s", direct.status().message())};
   AircraftLimits soft = target;
-  soft.mach_fairing_gain /= kSoftening;
-  soft.dynamic_pressure_fairing_gain /= kSoftening;
+  soft.mach_fairing_gain /= fairing.softening;
+  soft.dynamic_pressure_fairing_gain /= fairing.softening;
   auto model = std::make_unique<Aircraft>(aircraft.WithLimits(soft));
   auto model_dash = FindDashPoint(*model);
   if (!model_dash.ok()) return model_dash.status();
@@ -543,11 +555,11 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
   auto path = ComputeNominal(*model_system, *model_dash, options, nullptr);
   if (!path.ok()) {
     return absl::InternalError(absl::StrFormat(
-        "nominal: %s; with fairing gains / %.0f: %s", history[0], kSoftening,
+        "nominal: %s; with fairing gains / %.0f: %s", history[0], fairing.softening,
         path.status().message()));
   }
-  double scale = 1.0 / kSoftening;
-  double step = kMaxGainStep;
+  double scale = 1.0 / fairing.softening;
+  double step = fairing.max_gain_step;
   SolveStatistics total = path->statistics;
   while (scale < 1.0) {
     const double next = std::min(1.0, scale * step);
@@ -564,7 +576,7 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
         ComputeNominal(*next_system, *next_dash, step_options, nullptr, nullptr, &*path);
     if (!next_path.ok()) {
       step = std::sqrt(step);
-      if (step < 1.01) {
+      if (step < fairing.min_gain_step) {
         return absl::InternalError(absl::StrFormat(
             "nominal: fairing-gain continuation stalled at %.3f of the gains: %s", scale,
             next_path.status().message()));
