@@ -611,6 +611,14 @@ absl::Status Polish(Context& c, ShootingSolver* fine, Iterate* it) {
   return absl::OkStatus();
 }
 
+// Adds the solves, Newton iterations and wall time of `more` to *total.
+void AppendStatistics(const SolveStatistics& more, SolveStatistics* total) {
+  total->solves += more.solves;
+  total->newton_iterations.insert(total->newton_iterations.end(), more.newton_iterations.begin(),
+                                  more.newton_iterations.end());
+  total->wall_s += more.wall_s;
+}
+
 }  // namespace
 
 Vec6 ShootingScale(const DashPoint& dash) {
@@ -735,11 +743,7 @@ absl::StatusOr<NominalPath> ComputeNominalForAircraft(
     history.push_back(absl::StrFormat("fairing gains x %.4f: E0 = %.3f ft, t_f = %.3f s",
                                       next, next_path->liftoff_energy_ft,
                                       next_path->final_time_s));
-    total.solves += next_path->statistics.solves;
-    total.newton_iterations.insert(total.newton_iterations.end(),
-                                   next_path->statistics.newton_iterations.begin(),
-                                   next_path->statistics.newton_iterations.end());
-    total.wall_s += next_path->statistics.wall_s;
+    AppendStatistics(next_path->statistics, &total);
     path = std::move(next_path);
     model = std::move(next_model);
     model_system = std::move(next_system);
