@@ -10,6 +10,7 @@
 #include <Eigen/LU>
 
 #include "absl/strings/str_format.h"
+#include "core/climb.h"  // ClimbShootingSystem, instantiated below
 
 namespace gtgen::core {
 
@@ -20,6 +21,10 @@ constexpr long kMaxStepsPerArc = 50000;
 // Newton stagnating below this multiple of the tolerance has reached the
 // accuracy of the integrated residual (see Solve).
 constexpr double kNoiseFloorFactor = 50.0;
+// A Newton step that would take a free parameter below its bound is
+// shortened to this fraction of the way there, so that the iterate stays
+// strictly inside (the fraction-to-the-boundary rule of interior methods).
+constexpr double kFractionToBound = 0.9;
 }  // namespace
 
 const char* TerminationName(Termination t) {
@@ -51,11 +56,17 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
   std::unique_ptr<ShootingSolverT> solver(new ShootingSolverT());
   solver->system_ = &system;
   solver->options_ = options;
+  // With arc parameters the integrated vector is (y, p_arc), dp_arc/dt = 0.
+  constexpr int kSize = N + A;
   IntegratorOptions io;
   io.rtol = options.rtol;
-  io.atol.resize(N);
+  io.atol.resize(kSize);
   for (int i = 0; i < N; ++i) io.atol[i] = options.rtol * options.scale[i];
-  io.sensitivities = N;
+  if constexpr (A > 0) {
+    const Params ps = system.ParamScale();
+    for (int k = 0; k < A; ++k) io.atol[N + k] = options.rtol * ps[k];
+  }
+  io.sensitivities = kSize;
   io.max_steps = kMaxStepsPerArc;
   // Sensitivities in the error test: without it Newton's Jacobian is less
   // accurate, convergence turns linear and the final control loses the digits
@@ -71,7 +82,12 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     // the arc at once (the Newton trial is rejected) instead of grinding.
     if (!(y[System::kLambdaEIndex] < 0.0)) return -1;
     Eigen::Map<Vec> out(ydot);
-    out = sys->Rhs(yv);
+    if constexpr (A == 0) {
+      out = sys->Rhs(yv);
+    } else {
+      out = sys->Rhs(yv, Eigen::Map<const ArcParams>(y + N));
+      Eigen::Map<ArcParams>(ydot + N).setZero();
+    }
     return out.allFinite() ? 0 : 1;
   };
   auto jac = [sys](double, const double* y, double* j) -> int {
@@ -79,16 +95,26 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     if (!System::Valid(yv)) return 1;
     Vec f;
     Mat m;
-    sys->RhsAndJacobian(yv, &f, &m);
-    Eigen::Map<Mat> out(j);
-    out = m;  // column-major
-    return m.allFinite() ? 0 : 1;
+    if constexpr (A == 0) {
+      sys->RhsAndJacobian(yv, &f, &m);
+      Eigen::Map<Mat> out(j);
+      out = m;  // column-major
+      return m.allFinite() ? 0 : 1;
+    } else {
+      ArcParamMat mp;
+      sys->RhsAndJacobian(yv, Eigen::Map<const ArcParams>(y + N), &f, &m, &mp);
+      Eigen::Map<Eigen::Matrix<double, kSize, kSize>> out(j);
+      out.setZero();
+      out.template topLeftCorner<N, N>() = m;
+      out.template topRightCorner<N, A>() = mp;
+      return m.allFinite() && mp.allFinite() ? 0 : 1;
+    }
   };
-  auto integrator = OdeIntegrator::Create(N, rhs, jac, io);
+  auto integrator = OdeIntegrator::Create(kSize, rhs, jac, io);
   if (!integrator.ok()) return integrator.status();
   solver->integrator_ = std::move(*integrator);
   for (int t = 1; t < options.threads; ++t) {
-    auto lane = OdeIntegrator::Create(N, rhs, jac, io);
+    auto lane = OdeIntegrator::Create(kSize, rhs, jac, io);
     if (!lane.ok()) return lane.status();
     solver->lane_integrators_.push_back(std::move(*lane));
   }
@@ -98,11 +124,15 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     po.sensitivities = 0;
     po.rtol = kChordRtol;
     for (int i = 0; i < N; ++i) po.atol[i] = kChordRtol * options.scale[i];
-    auto plain = OdeIntegrator::Create(N, rhs, jac, po);
+    if constexpr (A > 0) {
+      const Params ps = system.ParamScale();
+      for (int k = 0; k < A; ++k) po.atol[N + k] = kChordRtol * ps[k];
+    }
+    auto plain = OdeIntegrator::Create(kSize, rhs, jac, po);
     if (!plain.ok()) return plain.status();
     solver->chord_integrator_ = std::move(*plain);
     for (int t = 1; t < options.threads; ++t) {
-      auto lane = OdeIntegrator::Create(N, rhs, jac, po);
+      auto lane = OdeIntegrator::Create(kSize, rhs, jac, po);
       if (!lane.ok()) return lane.status();
       solver->lane_chord_integrators_.push_back(std::move(*lane));
     }
@@ -128,8 +158,27 @@ IntegratorStats ShootingSolverT<System>::integrator_stats() const {
 template <class System>
 absl::Status ShootingSolverT<System>::IntegrateArcOn(OdeIntegrator& integrator, double t0,
                                                      const Vec& y0, double t1, Vec* y1,
-                                                     Mat* phi) {
+                                                     Mat* phi, const ArcParams& arc_params,
+                                                     ArcParamMat* phi_p) {
   Eigen::VectorXd out;
+  if constexpr (A > 0) {
+    Eigen::VectorXd u0(N + A);
+    u0 << y0, arc_params;
+    absl::Status st;
+    if (phi) {
+      Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(N + A, N + A), s1;
+      st = integrator.Integrate(t0, u0, t1, &out, &s0, &s1);
+      if (st.ok()) {
+        *phi = s1.topLeftCorner(N, N);
+        if (phi_p) *phi_p = s1.topRightCorner(N, A);
+      }
+    } else {
+      st = integrator.Integrate(t0, u0, t1, &out);
+    }
+    if (!st.ok()) return st;
+    *y1 = out.head<N>();
+    return absl::OkStatus();
+  }
   if (phi) {
     Eigen::MatrixXd s0 = Eigen::MatrixXd::Identity(N, N), s1;
     absl::Status st = integrator.Integrate(t0, y0, t1, &out, &s0, &s1);
@@ -145,8 +194,94 @@ absl::Status ShootingSolverT<System>::IntegrateArcOn(OdeIntegrator& integrator, 
 
 template <class System>
 absl::Status ShootingSolverT<System>::IntegrateArc(double t0, const Vec& y0, double t1, Vec* y1,
-                                                   Mat* phi) {
-  return IntegrateArcOn(*integrator_, t0, y0, t1, y1, phi);
+                                                   Mat* phi, const ArcParams& arc_params) {
+  return IntegrateArcOn(*integrator_, t0, y0, t1, y1, phi, arc_params);
+}
+
+template <class System>
+typename ShootingSolverT<System>::ArcParams ShootingSolverT<System>::ArcParamsOf(
+    const Solution& solution) {
+  if constexpr (A > 0) {
+    return solution.params.template head<A>();
+  } else {
+    return ArcParams();
+  }
+}
+
+template <class System>
+absl::Status ShootingSolverT<System>::SetInitialState(const Problem& problem,
+                                                      Solution* solution) const {
+  if constexpr (P > 0) {
+    StateVec x;
+    StateParamMat dx_dp;
+    absl::Status st = system_->InitialState(problem.x0, solution->params, &x, &dx_dp);
+    if (!st.ok()) return st;
+    solution->nodes[0].template head<n>() = x;
+  } else {
+    solution->nodes[0].template head<n>() = problem.x0;
+  }
+  return absl::OkStatus();
+}
+
+template <class System>
+void ShootingSolverT<System>::ParamColumns(int j, bool last, int rows, const Mat& phi,
+                                           const ArcParamMat& phi_p,
+                                           const StateParamMat& dx0_dp,
+                                           Eigen::MatrixXd* jac) const {
+  if constexpr (P > 0) {
+    // Rows of arc j (component yr(r) of its end vector): d/dp through p_arc
+    // and, on arc 0, through the initial state X0(x0, p).
+    const Vec& sc = options_.scale;
+    const Params ps = system_->ParamScale();
+    const int row = N * j, col = static_cast<int>(jac->cols()) - P;
+    for (int r = 0; r < rows; ++r) {
+      const int yr = last ? System::kTerminalIndex[r] : r;
+      for (int k = 0; k < P; ++k) {
+        double d = k < A ? phi_p(yr, k) : 0.0;
+        if (j == 0) d += phi.row(yr).template head<n>().dot(dx0_dp.col(k));
+        (*jac)(row + r, col + k) = d * ps[k] / sc[yr];
+      }
+    }
+  }
+}
+
+template <class System>
+void ShootingSolverT<System>::BoundaryRows(const Solution& solution, const Vec& y0, const Vec& yf,
+                                           const Mat& phi_last, const ArcParamMat& phi_p_last,
+                                           const StateParamMat& dx0_dp,
+                                           Eigen::VectorXd* residual,
+                                           Eigen::MatrixXd* jac) const {
+  if constexpr (P > 0) {
+    using RowMat = Eigen::Matrix<double, P, N>;
+    Params g;
+    RowMat g_y0, g_yf;
+    Eigen::Matrix<double, P, P> g_p;
+    system_->BoundaryResidual(y0, yf, solution.params, &g, jac ? &g_y0 : nullptr,
+                              jac ? &g_yf : nullptr, jac ? &g_p : nullptr);
+    const Params bs = system_->BoundaryScale();
+    const int row = static_cast<int>(residual->size()) - P;
+    residual->template tail<P>() = g.cwiseQuotient(bs);
+    if (jac) {
+      const Vec& sc = options_.scale;
+      const Params ps = system_->ParamScale();
+      const int n_arcs = solution.arcs();
+      // y(t_N) depends on the last arc's initial vector (node N-1, or node 0 on
+      // one arc) and p_arc; y(t_0) on lambda(t_0) and, by X0, on p.
+      const RowMat gf_phi = g_yf * phi_last;
+      RowMat g_start = g_y0;  // d g / d y(t_0) in total
+      if (n_arcs == 1) g_start += gf_phi;
+      Eigen::Matrix<double, P, P> g_params = g_p + g_start.template leftCols<n>() * dx0_dp;
+      if constexpr (A > 0) g_params.template leftCols<A>() += g_yf * phi_p_last;
+      for (int i = 0; i < P; ++i) {
+        for (int c = 0; c < n; ++c) (*jac)(row + i, c) = g_start(i, n + c) * sc[n + c] / bs[i];
+        if (n_arcs > 1) {
+          const int col = n + N * (n_arcs - 2);
+          for (int c = 0; c < N; ++c) (*jac)(row + i, col + c) = gf_phi(i, c) * sc[c] / bs[i];
+        }
+        for (int k = 0; k < P; ++k) (*jac)(row + i, row + k) = g_params(i, k) * ps[k] / bs[i];
+      }
+    }
+  }
 }
 
 template <class System>
@@ -156,16 +291,29 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
                                                const std::vector<Mat>* known_phis,
                                                bool known_converged) {
   const int n_arcs = solution.arcs();
-  const int size = N * (n_arcs - 1) + n;
+  const int size = N * (n_arcs - 1) + n + P;
   const Vec& sc = options_.scale;
   constexpr auto& term = System::kTerminalIndex;
   residual->resize(size);
   if (jac) jac->setZero(size, size);
   if (phis) phis->assign(n_arcs, Mat::Zero());
+  // 0. With free parameters: the initial state X0(x0, p) and p_arc.
+  StateVec x0_p;
+  StateParamMat dx0_dp;
+  const ArcParams arc_params = ArcParamsOf(solution);
+  if constexpr (P > 0) {
+    if (absl::Status st = system_->InitialState(problem.x0, solution.params, &x0_p, &dx0_dp);
+        !st.ok()) {
+      last_failed_arc_ = 0;
+      return absl::Status(st.code(), absl::StrFormat("initial state: %s", st.message()));
+    }
+  }
+  const StateVec& x0 = P > 0 ? x0_p : problem.x0;
   // 1. Where each arc's end vector (and transition matrix) comes from.
   struct Arc {
     Vec y0, y1;
     Mat phi;
+    ArcParamMat phi_p;
     bool known = false, cached = false;
     bool converged = false;  // known, and its residual rows taken as zero
     absl::Status status;
@@ -175,10 +323,11 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
   for (int j = 0; j < n_arcs; ++j) {
     Arc& a = arcs[j];
     a.y0 = solution.nodes[j];
-    if (j == 0) a.y0.template head<n>() = problem.x0;
+    if (j == 0) a.y0.template head<n>() = x0;
     // A known transition matrix of this arc (at this solution) spares its
-    // sensitivity integration.
-    a.known = jac && known_phis && j < static_cast<int>(known_phis->size()) &&
+    // sensitivity integration (not with free parameters: their rows need
+    // every arc's end).
+    a.known = P == 0 && jac && known_phis && j < static_cast<int>(known_phis->size()) &&
               !(*known_phis)[j].isZero();
     // The same arc (times and initial vector bit for bit) as in the last
     // Jacobian evaluation: CVODES is deterministic, so its end vector and
@@ -187,10 +336,12 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
     a.cached = jac && !a.known && j < static_cast<int>(arc_cache_.size()) &&
                arc_cache_[j].t0 == solution.node_times_s[j] &&
                arc_cache_[j].t1 == solution.node_times_s[j + 1] && arc_cache_[j].y0 == a.y0;
+    if constexpr (A > 0) a.cached = a.cached && arc_cache_[j].arc_params == arc_params;
     a.converged = a.known && known_converged;
     if (a.cached) {
       a.y1 = arc_cache_[j].y1;
       a.phi = arc_cache_[j].phi;
+      if constexpr (A > 0) a.phi_p = arc_cache_[j].phi_p;
     } else if (!a.converged) {
       todo.push_back(j);
     }
@@ -212,7 +363,8 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
       if (j > first_failed.load()) break;
       Arc& a = arcs[j];
       const double t0 = solution.node_times_s[j], t1 = solution.node_times_s[j + 1];
-      a.status = IntegrateArcOn(integ, t0, a.y0, t1, &a.y1, jac && !a.known ? &a.phi : nullptr);
+      a.status = IntegrateArcOn(integ, t0, a.y0, t1, &a.y1, jac && !a.known ? &a.phi : nullptr,
+                                arc_params, &a.phi_p);
       if (!a.status.ok()) {
         int seen = first_failed.load();
         while (j < seen && !first_failed.compare_exchange_weak(seen, j)) {
@@ -238,7 +390,8 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
     if (a.cached) ++arc_cache_hits_;
     if (jac && !a.known && !a.cached && st.ok()) {
       if (static_cast<int>(arc_cache_.size()) < n_arcs) arc_cache_.resize(n_arcs);
-      arc_cache_[j] = {solution.node_times_s[j], solution.node_times_s[j + 1], a.y0, y1, phi};
+      arc_cache_[j] = {solution.node_times_s[j], solution.node_times_s[j + 1], a.y0, y1, phi,
+                       arc_params, a.phi_p};
     }
     if (!st.ok()) {
       last_failed_arc_ = j;
@@ -276,6 +429,11 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
       const int col = n + N * j;
       for (int r = 0; r < N; ++r) (*jac)(row + r, col + r) = -1.0;
     }
+    if constexpr (P > 0) ParamColumns(j, last, rows, phi, a.phi_p, dx0_dp, jac);
+  }
+  if constexpr (P > 0) {
+    const Arc& end = arcs[n_arcs - 1];
+    BoundaryRows(solution, arcs[0].y0, end.y1, end.phi, end.phi_p, dx0_dp, residual, jac);
   }
   return absl::OkStatus();
 }
@@ -283,11 +441,13 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
 namespace {
 
 // Unknown vector z (scaled) <-> solution nodes.
+// `extra`: entries after the nodes' (the free parameters, filled by the caller).
 template <int N>
-Eigen::VectorXd Pack(const ShootingSolutionT<N>& s, const Eigen::Matrix<double, N, 1>& sc) {
+Eigen::VectorXd Pack(const ShootingSolutionT<N>& s, const Eigen::Matrix<double, N, 1>& sc,
+                     int extra) {
   constexpr int n = N / 2;
   const int n_arcs = s.arcs();
-  Eigen::VectorXd z(N * (n_arcs - 1) + n);
+  Eigen::VectorXd z(N * (n_arcs - 1) + n + extra);
   z.template head<n>() = s.nodes[0].template tail<n>().cwiseQuotient(sc.template tail<n>());
   for (int j = 1; j < n_arcs; ++j) {
     z.template segment<N>(n + N * (j - 1)) = s.nodes[j].cwiseQuotient(sc);
@@ -306,13 +466,56 @@ void Unpack(const Eigen::VectorXd& z, const Eigen::Matrix<double, N, 1>& sc,
   }
 }
 
-int WorstNode(const Eigen::VectorXd& residual, int dim) {
+// Node of the largest residual entry; `index` receives the entry's index.
+int WorstNode(const Eigen::VectorXd& residual, int dim, int* index) {
   Eigen::Index idx = 0;
   residual.cwiseAbs().maxCoeff(&idx);
+  *index = static_cast<int>(idx);
   return static_cast<int>(idx / dim) + 1;
 }
 
 }  // namespace
+
+template <class System>
+Eigen::VectorXd ShootingSolverT<System>::Unknowns(const Solution& solution) const {
+  Eigen::VectorXd z = Pack(solution, options_.scale, P);
+  if constexpr (P > 0) {
+    z.template tail<P>() = solution.params.cwiseQuotient(system_->ParamScale());
+  }
+  return z;
+}
+
+template <class System>
+void ShootingSolverT<System>::SetUnknowns(const Eigen::VectorXd& z, Solution* solution) const {
+  Unpack(z, options_.scale, solution);
+  if constexpr (P > 0) {
+    solution->params = z.template tail<P>().cwiseProduct(system_->ParamScale());
+  }
+}
+
+template <class System>
+double ShootingSolverT<System>::StepToBounds(const Eigen::VectorXd& z,
+                                             const Eigen::VectorXd& dz) const {
+  double alpha = 1.0;
+  if constexpr (P > 0) {
+    const Params lower = system_->ParamLowerBound().cwiseQuotient(system_->ParamScale());
+    for (int k = 0; k < P; ++k) {
+      const int i = static_cast<int>(z.size()) - P + k;
+      if (z[i] + dz[i] < lower[k]) {
+        alpha = std::min(alpha, kFractionToBound * (z[i] - lower[k]) / -dz[i]);
+      }
+    }
+  }
+  return alpha;
+}
+
+template <class System>
+absl::Status ShootingSolverT<System>::ResidualAndJacobian(const Problem& problem,
+                                                          const Solution& solution,
+                                                          Eigen::VectorXd* residual,
+                                                          Eigen::MatrixXd* jacobian) {
+  return Evaluate(problem, solution, residual, jacobian);
+}
 
 template <class System>
 SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* solution,
@@ -330,11 +533,13 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     report.rhs_evaluations = s.rhs_evaluations - stats0.rhs_evaluations;
     report.jacobian_evaluations = s.jacobian_evaluations - stats0.jacobian_evaluations;
     report.integration_steps = s.steps - stats0.steps;
+    // Node 0's state at the final parameters (the first arc's start).
+    if constexpr (P > 0) SetInitialState(problem, solution).IgnoreError();
     // Hamiltonian drift over the nodes.
     double h0 = 0.0, drift = 0.0;
     for (int j = 0; j < solution->arcs(); ++j) {
       Vec y = solution->nodes[j];
-      if (j == 0) y.template head<n>() = problem.x0;
+      if (j == 0 && P == 0) y.template head<n>() = problem.x0;
       if (!System::Valid(y)) continue;
       const double h = system_->Hamiltonian(y);
       if (j == 0) h0 = h;
@@ -347,7 +552,8 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
   if (n_arcs < 1 || static_cast<int>(solution->nodes.size()) != n_arcs) {
     return finish(Termination::kNanDetected, "solution has no arcs or a node count mismatch");
   }
-  solution->nodes[0].template head<n>() = problem.x0;
+  // (With free parameters a failure here is the first evaluation's to report.)
+  SetInitialState(problem, solution).IgnoreError();
   for (int j = 0; j < n_arcs; ++j) {
     if (!(solution->nodes[j][System::kLambdaEIndex] < 0.0)) {
       report.residual_norm = std::numeric_limits<double>::infinity();
@@ -359,7 +565,6 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
                                     solution->nodes[j][System::kLambdaEIndex], j));
     }
   }
-  const Vec& sc = options_.scale;
   Eigen::VectorXd f, f_trial;
   Eigen::MatrixXd jac, jac_trial;
   absl::Status st =
@@ -375,7 +580,7 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
   double norm = f.lpNorm<Eigen::Infinity>();
   report.residual_history.push_back(norm);
   report.residual_norm = norm;
-  report.worst_node = WorstNode(f, N);
+  report.worst_node = WorstNode(f, N, &report.worst_residual);
   double last_step = std::numeric_limits<double>::infinity();
   bool noise_floor = false;
   // With reuse_jacobian, the LU of the last Jacobian serves later steps
@@ -435,14 +640,14 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
       return finish(Termination::kInfeasible,
                     absl::StrFormat("singular shooting Jacobian at iteration %d", it));
     }
-    const Eigen::VectorXd z = Pack(*solution, sc);
-    double alpha = 1.0;
+    const Eigen::VectorXd z = Unknowns(*solution);
+    double alpha = StepToBounds(z, dz);
     bool accepted = false;
     std::string last_trial;
     const double f2 = f.squaredNorm();
     while (alpha >= options_.min_damping) {
       Solution trial = *solution;
-      Unpack(z + alpha * dz, sc, &trial);
+      SetUnknowns(z + alpha * dz, &trial);
       absl::Status ts = Evaluate(problem, trial, &f_trial, reuse ? nullptr : &jac_trial);
       if (ts.ok() && f_trial.allFinite() &&
           (f_trial.squaredNorm() <= (1.0 - 0.5 * alpha) * f2 || f_trial.squaredNorm() < 1e-24 ||
@@ -474,18 +679,18 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     }
     if (!accepted) {
       report.residual_norm = norm;
-      report.worst_node = WorstNode(f, N);
+      report.worst_node = WorstNode(f, N, &report.worst_residual);
       return finish(Termination::kLineSearchFailed,
                     absl::StrFormat("no decrease along the Newton step at iteration %d "
                                     "(residual %.3e, worst node %d; last trial: %s)",
-                                    it + 1, norm, WorstNode(f, N), last_trial));
+                                    it + 1, norm, WorstNode(f, N, &report.worst_residual), last_trial));
     }
     last_step = alpha * dz.lpNorm<Eigen::Infinity>();
     const double previous = norm;
     norm = f.lpNorm<Eigen::Infinity>();
     report.residual_history.push_back(norm);
     report.residual_norm = norm;
-    report.worst_node = WorstNode(f, N);
+    report.worst_node = WorstNode(f, N, &report.worst_residual);
     if (reuse) {
       lu_current = false;
       // Below the tolerance a poor contraction is the integration noise
@@ -532,6 +737,10 @@ template <class System>
 absl::StatusOr<typename ShootingSolverT<System>::StateMatrix>
 ShootingSolverT<System>::CostateSensitivity(const Problem& problem, const Solution& solution,
                                             const std::vector<Mat>* known_phis) {
+  if constexpr (P > 0) {
+    return absl::UnimplementedError(
+        "costate sensitivity: not implemented for a system with free parameters");
+  }
   Eigen::VectorXd f;
   Eigen::MatrixXd jac;
   std::vector<Mat> phis;
@@ -566,7 +775,7 @@ absl::StatusOr<typename ShootingSolverT<System>::Vec> ShootingSolverT<System>::S
   j = std::clamp(j, 0, solution.arcs() - 1);
   if (t_s == t[j]) return solution.nodes[j];
   Vec y;
-  absl::Status st = IntegrateArc(t[j], solution.nodes[j], t_s, &y, nullptr);
+  absl::Status st = IntegrateArc(t[j], solution.nodes[j], t_s, &y, nullptr, ArcParamsOf(solution));
   if (!st.ok()) return st;
   return y;
 }
@@ -577,7 +786,8 @@ absl::StatusOr<typename ShootingSolverT<System>::Vec> ShootingSolverT<System>::F
   const int last = solution.arcs() - 1;
   Vec y;
   absl::Status st = IntegrateArc(solution.node_times_s[last], solution.nodes[last],
-                                 solution.node_times_s[last + 1], &y, nullptr);
+                                 solution.node_times_s[last + 1], &y, nullptr,
+                                 ArcParamsOf(solution));
   if (!st.ok()) return st;
   return y;
 }
@@ -588,13 +798,15 @@ absl::Status ShootingSolverT<System>::Trajectory(const Solution& solution,
   samples->clear();
   for (int j = 0; j < solution.arcs(); ++j) {
     std::vector<std::pair<double, Eigen::VectorXd>> arc;
-    Eigen::VectorXd y1;
-    absl::Status st = integrator_->Integrate(solution.node_times_s[j], solution.nodes[j],
+    Eigen::VectorXd y0(N + A), y1;
+    y0.template head<N>() = solution.nodes[j];
+    if constexpr (A > 0) y0.template tail<A>() = ArcParamsOf(solution);
+    absl::Status st = integrator_->Integrate(solution.node_times_s[j], y0,
                                              solution.node_times_s[j + 1], &y1, nullptr, nullptr,
                                              &arc);
     if (!st.ok()) return st;
     for (size_t k = (j == 0 ? 0 : 1); k < arc.size(); ++k) {
-      samples->emplace_back(arc[k].first, Vec(arc[k].second));
+      samples->emplace_back(arc[k].first, Vec(arc[k].second.template head<N>()));
     }
   }
   return absl::OkStatus();
@@ -602,8 +814,9 @@ absl::Status ShootingSolverT<System>::Trajectory(const Solution& solution,
 
 template <class System>
 absl::Status Remesh(ShootingSolverT<System>& solver, const std::vector<double>& node_times,
-                    ShootingSolutionT<System::kDim>* solution) {
-  ShootingSolutionT<System::kDim> out;
+                    typename ShootingSolverT<System>::Solution* solution) {
+  typename ShootingSolverT<System>::Solution out;
+  if constexpr (ShootingSolverT<System>::P > 0) out.params = solution->params;
   out.node_times_s = node_times;
   out.nodes.resize(node_times.size() - 1);
   for (size_t k = 0; k + 1 < node_times.size(); ++k) {
@@ -617,9 +830,12 @@ absl::Status Remesh(ShootingSolverT<System>& solver, const std::vector<double>& 
 
 template class ShootingSolverT<StateEulerSystem>;
 template class ShootingSolverT<VariableMassSystem>;
+template class ShootingSolverT<ClimbShootingSystem>;
 template absl::Status Remesh(ShootingSolverT<StateEulerSystem>&, const std::vector<double>&,
                              ShootingSolutionT<6>*);
 template absl::Status Remesh(ShootingSolverT<VariableMassSystem>&, const std::vector<double>&,
                              ShootingSolutionT<8>*);
+template absl::Status Remesh(ShootingSolverT<ClimbShootingSystem>&, const std::vector<double>&,
+                             ShootingSolverT<ClimbShootingSystem>::Solution*);
 
 }  // namespace gtgen::core

@@ -15,12 +15,45 @@
 // the next change near 1e-12), at most 30 iterations; or when it stagnates
 // within 50x of the tolerance (the accuracy of the integrated residual on
 // strongly growing arcs), which the report's message says.
+//
+// Free parameters (free times). A System may declare kParams = P > 0 extra
+// unknowns p (e.g. a free final time and a switch time; core/climb.h
+// ClimbShootingSystem). The first kArcParams = A of them enter the arcs'
+// right-hand side (time scaling: the arcs run in a normalized time tau,
+// dy/dtau = T f(y), and the node times are tau values); CVODES integrates
+// the augmented vector (y, p_arc) with dp_arc/dtau = 0, so the same forward
+// sensitivities give d y / d p_arc. All P may enter the state at t_0,
+// x(t_0) = X0(x0, p) (e.g. after a fixed-control run of length p), and P
+// more residual rows g(y(t_0), y(t_N), p) = 0 follow the terminal ones (e.g.
+// the transversality condition H(t_N) = -1). Such a System provides, besides
+// the members named below:
+//   static constexpr int kParams, kArcParams;            // P >= 1, 0 <= A <= P
+//   Vec Rhs(const Vec& y, const ArcParams& pa) const;   // dy/dtau
+//   void RhsAndJacobian(const Vec& y, const ArcParams& pa, Vec* f, Mat* f_y,
+//                       Eigen::Matrix<double, N, A>* f_p) const;
+//   absl::Status InitialState(const State& x0, const Params& p, State* x,
+//                             Eigen::Matrix<double, n, P>* dx_dp) const;
+//   void BoundaryResidual(const Vec& y0, const Vec& yf, const Params& p, Params* g,
+//                         Eigen::Matrix<double, P, N>* g_y0,  // derivatives may
+//                         Eigen::Matrix<double, P, N>* g_yf,  // be null
+//                         Eigen::Matrix<double, P, P>* g_p) const;
+//   Params ParamScale() const;       // typical magnitude of p (and atol / rtol of p_arc)
+//   Params BoundaryScale() const;    // of the rows g
+//   Params ParamLowerBound() const;  // Newton steps stop at 0.9 of the way to it
+// (Params = Eigen::Matrix<double, P, 1>, State = Eigen::Matrix<double, n, 1>).
+// The unknowns are then (lambda(t_0), y_1..y_{N-1}, p), the residuals
+// (continuity, terminal, g); n + P <= N. InitialState and BoundaryResidual
+// are called on the solver's thread only. A System without kParams is one
+// with P = 0, and compiles to the solver without any of this.
 #ifndef GTGEN_CORE_SHOOTING_H_
 #define GTGEN_CORE_SHOOTING_H_
 
+#include <algorithm>
 #include <limits>
 #include <memory>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -54,6 +87,25 @@ struct ShootingSolutionT {
 using ShootingSolution = ShootingSolutionT<6>;
 using ShootingSolution8 = ShootingSolutionT<8>;
 
+// The same with the P free parameters of a System with kParams = P > 0 (node
+// times then in the system's normalized arc time, see above).
+template <int N, int P>
+struct ParametricShootingSolutionT : ShootingSolutionT<N> {
+  Eigen::Matrix<double, P, 1> params = Eigen::Matrix<double, P, 1>::Zero();
+};
+
+// kParams and kArcParams of a System, 0 if it declares none.
+template <class System, class = void>
+struct ShootingParamsOf {
+  static constexpr int kParams = 0;
+  static constexpr int kArcParams = 0;
+};
+template <class System>
+struct ShootingParamsOf<System, std::void_t<decltype(System::kParams)>> {
+  static constexpr int kParams = System::kParams;
+  static constexpr int kArcParams = System::kArcParams;
+};
+
 // Diagnostics of one solve: enough to reproduce or audit it.
 struct SolveReport {
   Termination termination = Termination::kMaxIterations;
@@ -62,6 +114,7 @@ struct SolveReport {
   double residual_norm = 0.0;               // scaled max-norm at the end
   std::vector<double> residual_history;     // scaled max-norm per iteration (incl. initial)
   int worst_node = -1;                      // node (1..N; N = terminal) with the largest residual
+  int worst_residual = -1;                  // its index in the residual vector
   double hamiltonian_drift = 0.0;           // max |H(t_j) - H(t_0)| / max(1, |H(t_0)|) over nodes
   double wall_s = 0.0;
   long rhs_evaluations = 0;
@@ -150,9 +203,14 @@ class ShootingSolverT {
  public:
   static constexpr int N = System::kDim;
   static constexpr int n = System::kStates;
+  static constexpr int P = ShootingParamsOf<System>::kParams;     // free parameters
+  static constexpr int A = ShootingParamsOf<System>::kArcParams;  // of them in the arcs
+  static_assert(A >= 0 && A <= P && n + P <= N, "shooting: bad parameter counts");
   using Vec = Eigen::Matrix<double, N, 1>;
   using Mat = Eigen::Matrix<double, N, N>;
-  using Solution = ShootingSolutionT<N>;
+  using Params = Eigen::Matrix<double, P, 1>;
+  using ArcParams = Eigen::Matrix<double, A, 1>;
+  using Solution = std::conditional_t<P == 0, ShootingSolutionT<N>, ParametricShootingSolutionT<N, P>>;
   using Problem = ShootingProblemT<n>;
   using Options = ShootingOptionsT<N>;
   using StateMatrix = Eigen::Matrix<double, n, n>;
@@ -180,7 +238,8 @@ class ShootingSolverT {
 
   // d lambda(t_0) / d x0 at a converged solution, from the implicit-function
   // theorem on the shooting system: dz/dx0 = -F_z^{-1} F_x0.
-  // `known_phis` as for Solve (the matrices at `solution`).
+  // `known_phis` as for Solve (the matrices at `solution`). UNIMPLEMENTED
+  // for a System with free parameters.
   absl::StatusOr<StateMatrix> CostateSensitivity(
       const Problem& problem, const Solution& solution,
       const std::vector<Mat>* known_phis = nullptr);
@@ -191,8 +250,19 @@ class ShootingSolverT {
   absl::StatusOr<Vec> FinalState(const Solution& solution);
   // All internal integration steps of every arc, in time order.
   absl::Status Trajectory(const Solution& solution, std::vector<std::pair<double, Vec>>* samples);
-  // Integrates one arc: y(t1) from y(t0) = y0, optionally the NxN sensitivity.
-  absl::Status IntegrateArc(double t0, const Vec& y0, double t1, Vec* y1, Mat* phi);
+  // Integrates one arc: y(t1) from y(t0) = y0, optionally the NxN sensitivity;
+  // `arc_params` are p_arc of a System with kArcParams > 0 (else empty).
+  absl::Status IntegrateArc(double t0, const Vec& y0, double t1, Vec* y1, Mat* phi,
+                            const ArcParams& arc_params = ArcParams());
+
+  // The scaled residual and, if `jacobian` is not null, the scaled Jacobian of
+  // the shooting system at `solution` (rows and unknowns as in the header
+  // comment); and the scaled unknown vector of a solution, and back (node 0's
+  // state part is left alone). For derivative checks (ShootingJacobianError).
+  absl::Status ResidualAndJacobian(const Problem& problem, const Solution& solution,
+                                   Eigen::VectorXd* residual, Eigen::MatrixXd* jacobian);
+  Eigen::VectorXd Unknowns(const Solution& solution) const;
+  void SetUnknowns(const Eigen::VectorXd& z, Solution* solution) const;
 
   const System& system() const { return *system_; }
   const Options& options() const { return options_; }
@@ -210,11 +280,28 @@ class ShootingSolverT {
                         std::vector<Mat>* phis = nullptr,
                         const std::vector<Mat>* known_phis = nullptr,
                         bool known_converged = false);
+  using ArcParamMat = Eigen::Matrix<double, N, A>;  // d y(t_{j+1}) / d p_arc
+  using StateVec = Eigen::Matrix<double, n, 1>;
+  using StateParamMat = Eigen::Matrix<double, n, P>;
+  // Fills the params' part of the residual and Jacobian (free parameters).
+  void ParamColumns(int j, bool last, int rows, const Mat& phi, const ArcParamMat& phi_p,
+                    const StateParamMat& dx0_dp, Eigen::MatrixXd* jac) const;
+  void BoundaryRows(const Solution& solution, const Vec& y0, const Vec& yf, const Mat& phi_last,
+                    const ArcParamMat& phi_p_last, const StateParamMat& dx0_dp,
+                    Eigen::VectorXd* residual, Eigen::MatrixXd* jac) const;
+  // Longest fraction (<= 1) of the scaled step dz keeping p above its bound.
+  double StepToBounds(const Eigen::VectorXd& z, const Eigen::VectorXd& dz) const;
+  // Node 0's state part: x0, or X0(x0, p) with free parameters.
+  absl::Status SetInitialState(const Problem& problem, Solution* solution) const;
+  static ArcParams ArcParamsOf(const Solution& solution);
   const System* system_ = nullptr;
   Options options_;
-  // Integrates on `integrator` (lane 0's or another thread's).
+  // Integrates on `integrator` (lane 0's or another thread's); `phi_p`
+  // (with phi, and kArcParams > 0) receives d y1 / d p_arc.
   static absl::Status IntegrateArcOn(OdeIntegrator& integrator, double t0, const Vec& y0,
-                                     double t1, Vec* y1, Mat* phi);
+                                     double t1, Vec* y1, Mat* phi,
+                                     const ArcParams& arc_params = ArcParams(),
+                                     ArcParamMat* phi_p = nullptr);
   std::unique_ptr<OdeIntegrator> integrator_;
   std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, at kChordRtol
   // Options::threads - 1 more of each, for the other threads of Evaluate.
@@ -226,6 +313,8 @@ class ShootingSolverT {
     Vec y0 = Vec::Constant(std::numeric_limits<double>::quiet_NaN());
     Vec y1 = Vec::Zero();
     Mat phi = Mat::Zero();
+    ArcParams arc_params = ArcParams::Zero();
+    ArcParamMat phi_p = ArcParamMat::Zero();
   };
   std::vector<CachedArc> arc_cache_;
   long arc_cache_hits_ = 0;
@@ -239,7 +328,39 @@ using MassShootingSolver = ShootingSolverT<VariableMassSystem>;
 // solution integrated from the nearest earlier old node.
 template <class System>
 absl::Status Remesh(ShootingSolverT<System>& solver, const std::vector<double>& node_times,
-                    ShootingSolutionT<System::kDim>* solution);
+                    typename ShootingSolverT<System>::Solution* solution);
+
+// Largest difference, over the columns k >= first_column of the scaled
+// shooting Jacobian at `solution`, between the solver's column and central
+// differences of its scaled residual with scaled step `step`, relative to the
+// column's max-norm (absolute below 1). For tests: every derivative checked.
+template <class System>
+absl::StatusOr<double> ShootingJacobianError(ShootingSolverT<System>& solver,
+                                             const typename ShootingSolverT<System>::Problem& problem,
+                                             const typename ShootingSolverT<System>::Solution& solution,
+                                             double step, int first_column = 0) {
+  Eigen::VectorXd r, rp, rm;
+  Eigen::MatrixXd jac;
+  if (absl::Status st = solver.ResidualAndJacobian(problem, solution, &r, &jac); !st.ok()) {
+    return st;
+  }
+  const Eigen::VectorXd z = solver.Unknowns(solution);
+  double worst = 0.0;
+  for (int k = first_column; k < z.size(); ++k) {
+    auto s = solution;
+    Eigen::VectorXd zk = z;
+    zk[k] += step;
+    solver.SetUnknowns(zk, &s);
+    if (absl::Status st = solver.ResidualAndJacobian(problem, s, &rp, nullptr); !st.ok()) return st;
+    zk[k] -= 2.0 * step;
+    solver.SetUnknowns(zk, &s);
+    if (absl::Status st = solver.ResidualAndJacobian(problem, s, &rm, nullptr); !st.ok()) return st;
+    const Eigen::VectorXd column = (rp - rm) / (2.0 * step);
+    worst = std::max(worst, (column - jac.col(k)).cwiseAbs().maxCoeff() /
+                                std::max(1.0, jac.col(k).cwiseAbs().maxCoeff()));
+  }
+  return worst;
+}
 
 }  // namespace gtgen::core
 

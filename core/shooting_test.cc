@@ -9,7 +9,10 @@
 //      differences of re-solved initial costates;
 //  (d) hopeless guesses end in a non-converged report, not a crash;
 //  (e) the arc cache, known transition matrices and chord steps give the
-//      same answers as plain Newton (bit for bit for the cache).
+//      same answers as plain Newton (bit for bit for the cache);
+//  (f) free parameters (core/climb.h ClimbShootingSystem: a time-scaled arc,
+//      a level run before it, boundary rows): the solver's Jacobian, every
+//      column and the parameter rows, against central differences.
 #include "core/shooting.h"
 
 #include <cmath>
@@ -21,6 +24,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/aircraft.h"
+#include "core/climb.h"
 #include "core/dynamics.h"
 #include "core/envelope.h"
 #include "core/nominal.h"
@@ -70,6 +74,15 @@ constexpr double kSensitivityTolerance = 1e-5;
 // d lambda0 / d x0 is the Hessian of the optimal return function, so it is
 // symmetric; relative to the largest unscaled entry: solve accuracy only.
 constexpr double kSymmetryTolerance = 1e-8;
+// (f) Parametric system: rtol of the residuals being differenced, the
+// central-difference step in scaled unknowns (integration noise ~1e-12 /
+// 1e-4), and the agreement asked for per column relative to its max-norm:
+// every column (observed 7e-6, the quotient's truncation on the steepest
+// state columns) and the parameter columns (observed 4e-7).
+constexpr double kParamCheckRtol = 1e-12;
+constexpr double kParamCheckStep = 1e-4;
+constexpr double kJacobianColumnTolerance = 1e-4;
+constexpr double kParamJacobianTolerance = 1e-5;
 
 class ShootingTest : public ::testing::Test {
  protected:
@@ -481,6 +494,52 @@ TEST_F(ShootingTest, GuessThatCannotBeIntegratedGivesIntegratorFailureNamingTheA
   EXPECT_FALSE(report.residual_norm <= options_.tolerance)
       << "residual_norm " << report.residual_norm << " after an integrator failure";
   EXPECT_EQ(report.worst_node, 2);
+}
+
+// (f) A three-arc climb from level flight at sea level: 5 s on the terrain,
+// then 30 s of free arc toward a typical climb state, with energy-state-like
+// costates (the residuals need not vanish for a derivative check).
+void ExpectParametricJacobianMatchesCentralDifferences(const Aircraft& aircraft, bool terrain) {
+  const ClimbSystem climb(aircraft, /*variable_mass=*/true);
+  ClimbVec scale;
+  scale << 1e4, 1e3, 0.3, 1e4, 4e-3, 0.11, 8.0, 6e-3;
+  auto shooting = ClimbShootingSystem::Create(climb, terrain, kParamCheckRtol, scale);
+  ASSERT_TRUE(shooting.ok()) << shooting.status();
+  ShootingOptionsT<kClimbStates> options;
+  options.rtol = kParamCheckRtol;
+  options.scale = scale;
+  auto solver = ShootingSolverT<ClimbShootingSystem>::Create(**shooting, options);
+  ASSERT_TRUE(solver.ok()) << solver.status();
+  ShootingProblemT<4> problem;
+  problem.x0 << 0.0, 424.26, 0.0, 42000.0;
+  problem.xf << 3000.0, 700.0, 0.1, 0.0;
+  ShootingSolverT<ClimbShootingSystem>::Solution solution;
+  solution.node_times_s = {0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0};
+  ClimbVec y;
+  y << 0.0, 430.0, 0.0, 41900.0, -4e-3, -0.11, -8.0, 6e-3;
+  for (int j = 0; j < 3; ++j) {
+    y[kClimbAltitude] = 1000.0 * j;
+    y[kClimbSpeed] = 430.0 + 90.0 * j;
+    y[kClimbPathAngle] = 0.05 * j;
+    solution.nodes.push_back(y);
+  }
+  solution.params << 30.0, terrain ? 5.0 : 0.0;
+  auto error = ShootingJacobianError(**solver, problem, solution, kParamCheckStep);
+  ASSERT_TRUE(error.ok()) << error.status();
+  EXPECT_LT(*error, kJacobianColumnTolerance);
+  // The parameter columns alone (the last two), for a sharper message.
+  const int params = static_cast<int>((*solver)->Unknowns(solution).size()) - 2;
+  auto param_error = ShootingJacobianError(**solver, problem, solution, kParamCheckStep, params);
+  ASSERT_TRUE(param_error.ok()) << param_error.status();
+  EXPECT_LT(*param_error, kParamJacobianTolerance);
+}
+
+TEST_F(ShootingTest, FreeParameterDerivativesMatchCentralDifferencesWithTheTerrainRun) {
+  ExpectParametricJacobianMatchesCentralDifferences(*aircraft_, /*terrain=*/true);
+}
+
+TEST_F(ShootingTest, FreeParameterDerivativesMatchCentralDifferencesWithoutTheTerrainRun) {
+  ExpectParametricJacobianMatchesCentralDifferences(*aircraft_, /*terrain=*/false);
 }
 
 }  // namespace
