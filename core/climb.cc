@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include <Eigen/LU>
@@ -308,226 +309,146 @@ GuessTable EnergyStateGuess(const ClimbSystem& sys, const Aircraft& free_aircraf
   return out;
 }
 
+
 }  // namespace
 
+template <typename T>
+T ClimbSystem::LevelClGapT(const T* y) const {
+  const Flight<T> p = FlightAt(y[kClimbAltitude], y[kClimbSpeed]);
+  const T level = 2.0 * y[kClimbWeight] /
+                  (p.rho * y[kClimbSpeed] * y[kClimbSpeed] * aircraft_.wing_area_ft2());
+  return ClT(y, p) - level;
+}
+
+double ClimbSystem::LevelClGap(const ClimbVec& y, ClimbVec* gradient) const {
+  if (gradient == nullptr) return LevelClGapT<double>(y.data());
+  C1 ya[kN];
+  for (int i = 0; i < kN; ++i) ya[i] = C1(y[i], ClimbVec::Unit(i));
+  const C1 gap = LevelClGapT(ya);
+  *gradient = gap.derivatives();
+  return gap.value();
+}
+
+// --- ClimbShootingSystem -----------------------------------------------------
+
+absl::StatusOr<std::unique_ptr<ClimbShootingSystem>> ClimbShootingSystem::Create(
+    const ClimbSystem& system, bool terrain_arc, double rtol, const ClimbVec& scale) {
+  std::unique_ptr<ClimbShootingSystem> self(new ClimbShootingSystem(system, terrain_arc));
+  // The level run: (V, W) at the altitude of the first LevelRun argument; its
+  // Jacobian by central differences (it only drives the corrector, not the
+  // accuracy).
+  IntegratorOptions lo;
+  lo.rtol = rtol;
+  lo.atol = {rtol * scale[kClimbSpeed], rtol * scale[kClimbWeight]};
+  const ClimbShootingSystem* me = self.get();
+  auto rhs = [me](double, const double* u, double* du) {
+    if (!(u[0] > 1.0)) return -1;
+    const Eigen::Vector2d f = me->system_.LevelRunRhs(me->level_altitude_ft_, u[0], u[1]);
+    du[0] = f[0];
+    du[1] = f[1];
+    return 0;
+  };
+  auto jac = [me](double, const double* u, double* j) {
+    for (int c = 0; c < 2; ++c) {
+      double up[2] = {u[0], u[1]}, um[2] = {u[0], u[1]};
+      const double d = 1e-6 * std::max(1.0, std::abs(u[c]));
+      up[c] += d;
+      um[c] -= d;
+      const Eigen::Vector2d fp = me->system_.LevelRunRhs(me->level_altitude_ft_, up[0], up[1]);
+      const Eigen::Vector2d fm = me->system_.LevelRunRhs(me->level_altitude_ft_, um[0], um[1]);
+      j[2 * c] = (fp[0] - fm[0]) / (2 * d);
+      j[2 * c + 1] = (fp[1] - fm[1]) / (2 * d);
+    }
+    return 0;
+  };
+  auto level = OdeIntegrator::Create(2, rhs, jac, lo);
+  if (!level.ok()) return level.status();
+  self->level_ = std::move(*level);
+  return self;
+}
+
+bool ClimbShootingSystem::Valid(const ClimbVec& y) {
+  return y[kClimbSpeed] > 1.0 && y[kClimbWeight] > 0.0 && y.allFinite();
+}
+
+ClimbVec ClimbShootingSystem::Rhs(const ClimbVec& y, const ArcParams& p) const {
+  return p[0] * system_.Rhs(y);
+}
+
+void ClimbShootingSystem::RhsAndJacobian(const ClimbVec& y, const ArcParams& p, ClimbVec* rhs,
+                                         ClimbMat* f_y, ClimbVec* f_p) const {
+  system_.RhsAndJacobian(y, f_p, f_y);  // f and df/dy in physical time
+  *rhs = p[0] * *f_p;
+  *f_y *= p[0];
+}
+
+absl::Status ClimbShootingSystem::LevelRun(
+    const State& x0, double t1_s, Eigen::Vector2d* vw,
+    std::vector<std::pair<double, Eigen::VectorXd>>* samples) const {
+  Eigen::VectorXd u0(2), u1(2);
+  u0 << x0[kClimbSpeed], x0[kClimbWeight];
+  if (t1_s <= 0.0) {
+    *vw = u0;
+    return absl::OkStatus();
+  }
+  level_altitude_ft_ = x0[kClimbAltitude];
+  absl::Status st = level_->Integrate(0.0, u0, t1_s, &u1, nullptr, nullptr, samples);
+  if (!st.ok()) return st;
+  *vw = u1;
+  return absl::OkStatus();
+}
+
+absl::Status ClimbShootingSystem::InitialState(const State& x0, const Params& p, State* x,
+                                               Eigen::Matrix<double, 4, 2>* dx_dp) const {
+  if (!(p[kFreeArcDuration] > 0.0)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "free-arc duration t_f - t_1 = %.6g s: must be > 0", p[kFreeArcDuration]));
+  }
+  const double t1 = terrain_arc_ ? std::max(p[kLevelRunDuration], 0.0) : 0.0;
+  Eigen::Vector2d vw;
+  if (absl::Status st = LevelRun(x0, t1, &vw); !st.ok()) return st;
+  *x = x0;
+  (*x)[kClimbSpeed] = vw[0];
+  (*x)[kClimbWeight] = vw[1];
+  dx_dp->setZero();
+  if (terrain_arc_) {  // d x(t_1) / d t_1: the level run's rates at t_1
+    const Eigen::Vector2d f = system_.LevelRunRhs(x0[kClimbAltitude], vw[0], vw[1]);
+    (*dx_dp)(kClimbSpeed, kLevelRunDuration) = f[0];
+    (*dx_dp)(kClimbWeight, kLevelRunDuration) = f[1];
+  }
+  return absl::OkStatus();
+}
+
+void ClimbShootingSystem::BoundaryResidual(const ClimbVec& y0, const ClimbVec& yf,
+                                           const Params& p, Params* g,
+                                           Eigen::Matrix<double, 2, kDim>* g_y0,
+                                           Eigen::Matrix<double, 2, kDim>* g_yf,
+                                           Eigen::Matrix2d* g_p) const {
+  if (g_y0) g_y0->setZero();
+  if (g_yf) g_yf->setZero();
+  if (g_p) g_p->setZero();
+  (*g)[0] = system_.Hamiltonian(yf) + 1.0;
+  if (g_yf) g_yf->row(0) = system_.HamiltonianGradient(yf).transpose();
+  if (terrain_arc_) {
+    ClimbVec gradient;
+    (*g)[1] = system_.LevelClGap(y0, g_y0 ? &gradient : nullptr);
+    if (g_y0) g_y0->row(1) = gradient.transpose();
+  } else {
+    (*g)[1] = p[kLevelRunDuration];
+    if (g_p) (*g_p)(1, kLevelRunDuration) = 1.0;
+  }
+}
+
+ClimbShootingSystem::Params ClimbShootingSystem::BoundaryScale() const {
+  return {1.0, terrain_arc_ ? kSwitchScale : kLevelRunScale_s};
+}
+
+ClimbShootingSystem::Params ClimbShootingSystem::ParamLowerBound() const {
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  return {kNone, terrain_arc_ ? 0.0 : kNone};
+}
+
 namespace {
-
-// Multiple shooting on the free arc in normalized time tau in [0, 1]
-// (t = t_1 + tau T_2), the duration T_2 carried as a constant extra state so
-// that the arc sensitivities give d/dT_2 too.
-class ClimbShooter {
- public:
-  ClimbShooter(const ClimbSystem& sys, const ClimbProblem& p, const ClimbOptions& o, bool terrain,
-               int arcs)
-      : sys_(sys), p_(p), o_(o), terrain_(terrain), arcs_(arcs) {}
-
-  int unknowns() const { return 4 + kN * (arcs_ - 1) + 1 + (terrain_ ? 1 : 0); }
-  int t2_index() const { return 4 + kN * (arcs_ - 1); }
-  int t1_index() const { return t2_index() + 1; }
-
-  absl::Status Init(const ClimbVec& scale) {
-    scale_ = scale;
-    IntegratorOptions io;
-    io.rtol = o_.rtol;
-    io.atol.assign(kAug, 0.0);
-    for (int i = 0; i < kN; ++i) io.atol[i] = o_.rtol * scale_[i];
-    io.atol[kN] = o_.rtol * 100.0;
-    io.max_steps = 200000;
-    auto rhs = [this](double, const double* u, double* du) {
-      ClimbVec y = Eigen::Map<const ClimbVec>(u);
-      if (!(y[kClimbSpeed] > 1.0) || !(y[kClimbLambdaV] < 0.0) || !(y[kClimbWeight] > 0.0) ||
-          !y.allFinite()) {
-        return -1;
-      }
-      const ClimbVec f = sys_.Rhs(y);
-      for (int i = 0; i < kN; ++i) du[i] = u[kN] * f[i];
-      du[kN] = 0.0;
-      ++rhs_evaluations_;
-      return 0;
-    };
-    auto jac = [this](double, const double* u, double* j) {
-      ClimbVec y = Eigen::Map<const ClimbVec>(u);
-      if (!(y[kClimbSpeed] > 1.0) || !(y[kClimbLambdaV] < 0.0) || !y.allFinite()) return -1;
-      ClimbVec f;
-      ClimbMat jy;
-      sys_.RhsAndJacobian(y, &f, &jy);
-      Eigen::Map<AugMat> jm(j);
-      jm.setZero();
-      jm.topLeftCorner<kN, kN>() = u[kN] * jy;
-      jm.topRightCorner<kN, 1>() = f;
-      ++jacobian_evaluations_;
-      return 0;
-    };
-    IntegratorOptions sens = io;
-    sens.sensitivities = kAug;
-    auto a = OdeIntegrator::Create(kAug, rhs, jac, sens);
-    if (!a.ok()) return a.status();
-    arc_ = std::move(*a);
-    auto b = OdeIntegrator::Create(kAug, rhs, jac, io);
-    if (!b.ok()) return b.status();
-    plain_ = std::move(*b);
-    // The level run: (V, W); its Jacobian by central differences (it only
-    // drives the corrector iteration, not the accuracy).
-    IntegratorOptions lo;
-    lo.rtol = o_.rtol;
-    lo.atol = {o_.rtol * scale_[kClimbSpeed], o_.rtol * scale_[kClimbWeight]};
-    auto lrhs = [this](double, const double* u, double* du) {
-      if (!(u[0] > 1.0)) return -1;
-      const Eigen::Vector2d f = sys_.LevelRunRhs(p_.initial_altitude_ft, u[0], u[1]);
-      du[0] = f[0];
-      du[1] = f[1];
-      return 0;
-    };
-    auto ljac = [this](double, const double* u, double* j) {
-      for (int c = 0; c < 2; ++c) {
-        double up[2] = {u[0], u[1]}, um[2] = {u[0], u[1]};
-        const double d = 1e-6 * std::max(1.0, std::abs(u[c]));
-        up[c] += d;
-        um[c] -= d;
-        const Eigen::Vector2d fp = sys_.LevelRunRhs(p_.initial_altitude_ft, up[0], up[1]);
-        const Eigen::Vector2d fm = sys_.LevelRunRhs(p_.initial_altitude_ft, um[0], um[1]);
-        j[2 * c] = (fp[0] - fm[0]) / (2 * d);
-        j[2 * c + 1] = (fp[1] - fm[1]) / (2 * d);
-      }
-      return 0;
-    };
-    auto l = OdeIntegrator::Create(2, lrhs, ljac, lo);
-    if (!l.ok()) return l.status();
-    level_ = std::move(*l);
-    return absl::OkStatus();
-  }
-
-  // State at the start of the free arc (after the level run of t1 s).
-  absl::Status LevelRun(double t1, Eigen::Vector2d* vw,
-                        std::vector<std::pair<double, Eigen::VectorXd>>* samples = nullptr) {
-    Eigen::VectorXd u0(2), u1(2);
-    u0 << p_.initial_speed_ft_s, p_.initial_weight_lbf;
-    if (t1 <= 0.0) {
-      *vw = u0;
-      return absl::OkStatus();
-    }
-    absl::Status st = level_->Integrate(0.0, u0, t1, &u1, nullptr, nullptr, samples);
-    if (!st.ok()) return st;
-    *vw = u1;
-    return absl::OkStatus();
-  }
-
-  // Node vectors from the unknowns.
-  absl::Status Nodes(const Eigen::VectorXd& z, std::vector<ClimbVec>* nodes, double* t2,
-                     double* t1, Eigen::Vector2d* vw) {
-    nodes->assign(arcs_, ClimbVec::Zero());
-    *t1 = terrain_ ? std::max(z[t1_index()], 0.0) : 0.0;
-    *t2 = z[t2_index()];
-    if (!(*t2 > 0.0)) return absl::InvalidArgumentError("free-arc duration <= 0");
-    if (absl::Status st = LevelRun(*t1, vw); !st.ok()) return st;
-    ClimbVec& y0 = (*nodes)[0];
-    y0[kClimbAltitude] = p_.initial_altitude_ft;
-    y0[kClimbSpeed] = (*vw)[0];
-    y0[kClimbPathAngle] = p_.initial_path_angle_rad;
-    y0[kClimbWeight] = (*vw)[1];
-    y0.tail<4>() = z.head<4>();
-    for (int j = 1; j < arcs_; ++j) (*nodes)[j] = z.segment<kN>(4 + kN * (j - 1));
-    return absl::OkStatus();
-  }
-
-  int residuals() const { return unknowns(); }
-
-  // Residual and (optionally) Jacobian; both unscaled.
-  absl::Status Evaluate(const Eigen::VectorXd& z, Eigen::VectorXd* r, Eigen::MatrixXd* jac) {
-    std::vector<ClimbVec> nodes;
-    double t2, t1;
-    Eigen::Vector2d vw;
-    if (absl::Status st = Nodes(z, &nodes, &t2, &t1, &vw); !st.ok()) return st;
-    const int nz = unknowns();
-    r->setZero(nz);
-    if (jac) jac->setZero(nz, nz);
-    ClimbVec dy0_dt1 = ClimbVec::Zero();
-    if (terrain_) {
-      const Eigen::Vector2d f = sys_.LevelRunRhs(p_.initial_altitude_ft, vw[0], vw[1]);
-      dy0_dt1[kClimbSpeed] = f[0];
-      dy0_dt1[kClimbWeight] = f[1];
-    }
-    const AugMat eye = AugMat::Identity();
-    Eigen::MatrixXd s0 = eye, s1;
-    for (int j = 0; j < arcs_; ++j) {
-      Eigen::VectorXd u0(kAug), u1;
-      u0.head<kN>() = nodes[j];
-      u0[kN] = t2;
-      const double ta = static_cast<double>(j) / arcs_, tb = static_cast<double>(j + 1) / arcs_;
-      absl::Status st = jac ? arc_->Integrate(ta, u0, tb, &u1, &s0, &s1)
-                            : plain_->Integrate(ta, u0, tb, &u1);
-      if (!st.ok()) {
-        return absl::InternalError(absl::StrCat("arc ", j, ": ", st.message()));
-      }
-      const ClimbVec yb = u1.head<kN>();
-      const int col_t2 = t2_index();
-      auto put = [&](int row, const Eigen::Matrix<double, 1, kAug>& dphi) {
-        // d(row)/d(arc j initial u) -> unknown columns.
-        if (j == 0) {
-          jac->block<1, 4>(row, 0) += dphi.segment<4>(4);
-          if (terrain_) (*jac)(row, t1_index()) += dphi.head<kN>().dot(dy0_dt1);
-        } else {
-          jac->block<1, kN>(row, 4 + kN * (j - 1)) += dphi.head<kN>();
-        }
-        (*jac)(row, col_t2) += dphi[kN];
-      };
-      if (j < arcs_ - 1) {
-        r->segment<kN>(kN * j) = yb - nodes[j + 1];
-        if (jac) {
-          for (int i = 0; i < kN; ++i) {
-            put(kN * j + i, s1.row(i));
-            (*jac)(kN * j + i, 4 + kN * j + i) -= 1.0;
-          }
-        }
-      } else {
-        const int base = kN * (arcs_ - 1);
-        (*r)[base + 0] = yb[kClimbAltitude] - p_.final_altitude_ft;
-        (*r)[base + 1] = yb[kClimbSpeed] - p_.final_speed_ft_s;
-        (*r)[base + 2] = yb[kClimbPathAngle] - p_.final_path_angle_rad;
-        (*r)[base + 3] = yb[kClimbLambdaW];
-        (*r)[base + 4] = sys_.Hamiltonian(yb) + 1.0;
-        if (jac) {
-          const int rows[4] = {kClimbAltitude, kClimbSpeed, kClimbPathAngle, kClimbLambdaW};
-          for (int i = 0; i < 4; ++i) put(base + i, s1.row(rows[i]));
-          const ClimbVec gh = sys_.HamiltonianGradient(yb);
-          const Eigen::Matrix<double, 1, kAug> dh = gh.transpose() * s1.topRows(kN);
-          put(base + 4, dh);
-        }
-      }
-    }
-    if (terrain_) {
-      const int row = kN * (arcs_ - 1) + 5;
-      const double level = sys_.LevelCl(p_.initial_altitude_ft, vw[0], vw[1]);
-      (*r)[row] = sys_.Cl(nodes[0]) - level;
-      if (jac) {
-        const ClimbVec gc = sys_.ClGradient(nodes[0]);
-        jac->block<1, 4>(row, 0) = gc.tail<4>().transpose();
-        // d level / d t1 through V and W (level = 2 W / (rho V^2 S)).
-        const double dlevel = -2.0 * level / vw[0] * dy0_dt1[kClimbSpeed] +
-                              level / vw[1] * dy0_dt1[kClimbWeight];
-        (*jac)(row, t1_index()) = gc.dot(dy0_dt1) - dlevel;
-      }
-    }
-    return absl::OkStatus();
-  }
-
-  std::unique_ptr<OdeIntegrator>& plain() { return plain_; }
-  int arcs() const { return arcs_; }
-  long rhs_evaluations() const { return rhs_evaluations_; }
-  long jacobian_evaluations() const { return jacobian_evaluations_; }
-  long steps() const { return arc_->stats().steps + plain_->stats().steps; }
-  const ClimbVec& scale() const { return scale_; }
-
- private:
-  const ClimbSystem& sys_;
-  ClimbProblem p_;
-  ClimbOptions o_;
-  bool terrain_;
-  int arcs_;
-  ClimbVec scale_;
-  std::unique_ptr<OdeIntegrator> arc_, plain_, level_;
-  long rhs_evaluations_ = 0, jacobian_evaluations_ = 0;
-};
 
 absl::Status ValidateClimbProblem(const Aircraft& aircraft, const ClimbProblem& p) {
   auto finite = [](const char* field, double v) -> absl::Status {
@@ -577,149 +498,16 @@ Eigen::Vector4d ClimbSystem::Rates(const ClimbVec& y, double cl,
   return f;
 }
 
+
 namespace {
 
-constexpr int kBaseArcs = 48;        // the mesh of the first solve from the guess
-constexpr double kNoiseFloorFactor = 50.0;
+constexpr int kBaseArcs = 48;  // the mesh of the first solve from the guess
+// Central-difference step of the Jacobian check in the scaled unknowns: at
+// rtol 1e-12 the quotient's noise is ~1e-12 / 1e-4 and its truncation ~1e-8.
+constexpr double kJacobianCheckStep = 1e-4;
 
-struct NewtonOutcome {
-  bool converged = false;
-  std::string why;
-  int iterations = 0;
-  double residual = 0.0;
-  int worst = -1;
-  std::vector<double> history;
-};
-
-// Scales of the unknowns (dzs) and residuals (drs) of a shooter.
-void Scales(const ClimbShooter& sh, const ClimbVec& scale, bool terrain, Eigen::VectorXd* dzs,
-            Eigen::VectorXd* drs) {
-  const int nz = sh.unknowns(), arcs = sh.arcs();
-  dzs->resize(nz);
-  drs->resize(nz);
-  for (int j = 0; j < arcs - 1; ++j) {
-    dzs->segment<kN>(4 + kN * j) = scale;
-    drs->segment<kN>(kN * j) = scale;
-  }
-  dzs->head<4>() = scale.tail<4>();
-  (*dzs)[sh.t2_index()] = 100.0;
-  if (terrain) (*dzs)[sh.t1_index()] = 10.0;
-  const int base = kN * (arcs - 1);
-  (*drs)[base + 0] = scale[kClimbAltitude];
-  (*drs)[base + 1] = scale[kClimbSpeed];
-  (*drs)[base + 2] = scale[kClimbPathAngle];
-  (*drs)[base + 3] = scale[kClimbLambdaW];
-  (*drs)[base + 4] = 1.0;
-  if (terrain) (*drs)[base + 5] = 0.1;
-}
-
-// Damped Newton (backtracking on the scaled 2-norm, the Newton direction kept
-// when t_1 >= 0 shortens the step). Converged when the scaled max-norm is
-// below the tolerance, or when the line search stalls below 50x the tolerance
-// (the accuracy of the integrated residual; the message says so).
-NewtonOutcome Newton(ClimbShooter& sh, const ClimbVec& scale, bool terrain,
-                     const ClimbOptions& o, Eigen::VectorXd* z) {
-  NewtonOutcome out;
-  Eigen::VectorXd dzs, drs, r;
-  Eigen::MatrixXd jac;
-  Scales(sh, scale, terrain, &dzs, &drs);
-  auto norm_inf = [&](const Eigen::VectorXd& v, int* worst) {
-    Eigen::Index w = 0;
-    const double m = v.cwiseQuotient(drs).cwiseAbs().maxCoeff(&w);
-    *worst = static_cast<int>(w);
-    return m;
-  };
-  if (absl::Status st = sh.Evaluate(*z, &r, &jac); !st.ok()) {
-    out.why = absl::StrCat("the starting point cannot be integrated: ", st.message());
-    return out;
-  }
-  out.residual = norm_inf(r, &out.worst);
-  out.history.push_back(out.residual);
-  out.why = "maximum iterations";
-  while (out.iterations < o.max_iterations) {
-    if (out.residual < o.tolerance) {
-      out.converged = true;
-      out.why.clear();
-      break;
-    }
-    const Eigen::MatrixXd js = drs.asDiagonal().inverse() * jac * dzs.asDiagonal();
-    const Eigen::VectorXd step =
-        dzs.cwiseProduct(Eigen::PartialPivLU<Eigen::MatrixXd>(js).solve(-r.cwiseQuotient(drs)));
-    if (!step.allFinite()) {
-      out.why = "singular shooting Jacobian";
-      break;
-    }
-    const double merit = r.cwiseQuotient(drs).norm();
-    double alpha = 1.0;
-    if (terrain) {
-      const int k = sh.t1_index();
-      if ((*z)[k] + step[k] < 0.0) alpha = std::min(1.0, 0.9 * (*z)[k] / -step[k]);
-    }
-    bool accepted = false;
-    for (; alpha >= 1.0 / 4096.0; alpha *= 0.5) {
-      const Eigen::VectorXd zt = *z + alpha * step;
-      Eigen::VectorXd rt;
-      if (sh.Evaluate(zt, &rt, nullptr).ok() &&
-          rt.cwiseQuotient(drs).norm() <= (1.0 - 1e-4 * alpha) * merit) {
-        *z = zt;
-        accepted = true;
-        break;
-      }
-    }
-    ++out.iterations;
-    if (!accepted) {
-      if (out.residual < kNoiseFloorFactor * o.tolerance) {
-        out.converged = true;
-        out.why = absl::StrFormat(
-            "stagnated at the integration noise floor (scaled residual %.2g < 50 x tolerance)",
-            out.residual);
-      } else {
-        out.why = absl::StrFormat("line search failed at iteration %d", out.iterations);
-      }
-      break;
-    }
-    if (absl::Status st = sh.Evaluate(*z, &r, &jac); !st.ok()) {
-      out.why = absl::StrCat("Jacobian evaluation failed: ", st.message());
-      break;
-    }
-    out.residual = norm_inf(r, &out.worst);
-    out.history.push_back(out.residual);
-  }
-  if (!out.converged && out.residual < o.tolerance) {
-    out.converged = true;
-    out.why.clear();
-  }
-  return out;
-}
-
-// The unknowns of `to` from a solution of `from` (same problem, other mesh):
-// each new node integrated from the nearest earlier old node.
-absl::StatusOr<Eigen::VectorXd> Resample(ClimbShooter& from, const Eigen::VectorXd& z_from,
-                                         const ClimbShooter& to, bool terrain) {
-  std::vector<ClimbVec> nodes;
-  double t2, t1;
-  Eigen::Vector2d vw;
-  if (absl::Status st = from.Nodes(z_from, &nodes, &t2, &t1, &vw); !st.ok()) return st;
-  Eigen::VectorXd z(to.unknowns());
-  z.head<4>() = nodes[0].tail<4>();
-  for (int k = 1; k < to.arcs(); ++k) {
-    const double tau = static_cast<double>(k) / to.arcs();
-    const int j = std::min(static_cast<int>(std::floor(tau * from.arcs())), from.arcs() - 1);
-    const double tau_j = static_cast<double>(j) / from.arcs();
-    Eigen::VectorXd u0(kAug), u1(kAug);
-    u0.head<kN>() = nodes[j];
-    u0[kN] = t2;
-    if (tau - tau_j > 1e-14) {
-      if (absl::Status st = from.plain()->Integrate(tau_j, u0, tau, &u1); !st.ok()) return st;
-    } else {
-      u1 = u0;
-    }
-    z.segment<kN>(4 + kN * (k - 1)) = u1.head<kN>();
-  }
-  z[to.t2_index()] = t2;
-  if (terrain) z[to.t1_index()] = t1;
-  return z;
-}
+using ClimbSolver = ShootingSolverT<ClimbShootingSystem>;
+using ClimbSolution = ClimbSolver::Solution;
 
 struct Prepared {
   std::unique_ptr<ClimbSystem> sys;
@@ -727,6 +515,7 @@ struct Prepared {
   ClimbVec scale;
   bool terrain = false;
   double t1_guess = 0.0;
+  ShootingProblemT<4> problem;  // x0 = (h, V, gamma, W)(0); xf = (h, V, gamma)(t_f), lambda_W = 0
 };
 
 absl::StatusOr<Prepared> Prepare(const Aircraft& aircraft, const ClimbProblem& problem,
@@ -747,9 +536,11 @@ absl::StatusOr<Prepared> Prepare(const Aircraft& aircraft, const ClimbProblem& p
   free_limits.terrain_altitude_ft = problem.initial_altitude_ft;
   const Aircraft free_aircraft = aircraft.WithLimits(free_limits);
   c.terrain = problem.terrain_arc && problem.initial_path_angle_rad == 0.0;
-  const Eigen::Vector4d x0(problem.initial_altitude_ft, problem.initial_speed_ft_s,
-                           problem.initial_path_angle_rad, problem.initial_weight_lbf);
-  c.guess = EnergyStateGuess(*c.sys, free_aircraft, x0, problem);
+  c.problem.x0 << problem.initial_altitude_ft, problem.initial_speed_ft_s,
+      problem.initial_path_angle_rad, problem.initial_weight_lbf;
+  c.problem.xf << problem.final_altitude_ft, problem.final_speed_ft_s,
+      problem.final_path_angle_rad, 0.0;
+  c.guess = EnergyStateGuess(*c.sys, free_aircraft, c.problem.x0, problem);
   if (c.terrain) {  // level run of the guess: until the path leaves the terrain by 100 ft
     for (size_t i = 0; i < c.guess.t.size(); ++i) {
       if (c.guess.y[i][kClimbAltitude] > problem.initial_altitude_ft + 100.0) break;
@@ -763,32 +554,34 @@ absl::StatusOr<Prepared> Prepare(const Aircraft& aircraft, const ClimbProblem& p
   return c;
 }
 
-Eigen::VectorXd GuessUnknowns(const Prepared& c, const ClimbShooter& sh) {
-  Eigen::VectorXd z(sh.unknowns());
+// Node times of `arcs` equal arcs of the normalized free arc, tau in [0, 1].
+std::vector<double> FreeArcNodeTimes(int arcs) {
+  std::vector<double> tau(arcs + 1);
+  for (int j = 0; j <= arcs; ++j) tau[j] = static_cast<double>(j) / arcs;
+  return tau;
+}
+
+// The guess's nodes on `arcs` arcs, its level run and free-arc duration.
+ClimbSolution GuessSolution(const Prepared& c, int arcs) {
+  ClimbSolution s;
+  s.node_times_s = FreeArcNodeTimes(arcs);
   const double t2 = c.guess.t.back() - c.t1_guess;
-  for (int j = 0; j < sh.arcs(); ++j) {
-    const ClimbVec y = c.guess.At(c.t1_guess + t2 * j / sh.arcs());
-    if (j == 0) {
-      z.head<4>() = y.tail<4>();
-    } else {
-      z.segment<kN>(4 + kN * (j - 1)) = y;
-    }
-  }
-  z[sh.t2_index()] = t2;
-  if (c.terrain) z[sh.t1_index()] = c.t1_guess;
-  return z;
+  for (int j = 0; j < arcs; ++j) s.nodes.push_back(c.guess.At(c.t1_guess + t2 * j / arcs));
+  s.params << t2, c.t1_guess;
+  return s;
 }
 
 // The solve: from the guess on the base mesh; continuation in the fuel flow
 // to constant weight if asked; then the requested mesh.
 struct Solved {
   Prepared prep;
-  std::unique_ptr<ClimbShooter> shooter;
-  Eigen::VectorXd z;
+  std::unique_ptr<ClimbShootingSystem> shooting;
+  std::unique_ptr<ClimbSolver> solver;  // of the last stage
+  ClimbSolution solution;
   std::vector<ClimbStage> stages;
   bool converged = false;
   std::string why;
-  NewtonOutcome last;
+  SolveReport last;
   long rhs = 0, jac = 0, steps = 0;
 };
 
@@ -799,47 +592,50 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
   Solved s;
   s.prep = std::move(*prep);
   ClimbSystem& sys = *s.prep.sys;
-  const bool terrain = s.prep.terrain;
-  auto run = [&](const std::string& name) {
-    s.last = Newton(*s.shooter, s.prep.scale, terrain, options, &s.z);
-    s.stages.push_back({name, s.last.iterations, s.last.residual, s.last.converged, s.last.why});
-    s.converged = s.last.converged;
-    if (!s.converged) s.why = absl::StrCat(name, ": ", s.last.why);
+  auto shooting = ClimbShootingSystem::Create(sys, s.prep.terrain, options.rtol, s.prep.scale);
+  if (!shooting.ok()) return shooting.status();
+  s.shooting = std::move(*shooting);
+  ShootingOptionsT<kClimbStates> so;
+  so.rtol = options.rtol;
+  so.scale = s.prep.scale;
+  so.max_iterations = options.max_iterations;
+  so.tolerance = options.tolerance;
+  // One stage: a fresh solver (its arc cache must not outlive a change of the
+  // fuel flow), solving from the current solution.
+  auto run = [&](const std::string& name) -> absl::StatusOr<bool> {
+    auto solver = ClimbSolver::Create(*s.shooting, so);
+    if (!solver.ok()) return solver.status();
+    s.solver = std::move(*solver);
+    s.last = s.solver->Solve(s.prep.problem, &s.solution);
+    const bool plain = s.last.converged() && s.last.message == "converged";
+    s.stages.push_back({name, s.last.iterations, s.last.residual_norm, s.last.converged(),
+                        plain ? "" : s.last.message});
+    s.rhs += s.last.rhs_evaluations;
+    s.jac += s.last.jacobian_evaluations;
+    s.steps += s.last.integration_steps;
+    s.converged = s.last.converged();
+    if (!s.converged) s.why = absl::StrCat(name, ": ", DescribeSolve(s.last));
     return s.converged;
   };
-  auto make = [&](int arcs) -> absl::StatusOr<std::unique_ptr<ClimbShooter>> {
-    auto sh = std::make_unique<ClimbShooter>(sys, problem, options, terrain, arcs);
-    if (absl::Status st = sh->Init(s.prep.scale); !st.ok()) return st;
-    return sh;
-  };
-  auto count = [&](const ClimbShooter& sh) {
-    s.rhs += sh.rhs_evaluations();
-    s.jac += sh.jacobian_evaluations();
-    s.steps += sh.steps();
-  };
-  const int base = kBaseArcs;
-  auto first = make(base);
-  if (!first.ok()) return first.status();
-  s.shooter = std::move(*first);
-  s.z = GuessUnknowns(s.prep, *s.shooter);
-  bool ok = run(absl::StrCat("energy-state guess, ", base, " arcs"));
-  if (ok && !problem.variable_mass && sys.fuel_flow_factor() != 0.0) {
+  s.solution = GuessSolution(s.prep, kBaseArcs);
+  auto ok = run(absl::StrCat("energy-state guess, ", kBaseArcs, " arcs"));
+  if (!ok.ok()) return ok.status();
+  if (*ok && !problem.variable_mass && sys.fuel_flow_factor() != 0.0) {
     for (double f : {0.5, 0.25, 0.0}) {
       sys.set_fuel_flow_factor(f);
-      if (!(ok = run(absl::StrFormat("fuel-flow factor %.2f", f)))) break;
+      ok = run(absl::StrFormat("fuel-flow factor %.2f", f));
+      if (!ok.ok()) return ok.status();
+      if (!*ok) break;
     }
   }
-  if (ok && options.nodes != base) {
-    auto to = make(options.nodes);
-    if (!to.ok()) return to.status();
-    auto z = Resample(*s.shooter, s.z, **to, terrain);
-    if (!z.ok()) return z.status();
-    count(*s.shooter);
-    s.shooter = std::move(*to);
-    s.z = *z;
-    run(absl::StrCat("remesh to ", options.nodes, " arcs"));
+  if (*ok && options.nodes != kBaseArcs) {
+    if (absl::Status st = Remesh(*s.solver, FreeArcNodeTimes(options.nodes), &s.solution);
+        !st.ok()) {
+      return st;
+    }
+    ok = run(absl::StrCat("remesh to ", options.nodes, " arcs"));
+    if (!ok.ok()) return ok.status();
   }
-  count(*s.shooter);
   return s;
 }
 
@@ -851,26 +647,7 @@ absl::StatusOr<double> ClimbShootingJacobianCheck(const Aircraft& aircraft,
   auto s = Solve(aircraft, problem, options);
   if (!s.ok()) return s.status();
   if (!s->converged) return absl::InternalError(absl::StrCat("not converged: ", s->why));
-  ClimbShooter& sh = *s->shooter;
-  Eigen::VectorXd dzs, drs, r, rp, rm;
-  Scales(sh, s->prep.scale, s->prep.terrain, &dzs, &drs);
-  Eigen::MatrixXd jac;
-  if (absl::Status st = sh.Evaluate(s->z, &r, &jac); !st.ok()) return st;
-  const Eigen::MatrixXd js = drs.asDiagonal().inverse() * jac * dzs.asDiagonal();
-  double worst = 0.0;
-  for (int k = 0; k < s->z.size(); ++k) {
-    const double d = 1e-4;  // scaled
-    Eigen::VectorXd zp = s->z, zm = s->z;
-    zp[k] += d * dzs[k];
-    zm[k] -= d * dzs[k];
-    if (absl::Status st = sh.Evaluate(zp, &rp, nullptr); !st.ok()) return st;
-    if (absl::Status st = sh.Evaluate(zm, &rm, nullptr); !st.ok()) return st;
-    const Eigen::VectorXd col = (rp - rm).cwiseQuotient(drs) / (2.0 * d);
-    const double e = (col - js.col(k)).cwiseAbs().maxCoeff() /
-                     std::max(1.0, js.col(k).cwiseAbs().maxCoeff());
-    worst = std::max(worst, e);
-  }
-  return worst;
+  return ShootingJacobianError(*s->solver, s->prep.problem, s->solution, kJacobianCheckStep);
 }
 
 absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const ClimbProblem& problem,
@@ -880,28 +657,30 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
   if (!solved.ok()) return solved.status();
   Solved& s = *solved;
   const ClimbSystem& sys = *s.prep.sys;
-  ClimbShooter& shooter = *s.shooter;
-  const int arcs = shooter.arcs();
+  const std::vector<ClimbVec>& nodes = s.solution.nodes;
+  const int arcs = s.solution.arcs();
   ClimbResult result;
   result.energy_state_time_s = s.prep.guess.energy_state_s;
   result.guess_time_s = s.prep.guess.t.back();
   result.converged = s.converged;
   result.stages = s.stages;
   for (const ClimbStage& st : s.stages) result.iterations += st.iterations;
-  result.residual_norm = s.last.residual;
-  result.residual_history = s.last.history;
-  result.worst_residual = s.last.worst;
-  std::vector<ClimbVec> nodes;
-  double t2, t1;
-  Eigen::Vector2d vw;
-  if (absl::Status st = shooter.Nodes(s.z, &nodes, &t2, &t1, &vw); !st.ok()) return st;
+  result.report = s.last;
+  result.residual_norm = s.last.residual_norm;
+  result.residual_history = s.last.residual_history;
+  result.worst_residual = s.last.worst_residual;
+  const double t2 = s.solution.params[ClimbShootingSystem::kFreeArcDuration];
+  const double t1 =
+      s.prep.terrain ? std::max(s.solution.params[ClimbShootingSystem::kLevelRunDuration], 0.0)
+                     : 0.0;
   result.final_time_s = t1 + t2;
   result.terrain_run_s = t1;
   result.initial_y = nodes[0];
   if (s.converged) {
+    const std::string& note = s.stages.back().note;
     result.message = absl::StrFormat("converged in %d Newton iterations (%d stages)%s",
                                      result.iterations, static_cast<int>(s.stages.size()),
-                                     s.last.why.empty() ? "" : absl::StrCat("; ", s.last.why));
+                                     note.empty() ? "" : absl::StrCat("; ", note));
   } else {
     const int w = result.worst_residual, base = kN * (arcs - 1);
     const std::string where =
@@ -913,8 +692,9 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
   // The path: the level run, then every integration step of every arc.
   std::vector<std::pair<double, Eigen::VectorXd>> level;
   const double h0 = problem.initial_altitude_ft;
-  if (t1 > 0.0) {
-    if (absl::Status st = shooter.LevelRun(t1, &vw, &level); !st.ok()) return st;
+  Eigen::Vector2d vw;
+  if (absl::Status st = s.shooting->LevelRun(s.prep.problem.x0, t1, &vw, &level); !st.ok()) {
+    return st;
   }
   const Atmosphere& atm = Atmosphere::Standard1976();
   for (const auto& [t, u] : level) {
@@ -922,22 +702,9 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
                            sys.LevelCl(h0, u[0], u[1]), 1.0, std::nan("")});
   }
   std::vector<std::pair<double, ClimbVec>> free_arc;
-  for (int j = 0; j < arcs; ++j) {
-    Eigen::VectorXd u0(kAug), u1;
-    u0.head<kN>() = nodes[j];
-    u0[kN] = t2;
-    std::vector<std::pair<double, Eigen::VectorXd>> samples;
-    if (absl::Status st = shooter.plain()->Integrate(static_cast<double>(j) / arcs, u0,
-                                                    static_cast<double>(j + 1) / arcs, &u1,
-                                                    nullptr, nullptr, &samples);
-        !st.ok()) {
-      return st;
-    }
-    for (size_t k = (j == 0 ? 0 : 1); k < samples.size(); ++k) {
-      free_arc.push_back({t1 + samples[k].first * t2, samples[k].second.head<kN>()});
-    }
-    if (j == arcs - 1) result.final_weight_lbf = u1[kClimbWeight];
-  }
+  if (absl::Status st = s.solver->Trajectory(s.solution, &free_arc); !st.ok()) return st;
+  for (auto& [t, y] : free_arc) t = t1 + t * t2;  // tau -> t [s]
+  result.final_weight_lbf = free_arc.back().second[kClimbWeight];
   if (!level.empty()) result.path.pop_back();  // t_1 again as the free arc's first sample
   for (const auto& [t, y] : free_arc) {
     result.path.push_back({t, y[kClimbAltitude], y[kClimbSpeed], y[kClimbPathAngle],

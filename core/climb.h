@@ -24,14 +24,19 @@
 // treatment of the second-order state constraint h >= h0 for a path that
 // starts on it, as in the published solutions that bound h >= 0.
 //
-// Tolerances: CVODES rtol (default 1e-10) with atol = rtol * scale; Newton
-// stops when the scaled residual max-norm is < 1e-9, or when its line search
-// stalls below 50x that (the integration noise floor; the message says so).
+// Solver: the project's multiple-shooting solver (core/shooting.h) on
+// ClimbShootingSystem below, t_f - t_1 and t_1 its free parameters. CVODES
+// rtol (default 1e-10) with atol = rtol * scale; Newton stops at a scaled
+// residual max-norm <= 1e-9 (and a last scaled step <= 1e-6), or at the
+// integration noise floor (the report's message says so).
 // The first solve is on 48 arcs from the energy-state guess; other meshes are
 // reached by remeshing it, constant weight by continuation in the fuel flow.
 #ifndef GTGEN_CORE_CLIMB_H_
 #define GTGEN_CORE_CLIMB_H_
 
+#include <array>
+#include <limits>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -40,6 +45,8 @@
 
 #include "absl/status/statusor.h"
 #include "core/aircraft.h"
+#include "core/integrator.h"
+#include "core/shooting.h"
 
 namespace gtgen::core {
 
@@ -91,6 +98,9 @@ class ClimbSystem {
   ClimbVec ClGradient(const ClimbVec& y) const;           // d C_L / d y
   ClimbVec HamiltonianGradient(const ClimbVec& y) const;  // d H* / d y
   double LevelCl(double altitude_ft, double speed_ft_s, double weight_lbf) const;  // L = W
+  // C_L(y) - LevelCl(h, V, W): zero where the optimal control leaves level
+  // flight continuously; `gradient` (may be null) receives d/dy.
+  double LevelClGap(const ClimbVec& y, ClimbVec* gradient) const;
   double Mach(const ClimbVec& y) const;
   double LoadFactor(const ClimbVec& y) const;  // L / W
   double Thrust(double altitude_ft, double speed_ft_s) const;
@@ -124,9 +134,79 @@ class ClimbSystem {
   template <typename T>
   T ClT(const T* y, const Flight<T>& p) const;
   template <typename T>
+  T LevelClGapT(const T* y) const;
+  template <typename T>
   static T ClampCl(const T& cl, const T& cl_max);
   Aircraft aircraft_;  // copy without fairings
   double fuel_flow_factor_;
+};
+
+// The minimum-time climb for the shooting solver (core/shooting.h, free
+// parameters): the free arc in normalized time tau in [0, 1] (node times are
+// tau), t = t_1 + tau T_2, dy/dtau = T_2 f(y) with f = ClimbSystem::Rhs;
+// parameters p = (T_2 = t_f - t_1 [s], t_1 [s]), T_2 the arc parameter. The
+// free arc starts from x(t_1) = (h_0, V(t_1), gamma_0, W(t_1)) at the end of
+// the level run (LevelRun) from x0 = (h_0, V_0, gamma_0, W_0). Terminal rows
+// (h, V, gamma)(t_f) = xf[0..2], lambda_W(t_f) = xf[3] = 0, then
+//   g_0 = H(t_f) + 1 (transversality, t_f free),
+//   g_1 = C_L(t_1+) - level C_L (the switch) with the terrain arc; without
+//         it g_1 = t_1, holding t_1 at 0 (and the level run empty).
+// Scales: T_2 100 s, t_1 10 s, g_0 1, g_1 0.1 (C_L) or 10 s. Newton keeps
+// t_1 >= 0 (its lower bound); T_2 <= 0 fails InitialState.
+// `system` must outlive this object, which is not thread-safe (its level-run
+// integrator): the shooting solver calls InitialState on its own thread.
+class ClimbShootingSystem {
+ public:
+  static constexpr int kDim = kClimbStates;
+  static constexpr int kStates = 4;
+  static constexpr int kLambdaEIndex = kClimbLambdaV;  // C_L minimizes H for lambda_V < 0
+  static constexpr std::array<int, kStates> kTerminalIndex = {kClimbAltitude, kClimbSpeed,
+                                                             kClimbPathAngle, kClimbLambdaW};
+  static constexpr int kParams = 2;
+  static constexpr int kArcParams = 1;
+  enum ParamIndex : int { kFreeArcDuration = 0, kLevelRunDuration = 1 };
+  using Params = Eigen::Vector2d;
+  using ArcParams = Eigen::Matrix<double, 1, 1>;
+  using State = Eigen::Vector4d;  // (h [ft], V [ft/s], gamma [rad], W [lbf])
+
+  // `rtol` and `scale` of the level run's integration (atol = rtol * scale).
+  static absl::StatusOr<std::unique_ptr<ClimbShootingSystem>> Create(const ClimbSystem& system,
+                                                                     bool terrain_arc, double rtol,
+                                                                     const ClimbVec& scale);
+
+  static bool Valid(const ClimbVec& y);  // V > 1 ft/s, W > 0, finite
+  double Hamiltonian(const ClimbVec& y) const { return system_.Hamiltonian(y); }
+  ClimbVec Rhs(const ClimbVec& y, const ArcParams& p) const;  // T_2 f(y)
+  void RhsAndJacobian(const ClimbVec& y, const ArcParams& p, ClimbVec* rhs, ClimbMat* f_y,
+                      ClimbVec* f_p) const;
+  // x(t_1) and d x(t_1) / d p; INVALID_ARGUMENT if T_2 <= 0.
+  absl::Status InitialState(const State& x0, const Params& p, State* x,
+                            Eigen::Matrix<double, 4, 2>* dx_dp) const;
+  void BoundaryResidual(const ClimbVec& y0, const ClimbVec& yf, const Params& p, Params* g,
+                        Eigen::Matrix<double, 2, kDim>* g_y0, Eigen::Matrix<double, 2, kDim>* g_yf,
+                        Eigen::Matrix2d* g_p) const;
+  Params ParamScale() const { return {kFreeArcScale_s, kLevelRunScale_s}; }
+  Params BoundaryScale() const;
+  Params ParamLowerBound() const;
+  // The level run from x0 for max(t1, 0) s: (V, W)(t_1), and every step if
+  // `samples` is given.
+  absl::Status LevelRun(const State& x0, double t1_s, Eigen::Vector2d* vw,
+                        std::vector<std::pair<double, Eigen::VectorXd>>* samples = nullptr) const;
+  bool terrain_arc() const { return terrain_arc_; }
+  const ClimbSystem& system() const { return system_; }
+
+ private:
+  // Typical magnitudes: the free arc's ~300 s, the level run's ~20 s, and
+  // the switch residual's (a C_L difference) 0.1.
+  static constexpr double kFreeArcScale_s = 100.0;
+  static constexpr double kLevelRunScale_s = 10.0;
+  static constexpr double kSwitchScale = 0.1;
+  ClimbShootingSystem(const ClimbSystem& system, bool terrain_arc)
+      : system_(system), terrain_arc_(terrain_arc) {}
+  const ClimbSystem& system_;
+  bool terrain_arc_;
+  std::unique_ptr<OdeIntegrator> level_;
+  mutable double level_altitude_ft_ = 0.0;  // h of the current level run [ft]
 };
 
 struct ClimbProblem {
@@ -192,6 +272,7 @@ struct ClimbResult {
   std::vector<std::pair<std::string, double>> model_effects;
   std::vector<ClimbSample> path;   // every integration step (and the level run)
   ClimbVec initial_y = ClimbVec::Zero();  // y(t_1+) of the converged free arc
+  SolveReport report;              // of the last stage's shooting solve
 };
 
 // Solves the problem from the energy-state guess. INVALID_ARGUMENT naming the
