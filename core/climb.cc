@@ -6,8 +6,6 @@
 #include <limits>
 #include <memory>
 
-#include <Eigen/LU>
-
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/atmosphere.h"
