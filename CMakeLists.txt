@@ -27,6 +27,7 @@ enable_testing()
 include(GoogleTest)
 include(cmake/gtgen_test.cmake)
 
+add_subdirectory(common)
 add_subdirectory(core)
 if(GTGEN_BUILD_SERVICE)
   add_subdirectory(proto)

@@ -9,8 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/status_macros.h"
 #include "proto/conversion.h"
-#include "proto/status_macros.h"
 
 namespace gtgen::server {
 namespace {

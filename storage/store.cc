@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/status_macros.h"
 #include "storage/sqlite.h"
 
 namespace gtgen::storage {
@@ -119,18 +120,6 @@ ALTER TABLE jobs ADD COLUMN waits_for_nominal INTEGER NOT NULL DEFAULT 0;
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
-
-#define GTGEN_RETURN_IF_ERROR(expr)          \
-  do {                                       \
-    if (absl::Status s_ = (expr); !s_.ok()) return s_; \
-  } while (0)
-
-#define GTGEN_ASSIGN_OR_RETURN(lhs, expr)    \
-  auto GTGEN_CONCAT_(sor_, __LINE__) = (expr);                      \
-  if (!GTGEN_CONCAT_(sor_, __LINE__).ok()) return GTGEN_CONCAT_(sor_, __LINE__).status(); \
-  lhs = std::move(*GTGEN_CONCAT_(sor_, __LINE__))
-#define GTGEN_CONCAT_(a, b) GTGEN_CONCAT_IMPL_(a, b)
-#define GTGEN_CONCAT_IMPL_(a, b) a##b
 
 JobState ParseJobState(const std::string& s) {
   if (s == "RUNNING") return JobState::kRunning;

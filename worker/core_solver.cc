@@ -5,8 +5,8 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/status_macros.h"
 #include "proto/conversion.h"
-#include "proto/status_macros.h"
 
 namespace gtgen::worker {
 namespace {
