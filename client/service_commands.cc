@@ -2,7 +2,8 @@
 // export. Each talks to the coordinator over gRPC (GainTableService), prints
 // a person's view or, with --json, a machine's, and exits non-zero on error
 // after one line "gtgen CMD: CODE: message" on stderr. UNAVAILABLE and
-// ABORTED are retried with exponential backoff; nothing else is.
+// ABORTED are retried with exponential backoff; nothing else is
+// (proto::kClientCallPolicy).
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,7 +19,6 @@
 #include <set>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <grpcpp/grpcpp.h>
@@ -38,9 +38,6 @@ namespace gtgen::client {
 namespace {
 
 constexpr const char* kDefaultCoordinator = "127.0.0.1:50051";
-constexpr int kMaxMessageBytes = 256 << 20;
-constexpr int kRpcTimeoutMs = 60000;
-constexpr int kMaxRetries = 6;  // 0.2 s .. 6.4 s of backoff, ~13 s in all
 
 using Clock = std::chrono::steady_clock;
 
@@ -62,24 +59,9 @@ int Fail(const std::string& command, const grpc::Status& status) {
   return Fail(command, proto::FromGrpcStatus(status));
 }
 
-bool Retryable(grpc::StatusCode code) {
-  return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::ABORTED;
-}
-
-void SleepBackoff(int attempt) {
-  std::this_thread::sleep_for(std::chrono::milliseconds(200 << std::min(attempt, 5)));
-}
-
-// Calls `rpc(ctx)` until it succeeds or fails with a code other than
-// UNAVAILABLE / ABORTED, at most kMaxRetries retries.
+// A unary call under the client's policy.
 grpc::Status CallWithRetry(const std::function<grpc::Status(grpc::ClientContext*)>& rpc) {
-  for (int attempt = 0;; ++attempt) {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(kRpcTimeoutMs));
-    const grpc::Status s = rpc(&ctx);
-    if (s.ok() || !Retryable(s.error_code()) || attempt >= kMaxRetries) return s;
-    SleepBackoff(attempt);
-  }
+  return proto::CallWithRetry(proto::kClientCallPolicy, rpc);
 }
 
 // Parses the flags of a command plus the common --coordinator, --json,
@@ -93,16 +75,13 @@ absl::StatusOr<Flags> ParseFlags(const std::vector<std::string>& args, std::set<
   const char* env = std::getenv("GTGEN_COORDINATOR");
   ctx->coordinator = flags->Get("coordinator").value_or(env && *env ? env : kDefaultCoordinator);
   ctx->json = flags->Has("json");
-  grpc::ChannelArguments channel_args;
-  channel_args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-  channel_args.SetMaxSendMessageSize(kMaxMessageBytes);
   proto::ClientTransportOptions transport;
   const char* token_env = std::getenv("GTGEN_TOKEN_FILE");
   transport.token_file = flags->Get("token-file").value_or(token_env ? token_env : "");
   transport.tls_ca = flags->Get("tls-ca").value_or("");
   transport.tls_cert = flags->Get("tls-cert").value_or("");
   transport.tls_key = flags->Get("tls-key").value_or("");
-  auto channel = proto::MakeClientChannel(ctx->coordinator, transport, channel_args);
+  auto channel = proto::MakeClientChannel(ctx->coordinator, transport);
   if (!channel.ok()) return channel.status();
   ctx->stub = v1::GainTableService::NewStub(*channel);
   return flags;
@@ -405,13 +384,13 @@ int Watch(const std::vector<std::string>& args) {
   bool have_last = false;
   auto last_print = Clock::now() - std::chrono::hours(1);
   std::string last_state;
-  int attempt = 0;
-  while (true) {
-    grpc::ClientContext rpc;
-    auto reader = ctx.stub->WatchJob(&rpc, request);
+  // One stream: prints each status as it comes; returns how the stream ended.
+  bool delivered = false;
+  auto stream = [&](grpc::ClientContext* rpc) {
+    auto reader = ctx.stub->WatchJob(rpc, request);
     v1::JobStatus status;
     while (reader->Read(&status)) {
-      attempt = 0;
+      delivered = true;
       // The rate of the neighbor phase: the nominal's tasks are few and long,
       // and would make the first ETA minutes too long (until then ETA "-").
       if (status.nominals_done_unix_ms() != 0) meter.Add(status.tasks_done());
@@ -429,13 +408,16 @@ int Watch(const std::vector<std::string>& args) {
       }
       last_state = state;
     }
-    const grpc::Status s = reader->Finish();
+    return reader->Finish();
+  };
+  while (true) {
+    delivered = false;
+    const grpc::Status s = proto::CallWithRetry(proto::kClientWatchPolicy, stream);
     if (s.ok()) break;
-    if (!Retryable(s.error_code()) || attempt >= kMaxRetries) {
-      if (tty) std::cout << "\n";
-      return Fail(ctx.command, s);
-    }
-    SleepBackoff(attempt++);
+    // A stream that delivered before it broke: a fresh round of retries.
+    if (delivered && proto::IsRetryable(proto::kClientWatchPolicy, s.error_code())) continue;
+    if (tty) std::cout << "\n";
+    return Fail(ctx.command, s);
   }
   if (tty) std::cout << "\n";
   if (!have_last) return Fail(ctx.command, absl::UnknownError("stream ended without a status"));

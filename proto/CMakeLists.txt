@@ -50,3 +50,4 @@ target_link_libraries(gtgen_proto
 set_source_files_properties(${GTGEN_PROTO_GENERATED} PROPERTIES COMPILE_OPTIONS "-w")
 
 gtgen_add_test(NAME proto_conversion_test SOURCES conversion_test.cc LABELS unit DEPS gtgen::proto)
+gtgen_add_test(NAME proto_transport_test SOURCES transport_test.cc LABELS unit DEPS gtgen::proto)

@@ -2,8 +2,10 @@
 
 #include <grpcpp/support/client_interceptor.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
+#include <thread>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -42,7 +44,74 @@ class BearerInterceptorFactory : public grpc::experimental::ClientInterceptorFac
   const std::string value_;  // the factory lives as long as the channel
 };
 
+// gRPC's retry policy for every method of both services (MakeClientChannel).
+std::string ServiceConfigJson() {
+  return absl::StrCat(R"json({"methodConfig": [{
+    "name": [{"service": "gtgen.v1.GainTableService"}, {"service": "gtgen.v1.WorkerService"}],
+    "retryPolicy": {
+      "maxAttempts": )json",
+                      kGrpcMaxAttempts, R"json(,
+      "initialBackoff": "0.1s",
+      "maxBackoff": "1s",
+      "backoffMultiplier": 2,
+      "retryableStatusCodes": ["UNAVAILABLE"]
+    }
+  }]})json");
+}
+
+grpc::ChannelArguments ClientChannelArguments() {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(kMaxMessageBytes);
+  args.SetMaxSendMessageSize(kMaxMessageBytes);
+  args.SetServiceConfigJSON(ServiceConfigJson());
+  args.SetInt(GRPC_ARG_ENABLE_RETRIES, 1);  // the default since gRPC 1.40; said, not assumed
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, kMaxReconnectBackoffMs);
+  return args;
+}
+
 }  // namespace
+
+void PrepareCall(const CallPolicy& policy, grpc::ClientContext* ctx,
+                 std::chrono::milliseconds extra_timeout) {
+  if (policy.attempt_timeout.count() > 0) {
+    ctx->set_deadline(std::chrono::system_clock::now() + policy.attempt_timeout + extra_timeout);
+  }
+  ctx->set_wait_for_ready(policy.wait_for_ready);
+}
+
+std::chrono::milliseconds RetryBackoff(const CallPolicy& policy, int retry) {
+  std::chrono::milliseconds backoff = policy.initial_backoff;
+  for (int i = 0; i < retry && backoff < policy.max_backoff; ++i) backoff *= 2;
+  return std::min(backoff, policy.max_backoff);
+}
+
+bool IsRetryable(const CallPolicy& policy, grpc::StatusCode code) {
+  return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::ABORTED ||
+         (policy.retry_deadline_exceeded && code == grpc::StatusCode::DEADLINE_EXCEEDED);
+}
+
+bool SleepAndRetry(const grpc::Status&, std::chrono::milliseconds backoff) {
+  std::this_thread::sleep_for(backoff);
+  return true;
+}
+
+grpc::Status CallWithRetry(const CallPolicy& policy,
+                           const std::function<grpc::Status(grpc::ClientContext*)>& rpc,
+                           const RetrySleep& sleep) {
+  const auto first = std::chrono::steady_clock::now();
+  for (int retry = 0;; ++retry) {
+    grpc::ClientContext ctx;
+    PrepareCall(policy, &ctx);
+    const grpc::Status s = rpc(&ctx);
+    if (s.ok() || !IsRetryable(policy, s.error_code())) return s;
+    const std::chrono::milliseconds backoff = RetryBackoff(policy, retry);
+    if (policy.retry_for != std::chrono::milliseconds::max() &&
+        std::chrono::steady_clock::now() + backoff - first > policy.retry_for) {
+      return s;
+    }
+    if (!sleep(s, backoff)) return s;
+  }
+}
 
 absl::StatusOr<std::string> ReadFileText(const std::string& flag, const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -71,8 +140,8 @@ absl::StatusOr<std::string> ReadTokenFile(const std::string& flag, const std::st
 }
 
 absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeClientChannel(
-    const std::string& target, const ClientTransportOptions& options,
-    const grpc::ChannelArguments& args) {
+    const std::string& target, const ClientTransportOptions& options) {
+  const grpc::ChannelArguments args = ClientChannelArguments();
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   if (!options.tls_ca.empty()) {
     grpc::SslCredentialsOptions ssl;

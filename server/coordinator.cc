@@ -44,7 +44,7 @@ absl::Status CheckFinite(const char* field, double value) {
 }
 
 // Bounds on a submission, checked before the pipeline looks at it. gRPC itself
-// accepts messages up to 256 MiB (service.cc); a job needs far less.
+// accepts messages up to proto::kMaxMessageBytes; a job needs far less.
 constexpr size_t kMaxSubmitBytes = 16u << 20;       // the whole SubmitJobRequest
 constexpr size_t kMaxAircraftJsonBytes = 1u << 20;  // aircraft.document.aircraft_json
 constexpr size_t kMaxAircraftFileBytes = 4u << 20;  // each aircraft.document.files entry

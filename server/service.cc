@@ -13,11 +13,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "proto/conversion.h"
+#include "proto/transport.h"
 
 namespace gtgen::server {
 namespace {
-
-constexpr int kMaxMessageBytes = 256 << 20;
 
 // Runs `fn` (returning absl::StatusOr<Response>), copies the response and
 // turns a stray exception into INTERNAL (STYLE.md §5).
@@ -196,8 +195,8 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(config.listen, *credentials, &s->port_);
-  builder.SetMaxReceiveMessageSize(kMaxMessageBytes);
-  builder.SetMaxSendMessageSize(kMaxMessageBytes);
+  builder.SetMaxReceiveMessageSize(proto::kMaxMessageBytes);
+  builder.SetMaxSendMessageSize(proto::kMaxMessageBytes);
   builder.RegisterService(s->client_service_.get());
   builder.RegisterService(s->worker_service_.get());
   s->server_ = builder.BuildAndStart();

@@ -13,28 +13,23 @@
 
 #include "absl/strings/str_cat.h"
 #include "proto/conversion.h"
+#include "proto/transport.h"
 
 namespace gtgen::worker {
 namespace {
 
 constexpr size_t kMaxCachedContexts = 8;
-constexpr int kMaxMessageBytes = 256 << 20;
-constexpr int kRpcTimeoutMs = 30000;
 // A batch's solved results are sent when the batch is done, or before the
 // next solve once the first of them has waited this long (slow solves).
 constexpr int kMaxResultHoldMs = 1000;
-
-bool Retryable(grpc::StatusCode code) {
-  return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::ABORTED;
-}
 
 bool PermanentSolveError(absl::StatusCode code) {
   return !(code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kResourceExhausted ||
            code == absl::StatusCode::kAborted || code == absl::StatusCode::kDeadlineExceeded);
 }
 
-void SetDeadline(grpc::ClientContext* ctx, int ms) {
-  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
+std::string CodeName(const grpc::Status& s) {
+  return absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code()));
 }
 
 std::string Describe(const v1::Task& t) {
@@ -73,12 +68,27 @@ void Worker::Stop() {
   stop_cv_.notify_all();
 }
 
-bool Worker::Backoff(int* attempt) {
-  const int ms = std::min(100 << std::min(*attempt, 5), 3000);  // 100 ms .. 3 s
-  ++*attempt;
+bool Worker::Stopping() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stopping_;
+}
+
+bool Worker::SleepUnlessStopping(std::chrono::milliseconds ms) {
   std::unique_lock<std::mutex> lock(mu_);
-  stop_cv_.wait_for(lock, std::chrono::milliseconds(ms), [this] { return stopping_; });
+  stop_cv_.wait_for(lock, ms, [this] { return stopping_; });
   return !stopping_;
+}
+
+proto::RetrySleep Worker::Retrying(std::string what) {
+  return [this, what = std::move(what), logged = false](
+             const grpc::Status& failed, std::chrono::milliseconds backoff) mutable {
+    if (!logged) {
+      logged = true;
+      std::cerr << "gtgen-worker: " << what << ": " << CodeName(failed) << ": "
+                << failed.error_message() << "; retrying\n";
+    }
+    return SleepUnlessStopping(backoff);
+  };
 }
 
 absl::Status Worker::Register() {
@@ -87,29 +97,21 @@ absl::Status Worker::Register() {
   request.set_pid(static_cast<int32_t>(getpid()));
   request.set_threads(options_.threads);
   request.set_version("gtgen-worker 0.1");
-  int attempt = 0;
-  while (true) {
-    grpc::ClientContext ctx;
-    SetDeadline(&ctx, kRpcTimeoutMs);
-    v1::RegisterWorkerResponse response;
-    const grpc::Status s = stub_->RegisterWorker(&ctx, request, &response);
-    if (s.ok()) {
-      std::lock_guard<std::mutex> lock(mu_);
-      worker_id_ = response.worker_id();
-      heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
-      std::cerr << "gtgen-worker: registered as " << worker_id_ << " (" << options_.threads
-                << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
-      return absl::OkStatus();
-    }
-    if (!Retryable(s.error_code()) && s.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED) {
-      return proto::FromGrpcStatus(s);
-    }
-    if (attempt == 0) {
-      std::cerr << "gtgen-worker: coordinator unavailable (" << s.error_message()
-                << "); retrying\n";
-    }
-    if (!Backoff(&attempt)) return absl::CancelledError("stopped before registering");
+  v1::RegisterWorkerResponse response;
+  const grpc::Status s = proto::CallWithRetry(
+      proto::kWorkerCallPolicy,
+      [&](grpc::ClientContext* ctx) { return stub_->RegisterWorker(ctx, request, &response); },
+      Retrying("coordinator unavailable: RegisterWorker"));
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!s.ok()) {
+    if (stopping_) return absl::CancelledError("stopped before registering");
+    return proto::FromGrpcStatus(s);
   }
+  worker_id_ = response.worker_id();
+  heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
+  std::cerr << "gtgen-worker: registered as " << worker_id_ << " (" << options_.threads
+            << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
+  return absl::OkStatus();
 }
 
 absl::Status Worker::Run() {
@@ -184,7 +186,8 @@ void Worker::SolveLoop(int thread_index) {
       request.set_wait_ms(options_.lease_wait_ms);
       FillLeaseRequest(&request);
       grpc::ClientContext ctx;
-      SetDeadline(&ctx, options_.lease_wait_ms + kRpcTimeoutMs);
+      proto::PrepareCall(proto::kWorkerCallPolicy, &ctx,
+                         std::chrono::milliseconds(options_.lease_wait_ms));
       {
         std::lock_guard<std::mutex> lock(mu_);
         if (stopping_) return;
@@ -203,12 +206,12 @@ void Worker::SolveLoop(int thread_index) {
           if (!Register().ok()) return;
           continue;
         }
+        // Every other failure is retried: leasing is what this loop is for.
         if (attempt == 0) {
-          std::cerr << "gtgen-worker: LeaseTask: " << absl::StatusCodeToString(
-                           static_cast<absl::StatusCode>(s.error_code()))
-                    << ": " << s.error_message() << "; retrying\n";
+          std::cerr << "gtgen-worker: LeaseTask: " << CodeName(s) << ": " << s.error_message()
+                    << "; retrying\n";
         }
-        if (!Backoff(&attempt)) return;
+        if (!SleepUnlessStopping(proto::RetryBackoff(proto::kWorkerCallPolicy, attempt++))) return;
         continue;
       }
       attempt = 0;
@@ -303,80 +306,69 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     r->set_result_json(f.result_json);
     r->set_wall_s(f.wall_s);
   }
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    lease_next = lease_next && options_.lease_with_completion && !stopping_;
-  }
+  lease_next = lease_next && options_.lease_with_completion && !Stopping();
   if (lease_next) {
     request.mutable_lease_next()->set_worker_id(worker_id);
     FillLeaseRequest(request.mutable_lease_next());
   }
-  int attempt = 0;
-  while (true) {
-    grpc::ClientContext ctx;
-    SetDeadline(&ctx, kRpcTimeoutMs);
-    v1::CompleteTasksResponse response;
-    const grpc::Status s = stub_->CompleteTasks(&ctx, request, &response);
-    if (s.error_code() == grpc::StatusCode::UNIMPLEMENTED) {
-      // A coordinator older than CompleteTasks: one result per call from now
-      // on (it ignores max_tasks, so it leases one task at a time too).
-      if (!no_complete_tasks_rpc_.exchange(true)) {
-        std::cerr << "gtgen-worker " << worker_id
-                  << ": the coordinator has no CompleteTasks (an older version); reporting one "
-                     "result per call\n";
-      }
-      std::vector<v1::Task> next;
-      for (size_t i = 0; i < finished.size(); ++i) {
-        const bool last = i + 1 == finished.size();
-        std::vector<v1::Task> leased = Report(finished[i].task, finished[i].result_json,
-                                              finished[i].wall_s, lease_next && last);
-        for (v1::Task& t : leased) next.push_back(std::move(t));
-      }
-      return next;
+  v1::CompleteTasksResponse response;
+  const grpc::Status s = proto::CallWithRetry(
+      proto::kWorkerReportPolicy,
+      [&](grpc::ClientContext* ctx) {
+        if (Stopping()) request.clear_lease_next();  // no new work while stopping
+        response.Clear();
+        return stub_->CompleteTasks(ctx, request, &response);
+      },
+      Retrying(absl::StrCat("CompleteTasks of ", finished.size(), " results")));
+  if (s.error_code() == grpc::StatusCode::UNIMPLEMENTED) {
+    // A coordinator older than CompleteTasks: one result per call from now
+    // on (it ignores max_tasks, so it leases one task at a time too).
+    if (!no_complete_tasks_rpc_.exchange(true)) {
+      std::cerr << "gtgen-worker " << worker_id
+                << ": the coordinator has no CompleteTasks (an older version); reporting one "
+                   "result per call\n";
     }
-    if (s.ok()) {
-      release();
-      for (int i = 0; i < response.outcomes_size() && i < static_cast<int>(finished.size()); ++i) {
-        const v1::TaskResultOutcome& o = response.outcomes(i);
-        const Finished& f = finished[i];
-        if (o.error_code() == 0) {
-          ++tasks_completed_;
-          if (options_.verbose) {
-            std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task) << " done in "
-                      << f.wall_s << " s" << (o.accepted() ? "" : " (duplicate, ignored)") << "\n";
-          }
-        } else if (o.error_code() == static_cast<int32_t>(absl::StatusCode::kInvalidArgument)) {
-          // The coordinator could not read the result: report it as a failure.
-          {
-            std::lock_guard<std::mutex> lock(mu_);
-            active_.insert(f.task.task_id());
-          }
-          Report(f.task, absl::InternalError(absl::StrCat("result refused: ", o.error_message())),
-                 f.wall_s, false);
-        } else {
-          std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task)
-                    << ": report refused: "
-                    << absl::StatusCodeToString(static_cast<absl::StatusCode>(o.error_code()))
-                    << ": " << o.error_message() << "\n";
-        }
-      }
-      return {response.mutable_next_tasks()->begin(), response.mutable_next_tasks()->end()};
+    std::vector<v1::Task> next;
+    for (size_t i = 0; i < finished.size(); ++i) {
+      const bool last = i + 1 == finished.size();
+      std::vector<v1::Task> leased = Report(finished[i].task, finished[i].result_json,
+                                            finished[i].wall_s, lease_next && last);
+      for (v1::Task& t : leased) next.push_back(std::move(t));
     }
-    if (!Retryable(s.error_code()) || attempt >= 8) {
-      release();
-      std::cerr << "gtgen-worker " << worker_id << ": " << finished.size()
-                << " results (first " << Describe(finished.front().task) << "): report refused: "
-                << absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code())) << ": "
-                << s.error_message() << "\n";
-      return {};
-    }
-    int backoff = attempt;
-    if (!Backoff(&backoff)) {
-      release();
-      return {};
-    }
-    ++attempt;
+    return next;
   }
+  release();
+  if (!s.ok()) {
+    std::cerr << "gtgen-worker " << worker_id << ": " << finished.size() << " results (first "
+              << Describe(finished.front().task) << "): report refused: " << CodeName(s) << ": "
+              << s.error_message() << "\n";
+    return {};
+  }
+  for (int i = 0; i < response.outcomes_size() && i < static_cast<int>(finished.size()); ++i) {
+    const v1::TaskResultOutcome& o = response.outcomes(i);
+    const Finished& f = finished[i];
+    if (o.error_code() == 0) {
+      ++tasks_completed_;
+      if (options_.verbose) {
+        std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task) << " done in "
+                  << f.wall_s << " s" << (o.accepted() ? "" : " (duplicate, ignored)") << "\n";
+      }
+    } else if (o.error_code() == static_cast<int32_t>(absl::StatusCode::kInvalidArgument)) {
+      // The coordinator could not read the result: report it as a failure.
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        active_.insert(f.task.task_id());
+      }
+      Report(f.task, absl::InternalError(absl::StrCat("result refused: ", o.error_message())),
+             f.wall_s, false);
+    } else {
+      std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task)
+                << ": report refused: "
+                << absl::StatusCodeToString(static_cast<absl::StatusCode>(o.error_code())) << ": "
+                << o.error_message() << "\n";
+    }
+  }
+  return {response.mutable_next_tasks()->begin(), response.mutable_next_tasks()->end()};
 }
 
 std::vector<v1::Task> Worker::Report(const v1::Task& task,
@@ -395,79 +387,77 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
               << ": lease lost while solving; result discarded\n";
     return {};
   }
-  absl::StatusOr<std::string> to_send = result;
-  int attempt = 0;
-  while (true) {
-    grpc::ClientContext ctx;
-    SetDeadline(&ctx, kRpcTimeoutMs);
-    grpc::Status s;
-    if (to_send.ok()) {
-      v1::CompleteTaskRequest request;
-      request.set_worker_id(worker_id);
-      request.set_task_id(task.task_id());
-      request.set_attempt(task.attempt());
-      request.set_result_json(*to_send);
-      request.set_wall_s(wall_s);
-      bool stopping;
-      {
-        std::lock_guard<std::mutex> lock(mu_);
-        stopping = stopping_;
-      }
-      if (lease_next && options_.lease_with_completion && !stopping) {
-        // The next task in the same round trip (none while stopping).
-        request.mutable_lease_next()->set_worker_id(worker_id);
-        FillLeaseRequest(request.mutable_lease_next());
-      }
-      v1::CompleteTaskResponse response;
-      s = stub_->CompleteTask(&ctx, request, &response);
-      if (s.ok()) {
-        ++tasks_completed_;
-        if (options_.verbose) {
-          std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " done in "
-                    << wall_s << " s" << (response.accepted() ? "" : " (duplicate, ignored)")
-                    << "\n";
-        }
-        std::vector<v1::Task> next;
-        if (response.has_next_task()) {
-          next.push_back(std::move(*response.mutable_next_task()));
-          for (v1::Task& t : *response.mutable_more_next_tasks()) next.push_back(std::move(t));
-        }
-        return next;
-      }
-      if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
-        // The coordinator could not read the result: report it as a failure.
-        to_send = absl::InternalError(absl::StrCat("result refused: ", s.error_message()));
-        continue;
-      }
-    } else {
-      v1::FailTaskRequest request;
-      request.set_worker_id(worker_id);
-      request.set_task_id(task.task_id());
-      request.set_attempt(task.attempt());
-      request.set_message(std::string(to_send.status().message()));
-      request.set_diagnostics_json(
-          absl::StrCat("{\"code\": \"", absl::StatusCodeToString(to_send.status().code()),
-                       "\", \"wall_s\": ", wall_s, "}"));
-      request.set_permanent(PermanentSolveError(to_send.status().code()));
-      v1::FailTaskResponse response;
-      s = stub_->FailTask(&ctx, request, &response);
-      if (s.ok()) {
-        ++tasks_failed_;
-        std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: "
-                  << to_send.status() << (response.requeued() ? " (requeued)" : "") << "\n";
-        return {};
-      }
-    }
-    if (!Retryable(s.error_code()) || attempt >= 8) {
-      std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << ": report refused: "
-                << absl::StatusCodeToString(static_cast<absl::StatusCode>(s.error_code())) << ": "
-                << s.error_message() << "\n";
-      return {};
-    }
-    int backoff = attempt;
-    if (!Backoff(&backoff)) return {};
-    ++attempt;
+  if (!result.ok()) return ReportFailure(task, result.status(), wall_s, worker_id);
+  v1::CompleteTaskRequest request;
+  request.set_worker_id(worker_id);
+  request.set_task_id(task.task_id());
+  request.set_attempt(task.attempt());
+  request.set_result_json(*result);
+  request.set_wall_s(wall_s);
+  if (lease_next && options_.lease_with_completion && !Stopping()) {
+    // The next task in the same round trip (none while stopping).
+    request.mutable_lease_next()->set_worker_id(worker_id);
+    FillLeaseRequest(request.mutable_lease_next());
   }
+  v1::CompleteTaskResponse response;
+  const grpc::Status s = proto::CallWithRetry(
+      proto::kWorkerReportPolicy,
+      [&](grpc::ClientContext* ctx) {
+        if (Stopping()) request.clear_lease_next();
+        response.Clear();
+        return stub_->CompleteTask(ctx, request, &response);
+      },
+      Retrying(absl::StrCat("CompleteTask of ", Describe(task))));
+  if (s.ok()) {
+    ++tasks_completed_;
+    if (options_.verbose) {
+      std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " done in " << wall_s
+                << " s" << (response.accepted() ? "" : " (duplicate, ignored)") << "\n";
+    }
+    std::vector<v1::Task> next;
+    if (response.has_next_task()) {
+      next.push_back(std::move(*response.mutable_next_task()));
+      for (v1::Task& t : *response.mutable_more_next_tasks()) next.push_back(std::move(t));
+    }
+    return next;
+  }
+  if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
+    // The coordinator could not read the result: report it as a failure.
+    return ReportFailure(task, absl::InternalError(absl::StrCat("result refused: ", s.error_message())),
+                         wall_s, worker_id);
+  }
+  std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
+            << ": report refused: " << CodeName(s) << ": " << s.error_message() << "\n";
+  return {};
+}
+
+std::vector<v1::Task> Worker::ReportFailure(const v1::Task& task, const absl::Status& error,
+                                            double wall_s, const std::string& worker_id) {
+  v1::FailTaskRequest request;
+  request.set_worker_id(worker_id);
+  request.set_task_id(task.task_id());
+  request.set_attempt(task.attempt());
+  request.set_message(std::string(error.message()));
+  request.set_diagnostics_json(absl::StrCat("{\"code\": \"", absl::StatusCodeToString(error.code()),
+                                            "\", \"wall_s\": ", wall_s, "}"));
+  request.set_permanent(PermanentSolveError(error.code()));
+  v1::FailTaskResponse response;
+  const grpc::Status s = proto::CallWithRetry(
+      proto::kWorkerReportPolicy,
+      [&](grpc::ClientContext* ctx) {
+        response.Clear();
+        return stub_->FailTask(ctx, request, &response);
+      },
+      Retrying(absl::StrCat("FailTask of ", Describe(task))));
+  if (s.ok()) {
+    ++tasks_failed_;
+    std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: " << error
+              << (response.requeued() ? " (requeued)" : "") << "\n";
+  } else {
+    std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
+              << ": report refused: " << CodeName(s) << ": " << s.error_message() << "\n";
+  }
+  return {};
 }
 
 void Worker::HeartbeatLoop() {
@@ -483,11 +473,14 @@ void Worker::HeartbeatLoop() {
       for (int64_t id : active_) request.add_task_ids(id);
     }
     if (request.task_ids_size() == 0) continue;
+    // One attempt, failing fast: the next beat retries; the lease has slack.
+    proto::CallPolicy beat = proto::kWorkerCallPolicy;
+    beat.attempt_timeout = std::chrono::milliseconds(std::max(interval_ms, 1000));
     grpc::ClientContext ctx;
-    SetDeadline(&ctx, std::max(interval_ms, 1000));
+    proto::PrepareCall(beat, &ctx);
     v1::HeartbeatResponse response;
     const grpc::Status s = stub_->Heartbeat(&ctx, request, &response);
-    if (!s.ok()) continue;  // the next beat retries; the lease has slack
+    if (!s.ok()) continue;
     if (response.lost_task_ids_size() > 0) {
       std::lock_guard<std::mutex> lock(mu_);
       for (int64_t id : response.lost_task_ids()) {

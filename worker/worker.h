@@ -5,14 +5,19 @@
 // (CompleteTask), a failure at once (FailTask). One heartbeat thread renews
 // the leases of the tasks held and drops those the coordinator says are lost
 // (cancelled job, expired lease): a lost task still waiting in its batch is
-// skipped. UNAVAILABLE and ABORTED are retried with exponential
-// backoff; NOT_FOUND for the worker id (a coordinator with a new database)
-// re-registers. Thread-safe: Stop() may be called from any thread.
-// `solver` must outlive the Worker.
+// skipped. Calls follow proto/transport.h's policies: registration and
+// leases are retried (backoff 0.1 s .. 3 s) until they succeed or Stop();
+// a finished result is reported through a coordinator outage of at least 60 s
+// (kWorkerReportPolicy: wait-for-ready, UNAVAILABLE, ABORTED and
+// DEADLINE_EXCEEDED retried); NOT_FOUND for the worker id (a coordinator with
+// a new database) re-registers. `channel` should come from
+// proto::MakeClientChannel (gRPC's retry policy, message limits). Thread-safe:
+// Stop() may be called from any thread. `solver` must outlive the Worker.
 #ifndef GTGEN_WORKER_WORKER_H_
 #define GTGEN_WORKER_WORKER_H_
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <map>
@@ -27,6 +32,7 @@
 
 #include "absl/status/status.h"
 #include "proto/gtgen.grpc.pb.h"
+#include "proto/transport.h"
 #include "worker/solver.h"
 
 namespace gtgen::worker {
@@ -55,7 +61,8 @@ class Worker {
   absl::Status Run();
   // Asks Run() to return: stops leasing and cancels pending long-polls; the
   // tasks already leased (one batch at most per thread) are solved and
-  // reported first.
+  // reported first, each report with the attempt in flight only (up to 30 s
+  // against an unreachable coordinator; no retry starts after Stop()).
   void Stop();
 
   std::string worker_id() const;
@@ -66,12 +73,20 @@ class Worker {
   absl::Status Register();
   void SolveLoop(int thread_index);
   void HeartbeatLoop();
-  // Sleeps with backoff; false if stopping.
-  bool Backoff(int* attempt);
-  // Reports the task's result; returns the next task if one was leased with
-  // the completion.
+  bool Stopping() const;
+  // Sleeps `ms` or until Stop(); false if stopping.
+  bool SleepUnlessStopping(std::chrono::milliseconds ms);
+  // The sleep of proto::CallWithRetry for this worker: the first retry of
+  // `what` is logged; a retry waits out its backoff unless Stop() is called.
+  proto::RetrySleep Retrying(std::string what);
+  // Reports the task's result (CompleteTask, or FailTask for an error or a
+  // result the coordinator refused as unreadable); returns the next tasks if
+  // they were leased with the completion.
   std::vector<v1::Task> Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
                                double wall_s, bool lease_next);
+  // FailTask for `task`; returns no tasks.
+  std::vector<v1::Task> ReportFailure(const v1::Task& task, const absl::Status& error,
+                                      double wall_s, const std::string& worker_id);
   // A solved neighbor result waiting to be sent with its batch.
   struct Finished {
     v1::Task task;

@@ -14,9 +14,6 @@
 #include "worker/worker.h"
 
 namespace gtgen::worker {
-
-constexpr int kCliMaxMessageBytes = 256 << 20;
-
 namespace {
 
 int Usage(const std::string& error) {
@@ -104,10 +101,7 @@ int WorkerMain(int argc, char** argv) {
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(kCliMaxMessageBytes);
-  args.SetMaxSendMessageSize(kCliMaxMessageBytes);
-  auto channel = proto::MakeClientChannel(coordinator, transport, args);
+  auto channel = proto::MakeClientChannel(coordinator, transport);
   if (!channel.ok()) {
     std::cerr << "gtgen-worker: " << absl::StatusCodeToString(channel.status().code()) << ": "
               << channel.status().message() << "\n";

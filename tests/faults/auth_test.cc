@@ -53,7 +53,7 @@ class AuthTest : public ::testing::Test {
   std::shared_ptr<grpc::Channel> Channel(const std::string& token_file) {
     proto::ClientTransportOptions transport;
     transport.token_file = token_file;
-    auto channel = proto::MakeClientChannel(server_->address(), transport, BigMessages());
+    auto channel = proto::MakeClientChannel(server_->address(), transport);
     EXPECT_TRUE(channel.ok()) << channel.status();
     return *channel;
   }

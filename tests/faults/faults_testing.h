@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "proto/gtgen.grpc.pb.h"
+#include "proto/transport.h"
 #include "worker/solver.h"
 
 namespace gtgen::faults {
@@ -84,10 +85,11 @@ inline std::map<std::string, int64_t> DbFingerprint(const std::string& db_path) 
   return counts;
 }
 
+// A raw channel's arguments with the service's message-size limit.
 inline grpc::ChannelArguments BigMessages() {
   grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(256 << 20);
-  args.SetMaxSendMessageSize(256 << 20);
+  args.SetMaxReceiveMessageSize(proto::kMaxMessageBytes);
+  args.SetMaxSendMessageSize(proto::kMaxMessageBytes);
   return args;
 }
 

@@ -94,7 +94,7 @@ class TlsTest : public ::testing::Test {
       transport.tls_cert = dir_.Path(cert + ".pem");
       transport.tls_key = dir_.Path(cert + ".key");
     }
-    auto channel = proto::MakeClientChannel(server_->address(), transport, BigMessages());
+    auto channel = proto::MakeClientChannel(server_->address(), transport);
     EXPECT_TRUE(channel.ok()) << channel.status();
     return *channel;
   }
@@ -217,9 +217,9 @@ TEST(TlsConfigTest, IncompleteFlagsAreErrors) {
 
   proto::ClientTransportOptions client;
   client.tls_cert = dir.Path("cert.pem");
-  EXPECT_FALSE(proto::MakeClientChannel("127.0.0.1:1", client, grpc::ChannelArguments()).ok());
+  EXPECT_FALSE(proto::MakeClientChannel("127.0.0.1:1", client).ok());
   client.tls_ca = dir.Path("missing.pem");
-  auto channel = proto::MakeClientChannel("127.0.0.1:1", client, grpc::ChannelArguments());
+  auto channel = proto::MakeClientChannel("127.0.0.1:1", client);
   ASSERT_FALSE(channel.ok());
   EXPECT_THAT(std::string(channel.status().message()), HasSubstr("--tls-ca"));
 }

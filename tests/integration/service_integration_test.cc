@@ -21,6 +21,7 @@
 
 #include "client/commands.h"
 #include "proto/gtgen.grpc.pb.h"
+#include "proto/transport.h"
 #include "server/service.h"
 #include "tests/testing/fake_pipeline.h"
 #include "worker/worker.h"
@@ -126,6 +127,13 @@ class ServiceTest : public ::testing::Test {
         grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
   }
 
+  // The channel gtgen-worker makes (proto::MakeClientChannel).
+  std::shared_ptr<grpc::Channel> WorkerChannel() {
+    auto channel = proto::MakeClientChannel(address_, proto::ClientTransportOptions{});
+    EXPECT_TRUE(channel.ok()) << channel.status();
+    return *channel;
+  }
+
   // max_tasks_per_lease 0: the worker's default.
   void StartWorkers(int count, int solve_ms, bool lease_with_completion = true,
                     int max_tasks_per_lease = 0) {
@@ -137,9 +145,8 @@ class ServiceTest : public ::testing::Test {
       options.hostname = "worker-host-" + std::to_string(i);
       options.lease_wait_ms = 500;
       options.verbose = false;
-      workers_.push_back(std::make_unique<worker::Worker>(
-          grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()), solvers_.back().get(),
-          options));
+      workers_.push_back(
+          std::make_unique<worker::Worker>(WorkerChannel(), solvers_.back().get(), options));
       worker::Worker* w = workers_.back().get();
       threads_.emplace_back([w] {
         const absl::Status s = w->Run();
@@ -155,8 +162,7 @@ class ServiceTest : public ::testing::Test {
     options.lease_wait_ms = 500;
     options.verbose = false;
     options.max_tasks_per_lease = max_tasks_per_lease;
-    workers_.push_back(std::make_unique<worker::Worker>(
-        grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()), solver, options));
+    workers_.push_back(std::make_unique<worker::Worker>(WorkerChannel(), solver, options));
     worker::Worker* w = workers_.back().get();
     threads_.emplace_back([w] {
       const absl::Status s = w->Run();
@@ -350,6 +356,49 @@ TEST_F(ServiceTest, CoordinatorRestartCarriesOn) {
   const v1::JobStatus done = WatchToEnd(job);
   EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
   EXPECT_EQ(done.tasks_done(), 41);
+}
+
+// A neighbor result solved while the coordinator is down for 35 s is reported
+// when it is back (proto::kWorkerReportPolicy waits at least 60 s; the loops
+// before gave up after 8 retries, 12 s of backoff, some 26 s at most even on
+// a channel with gRPC's retry policy): the task is stored from its first
+// attempt, not solved again after its lease (2 min here) expires.
+TEST_F(ServiceTest, AResultFinishedDuringACoordinatorOutageIsReportedWhenItIsBack) {
+  constexpr int64_t kLeaseMs = 120000;
+  constexpr auto kOutage = std::chrono::seconds(35);
+  StartServer("127.0.0.1:0", kLeaseMs);
+  const std::string address = address_;
+  struct Gate {
+    std::atomic<bool> holding{false};
+    std::atomic<bool> open{false};
+  };
+  auto gate = std::make_shared<Gate>();
+  solvers_.push_back(std::make_unique<FakeSolver>(0));
+  FakeSolver* solver = solvers_.back().get();
+  // The first neighbor solve ends only once the coordinator is gone.
+  solver->hook = [gate](const v1::Task&) -> std::optional<absl::StatusOr<std::string>> {
+    if (!gate->holding.exchange(true)) {
+      while (!gate->open) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return std::nullopt;
+  };
+  StartWorkerWithSolver(solver, /*max_tasks_per_lease=*/1);
+  const std::string job = Submit(8);
+  const auto until = std::chrono::steady_clock::now() + kJobTimeout;
+  while (!gate->holding && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_TRUE(gate->holding) << "no neighbor task was solved";
+  server_->Shutdown();
+  server_.reset();
+  gate->open = true;  // its result is reported to no one
+  std::this_thread::sleep_for(kOutage);
+  StartServer(address, kLeaseMs);
+  ASSERT_EQ(address_, address);
+  const v1::JobStatus done = WatchToEnd(job);
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_done(), 41);
+  EXPECT_EQ(solver->solves.load(), 41) << "a task was solved twice";
 }
 
 TEST_F(ServiceTest, CancelStopsTheJob) {
