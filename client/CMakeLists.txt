@@ -1,4 +1,4 @@
-set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc)
+set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc problem_flags.cc)
 list(APPEND GTGEN_CLIENT_SOURCES accuracy_command.cc climb_command.cc)
 if(GTGEN_BUILD_SERVICE)
   list(APPEND GTGEN_CLIENT_SOURCES service_commands.cc)
@@ -16,3 +16,6 @@ endif()
 
 add_executable(gtgen client_main.cc)
 target_link_libraries(gtgen PRIVATE gtgen::client)
+
+gtgen_add_test(NAME client_problem_flags_test SOURCES problem_flags_test.cc LABELS unit
+               DEPS gtgen::client)

@@ -16,6 +16,8 @@
 #include "absl/strings/str_cat.h"
 #include "client/commands.h"
 #include "client/flags.h"
+#include "client/problem_flags.h"
+#include "common/status_macros.h"
 #include "core/aircraft.h"
 #include "core/climb.h"
 #include "core/envelope.h"
@@ -94,29 +96,16 @@ class ProgressBar {
 
 }  // namespace
 
+// The core's defaults with the problem flags given written over them,
+// validated. An explicit --final-time must be > 0 (0 is the default "auto").
 absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
-  core::ProblemOptions o;
-  auto tf = flags.GetDouble("final-time", 0.0);
-  if (!tf.ok()) return tf.status();
-  if (flags.Has("final-time") && !(*tf > 0.0)) {
+  GTGEN_ASSIGN_OR_RETURN(const ProblemFlags given, ParseProblemFlags(flags));
+  if (given.final_time_s && !(*given.final_time_s > 0.0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("--final-time = ", *flags.Get("final-time"), ": final_time_s must be > 0"));
   }
-  o.final_time_s = *tf;
-  auto grid = flags.GetInt("grid", 40);
-  if (!grid.ok()) return grid.status();
-  o.grid_points = *grid;
-  auto dh = flags.GetDouble("delta-h", 0.05);
-  if (!dh.ok()) return dh.status();
-  o.delta_h_ft = *dh;
-  auto dg = flags.GetDouble("delta-gamma", 1e-7);
-  if (!dg.ok()) return dg.status();
-  o.delta_gamma_rad = *dg;
-  auto rtol = flags.GetDouble("rtol", 1e-11);
-  if (!rtol.ok()) return rtol.status();
-  o.integration_rtol = *rtol;
-  o.variable_mass = flags.Has("variable-mass");
-  if (absl::Status st = core::ValidateOptions(o); !st.ok()) return st;
+  const core::ProblemOptions o = given.ApplyTo(core::ProblemOptions{});
+  GTGEN_RETURN_IF_ERROR(core::ValidateOptions(o));
   return o;
 }
 
@@ -139,9 +128,7 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
 }
 
 int RunLocal(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args,
-                            {"aircraft", "final-time", "grid", "threads", "out", "delta-h",
-                             "delta-gamma", "rtol"},
+  auto flags = Flags::Parse(args, FlagNames(kProblemValueFlags, {"aircraft", "threads", "out"}),
                             {"json", "variable-mass"});
   if (!flags.ok()) return Fail(flags.status());
   auto options = OptionsFromFlags(*flags);

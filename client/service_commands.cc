@@ -29,6 +29,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/commands.h"
 #include "client/flags.h"
+#include "client/problem_flags.h"
 #include "core/aircraft.h"
 #include "proto/conversion.h"
 #include "proto/gtgen.grpc.pb.h"
@@ -85,6 +86,21 @@ absl::StatusOr<Flags> ParseFlags(const std::vector<std::string>& args, std::set<
   if (!channel.ok()) return channel.status();
   ctx->stub = v1::GainTableService::NewStub(*channel);
   return flags;
+}
+
+// The problem flags given, and only those: the coordinator's defaults fill
+// in the rest, and it checks every value (an explicit --final-time 0 is its
+// INVALID_ARGUMENT to report, as for `gtgen local`).
+v1::ProblemOptions WireOptions(const ProblemFlags& given) {
+  v1::ProblemOptions o;
+  if (given.final_time_s) o.set_final_time_s(*given.final_time_s);
+  if (given.grid_points) o.set_grid_points(*given.grid_points);
+  if (given.delta_h_ft) o.set_delta_h_ft(*given.delta_h_ft);
+  if (given.delta_gamma_rad) o.set_delta_gamma_rad(*given.delta_gamma_rad);
+  if (given.integration_rtol) o.set_integration_rtol(*given.integration_rtol);
+  if (given.variable_mass) o.set_variable_mass(true);
+  if (given.no_reuse_nominal) o.set_reuse_nominal(false);
+  return o;
 }
 
 absl::StatusOr<std::string> OneJobId(const Flags& flags) {
@@ -189,9 +205,8 @@ void PrintStatus(const v1::JobStatus& s) {
 
 int Submit(const std::vector<std::string>& args) {
   Context ctx("submit");
-  auto flags = ParseFlags(args, {"aircraft", "final-time", "grid", "delta-h", "delta-gamma", "rtol"},
-                          {"variable-mass", "no-reuse-nominal"},
-                          &ctx);
+  auto flags = ParseFlags(args, FlagNames(kProblemValueFlags, {"aircraft"}),
+                          {"variable-mass", "no-reuse-nominal"}, &ctx);
   if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
   if (!flags->positional().empty()) {
     return Fail(ctx.command,
@@ -211,34 +226,9 @@ int Submit(const std::vector<std::string>& args) {
     if (!loaded.ok()) return Fail(ctx.command, loaded.status(), 2);
     *request.mutable_aircraft()->mutable_document() = proto::ToProto(loaded->document());
   }
-  v1::ProblemOptions* o = request.mutable_options();
-  if (flags->Has("final-time")) {
-    auto v = flags->GetDouble("final-time", 0.0);
-    if (!v.ok()) return Fail(ctx.command, v.status(), 2);
-    o->set_final_time_s(*v);
-  }
-  if (flags->Has("grid")) {
-    auto v = flags->GetInt("grid", 0);
-    if (!v.ok()) return Fail(ctx.command, v.status(), 2);
-    o->set_grid_points(*v);
-  }
-  if (flags->Has("delta-h")) {
-    auto v = flags->GetDouble("delta-h", 0.0);
-    if (!v.ok()) return Fail(ctx.command, v.status(), 2);
-    o->set_delta_h_ft(*v);
-  }
-  if (flags->Has("delta-gamma")) {
-    auto v = flags->GetDouble("delta-gamma", 0.0);
-    if (!v.ok()) return Fail(ctx.command, v.status(), 2);
-    o->set_delta_gamma_rad(*v);
-  }
-  if (flags->Has("rtol")) {
-    auto v = flags->GetDouble("rtol", 0.0);
-    if (!v.ok()) return Fail(ctx.command, v.status(), 2);
-    o->set_integration_rtol(*v);
-  }
-  if (flags->Has("variable-mass")) o->set_variable_mass(true);
-  if (flags->Has("no-reuse-nominal")) o->set_reuse_nominal(false);
+  auto given = ParseProblemFlags(*flags);
+  if (!given.ok()) return Fail(ctx.command, given.status(), 2);
+  *request.mutable_options() = WireOptions(*given);
   v1::SubmitJobResponse response;
   const grpc::Status s = CallWithRetry(
       [&](grpc::ClientContext* c) { return ctx.stub->SubmitJob(c, request, &response); });

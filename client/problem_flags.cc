@@ -1,0 +1,57 @@
+#include "client/problem_flags.h"
+
+#include <type_traits>
+#include <utility>
+
+#include "common/status_macros.h"
+
+namespace gtgen::client {
+
+const std::set<std::string> kProblemValueFlags = {"final-time", "grid", "delta-h", "delta-gamma",
+                                                  "rtol"};
+
+core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
+  if (final_time_s) options.final_time_s = *final_time_s;
+  if (grid_points) options.grid_points = *grid_points;
+  if (delta_h_ft) options.delta_h_ft = *delta_h_ft;
+  if (delta_gamma_rad) options.delta_gamma_rad = *delta_gamma_rad;
+  if (integration_rtol) options.integration_rtol = *integration_rtol;
+  if (variable_mass) options.variable_mass = true;
+  if (no_reuse_nominal) options.reuse_nominal = false;
+  return options;
+}
+
+namespace {
+
+// The value of --name into *out if given.
+template <typename T>
+absl::Status Read(const Flags& flags, const std::string& name, std::optional<T>* out) {
+  if (!flags.Has(name)) return absl::OkStatus();
+  if constexpr (std::is_same_v<T, int>) {
+    GTGEN_ASSIGN_OR_RETURN(*out, flags.GetInt(name, 0));
+  } else {
+    GTGEN_ASSIGN_OR_RETURN(*out, flags.GetDouble(name, 0.0));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<ProblemFlags> ParseProblemFlags(const Flags& flags) {
+  ProblemFlags given;
+  GTGEN_RETURN_IF_ERROR(Read(flags, "final-time", &given.final_time_s));
+  GTGEN_RETURN_IF_ERROR(Read(flags, "grid", &given.grid_points));
+  GTGEN_RETURN_IF_ERROR(Read(flags, "delta-h", &given.delta_h_ft));
+  GTGEN_RETURN_IF_ERROR(Read(flags, "delta-gamma", &given.delta_gamma_rad));
+  GTGEN_RETURN_IF_ERROR(Read(flags, "rtol", &given.integration_rtol));
+  given.variable_mass = flags.Has("variable-mass");
+  given.no_reuse_nominal = flags.Has("no-reuse-nominal");
+  return given;
+}
+
+std::set<std::string> FlagNames(std::set<std::string> a, const std::set<std::string>& b) {
+  a.insert(b.begin(), b.end());
+  return a;
+}
+
+}  // namespace gtgen::client
