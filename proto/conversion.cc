@@ -43,6 +43,23 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
   return o;
 }
 
+v1::GainPoint ToProto(const core::GainQuery& q) {
+  v1::GainPoint p;
+  p.set_energy_to_go_ft(q.energy_to_go_ft);
+  p.set_heading_to_go_deg(q.heading_to_go_deg);
+  p.set_energy_ft(q.energy_ft);
+  p.set_h_ft(q.h_ft);
+  p.set_gamma_rad(q.gamma_rad);
+  p.set_cl(q.cl);
+  p.set_dcl_dh_per_ft(q.dcl_dh_per_ft);
+  p.set_dcl_dgamma_per_rad(q.dcl_dgamma_per_rad);
+  p.set_agreement_digits_h(q.agreement_digits_h);
+  p.set_agreement_digits_gamma(q.agreement_digits_gamma);
+  p.set_exact_dcl_dh_per_ft(q.exact_dcl_dh_per_ft);
+  p.set_exact_dcl_dgamma_per_rad(q.exact_dcl_dgamma_per_rad);
+  return p;
+}
+
 core::AircraftDocument FromProto(const v1::AircraftDocument& document) {
   core::AircraftDocument d;
   d.json = document.aircraft_json();

@@ -11,6 +11,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/gain_table.h"
 #include "core/pipeline.h"
 #include "proto/gtgen.pb.h"
 
@@ -25,6 +26,10 @@ absl::Status FromGrpcStatus(const grpc::Status& status);
 core::ProblemOptions FromProto(const v1::ProblemOptions& options);
 // Core options -> wire options with every field set.
 v1::ProblemOptions ToProto(const core::ProblemOptions& options);
+
+// A query answer of the table (core::GainTable::Query) -> the wire's
+// GainPoint, field for field (same names, units and values).
+v1::GainPoint ToProto(const core::GainQuery& query);
 
 core::AircraftDocument FromProto(const v1::AircraftDocument& document);
 v1::AircraftDocument ToProto(const core::AircraftDocument& document);

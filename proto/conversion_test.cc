@@ -65,5 +65,33 @@ TEST(Conversion, AircraftDocumentRoundTrip) {
   EXPECT_EQ(back.files, d.files);
 }
 
+TEST(Conversion, AGainQueryFillsEveryFieldOfTheWireGainPointByName) {
+  core::GainQuery q;
+  q.energy_to_go_ft = 1;
+  q.heading_to_go_deg = 2;
+  q.energy_ft = 3;
+  q.h_ft = 4;
+  q.gamma_rad = 5;
+  q.cl = 6;
+  q.dcl_dh_per_ft = 7;
+  q.dcl_dgamma_per_rad = 8;
+  q.agreement_digits_h = 9;
+  q.agreement_digits_gamma = 10;
+  q.exact_dcl_dh_per_ft = 11;
+  q.exact_dcl_dgamma_per_rad = 12;
+  const v1::GainPoint p = ToProto(q);
+  // Each value went to the field of its name: the field numbers of
+  // proto/gtgen.proto are 1..12 in this order.
+  const google::protobuf::Descriptor* d = p.GetDescriptor();
+  const google::protobuf::Reflection* r = p.GetReflection();
+  ASSERT_EQ(d->field_count(), 12);
+  for (int i = 0; i < d->field_count(); ++i) {
+    const google::protobuf::FieldDescriptor* f = d->field(i);
+    EXPECT_EQ(r->GetDouble(p, f), static_cast<double>(f->number())) << f->name();
+  }
+  EXPECT_EQ(p.exact_dcl_dgamma_per_rad(), 12);
+  EXPECT_EQ(p.agreement_digits_h(), 9);
+}
+
 }  // namespace
 }  // namespace gtgen::proto

@@ -1,5 +1,6 @@
 # gtgen::server — the coordinator: job/task state machine, gRPC services.
-add_library(gtgen_server coordinator.cc core_pipeline.cc service.cc coordinator_cli.cc)
+add_library(gtgen_server
+  coordinator.cc core_pipeline.cc gain_points.cc service.cc coordinator_cli.cc)
 add_library(gtgen::server ALIAS gtgen_server)
 target_compile_features(gtgen_server PUBLIC cxx_std_17)
 target_include_directories(gtgen_server PUBLIC ${PROJECT_SOURCE_DIR})
@@ -12,3 +13,5 @@ target_link_libraries(gtgen-coordinator PRIVATE gtgen::server)
 
 gtgen_add_test(NAME server_coordinator_test SOURCES coordinator_test.cc LABELS unit
                DEPS gtgen::server gtgen::testing)
+gtgen_add_test(NAME server_gain_points_test SOURCES gain_points_test.cc LABELS unit
+               DEPS gtgen::server)

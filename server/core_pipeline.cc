@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/status_macros.h"
+#include "server/gain_points.h"
 
 namespace gtgen::server {
 namespace {
@@ -204,23 +205,7 @@ absl::StatusOr<ReducedTable> CorePipeline::Reduce(const storage::JobInputs& inpu
   out.table_json = table.ToJson().dump();
   const double heading_deg = options.heading_to_go_deg.empty() ? 0.0 : options.heading_to_go_deg[0];
   for (const core::GridPoint& p : table.points()) {
-    storage::GainPointRecord g;
-    g.heading_index = 0;
-    g.grid_index = p.index;
-    g.heading_to_go_deg = heading_deg;
-    g.energy_ft = p.energy_ft;
-    g.energy_to_go_ft = p.energy_to_go_ft;
-    g.time_s = p.time_s;
-    g.h_ft = p.h_ft;
-    g.gamma_rad = p.gamma_rad;
-    g.cl = p.cl;
-    g.dcl_dh_per_ft = p.dcl_dh_per_ft;
-    g.dcl_dgamma_per_rad = p.dcl_dgamma_per_rad;
-    g.agreement_digits_h = p.agreement_digits_h;
-    g.agreement_digits_gamma = p.agreement_digits_gamma;
-    g.exact_dcl_dh_per_ft = p.exact_dcl_dh_per_ft;
-    g.exact_dcl_dgamma_per_rad = p.exact_dcl_dgamma_per_rad;
-    out.points.push_back(g);
+    out.points.push_back(ToGainPointRecord(p, /*heading_index=*/0, heading_deg));
   }
   return out;
 }

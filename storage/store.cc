@@ -157,6 +157,53 @@ constexpr const char* kTaskColumns =
     "id, job_id, kind, heading_index, grid_index, perturbation, payload_json, state, attempts, "
     "lease_owner, lease_deadline_unix_ms, error";
 
+// The columns of a gain_points row other than job_id, in the order of
+// BindGainPoint and ReadGainPoint: the one list of them besides the schema.
+constexpr const char* kGainPointColumns =
+    "heading_index, grid_index, heading_to_go_deg, energy_ft, energy_to_go_ft, time_s, h_ft, "
+    "gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h, "
+    "agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad";
+
+// Binds `p` to parameters first, first + 1, ... in kGainPointColumns order.
+void BindGainPoint(const GainPointRecord& p, int first, Statement* st) {
+  st->Bind(first, p.heading_index)
+      .Bind(first + 1, p.grid_index)
+      .Bind(first + 2, p.heading_to_go_deg)
+      .Bind(first + 3, p.energy_ft)
+      .Bind(first + 4, p.energy_to_go_ft)
+      .Bind(first + 5, p.time_s)
+      .Bind(first + 6, p.h_ft)
+      .Bind(first + 7, p.gamma_rad)
+      .Bind(first + 8, p.cl)
+      .Bind(first + 9, p.dcl_dh_per_ft)
+      .Bind(first + 10, p.dcl_dgamma_per_rad)
+      .Bind(first + 11, p.agreement_digits_h)
+      .Bind(first + 12, p.agreement_digits_gamma)
+      .Bind(first + 13, p.exact_dcl_dh_per_ft)
+      .Bind(first + 14, p.exact_dcl_dgamma_per_rad);
+}
+
+// A row selected as kGainPointColumns.
+GainPointRecord ReadGainPoint(const Statement& st) {
+  GainPointRecord p;
+  p.heading_index = static_cast<int>(st.ColumnInt(0));
+  p.grid_index = static_cast<int>(st.ColumnInt(1));
+  p.heading_to_go_deg = st.ColumnDouble(2);
+  p.energy_ft = st.ColumnDouble(3);
+  p.energy_to_go_ft = st.ColumnDouble(4);
+  p.time_s = st.ColumnDouble(5);
+  p.h_ft = st.ColumnDouble(6);
+  p.gamma_rad = st.ColumnDouble(7);
+  p.cl = st.ColumnDouble(8);
+  p.dcl_dh_per_ft = st.ColumnDouble(9);
+  p.dcl_dgamma_per_rad = st.ColumnDouble(10);
+  p.agreement_digits_h = st.ColumnDouble(11);
+  p.agreement_digits_gamma = st.ColumnDouble(12);
+  p.exact_dcl_dh_per_ft = st.ColumnDouble(13);
+  p.exact_dcl_dgamma_per_rad = st.ColumnDouble(14);
+  return p;
+}
+
 TaskRecord ReadTask(const Statement& st) {
   TaskRecord t;
   t.id = st.ColumnInt(0);
@@ -988,30 +1035,13 @@ absl::Status Store::FinishJob(int64_t job_id, std::string_view table_json,
     st.Bind(1, job_id).Bind(2, table_json).Bind(3, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
+  const std::string insert_point =
+      absl::StrCat("INSERT INTO gain_points (job_id, ", kGainPointColumns,
+                   ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
   for (const GainPointRecord& p : points) {
-    GTGEN_ASSIGN_OR_RETURN(
-        Statement st,
-        db_->Prepare("INSERT INTO gain_points (job_id, heading_index, grid_index, "
-                     "heading_to_go_deg, energy_ft, energy_to_go_ft, time_s, h_ft, gamma_rad, cl, "
-                     "dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h, "
-                     "agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad) "
-                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
-    st.Bind(1, job_id)
-        .Bind(2, p.heading_index)
-        .Bind(3, p.grid_index)
-        .Bind(4, p.heading_to_go_deg)
-        .Bind(5, p.energy_ft)
-        .Bind(6, p.energy_to_go_ft)
-        .Bind(7, p.time_s)
-        .Bind(8, p.h_ft)
-        .Bind(9, p.gamma_rad)
-        .Bind(10, p.cl)
-        .Bind(11, p.dcl_dh_per_ft)
-        .Bind(12, p.dcl_dgamma_per_rad)
-        .Bind(13, p.agreement_digits_h)
-        .Bind(14, p.agreement_digits_gamma)
-        .Bind(15, p.exact_dcl_dh_per_ft)
-        .Bind(16, p.exact_dcl_dgamma_per_rad);
+    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare(insert_point));
+    st.Bind(1, job_id);
+    BindGainPoint(p, /*first=*/2, &st);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   {
@@ -1038,33 +1068,15 @@ absl::StatusOr<std::vector<GainPointRecord>> Store::GetGainPoints(int64_t job_id
   std::lock_guard<std::mutex> lock(mu_);
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
-      db_->Prepare("SELECT heading_index, grid_index, heading_to_go_deg, energy_ft, "
-                   "energy_to_go_ft, time_s, h_ft, gamma_rad, cl, dcl_dh_per_ft, "
-                   "dcl_dgamma_per_rad, agreement_digits_h, agreement_digits_gamma, "
-                   "exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad FROM gain_points WHERE "
-                   "job_id = ? ORDER BY heading_index, grid_index"));
+      db_->Prepare(absl::StrCat("SELECT ", kGainPointColumns,
+                                " FROM gain_points WHERE job_id = ? "
+                                "ORDER BY heading_index, grid_index")));
   st.Bind(1, job_id);
   std::vector<GainPointRecord> points;
   while (true) {
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) break;
-    GainPointRecord p;
-    p.heading_index = static_cast<int>(st.ColumnInt(0));
-    p.grid_index = static_cast<int>(st.ColumnInt(1));
-    p.heading_to_go_deg = st.ColumnDouble(2);
-    p.energy_ft = st.ColumnDouble(3);
-    p.energy_to_go_ft = st.ColumnDouble(4);
-    p.time_s = st.ColumnDouble(5);
-    p.h_ft = st.ColumnDouble(6);
-    p.gamma_rad = st.ColumnDouble(7);
-    p.cl = st.ColumnDouble(8);
-    p.dcl_dh_per_ft = st.ColumnDouble(9);
-    p.dcl_dgamma_per_rad = st.ColumnDouble(10);
-    p.agreement_digits_h = st.ColumnDouble(11);
-    p.agreement_digits_gamma = st.ColumnDouble(12);
-    p.exact_dcl_dh_per_ft = st.ColumnDouble(13);
-    p.exact_dcl_dgamma_per_rad = st.ColumnDouble(14);
-    points.push_back(p);
+    points.push_back(ReadGainPoint(st));
   }
   return points;
 }

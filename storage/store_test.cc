@@ -271,10 +271,23 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   EXPECT_EQ((*solutions)[0].solution.nodes[1][5], 12.0);
   EXPECT_EQ((*solutions)[0].solution.iterations, 3);
 
+  // Every field a value of its own, to see each one stored and read back.
   GainPointRecord p;
+  p.heading_index = 0;
   p.grid_index = 1;
+  p.heading_to_go_deg = 2.5;
+  p.energy_ft = 3.5;
   p.energy_to_go_ft = 10.0;
+  p.time_s = 4.5;
+  p.h_ft = 5.5;
+  p.gamma_rad = 6.5;
+  p.cl = 7.5;
   p.dcl_dh_per_ft = -1e-4;
+  p.dcl_dgamma_per_rad = 8.5;
+  p.agreement_digits_h = 9.5;
+  p.agreement_digits_gamma = 10.5;
+  p.exact_dcl_dh_per_ft = 11.5;
+  p.exact_dcl_dgamma_per_rad = 12.5;
   ASSERT_TRUE(store->FinishJob(job_id, R"({"table": 1})", {p}, 9000).ok());
   job = store->GetJob(job_id);
   EXPECT_EQ(job->state, JobState::kDone);
@@ -285,7 +298,22 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   auto points = store->GetGainPoints(job_id);
   ASSERT_TRUE(points.ok());
   ASSERT_EQ(points->size(), 1u);
-  EXPECT_EQ((*points)[0].dcl_dh_per_ft, -1e-4);
+  const GainPointRecord& q = (*points)[0];
+  EXPECT_EQ(q.heading_index, p.heading_index);
+  EXPECT_EQ(q.grid_index, p.grid_index);
+  EXPECT_EQ(q.heading_to_go_deg, p.heading_to_go_deg);
+  EXPECT_EQ(q.energy_ft, p.energy_ft);
+  EXPECT_EQ(q.energy_to_go_ft, p.energy_to_go_ft);
+  EXPECT_EQ(q.time_s, p.time_s);
+  EXPECT_EQ(q.h_ft, p.h_ft);
+  EXPECT_EQ(q.gamma_rad, p.gamma_rad);
+  EXPECT_EQ(q.cl, p.cl);
+  EXPECT_EQ(q.dcl_dh_per_ft, -1e-4);
+  EXPECT_EQ(q.dcl_dgamma_per_rad, p.dcl_dgamma_per_rad);
+  EXPECT_EQ(q.agreement_digits_h, p.agreement_digits_h);
+  EXPECT_EQ(q.agreement_digits_gamma, p.agreement_digits_gamma);
+  EXPECT_EQ(q.exact_dcl_dh_per_ft, p.exact_dcl_dh_per_ft);
+  EXPECT_EQ(q.exact_dcl_dgamma_per_rad, p.exact_dcl_dgamma_per_rad);
   EXPECT_TRUE(store->JobsAwaitingReduce()->empty());
   EXPECT_EQ(store->CancelJob(job_id, 9500).status().code(),
             absl::StatusCode::kFailedPrecondition);
