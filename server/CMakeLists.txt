@@ -5,7 +5,7 @@ add_library(gtgen::server ALIAS gtgen_server)
 target_compile_features(gtgen_server PUBLIC cxx_std_17)
 target_include_directories(gtgen_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gtgen_server
-  PUBLIC gtgen::proto gtgen::storage gtgen::core gRPC::grpc++
+  PUBLIC gtgen::proto gtgen::storage gtgen::core gRPC::grpc++ absl::core_headers
   PRIVATE gtgen::common gRPC::grpc++_reflection absl::strings nlohmann_json::nlohmann_json Threads::Threads)
 
 add_executable(gtgen-coordinator coordinator_main.cc)

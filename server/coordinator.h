@@ -33,6 +33,7 @@
 #include <string>
 #include <thread>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "proto/gtgen.pb.h"
@@ -122,13 +123,16 @@ class Coordinator {
   CoordinatorOptions options_;
 
   std::mutex mu_;
-  std::condition_variable changed_;
-  uint64_t generation_ = 0;  // bumped on every state change
-  uint64_t ended_ = 0;       // bumped when a job may have ended (NotifyChange(true))
-  bool stopping_ = false;
-  std::set<int64_t> reducing_;
-  std::map<int64_t, v1::JobContext> contexts_;                       // with nominal results
-  std::map<int64_t, std::shared_ptr<const TableView>> tables_;
+  std::condition_variable changed_;  // waited on with mu_ held
+  uint64_t generation_ ABSL_GUARDED_BY(mu_) = 0;  // bumped on every state change
+  // Bumped when a job may have ended (NotifyChange(true)).
+  uint64_t ended_ ABSL_GUARDED_BY(mu_) = 0;
+  bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  std::set<int64_t> reducing_ ABSL_GUARDED_BY(mu_);
+  std::map<int64_t, v1::JobContext> contexts_ ABSL_GUARDED_BY(mu_);  // with nominal results
+  std::map<int64_t, std::shared_ptr<const TableView>> tables_ ABSL_GUARDED_BY(mu_);
+  // Started by Start() with mu_ held; joined by Stop() without it (the thread
+  // itself takes mu_).
   std::thread reaper_;
 };
 

@@ -6,7 +6,7 @@ add_library(gtgen::storage ALIAS gtgen_storage)
 target_compile_features(gtgen_storage PUBLIC cxx_std_17)
 target_include_directories(gtgen_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gtgen_storage
-  PUBLIC absl::status absl::statusor
+  PUBLIC absl::status absl::statusor absl::core_headers
   PRIVATE gtgen::common SQLite::SQLite3 absl::strings nlohmann_json::nlohmann_json Threads::Threads)
 
 gtgen_add_test(NAME storage_store_test SOURCES store_test.cc LABELS unit

@@ -35,6 +35,7 @@
 #include <string_view>
 #include <vector>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
@@ -307,20 +308,25 @@ class Store {
  private:
   explicit Store(std::unique_ptr<Database> db);
   absl::Status Migrate();
-  absl::StatusOr<JobRecord> GetJobLocked(int64_t job_id);
-  absl::StatusOr<TaskRecord> GetTaskLocked(int64_t task_id);
-  absl::StatusOr<JobState> JobStateLocked(int64_t job_id);
+  absl::StatusOr<JobRecord> GetJobLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::StatusOr<TaskRecord> GetTaskLocked(int64_t task_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::StatusOr<JobState> JobStateLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // CompleteTask's checks and writes inside the caller's transaction; *wrote is
   // false when it returns before writing (a duplicate, or a failed check).
   absl::StatusOr<CompleteResult> CompleteTaskLocked(std::string_view worker_id, int64_t task_id,
                                                     const SolutionRecord& solution,
                                                     const CompletionEffects& effects,
-                                                    int64_t now_ms, int attempt, bool* wrote);
-  absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms);
-  absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms);
+                                                    int64_t now_ms, int attempt, bool* wrote)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   std::mutex mu_;
-  std::unique_ptr<Database> db_;
+  // Set once by the constructor; every use of the connection holds mu_
+  // (one SQLite connection, one writer at a time).
+  std::unique_ptr<Database> db_ ABSL_PT_GUARDED_BY(mu_);
 };
 
 }  // namespace gtgen::storage

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <string>
 
+#include "absl/base/thread_annotations.h"
 #include "core/aircraft.h"
 #include "core/pipeline.h"
 #include "worker/solver.h"
@@ -37,7 +38,7 @@ class CoreSolver : public TaskSolver {
 
   const int nominal_threads_;
   std::mutex mu_;
-  std::map<std::string, std::shared_ptr<JobModel>> models_;  // by job id
+  std::map<std::string, std::shared_ptr<JobModel>> models_ ABSL_GUARDED_BY(mu_);  // by job id
 };
 
 }  // namespace gtgen::worker

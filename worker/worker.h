@@ -30,6 +30,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "proto/gtgen.grpc.pb.h"
 #include "proto/transport.h"
@@ -106,15 +107,18 @@ class Worker {
   WorkerOptions options_;
 
   mutable std::mutex mu_;
-  std::condition_variable stop_cv_;
-  bool stopping_ = false;
-  std::string worker_id_;
-  int heartbeat_interval_ms_ = 3000;
-  std::set<int64_t> active_;                     // tasks leased and not yet reported
-  std::set<int64_t> lost_;                       // of those, lost per the coordinator
-  std::map<std::string, v1::JobContext> contexts_;  // job id -> context with nominal
-  std::deque<std::string> context_order_;
-  std::set<grpc::ClientContext*> pending_;       // in-flight long-polls, cancelled by Stop()
+  std::condition_variable stop_cv_;  // waited on with mu_ held; notified by Stop()
+  bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  std::string worker_id_ ABSL_GUARDED_BY(mu_);
+  int heartbeat_interval_ms_ ABSL_GUARDED_BY(mu_) = 3000;
+  std::set<int64_t> active_ ABSL_GUARDED_BY(mu_);  // tasks leased and not yet reported
+  std::set<int64_t> lost_ ABSL_GUARDED_BY(mu_);    // of those, lost per the coordinator
+  // Job id -> context with nominal, at most kMaxCachedContexts, oldest first
+  // in context_order_.
+  std::map<std::string, v1::JobContext> contexts_ ABSL_GUARDED_BY(mu_);
+  std::deque<std::string> context_order_ ABSL_GUARDED_BY(mu_);
+  // In-flight long-polls, cancelled by Stop().
+  std::set<grpc::ClientContext*> pending_ ABSL_GUARDED_BY(mu_);
   std::atomic<int> tasks_completed_{0};
   std::atomic<int> tasks_failed_{0};
   std::atomic<bool> no_complete_tasks_rpc_{false};  // the coordinator answered UNIMPLEMENTED
