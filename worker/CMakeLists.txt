@@ -9,3 +9,6 @@ target_link_libraries(gtgen_worker
 
 add_executable(gtgen-worker worker_main.cc)
 target_link_libraries(gtgen-worker PRIVATE gtgen::worker)
+
+gtgen_add_test(NAME worker_core_solver_test SOURCES core_solver_test.cc LABELS unit
+               DEPS gtgen::worker nlohmann_json::nlohmann_json)

@@ -1,5 +1,6 @@
 #include "worker/core_solver.h"
 
+#include <algorithm>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -26,7 +27,10 @@ absl::StatusOr<std::shared_ptr<CoreSolver::JobModel>> CoreSolver::Model(
   std::shared_ptr<JobModel> model;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (auto it = models_.find(context.job_id()); it != models_.end()) model = it->second;
+    if (auto it = models_.find(context.job_id()); it != models_.end()) {
+      model = it->second.model;
+      it->second.last_used = ++uses_;
+    }
   }
   if (!model) {
     auto aircraft = core::Aircraft::FromDocument(proto::FromProto(context.aircraft()));
@@ -52,11 +56,21 @@ absl::StatusOr<std::shared_ptr<CoreSolver::JobModel>> CoreSolver::Model(
     model = updated;
   }
   std::lock_guard<std::mutex> lock(mu_);
-  if (models_.size() >= kMaxCachedJobs && !models_.count(context.job_id())) {
-    models_.erase(models_.begin());  // oldest job id first (ids increase)
+  auto it = models_.find(context.job_id());
+  if (it == models_.end()) {
+    if (models_.size() >= kMaxCachedJobs) {
+      // The job used least recently (not the smallest id: ids are text here,
+      // and "10" < "9").
+      models_.erase(std::min_element(models_.begin(), models_.end(),
+                                     [](const auto& a, const auto& b) {
+                                       return a.second.last_used < b.second.last_used;
+                                     }));
+    }
+    it = models_.emplace(context.job_id(), CachedModel{}).first;
   }
-  auto& slot = models_[context.job_id()];
-  if (!slot || (model->nominal && !slot->nominal)) slot = model;
+  CachedModel& slot = it->second;
+  if (!slot.model || (model->nominal && !slot.model->nominal)) slot.model = model;
+  slot.last_used = ++uses_;
   return model;
 }
 

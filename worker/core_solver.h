@@ -1,12 +1,14 @@
 // TaskSolver on the numerical core: core::SolveNominal for nominal tasks,
 // core::SolveNeighbor for neighbor tasks. Parsed aircraft models, options and
-// nominal results are cached per job. Thread-safe. A nominal task integrates
-// the arcs of its shooting evaluations on `nominal_threads` threads (its
-// result is bit-identical for any count): the other tasks of its job cannot
-// start before it is done, so it may take the machine's cores.
+// nominal results are cached per job (the 8 jobs used most recently).
+// Thread-safe. A nominal task integrates the arcs of its shooting evaluations
+// on `nominal_threads` threads (its result is bit-identical for any count):
+// the other tasks of its job cannot start before it is done, so it may take
+// the machine's cores.
 #ifndef GTGEN_WORKER_CORE_SOLVER_H_
 #define GTGEN_WORKER_CORE_SOLVER_H_
 
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -36,9 +38,17 @@ class CoreSolver : public TaskSolver {
   // The parsed model of `context`'s job (parsing once per job).
   absl::StatusOr<std::shared_ptr<JobModel>> Model(const v1::JobContext& context, bool need_nominal);
 
+  struct CachedModel {
+    std::shared_ptr<JobModel> model;
+    uint64_t last_used = 0;  // the value of uses_ at its last use
+  };
+
   const int nominal_threads_;
   std::mutex mu_;
-  std::map<std::string, std::shared_ptr<JobModel>> models_ ABSL_GUARDED_BY(mu_);  // by job id
+  // By job id, at most kMaxCachedJobs (core_solver.cc); when full, the job
+  // used least recently is evicted for a new one.
+  std::map<std::string, CachedModel> models_ ABSL_GUARDED_BY(mu_);
+  uint64_t uses_ ABSL_GUARDED_BY(mu_) = 0;  // models looked up so far: the clock of last_used
 };
 
 }  // namespace gtgen::worker
