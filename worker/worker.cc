@@ -275,6 +275,26 @@ void Worker::SolveLoop(int thread_index) {
   }
 }
 
+template <typename Request, typename Response>
+grpc::Status Worker::SendCompletion(
+    grpc::Status (v1::WorkerService::Stub::*method)(grpc::ClientContext*, const Request&,
+                                                    Response*),
+    const std::string& what, bool lease_next, Request* request, Response* response) {
+  if (lease_next && options_.lease_with_completion && !Stopping()) {
+    // The next tasks in the same round trip (none while stopping).
+    request->mutable_lease_next()->set_worker_id(request->worker_id());
+    FillLeaseRequest(request->mutable_lease_next());
+  }
+  return proto::CallWithRetry(
+      proto::kWorkerReportPolicy,
+      [&](grpc::ClientContext* ctx) {
+        if (Stopping()) request->clear_lease_next();  // no new work once stopping
+        response->Clear();
+        return (stub_.get()->*method)(ctx, *request, response);
+      },
+      Retrying(what));
+}
+
 std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool lease_next) {
   std::string worker_id;
   {
@@ -306,20 +326,11 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     r->set_result_json(f.result_json);
     r->set_wall_s(f.wall_s);
   }
-  lease_next = lease_next && options_.lease_with_completion && !Stopping();
-  if (lease_next) {
-    request.mutable_lease_next()->set_worker_id(worker_id);
-    FillLeaseRequest(request.mutable_lease_next());
-  }
   v1::CompleteTasksResponse response;
-  const grpc::Status s = proto::CallWithRetry(
-      proto::kWorkerReportPolicy,
-      [&](grpc::ClientContext* ctx) {
-        if (Stopping()) request.clear_lease_next();  // no new work while stopping
-        response.Clear();
-        return stub_->CompleteTasks(ctx, request, &response);
-      },
-      Retrying(absl::StrCat("CompleteTasks of ", finished.size(), " results")));
+  const grpc::Status s =
+      SendCompletion(&v1::WorkerService::Stub::CompleteTasks,
+                     absl::StrCat("CompleteTasks of ", finished.size(), " results"), lease_next,
+                     &request, &response);
   if (s.error_code() == grpc::StatusCode::UNIMPLEMENTED) {
     // A coordinator older than CompleteTasks: one result per call from now
     // on (it ignores max_tasks, so it leases one task at a time too).
@@ -394,20 +405,11 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
   request.set_attempt(task.attempt());
   request.set_result_json(*result);
   request.set_wall_s(wall_s);
-  if (lease_next && options_.lease_with_completion && !Stopping()) {
-    // The next task in the same round trip (none while stopping).
-    request.mutable_lease_next()->set_worker_id(worker_id);
-    FillLeaseRequest(request.mutable_lease_next());
-  }
   v1::CompleteTaskResponse response;
-  const grpc::Status s = proto::CallWithRetry(
-      proto::kWorkerReportPolicy,
-      [&](grpc::ClientContext* ctx) {
-        if (Stopping()) request.clear_lease_next();
-        response.Clear();
-        return stub_->CompleteTask(ctx, request, &response);
-      },
-      Retrying(absl::StrCat("CompleteTask of ", Describe(task))));
+  const grpc::Status s =
+      SendCompletion(&v1::WorkerService::Stub::CompleteTask,
+                     absl::StrCat("CompleteTask of ", Describe(task)), lease_next, &request,
+                     &response);
   if (s.ok()) {
     ++tasks_completed_;
     if (options_.verbose) {

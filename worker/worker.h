@@ -85,6 +85,14 @@ class Worker {
   // they were leased with the completion.
   std::vector<v1::Task> Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
                                double wall_s, bool lease_next);
+  // A completion (CompleteTask or CompleteTasks: `method`) of `request`
+  // under proto::kWorkerReportPolicy, logged as `what` when retried;
+  // `lease_next`: the next tasks are asked for with it (not once stopping).
+  template <typename Request, typename Response>
+  grpc::Status SendCompletion(
+      grpc::Status (v1::WorkerService::Stub::*method)(grpc::ClientContext*, const Request&,
+                                                      Response*),
+      const std::string& what, bool lease_next, Request* request, Response* response);
   // FailTask for `task`; returns no tasks.
   std::vector<v1::Task> ReportFailure(const v1::Task& task, const absl::Status& error,
                                       double wall_s, const std::string& worker_id);
