@@ -82,7 +82,9 @@ struct CallPolicy {
   // its job).
   std::chrono::milliseconds attempt_timeout{0};
   // true: an attempt waits for the channel to (re)connect, up to its
-  // deadline, instead of failing UNAVAILABLE at once (gRPC wait-for-ready).
+  // deadline (gRPC wait-for-ready). false: it fails UNAVAILABLE on an
+  // unreachable coordinator once the channel's own attempts are spent
+  // (within about 1.5 s).
   bool wait_for_ready = false;
   // UNAVAILABLE and ABORTED are retried (ABORTED: a lost race on task state,
   // STYLE.md §5); DEADLINE_EXCEEDED too if set (an attempt that waited out
@@ -98,8 +100,8 @@ struct CallPolicy {
 };
 
 // The client commands: fail fast on an unreachable coordinator (a person is
-// waiting: UNAVAILABLE after ~13 s of retries, 0.2 s .. 6.4 s apart), each
-// attempt at most 60 s.
+// waiting: UNAVAILABLE after 6 retries, 0.2 s .. 6.4 s apart, none started
+// later than 13 s after the first attempt), each attempt at most 60 s.
 inline constexpr CallPolicy kClientCallPolicy = {
     std::chrono::seconds(60), /*wait_for_ready=*/false, /*retry_deadline_exceeded=*/false,
     std::chrono::milliseconds(13000), std::chrono::milliseconds(200),
@@ -114,8 +116,8 @@ inline constexpr CallPolicy kClientWatchPolicy = {
 // A worker's registration and leases: retried until they succeed or the
 // worker stops (a worker may start before its coordinator, and outlives its
 // restarts), 0.1 s .. 3 s apart; each attempt fails fast on an unreachable
-// coordinator (so the worker says so at once) and lasts at most 30 s (plus
-// the long-poll of a LeaseTask).
+// coordinator (so the worker says so within a second or two) and lasts at
+// most 30 s (plus the long-poll of a LeaseTask).
 inline constexpr CallPolicy kWorkerCallPolicy = {
     std::chrono::seconds(30), /*wait_for_ready=*/false, /*retry_deadline_exceeded=*/true,
     std::chrono::milliseconds::max(), std::chrono::milliseconds(100),
