@@ -1,4 +1,4 @@
-set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc)
+set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc problem_flags.cc)
 list(APPEND GTGEN_CLIENT_SOURCES accuracy_command.cc climb_command.cc table_check_command.cc)
 if(GTGEN_BUILD_SERVICE)
   list(APPEND GTGEN_CLIENT_SOURCES service_commands.cc)
@@ -9,10 +9,13 @@ add_library(gtgen_client ${GTGEN_CLIENT_SOURCES})
 add_library(gtgen::client ALIAS gtgen_client)
 target_compile_features(gtgen_client PUBLIC cxx_std_17)
 target_include_directories(gtgen_client PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(gtgen_client PUBLIC gtgen::core)
+target_link_libraries(gtgen_client PUBLIC gtgen::core PRIVATE gtgen::common)
 if(GTGEN_BUILD_SERVICE)
   target_link_libraries(gtgen_client PUBLIC gtgen::proto)
 endif()
 
 add_executable(gtgen client_main.cc)
 target_link_libraries(gtgen PRIVATE gtgen::client)
+
+gtgen_add_test(NAME client_problem_flags_test SOURCES problem_flags_test.cc LABELS unit
+               DEPS gtgen::client)

@@ -16,6 +16,8 @@
 #include "absl/strings/str_cat.h"
 #include "client/commands.h"
 #include "client/flags.h"
+#include "client/problem_flags.h"
+#include "common/status_macros.h"
 #include "core/aircraft.h"
 #include "core/climb.h"
 #include "core/envelope.h"
@@ -99,45 +101,23 @@ class ProgressBar {
 
 }  // namespace
 
+// The core's defaults with the problem flags given written over them,
+// validated. An explicit --final-time must be > 0 (0 is the default "auto").
 absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
-  core::ProblemOptions o;
-  auto tf = flags.GetDouble("final-time", 0.0);
-  if (!tf.ok()) return tf.status();
-  if (flags.Has("final-time") && !(*tf > 0.0)) {
+  GTGEN_ASSIGN_OR_RETURN(const ProblemFlags given, ParseProblemFlags(flags));
+  if (given.final_time_s && !(*given.final_time_s > 0.0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("--final-time = ", *flags.Get("final-time"), ": final_time_s must be > 0"));
   }
-  o.final_time_s = *tf;
-  // Issue 15: --grid N is a fixed grid of N points (the rule before the
-  // issue); without it the grid is error-controlled (--table-tolerance,
-  // --max-grid-points).
-  auto grid = flags.GetInt("grid", 0);
-  if (!grid.ok()) return grid.status();
-  if (flags.Has("grid") && *grid < 2) {
+  // --grid N is a fixed grid of N points; without it the grid is
+  // error-controlled (--table-tolerance, --max-grid-points).
+  if (given.grid_points && *given.grid_points < 2) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "--grid = ", *grid, ": grid_points must be >= 2 for a fixed grid (omit --grid for "
-        "the error-controlled grid)"));
+        "--grid = ", *given.grid_points, ": grid_points must be >= 2 for a fixed grid (omit "
+        "--grid for the error-controlled grid)"));
   }
-  o.grid_points = *grid;
-  if (auto tol = flags.Get("table-tolerance")) {
-    auto t = core::ParseTableTolerance(*tol);
-    if (!t.ok()) return t.status();
-    o.table_tolerance = *t;
-  }
-  auto cap = flags.GetInt("max-grid-points", core::kDefaultMaxGridPoints);
-  if (!cap.ok()) return cap.status();
-  o.max_grid_points = *cap;
-  auto dh = flags.GetDouble("delta-h", 0.05);
-  if (!dh.ok()) return dh.status();
-  o.delta_h_ft = *dh;
-  auto dg = flags.GetDouble("delta-gamma", 1e-7);
-  if (!dg.ok()) return dg.status();
-  o.delta_gamma_rad = *dg;
-  auto rtol = flags.GetDouble("rtol", 1e-11);
-  if (!rtol.ok()) return rtol.status();
-  o.integration_rtol = *rtol;
-  o.variable_mass = flags.Has("variable-mass");
-  if (absl::Status st = core::ValidateOptions(o); !st.ok()) return st;
+  const core::ProblemOptions o = given.ApplyTo(core::ProblemOptions{});
+  GTGEN_RETURN_IF_ERROR(core::ValidateOptions(o));
   return o;
 }
 
@@ -160,9 +140,7 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
 }
 
 int RunLocal(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args,
-                            {"aircraft", "final-time", "grid", "threads", "out", "delta-h",
-                             "delta-gamma", "rtol", "table-tolerance", "max-grid-points"},
+  auto flags = Flags::Parse(args, FlagNames(kProblemValueFlags, {"aircraft", "threads", "out"}),
                             {"json", "variable-mass"});
   if (!flags.ok()) return Fail(flags.status());
   auto options = OptionsFromFlags(*flags);

@@ -23,11 +23,28 @@ core::ProblemOptions FromProto(const v1::ProblemOptions& options) {
   if (options.has_integration_rtol()) o.integration_rtol = options.integration_rtol();
   if (options.has_variable_mass()) o.variable_mass = options.variable_mass();
   if (options.has_reuse_nominal()) o.reuse_nominal = options.reuse_nominal();
+  if (options.has_max_grid_points()) o.max_grid_points = options.max_grid_points();
+  if (options.has_table_tolerance()) {
+    const v1::TableTolerance& t = options.table_tolerance();
+    if (t.has_h_ft()) o.table_tolerance.h_ft = t.h_ft();
+    if (t.has_gamma_rad()) o.table_tolerance.gamma_rad = t.gamma_rad();
+    if (t.has_cl()) o.table_tolerance.cl = t.cl();
+    if (t.has_gain_fraction()) o.table_tolerance.gain_fraction = t.gain_fraction();
+  }
   if (options.heading_to_go_deg_size() > 0) {
     o.heading_to_go_deg.assign(options.heading_to_go_deg().begin(),
                                options.heading_to_go_deg().end());
   }
   return o;
+}
+
+v1::TableTolerance ToProto(const core::TableTolerance& tolerance) {
+  v1::TableTolerance t;
+  t.set_h_ft(tolerance.h_ft);
+  t.set_gamma_rad(tolerance.gamma_rad);
+  t.set_cl(tolerance.cl);
+  t.set_gain_fraction(tolerance.gain_fraction);
+  return t;
 }
 
 v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
@@ -39,8 +56,27 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
   o.set_integration_rtol(options.integration_rtol);
   o.set_variable_mass(options.variable_mass);
   o.set_reuse_nominal(options.reuse_nominal);
+  o.set_max_grid_points(options.max_grid_points);
+  *o.mutable_table_tolerance() = ToProto(options.table_tolerance);
   for (double h : options.heading_to_go_deg) o.add_heading_to_go_deg(h);
   return o;
+}
+
+v1::GainPoint ToProto(const core::GainQuery& q) {
+  v1::GainPoint p;
+  p.set_energy_to_go_ft(q.energy_to_go_ft);
+  p.set_heading_to_go_deg(q.heading_to_go_deg);
+  p.set_energy_ft(q.energy_ft);
+  p.set_h_ft(q.h_ft);
+  p.set_gamma_rad(q.gamma_rad);
+  p.set_cl(q.cl);
+  p.set_dcl_dh_per_ft(q.dcl_dh_per_ft);
+  p.set_dcl_dgamma_per_rad(q.dcl_dgamma_per_rad);
+  p.set_agreement_digits_h(q.agreement_digits_h);
+  p.set_agreement_digits_gamma(q.agreement_digits_gamma);
+  p.set_exact_dcl_dh_per_ft(q.exact_dcl_dh_per_ft);
+  p.set_exact_dcl_dgamma_per_rad(q.exact_dcl_dgamma_per_rad);
+  return p;
 }
 
 core::AircraftDocument FromProto(const v1::AircraftDocument& document) {

@@ -9,8 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/status_macros.h"
 #include "proto/conversion.h"
-#include "proto/status_macros.h"
 
 namespace gtgen::server {
 namespace {
@@ -44,7 +44,7 @@ absl::Status CheckFinite(const char* field, double value) {
 }
 
 // Bounds on a submission, checked before the pipeline looks at it. gRPC itself
-// accepts messages up to 256 MiB (service.cc); a job needs far less.
+// accepts messages up to proto::kMaxMessageBytes; a job needs far less.
 constexpr size_t kMaxSubmitBytes = 16u << 20;       // the whole SubmitJobRequest
 constexpr size_t kMaxAircraftJsonBytes = 1u << 20;  // aircraft.document.aircraft_json
 constexpr size_t kMaxAircraftFileBytes = 4u << 20;  // each aircraft.document.files entry
@@ -362,20 +362,7 @@ absl::StatusOr<v1::GainPoint> Coordinator::QueryGains(const v1::QueryGainsReques
   GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, Table(id));
   GTGEN_ASSIGN_OR_RETURN(core::GainQuery q,
                          table->Query(request.energy_to_go_ft(), request.heading_to_go_deg()));
-  v1::GainPoint p;
-  p.set_energy_to_go_ft(q.energy_to_go_ft);
-  p.set_heading_to_go_deg(q.heading_to_go_deg);
-  p.set_energy_ft(q.energy_ft);
-  p.set_h_ft(q.h_ft);
-  p.set_gamma_rad(q.gamma_rad);
-  p.set_cl(q.cl);
-  p.set_dcl_dh_per_ft(q.dcl_dh_per_ft);
-  p.set_dcl_dgamma_per_rad(q.dcl_dgamma_per_rad);
-  p.set_agreement_digits_h(q.agreement_digits_h);
-  p.set_agreement_digits_gamma(q.agreement_digits_gamma);
-  p.set_exact_dcl_dh_per_ft(q.exact_dcl_dh_per_ft);
-  p.set_exact_dcl_dgamma_per_rad(q.exact_dcl_dgamma_per_rad);
-  return p;
+  return proto::ToProto(q);
 }
 
 absl::StatusOr<v1::ExportTableResponse> Coordinator::ExportTable(

@@ -5,10 +5,11 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/status_macros.h"
 #include "core/neighbor_solve.h"
 #include "core/result_json.h"
 #include "core/table_reduction.h"
-#include "proto/status_macros.h"
+#include "server/gain_points.h"
 
 namespace gtgen::server {
 namespace {
@@ -119,7 +120,9 @@ absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::str
   job.aircraft.files = doc.files;
   job.options_json = core::ToJson(options).dump();
   const int headings = static_cast<int>(options.heading_to_go_deg.size());
-  job.tasks_planned = headings * (1 + 5 * options.grid_points);
+  // The error-controlled grid's points are known once the nominal is: its cap.
+  const int points = options.grid_points > 0 ? options.grid_points : options.max_grid_points;
+  job.tasks_planned = headings * (1 + 5 * points);
   for (int i = 0; i < headings; ++i) {
     storage::NewTask nominal;
     nominal.kind = storage::TaskKind::kNominal;
@@ -215,23 +218,7 @@ absl::StatusOr<ReducedTable> CorePipeline::Reduce(const storage::JobInputs& inpu
   out.table_json = table.ToJson().dump();
   const double heading_deg = options.heading_to_go_deg.empty() ? 0.0 : options.heading_to_go_deg[0];
   for (const core::GridPoint& p : table.points()) {
-    storage::GainPointRecord g;
-    g.heading_index = 0;
-    g.grid_index = p.index;
-    g.heading_to_go_deg = heading_deg;
-    g.energy_ft = p.energy_ft;
-    g.energy_to_go_ft = p.energy_to_go_ft;
-    g.time_s = p.time_s;
-    g.h_ft = p.h_ft;
-    g.gamma_rad = p.gamma_rad;
-    g.cl = p.cl;
-    g.dcl_dh_per_ft = p.dcl_dh_per_ft;
-    g.dcl_dgamma_per_rad = p.dcl_dgamma_per_rad;
-    g.agreement_digits_h = p.agreement_digits_h;
-    g.agreement_digits_gamma = p.agreement_digits_gamma;
-    g.exact_dcl_dh_per_ft = p.exact_dcl_dh_per_ft;
-    g.exact_dcl_dgamma_per_rad = p.exact_dcl_dgamma_per_rad;
-    out.points.push_back(g);
+    out.points.push_back(ToGainPointRecord(p, /*heading_index=*/0, heading_deg));
   }
   return out;
 }

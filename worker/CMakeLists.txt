@@ -4,8 +4,11 @@ add_library(gtgen::worker ALIAS gtgen_worker)
 target_compile_features(gtgen_worker PUBLIC cxx_std_17)
 target_include_directories(gtgen_worker PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gtgen_worker
-  PUBLIC gtgen::proto gtgen::core gRPC::grpc++
-  PRIVATE absl::strings nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC gtgen::proto gtgen::core gRPC::grpc++ absl::core_headers
+  PRIVATE gtgen::common absl::strings nlohmann_json::nlohmann_json Threads::Threads)
 
 add_executable(gtgen-worker worker_main.cc)
 target_link_libraries(gtgen-worker PRIVATE gtgen::worker)
+
+gtgen_add_test(NAME worker_core_solver_test SOURCES core_solver_test.cc LABELS unit
+               DEPS gtgen::worker nlohmann_json::nlohmann_json)

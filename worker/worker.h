@@ -5,14 +5,19 @@
 // (CompleteTask), a failure at once (FailTask). One heartbeat thread renews
 // the leases of the tasks held and drops those the coordinator says are lost
 // (cancelled job, expired lease): a lost task still waiting in its batch is
-// skipped. UNAVAILABLE and ABORTED are retried with exponential
-// backoff; NOT_FOUND for the worker id (a coordinator with a new database)
-// re-registers. Thread-safe: Stop() may be called from any thread.
-// `solver` must outlive the Worker.
+// skipped. Calls follow proto/transport.h's policies: registration and
+// leases are retried (backoff 0.1 s .. 3 s) until they succeed or Stop();
+// a finished result is reported through a coordinator outage of at least 60 s
+// (kWorkerReportPolicy: wait-for-ready, UNAVAILABLE, ABORTED and
+// DEADLINE_EXCEEDED retried); NOT_FOUND for the worker id (a coordinator with
+// a new database) re-registers. `channel` should come from
+// proto::MakeClientChannel (gRPC's retry policy, message limits). Thread-safe:
+// Stop() may be called from any thread. `solver` must outlive the Worker.
 #ifndef GTGEN_WORKER_WORKER_H_
 #define GTGEN_WORKER_WORKER_H_
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <map>
@@ -25,8 +30,10 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "proto/gtgen.grpc.pb.h"
+#include "proto/transport.h"
 #include "worker/solver.h"
 
 namespace gtgen::worker {
@@ -55,7 +62,8 @@ class Worker {
   absl::Status Run();
   // Asks Run() to return: stops leasing and cancels pending long-polls; the
   // tasks already leased (one batch at most per thread) are solved and
-  // reported first.
+  // reported first, each report with the attempt in flight only (up to 30 s
+  // against an unreachable coordinator; no retry starts after Stop()).
   void Stop();
 
   std::string worker_id() const;
@@ -66,12 +74,28 @@ class Worker {
   absl::Status Register();
   void SolveLoop(int thread_index);
   void HeartbeatLoop();
-  // Sleeps with backoff; false if stopping.
-  bool Backoff(int* attempt);
-  // Reports the task's result; returns the next task if one was leased with
-  // the completion.
+  bool Stopping() const;
+  // Sleeps `ms` or until Stop(); false if stopping.
+  bool SleepUnlessStopping(std::chrono::milliseconds ms);
+  // The sleep of proto::CallWithRetry for this worker: the first retry of
+  // `what` is logged; a retry waits out its backoff unless Stop() is called.
+  proto::RetrySleep Retrying(std::string what);
+  // Reports the task's result (CompleteTask, or FailTask for an error or a
+  // result the coordinator refused as unreadable); returns the next tasks if
+  // they were leased with the completion.
   std::vector<v1::Task> Report(const v1::Task& task, const absl::StatusOr<std::string>& result,
                                double wall_s, bool lease_next);
+  // A completion (CompleteTask or CompleteTasks: `method`) of `request`
+  // under proto::kWorkerReportPolicy, logged as `what` when retried;
+  // `lease_next`: the next tasks are asked for with it (not once stopping).
+  template <typename Request, typename Response>
+  grpc::Status SendCompletion(
+      grpc::Status (v1::WorkerService::Stub::*method)(grpc::ClientContext*, const Request&,
+                                                      Response*),
+      const std::string& what, bool lease_next, Request* request, Response* response);
+  // FailTask for `task`; returns no tasks.
+  std::vector<v1::Task> ReportFailure(const v1::Task& task, const absl::Status& error,
+                                      double wall_s, const std::string& worker_id);
   // A solved neighbor result waiting to be sent with its batch.
   struct Finished {
     v1::Task task;
@@ -91,15 +115,18 @@ class Worker {
   WorkerOptions options_;
 
   mutable std::mutex mu_;
-  std::condition_variable stop_cv_;
-  bool stopping_ = false;
-  std::string worker_id_;
-  int heartbeat_interval_ms_ = 3000;
-  std::set<int64_t> active_;                     // tasks leased and not yet reported
-  std::set<int64_t> lost_;                       // of those, lost per the coordinator
-  std::map<std::string, v1::JobContext> contexts_;  // job id -> context with nominal
-  std::deque<std::string> context_order_;
-  std::set<grpc::ClientContext*> pending_;       // in-flight long-polls, cancelled by Stop()
+  std::condition_variable stop_cv_;  // waited on with mu_ held; notified by Stop()
+  bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  std::string worker_id_ ABSL_GUARDED_BY(mu_);
+  int heartbeat_interval_ms_ ABSL_GUARDED_BY(mu_) = 3000;
+  std::set<int64_t> active_ ABSL_GUARDED_BY(mu_);  // tasks leased and not yet reported
+  std::set<int64_t> lost_ ABSL_GUARDED_BY(mu_);    // of those, lost per the coordinator
+  // Job id -> context with nominal, at most kMaxCachedContexts, oldest first
+  // in context_order_.
+  std::map<std::string, v1::JobContext> contexts_ ABSL_GUARDED_BY(mu_);
+  std::deque<std::string> context_order_ ABSL_GUARDED_BY(mu_);
+  // In-flight long-polls, cancelled by Stop().
+  std::set<grpc::ClientContext*> pending_ ABSL_GUARDED_BY(mu_);
   std::atomic<int> tasks_completed_{0};
   std::atomic<int> tasks_failed_{0};
   std::atomic<bool> no_complete_tasks_rpc_{false};  // the coordinator answered UNIMPLEMENTED
