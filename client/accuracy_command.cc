@@ -11,7 +11,7 @@
 //           exact gains can be compared across rtol), or with --own-nominal on a
 //           nominal solved at that rtol.
 // Every setting is reduced by core::ReduceToGainTable, so the agreement digits and the
-// central quotients are exactly the pipeline's. Per setting and gain: median
+// central quotients are exactly the tables'. Per setting and gain: median
 // and minimum agreement digits of the one-sided quotients, median and maximum
 // relative difference |central - exact| / |exact| and of the worse one-sided
 // quotient, and the wall time of the setting's solves.

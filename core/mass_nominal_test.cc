@@ -352,9 +352,9 @@ TEST(MassNominal, ZeroFuelFlowReproducesTheConstantWeightNominal) {
 // (c) The variable-mass nominal.
 
 constexpr double kLoadFactorTolerance = 1e-7;  // |n(0) - 1| (mass_nominal.cc)
-// (E, h, gamma)(t_f) vs the dash point, relative (pipeline_test.cc).
+// (E, h, gamma)(t_f) vs the dash point, relative (table_stages_test.cc).
 constexpr double kTerminalRelTolerance = 1e-8;
-// |H(t) - H(t_0)| / |H(t_0)| over all Trajectory samples (pipeline_test.cc;
+// |H(t) - H(t_0)| / |H(t_0)| over all Trajectory samples (table_stages_test.cc;
 // observed 1.5e-10 over 1727 samples).
 constexpr double kHamiltonianRelTolerance = 1e-8;
 // final_weight_lbf vs W at the end of the last arc, integrated again here with

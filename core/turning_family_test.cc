@@ -40,7 +40,7 @@ constexpr int kAtOnceIterations = 1;
 // (relative). The integrations differ at rtol (CVODES's error norm has two
 // more components), not more.
 constexpr double kEmbeddingTolerance = 1e-9;
-// H along converged paths: max |H - H(0)| / max(1, |H(0)|) (pipeline_test.cc).
+// H along converged paths: max |H - H(0)| / max(1, |H(0)|) (table_stages_test.cc).
 constexpr double kHamiltonianRelTol = 1e-8;
 // lambda_chi + y along a converged member, relative to the largest of
 // |lambda_chi| and |y| on it.

@@ -22,7 +22,7 @@ export GTGEN_COORDINATOR=$(cat "$GTGEN_CLUSTER_DIR/address")
 
 job=$("$gtgen" submit --aircraft f4 --json | sed -n 's/.*"job_id": *"\{0,1\}\([^",}]*\)"\{0,1\}.*/\1/p')
 [ -n "$job" ] || { echo "run-default-job: submit returned no job id" >&2; exit 1; }
-echo "submitted job $job (F-4, default options: 40 grid points, delta_h 0.05 ft, delta_gamma 1e-7 rad)"
+echo "submitted job $job (F-4, default options: error-controlled grid (at most 80 points), delta_h 0.05 ft, delta_gamma 1e-7 rad)"
 "$gtgen" watch "$job"
 "$gtgen" status "$job"
 out_dir=$GTGEN_CLUSTER_DIR/tables

@@ -43,7 +43,7 @@ absl::Status CheckFinite(const char* field, double value) {
   return absl::OkStatus();
 }
 
-// Bounds on a submission, checked before the pipeline looks at it. gRPC itself
+// Bounds on a submission, checked before the numerics look at it. gRPC itself
 // accepts messages up to proto::kMaxMessageBytes; a job needs far less.
 constexpr size_t kMaxSubmitBytes = 16u << 20;       // the whole SubmitJobRequest
 constexpr size_t kMaxAircraftJsonBytes = 1u << 20;  // aircraft.document.aircraft_json
@@ -53,7 +53,7 @@ constexpr int kMaxHeadings = 360;
 // Stored nominals of the same aircraft examined for a new job's nominal task.
 constexpr int kReuseCandidates = 16;
 
-// What the pipeline does not check: sizes, and options the wire can express
+// What the numerics do not check: sizes, and options the wire can express
 // but the core reads differently (an explicit final_time_s of 0 is "auto" to
 // the core, an error on the wire, as for `gtgen local --final-time 0`).
 absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
@@ -127,8 +127,8 @@ absl::StatusOr<int64_t> ParseJobId(const std::string& job_id) {
   return static_cast<int64_t>(id);
 }
 
-Coordinator::Coordinator(storage::Store* store, JobPipeline* pipeline, CoordinatorOptions options)
-    : store_(store), pipeline_(pipeline), options_(std::move(options)) {
+Coordinator::Coordinator(storage::Store* store, JobNumerics* numerics, CoordinatorOptions options)
+    : store_(store), numerics_(numerics), options_(std::move(options)) {
   if (!options_.clock) options_.clock = SystemNowMs;
 }
 
@@ -197,7 +197,7 @@ absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& jo
   s.set_state(ToProtoState(job.state));
   s.set_reason(job.reason);
   s.set_aircraft_name(job.aircraft_name);
-  if (auto options = pipeline_->ParseOptions(job.options_json); options.ok()) {
+  if (auto options = numerics_->ParseOptions(job.options_json); options.ok()) {
     *s.mutable_options() = proto::ToProto(*options);
   }
   s.set_tasks_total(job.tasks_total);
@@ -250,7 +250,7 @@ absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJob
           "aircraft: missing (give aircraft.builtin_name or aircraft.document)");
   }
   const core::ProblemOptions options = proto::FromProto(request.options());
-  absl::StatusOr<ValidatedJob> validated = pipeline_->Validate(builtin, document_ptr, options);
+  absl::StatusOr<ValidatedJob> validated = numerics_->Validate(builtin, document_ptr, options);
   if (!validated.ok()) {
     // A submission is self-contained: an unknown built-in aircraft or a table
     // file missing from the document is bad input, not a missing resource.
@@ -264,7 +264,7 @@ absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJob
   // another job's nominal of the same problem is being solved, and then
   // reuses that one instead of solving it a second time at the same time.
   storage::NominalSharing sharing;
-  if (auto parsed = pipeline_->ParseOptions(job.options_json); parsed.ok()) {
+  if (auto parsed = numerics_->ParseOptions(job.options_json); parsed.ok()) {
     sharing.nominal_key = core::NominalProblemKey(*parsed);
     sharing.waits_for_nominal = parsed->reuse_nominal;
   }
@@ -349,7 +349,7 @@ absl::StatusOr<std::shared_ptr<const TableView>> Coordinator::Table(int64_t job_
         job.reason.empty() ? "" : ": " + job.reason));
   }
   GTGEN_ASSIGN_OR_RETURN(std::string json, store_->GetTable(job_id));
-  GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, pipeline_->LoadTable(json));
+  GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, numerics_->LoadTable(json));
   std::lock_guard<std::mutex> lock(mu_);
   tables_[job_id] = table;
   return table;
@@ -432,7 +432,7 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
     // The nominal task: offer the most recent stored nominal of the same
     // aircraft and nominal problem (the worker checks and completes it,
     // core::ReuseNominal, or solves from cold if it does not fit).
-    auto options = pipeline_->ParseOptions(in.options_json);
+    auto options = numerics_->ParseOptions(in.options_json);
     if (options.ok() && options->reuse_nominal) {
       // Reuse only saves time: a failed lookup leaves the task to a cold solve.
       auto stored = store_->StoredNominalsLike(job_id, kReuseCandidates);
@@ -443,7 +443,7 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
         stored = std::vector<storage::StoredNominal>();
       }
       for (const storage::StoredNominal& s : *stored) {
-        auto earlier = pipeline_->ParseOptions(s.options_json);
+        auto earlier = numerics_->ParseOptions(s.options_json);
         if (!earlier.ok() || !core::SameNominalProblem(*options, *earlier)) continue;
         context.set_reusable_nominal_json(s.result_json);
         context.set_reusable_nominal_options_json(s.options_json);
@@ -534,7 +534,7 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
     response.set_accepted(false);  // duplicate: ignored
     return response;
   }
-  auto summary = pipeline_->Summarize(task.kind, request.result_json());
+  auto summary = numerics_->Summarize(task.kind, request.result_json());
   if (!summary.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("job ", task.job_id, ", task ", task.id,
                                                    ": result_json: ", summary.status().message()));
@@ -548,7 +548,7 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   if (task.kind == storage::TaskKind::kNominal) {
     if (!solution.converged) {
       failure = absl::StrCat("nominal (task ", task.id, ") did not converge: ", solution.termination);
-    } else if (auto plan = pipeline_->PlanNeighbors(task, request.result_json()); plan.ok()) {
+    } else if (auto plan = numerics_->PlanNeighbors(task, request.result_json()); plan.ok()) {
       effects.new_tasks = std::move(plan->tasks);
       effects.grid_json = std::move(plan->grid_json);
       if (effects.new_tasks.empty()) failure = "planning the neighbor tasks gave no task";
@@ -646,7 +646,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
       }
       continue;
     }
-    auto summary = pipeline_->Summarize(task->kind, r.result_json());
+    auto summary = numerics_->Summarize(task->kind, r.result_json());
     if (!summary.ok()) {
       fail(absl::InvalidArgumentError(absl::StrCat("job ", task->job_id, ", task ", task->id,
                                                    ": result_json: ",
@@ -710,7 +710,7 @@ absl::Status Coordinator::ReduceJob(int64_t job_id) {
 
   GTGEN_ASSIGN_OR_RETURN(storage::JobInputs inputs, store_->LoadJobInputs(job_id));
   const auto start = std::chrono::steady_clock::now();
-  absl::StatusOr<ReducedTable> table = pipeline_->Reduce(inputs);
+  absl::StatusOr<ReducedTable> table = numerics_->BuildTable(inputs);
   const double reduce_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   absl::Status stored;

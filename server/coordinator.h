@@ -1,5 +1,5 @@
 // The coordinator's logic, independent of the transport: the job and task
-// state machine over storage::Store, with the planner behind JobPipeline.
+// state machine over storage::Store, with the planner behind JobNumerics.
 // The gRPC services (service.h) are thin wrappers that call these methods.
 //
 //   SubmitJob   validate (nothing stored on error) -> job QUEUED + nominal task
@@ -7,7 +7,7 @@
 //   Heartbeat   renews the leases of the tasks a worker is solving
 //   CompleteTask (nominal)  stores the solution and, in the same transaction,
 //               the neighbor tasks planned by core::PlanNeighborTasks
-//   CompleteTask (last)     core::Reduce -> table stored, job DONE
+//   CompleteTask (last)     core::ReduceToGainTable -> table stored, job DONE
 //   CompleteTask with lease_next  also leases the worker's next task (as
 //               LeaseTask without waiting), in one round trip per task
 //   LeaseTask with max_tasks  several neighbor tasks of one job in one lease
@@ -18,7 +18,7 @@
 //               max_attempts
 // Duplicate completions are ignored (accepted=false); results of tasks whose
 // lease was lost are refused with FAILED_PRECONDITION.
-// Thread-safe. `store` and `pipeline` must outlive the Coordinator.
+// Thread-safe. `store` and `numerics` must outlive the Coordinator.
 #ifndef GTGEN_SERVER_COORDINATOR_H_
 #define GTGEN_SERVER_COORDINATOR_H_
 
@@ -37,7 +37,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "proto/gtgen.pb.h"
-#include "server/pipeline.h"
+#include "server/job_numerics.h"
 #include "storage/store.h"
 
 namespace gtgen::server {
@@ -64,7 +64,7 @@ struct CoordinatorOptions {
 
 class Coordinator {
  public:
-  Coordinator(storage::Store* store, JobPipeline* pipeline, CoordinatorOptions options);
+  Coordinator(storage::Store* store, JobNumerics* numerics, CoordinatorOptions options);
   ~Coordinator();
 
   // Finishes what a previous process left: expired leases, and reductions of
@@ -119,7 +119,7 @@ class Coordinator {
   absl::StatusOr<std::shared_ptr<const TableView>> Table(int64_t job_id);
 
   storage::Store* store_;
-  JobPipeline* pipeline_;
+  JobNumerics* numerics_;
   CoordinatorOptions options_;
 
   std::mutex mu_;

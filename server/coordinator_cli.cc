@@ -1,4 +1,4 @@
-// CoordinatorMain: flags, signals, and the production pipeline (CorePipeline).
+// CoordinatorMain: flags, signals, and the production numerics (CoreJobNumerics).
 #include <signal.h>
 
 #include <cstdio>
@@ -9,7 +9,7 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
-#include "server/core_pipeline.h"
+#include "server/core_job_numerics.h"
 #include "server/service.h"
 
 namespace gtgen::server {
@@ -94,7 +94,7 @@ int CoordinatorMain(int argc, char** argv) {
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
-  auto server = CoordinatorServer::Start(flags.config, std::make_unique<CorePipeline>());
+  auto server = CoordinatorServer::Start(flags.config, std::make_unique<CoreJobNumerics>());
   if (!server.ok()) {
     std::cerr << "gtgen-coordinator: " << absl::StatusCodeToString(server.status().code()) << ": "
               << server.status().message() << "\n";

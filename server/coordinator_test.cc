@@ -1,4 +1,4 @@
-// The coordinator's state machine with a fake pipeline: fabricated JSON
+// The coordinator's state machine with fake numerics (FakeJobNumerics): fabricated JSON
 // payloads stand in for the numerical core's results.
 #include "server/coordinator.h"
 
@@ -10,13 +10,13 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "tests/testing/fake_pipeline.h"
+#include "tests/testing/fake_job_numerics.h"
 
 namespace gtgen::server {
 namespace {
 
 using ::testing::HasSubstr;
-using gtgen::testing::FakePipeline;
+using gtgen::testing::FakeJobNumerics;
 
 constexpr int64_t kLeaseMs = 1000;
 
@@ -30,7 +30,7 @@ class CoordinatorTest : public ::testing::Test {
     options_.max_attempts = 2;
     options_.watch_poll_ms = 50;
     options_.clock = [this] { return now_ms_.load(); };
-    coordinator_ = std::make_unique<Coordinator>(store_.get(), &pipeline_, options_);
+    coordinator_ = std::make_unique<Coordinator>(store_.get(), &numerics_, options_);
   }
 
   std::string Submit(int grid_points) {
@@ -85,7 +85,7 @@ class CoordinatorTest : public ::testing::Test {
 
   std::atomic<int64_t> now_ms_{1'000'000};
   std::unique_ptr<storage::Store> store_;
-  FakePipeline pipeline_;
+  FakeJobNumerics numerics_;
   CoordinatorOptions options_;
   std::unique_ptr<Coordinator> coordinator_;
 };
@@ -184,7 +184,7 @@ TEST_F(CoordinatorTest, JobRunsNominalThenNeighborsThenReduces) {
   ASSERT_EQ(status->workers_size(), 2);
   EXPECT_GT(status->workers(0).tasks_done(), 0);
   EXPECT_GT(status->workers(1).tasks_done(), 0);
-  EXPECT_EQ(pipeline_.reductions, 1);
+  EXPECT_EQ(numerics_.reductions, 1);
 
   v1::QueryGainsRequest q;
   q.set_job_id(job);
@@ -640,7 +640,7 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
 TEST_F(CoordinatorTest, WatchCoalescesProgressButSendsTheEndAtOnce) {
   options_.watch_min_interval_ms = 5000;
   options_.watch_poll_ms = 10000;
-  coordinator_ = std::make_unique<Coordinator>(store_.get(), &pipeline_, options_);
+  coordinator_ = std::make_unique<Coordinator>(store_.get(), &numerics_, options_);
   const std::string job = Submit(4);
   const std::string w = Register("a");
   using Clock = std::chrono::steady_clock;
@@ -685,7 +685,7 @@ TEST_F(CoordinatorTest, RecoverReducesJobsLeftUnreducedByACrash) {
   s.converged = true;
   s.result_json = NominalResult(2);
   storage::TaskRecord nominal = **lease;
-  auto plan = pipeline_.PlanNeighbors(nominal, NominalResult(2));
+  auto plan = numerics_.PlanNeighbors(nominal, NominalResult(2));
   storage::CompletionEffects effects{plan->tasks, plan->grid_json};
   ASSERT_TRUE(store_->CompleteTask(w, nominal.id, s, effects, now_ms_).ok());
   s.result_json = "{}";

@@ -160,7 +160,7 @@ grpc::Status WorkerServiceImpl::FailTask(grpc::ServerContext* ctx, const v1::Fai
 }
 
 absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
-    const ServerConfig& config, std::unique_ptr<JobPipeline> pipeline) {
+    const ServerConfig& config, std::unique_ptr<JobNumerics> numerics) {
   std::unique_ptr<CoordinatorServer> s(new CoordinatorServer());
   const size_t colon = config.listen.rfind(':');
   if (colon == std::string::npos || colon + 1 >= config.listen.size()) {
@@ -183,8 +183,8 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
                                                             std::string(store.status().message())));
   }
   s->store_ = std::move(*store);
-  s->pipeline_ = std::move(pipeline);
-  s->coordinator_ = std::make_unique<Coordinator>(s->store_.get(), s->pipeline_.get(), config.coordinator);
+  s->numerics_ = std::move(numerics);
+  s->coordinator_ = std::make_unique<Coordinator>(s->store_.get(), s->numerics_.get(), config.coordinator);
   if (absl::Status r = s->coordinator_->Recover(); !r.ok()) return r;
   s->auth_ = std::make_unique<TokenCheck>(std::move(token));
   s->client_service_ =

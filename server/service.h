@@ -13,7 +13,7 @@
 #include "proto/gtgen.grpc.pb.h"
 #include "proto/transport.h"
 #include "server/coordinator.h"
-#include "server/pipeline.h"
+#include "server/job_numerics.h"
 #include "storage/store.h"
 
 namespace gtgen::server {
@@ -93,7 +93,7 @@ class CoordinatorServer {
   // Opens the store, recovers the previous run's state, binds and serves.
   // UNAVAILABLE if the address cannot be bound.
   static absl::StatusOr<std::unique_ptr<CoordinatorServer>> Start(
-      const ServerConfig& config, std::unique_ptr<JobPipeline> pipeline);
+      const ServerConfig& config, std::unique_ptr<JobNumerics> numerics);
   ~CoordinatorServer();
 
   int port() const { return port_; }
@@ -109,7 +109,7 @@ class CoordinatorServer {
   std::string host_;
   int port_ = 0;
   std::unique_ptr<storage::Store> store_;
-  std::unique_ptr<JobPipeline> pipeline_;
+  std::unique_ptr<JobNumerics> numerics_;
   std::unique_ptr<Coordinator> coordinator_;
   std::unique_ptr<TokenCheck> auth_;
   std::unique_ptr<GainTableServiceImpl> client_service_;

@@ -17,7 +17,7 @@
 #include "proto/transport.h"
 #include "server/service.h"
 #include "tests/faults/faults_testing.h"
-#include "tests/testing/fake_pipeline.h"
+#include "tests/testing/fake_job_numerics.h"
 #include "worker/worker.h"
 
 namespace gtgen::faults {
@@ -42,7 +42,7 @@ class AuthTest : public ::testing::Test {
     config.coordinator.watch_poll_ms = 100;
     config.transport.token_file = token_file_;
     auto server =
-        server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+        server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
   }
@@ -381,12 +381,12 @@ TEST(AuthConfigTest, EmptyOrMissingTokenFileIsAStartupError) {
   config.db_path = dir.Path("gtgen.db");
   config.listen = "127.0.0.1:0";
   config.transport.token_file = dir.Write("empty", " \n\t\n");
-  auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+  auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
   ASSERT_FALSE(server.ok());
   EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(server.status().message()), HasSubstr("token is empty"));
   config.transport.token_file = dir.Path("missing");
-  server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+  server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
   ASSERT_FALSE(server.ok());
   EXPECT_THAT(std::string(server.status().message()), HasSubstr("--token-file"));
 }

@@ -1,5 +1,5 @@
 // Bad input: each case is a SubmitJobRequest sent over real gRPC to a
-// coordinator running the production validation (server::CorePipeline, so
+// coordinator running the production validation (server::CoreJobNumerics, so
 // core::ValidateOptions and core::Aircraft::FromDocument), and must answer
 // INVALID_ARGUMENT with a message naming the field, leaving every table of
 // the database as it was. Queries of unknown jobs answer NOT_FOUND. A few
@@ -26,7 +26,7 @@
 #include "core/run_local.h"
 #include "core/table_reduction.h"
 #include "proto/conversion.h"
-#include "server/core_pipeline.h"
+#include "server/core_job_numerics.h"
 #include "server/service.h"
 #include "tests/faults/faults_testing.h"
 #include "worker/core_solver.h"
@@ -95,7 +95,18 @@ std::vector<BadInput> Cases() {
       {"FinalTimeZero", [](R* r) { r->mutable_options()->set_final_time_s(0); }, "final_time_s"},
       {"FinalTimeNegative", [](R* r) { r->mutable_options()->set_final_time_s(-10); },
        "final_time_s"},
-      {"GridZero", [](R* r) { r->mutable_options()->set_grid_points(0); }, "grid_points"},
+      // grid_points 0 (or unset) is the error-controlled grid: its own options.
+      {"GridCapTooSmall", [](R* r) { r->mutable_options()->set_max_grid_points(3); },
+       "max_grid_points"},
+      {"TableToleranceNegative",
+       [](R* r) { r->mutable_options()->mutable_table_tolerance()->set_h_ft(-1.0); },
+       "table_tolerance"},
+      {"TableToleranceNaN",
+       [](R* r) {
+         r->mutable_options()->mutable_table_tolerance()->set_cl(
+             std::numeric_limits<double>::quiet_NaN());
+       },
+       "table_tolerance"},
       {"GridOne", [](R* r) { r->mutable_options()->set_grid_points(1); }, "grid_points"},
       {"GridNegative", [](R* r) { r->mutable_options()->set_grid_points(-5); }, "grid_points"},
       {"GridAbsurd", [](R* r) { r->mutable_options()->set_grid_points(1000000); }, "grid_points"},
@@ -190,7 +201,7 @@ std::vector<BadInput> Cases() {
       {"ThrustTooSmallForASpline",
        File("thrust.csv", "altitude_ft,M0.0,M0.9,M1.8\n0,24200,30000,36000\n"), "thrust.csv"},
       {"Cd0WrongHeader", File("cd0.csv", "speed,cd0\n0,0.013\n0.4,0.013\n0.9,0.014\n"), "cd0.csv"},
-      // Signs the core parser lets through; checked by server::CorePipeline.
+      // Signs the core parser lets through; checked by server::CoreJobNumerics.
       {"NegativeCd0", Csv("cd0.csv", "0.4,0.013", "0.4,-5"), "cd0.csv"},
       {"NegativeInducedDrag", Csv("induced_drag_factor.csv", "0.1569767442", "-0.15"),
        "induced_drag_factor.csv"},
@@ -226,7 +237,7 @@ class BadInputTest : public ::testing::TestWithParam<BadInput> {
     config.db_path = dir_.Path("gtgen.db");
     config.listen = "127.0.0.1:0";
     auto server =
-        server::CoordinatorServer::Start(config, std::make_unique<server::CorePipeline>());
+        server::CoordinatorServer::Start(config, std::make_unique<server::CoreJobNumerics>());
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
     stub_ = v1::GainTableService::NewStub(grpc::CreateCustomChannel(
@@ -369,7 +380,8 @@ TEST_F(BadInputServiceTest, ThroughTheClientCommands) {
     std::string expect;
   };
   const std::vector<Case> cases = {
-      {"submit", {"--grid", "0"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
+      {"submit", {"--grid", "1"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
+      {"submit", {"--max-grid-points", "3"}, "gtgen submit: INVALID_ARGUMENT: max_grid_points"},
       {"submit", {"--grid", "5000000"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
       {"submit", {"--final-time", "0"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s"},
       {"submit", {"--final-time", "-3"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s"},

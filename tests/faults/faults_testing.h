@@ -45,7 +45,7 @@ class TempDir {
   std::string path_;
 };
 
-// Solves instantly; the nominal "result" tells FakePipeline the grid size.
+// Solves instantly; the nominal "result" tells FakeJobNumerics the grid size.
 class FakeSolver : public worker::TaskSolver {
  public:
   absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override {

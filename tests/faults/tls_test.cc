@@ -15,7 +15,7 @@
 #include "proto/transport.h"
 #include "server/service.h"
 #include "tests/faults/faults_testing.h"
-#include "tests/testing/fake_pipeline.h"
+#include "tests/testing/fake_job_numerics.h"
 #include "worker/worker.h"
 
 namespace gtgen::faults {
@@ -81,7 +81,7 @@ class TlsTest : public ::testing::Test {
     if (client_ca) config.transport.tls_client_ca = dir_.Path("ca.pem");
     config.transport.token_file = token_file;
     auto server =
-        server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+        server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
   }
@@ -206,12 +206,12 @@ TEST(TlsConfigTest, IncompleteFlagsAreErrors) {
   config.db_path = dir.Path("gtgen.db");
   config.listen = "127.0.0.1:0";
   config.transport.tls_cert = dir.Write("cert.pem", "x");
-  auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+  auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
   ASSERT_FALSE(server.ok());
   EXPECT_THAT(std::string(server.status().message()), HasSubstr("--tls-key"));
   config.transport = {};
   config.transport.tls_client_ca = dir.Write("ca.pem", "x");
-  server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+  server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
   ASSERT_FALSE(server.ok());
   EXPECT_THAT(std::string(server.status().message()), HasSubstr("--tls-client-ca"));
 

@@ -1,7 +1,7 @@
 // The service end to end in one process: a CoordinatorServer on an
 // OS-chosen loopback port with its SQLite file in a temp dir, two Workers over
 // real gRPC channels, and the client commands. The numerical core is replaced
-// by fakes (tests/testing/fake_pipeline.h), so this checks the distribution:
+// by fakes (tests/testing/fake_job_numerics.h), so this checks the distribution:
 // task flow, leases, restarts, error codes, CLI output.
 #include <unistd.h>
 
@@ -23,7 +23,7 @@
 #include "proto/gtgen.grpc.pb.h"
 #include "proto/transport.h"
 #include "server/service.h"
-#include "tests/testing/fake_pipeline.h"
+#include "tests/testing/fake_job_numerics.h"
 #include "worker/worker.h"
 
 namespace gtgen {
@@ -119,7 +119,7 @@ class ServiceTest : public ::testing::Test {
     config.coordinator.heartbeat_interval_ms = static_cast<int>(lease_ms / 4);
     config.coordinator.reaper_interval_ms = 50;
     config.coordinator.watch_poll_ms = 100;
-    auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakePipeline>());
+    auto server = server::CoordinatorServer::Start(config, std::make_unique<testing::FakeJobNumerics>());
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
     address_ = server_->address();

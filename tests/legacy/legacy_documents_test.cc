@@ -16,7 +16,7 @@
 
 #include "core/gain_table.h"
 #include "core/result_json.h"
-#include "server/core_pipeline.h"
+#include "server/core_job_numerics.h"
 #include "storage/store.h"
 
 namespace gtgen {
@@ -90,7 +90,7 @@ TEST_F(LegacyDatabase, StoredJobsReduceAgainToTheSameTablesAndAnswers) {
   auto version = (*store)->SchemaVersion();
   ASSERT_TRUE(version.ok());
   EXPECT_GE(*version, 2);
-  server::CorePipeline pipeline;
+  server::CoreJobNumerics numerics;
   const std::vector<nlohmann::json> queries = StoredQueries();
   ASSERT_EQ(queries.size(), 6u);
   for (int64_t job : {1, 2}) {
@@ -104,13 +104,13 @@ TEST_F(LegacyDatabase, StoredJobsReduceAgainToTheSameTablesAndAnswers) {
     // The stored table answers as it did.
     auto stored_json = (*store)->GetTable(job);
     ASSERT_TRUE(stored_json.ok()) << stored_json.status();
-    auto stored = pipeline.LoadTable(*stored_json);
+    auto stored = numerics.LoadTable(*stored_json);
     ASSERT_TRUE(stored.ok()) << stored.status();
     ExpectAnswers(**stored, queries, 3 * (job - 1));
     // Reduced again by today's code from the stored documents: the same table.
-    auto reduced = pipeline.Reduce(*inputs);
+    auto reduced = numerics.BuildTable(*inputs);
     ASSERT_TRUE(reduced.ok()) << reduced.status();
-    auto again = pipeline.LoadTable(reduced->table_json);
+    auto again = numerics.LoadTable(reduced->table_json);
     ASSERT_TRUE(again.ok()) << again.status();
     ExpectAnswers(**again, queries, 3 * (job - 1));
     // The stored nominal reads in its system.

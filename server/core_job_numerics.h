@@ -1,13 +1,13 @@
-// JobPipeline on the numerical core (core/pipeline.h): the production planner
+// JobNumerics on the numerical core (core/neighbor_solve.h, core/table_reduction.h): the production planner
 // of the coordinator. Thread-safe: stateless; every call parses its inputs.
-#ifndef GTGEN_SERVER_CORE_PIPELINE_H_
-#define GTGEN_SERVER_CORE_PIPELINE_H_
+#ifndef GTGEN_SERVER_CORE_JOB_NUMERICS_H_
+#define GTGEN_SERVER_CORE_JOB_NUMERICS_H_
 
-#include "server/pipeline.h"
+#include "server/job_numerics.h"
 
 namespace gtgen::server {
 
-class CorePipeline : public JobPipeline {
+class CoreJobNumerics : public JobNumerics {
  public:
   absl::StatusOr<ValidatedJob> Validate(const std::optional<std::string>& builtin_name,
                                         const core::AircraftDocument* document,
@@ -17,11 +17,11 @@ class CorePipeline : public JobPipeline {
                                                     const std::string& result_json) override;
   absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
                                                  const std::string& nominal_json) override;
-  absl::StatusOr<ReducedTable> Reduce(const storage::JobInputs& inputs) override;
+  absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& inputs) override;
   absl::StatusOr<std::shared_ptr<const TableView>> LoadTable(
       const std::string& table_json) override;
 };
 
 }  // namespace gtgen::server
 
-#endif  // GTGEN_SERVER_CORE_PIPELINE_H_
+#endif  // GTGEN_SERVER_CORE_JOB_NUMERICS_H_

@@ -1,4 +1,4 @@
-#include "server/core_pipeline.h"
+#include "server/core_job_numerics.h"
 
 #include <numeric>
 
@@ -95,7 +95,7 @@ absl::Status CheckCoefficients(const core::Aircraft& aircraft, const core::Aircr
 
 }  // namespace
 
-absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::string>& builtin_name,
+absl::StatusOr<ValidatedJob> CoreJobNumerics::Validate(const std::optional<std::string>& builtin_name,
                                                     const core::AircraftDocument* document,
                                                     const core::ProblemOptions& options) {
   GTGEN_RETURN_IF_ERROR(core::ValidateOptions(options));
@@ -135,12 +135,12 @@ absl::StatusOr<ValidatedJob> CorePipeline::Validate(const std::optional<std::str
   return job;
 }
 
-absl::StatusOr<core::ProblemOptions> CorePipeline::ParseOptions(const std::string& options_json) {
+absl::StatusOr<core::ProblemOptions> CoreJobNumerics::ParseOptions(const std::string& options_json) {
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(options_json, "options_json"));
   return core::ProblemOptionsFromJson(j);
 }
 
-absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKind kind,
+absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(storage::TaskKind kind,
                                                                 const std::string& result_json) {
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(result_json, "result_json"));
   storage::SolutionRecord out;
@@ -169,7 +169,7 @@ absl::StatusOr<storage::SolutionRecord> CorePipeline::Summarize(storage::TaskKin
   return out;
 }
 
-absl::StatusOr<PlannedNeighbors> CorePipeline::PlanNeighbors(const storage::TaskRecord& nominal_task,
+absl::StatusOr<PlannedNeighbors> CoreJobNumerics::PlanNeighbors(const storage::TaskRecord& nominal_task,
                                                              const std::string& nominal_json) {
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(nominal_json, "nominal result"));
   GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
@@ -194,7 +194,7 @@ absl::StatusOr<PlannedNeighbors> CorePipeline::PlanNeighbors(const storage::Task
   return plan;
 }
 
-absl::StatusOr<ReducedTable> CorePipeline::Reduce(const storage::JobInputs& inputs) {
+absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInputs& inputs) {
   core::AircraftDocument doc{inputs.aircraft.document_json, inputs.aircraft.files};
   auto aircraft = core::Aircraft::FromDocument(doc);
   if (!aircraft.ok()) return Prefixed(aircraft.status(), "stored aircraft: ");
@@ -223,7 +223,7 @@ absl::StatusOr<ReducedTable> CorePipeline::Reduce(const storage::JobInputs& inpu
   return out;
 }
 
-absl::StatusOr<std::shared_ptr<const TableView>> CorePipeline::LoadTable(
+absl::StatusOr<std::shared_ptr<const TableView>> CoreJobNumerics::LoadTable(
     const std::string& table_json) {
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(table_json, "stored table"));
   GTGEN_ASSIGN_OR_RETURN(core::GainTable table, core::GainTable::FromJson(j));

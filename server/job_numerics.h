@@ -1,12 +1,13 @@
 // What the coordinator needs from the numerical core, behind one interface so
 // that the task state machine is tested with fabricated JSON payloads and the
-// production build plugs in the core (CorePipeline, core_pipeline.h). The
-// planner itself lives in the core (core/pipeline.h: PlanNeighborTasks,
-// Reduce): this interface only adapts its JSON documents to storage records.
+// production build plugs in the core (CoreJobNumerics, core_job_numerics.h). The
+// planner itself lives in the core (core/neighbor_solve.h PlanNeighborTasks,
+// core/table_reduction.h ReduceToGainTable): this interface only adapts its
+// JSON documents to storage records.
 // Implementations must be thread-safe (the coordinator calls them from gRPC
 // handler threads).
-#ifndef GTGEN_SERVER_PIPELINE_H_
-#define GTGEN_SERVER_PIPELINE_H_
+#ifndef GTGEN_SERVER_JOB_NUMERICS_H_
+#define GTGEN_SERVER_JOB_NUMERICS_H_
 
 #include <memory>
 #include <optional>
@@ -50,9 +51,9 @@ class TableView {
   virtual std::string ToCsv() const = 0;
 };
 
-class JobPipeline {
+class JobNumerics {
  public:
-  virtual ~JobPipeline() = default;
+  virtual ~JobNumerics() = default;
   // Exactly one of builtin_name / document is set. INVALID_ARGUMENT naming the
   // field (options) or the file and field (aircraft); NOT_FOUND for an unknown
   // built-in aircraft (Coordinator::SubmitJob answers INVALID_ARGUMENT for it).
@@ -67,13 +68,13 @@ class JobPipeline {
   // The neighbor tasks of a finished nominal (core::PlanNeighborTasks).
   virtual absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
                                                          const std::string& nominal_json) = 0;
-  // core::Reduce on the stored results; FAILED_PRECONDITION naming the grid
+  // core::ReduceToGainTable on the stored results; FAILED_PRECONDITION naming the grid
   // point if a neighbor solve did not converge.
-  virtual absl::StatusOr<ReducedTable> Reduce(const storage::JobInputs& inputs) = 0;
+  virtual absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& inputs) = 0;
   virtual absl::StatusOr<std::shared_ptr<const TableView>> LoadTable(
       const std::string& table_json) = 0;
 };
 
 }  // namespace gtgen::server
 
-#endif  // GTGEN_SERVER_PIPELINE_H_
+#endif  // GTGEN_SERVER_JOB_NUMERICS_H_

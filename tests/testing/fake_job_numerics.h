@@ -1,11 +1,11 @@
-// Fakes of the numerical core for service tests: a JobPipeline whose
+// Fakes of the numerical core for service tests: a JobNumerics whose
 // "results" are small JSON documents, so the task state machine, the gRPC
 // plumbing and the worker loop run without the numerics.
 //   nominal result: {"grid_points": N}        -> 5 N neighbor tasks
 //   neighbor result: {"converged": bool}       (default true)
 //   table: answers energy_to_go_ft in [1, 100] with cl = 2 * energy_to_go_ft
-#ifndef GTGEN_TESTS_TESTING_FAKE_PIPELINE_H_
-#define GTGEN_TESTS_TESTING_FAKE_PIPELINE_H_
+#ifndef GTGEN_TESTS_TESTING_FAKE_JOB_NUMERICS_H_
+#define GTGEN_TESTS_TESTING_FAKE_JOB_NUMERICS_H_
 
 #include <atomic>
 #include <memory>
@@ -15,11 +15,11 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "server/pipeline.h"
+#include "server/job_numerics.h"
 
 namespace gtgen::testing {
 
-using server::JobPipeline;
+using server::JobNumerics;
 using server::PlannedNeighbors;
 using server::ReducedTable;
 using server::TableView;
@@ -41,7 +41,7 @@ class FakeTable : public TableView {
   std::string ToCsv() const override { return "energy_to_go_ft,cl\n1,2\n"; }
 };
 
-class FakePipeline : public JobPipeline {
+class FakeJobNumerics : public JobNumerics {
  public:
   absl::StatusOr<ValidatedJob> Validate(const std::optional<std::string>& builtin,
                                         const core::AircraftDocument* document,
@@ -105,7 +105,7 @@ class FakePipeline : public JobPipeline {
     plan.grid_json = nlohmann::json{{"energy_to_go_ft", energies}, {"heading_to_go_deg", {0.0}}}.dump();
     return plan;
   }
-  absl::StatusOr<ReducedTable> Reduce(const storage::JobInputs& in) override {
+  absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& in) override {
     ++reductions;
     for (size_t i = 0; i < in.neighbor_result_json.size(); ++i) {
       if (!nlohmann::json::parse(in.neighbor_result_json[i]).value("converged", true)) {
@@ -129,4 +129,4 @@ class FakePipeline : public JobPipeline {
 
 }  // namespace gtgen::testing
 
-#endif  // GTGEN_TESTS_TESTING_FAKE_PIPELINE_H_
+#endif  // GTGEN_TESTS_TESTING_FAKE_JOB_NUMERICS_H_
