@@ -39,7 +39,7 @@ double TurningSystem::LoadFactor(const Vec8& y) const {
 
 Eigen::Matrix<double, 2, 8> TurningSystem::LiftJacobian(const Vec8& y) const {
   Ad1x8 ya[8];
-  for (int i = 0; i < 8; ++i) ya[i] = Ad1x8(y[i], Vec8::Unit(i));
+  SeedGradient<8>(y, ya);
   const FlightPoint<Ad1x8> p = base_.Flight(ya[kTurnEnergy], ya[kTurnAltitude]);
   Ad1x8 u_v, u_h;
   OptimalLift(ya, p, &u_v, &u_h);
@@ -56,34 +56,11 @@ Eigen::Vector2d TurningSystem::GroundVelocity(const Vec8& y) {
                          horizontal * std::sin(y[kTurnHeading]));
 }
 
-Vec8 TurningSystem::Rhs(const Vec8& y) const {
-  Ad1x8 ya[8];
-  for (int i = 0; i < 8; ++i) ya[i] = Ad1x8(y[i], Vec8::Unit(i));
-  const Vec8 grad = Hamiltonian(ya).derivatives();
-  Vec8 rhs;
-  rhs.head<4>() = grad.tail<4>();
-  rhs.tail<4>() = -grad.head<4>();
-  return rhs;
-}
+// The flow from the templated Hamiltonian, as for every system (hamiltonian_flow.h).
+Vec8 TurningSystem::Rhs(const Vec8& y) const { return HamiltonianRhs(*this, y); }
 
 void TurningSystem::RhsAndJacobian(const Vec8& y, Vec8* rhs, Mat8* jacobian) const {
-  Ad2x8 ya[8];
-  for (int i = 0; i < 8; ++i) {
-    ya[i].value() = Ad1x8(y[i], Vec8::Unit(i));
-    ya[i].derivatives() = Ad1x8Vec8::Constant(Ad1x8(0.0, Vec8::Zero()));
-    ya[i].derivatives()(i) = Ad1x8(1.0, Vec8::Zero());
-  }
-  const Ad2x8 h = Hamiltonian(ya);
-  Vec8 grad;
-  Mat8 hess;
-  for (int i = 0; i < 8; ++i) {
-    grad[i] = h.derivatives()(i).value();
-    hess.row(i) = h.derivatives()(i).derivatives().transpose();
-  }
-  rhs->head<4>() = grad.tail<4>();
-  rhs->tail<4>() = -grad.head<4>();
-  jacobian->topRows<4>() = hess.bottomRows<4>();
-  jacobian->bottomRows<4>() = -hess.topRows<4>();
+  HamiltonianRhsAndJacobian(*this, y, rhs, jacobian);
 }
 
 Vec8 TurningSystem::Embed(const Vec6& y, double chi_rad, double lambda_chi) {
