@@ -164,22 +164,27 @@ absl::StatusOr<std::pair<double, typename NominalGainsT<System>::Vec>> TimeAtEne
   // integration step; a step leaving it (E' small where the energy rate
   // nearly vanishes, near the end of the seed-interceptor's climb) is
   // replaced by bisection, and the bracket shrinks with the sign of E - E_k.
+  // Converged in E (|E - E_k| <= kEnergyNewtonEnergyTol |E_k|) is tested at
+  // the current iterate, before any step: where E' is small (0.05 ft/s near
+  // the end of a climb) the integration's noise in E divided by E' exceeds any
+  // time tolerance, and the energy is what the grid point needs. (Testing it
+  // after the step returned the bisection midpoint of a bracket whose end was
+  // the root: grid energies off by up to 11 ft, out of order near lift-off.)
   double lo = a.first, hi = b.first;
   for (int it = 0; it < kMaxEnergyNewtonIterations; ++it) {
     auto y = gains.StateAt(t);
     if (!y.ok()) return y.status();
     const double residual = energy_ft - (*y)[kEnergy];
+    if (std::abs(residual) <= kEnergyNewtonEnergyTol * std::abs(energy_ft)) {
+      return std::make_pair(t, *y);
+    }
     if (residual > 0.0) lo = t; else hi = t;
     const double edot = gains.system().Rhs(*y)[kEnergy];
     double next = t + residual / edot;
     if (!(next > lo && next < hi) && hi > lo) next = 0.5 * (lo + hi);
     const double dt = next - t;
     t = next;
-    // Converged in t, or in E: where E' is small (0.05 ft/s near the end of
-    // a climb) the integration's noise in E divided by E' exceeds any time
-    // tolerance, and the energy is what the grid point needs.
-    if (std::abs(dt) < kEnergyNewtonTimeTol * std::max(1.0, t) ||
-        std::abs(residual) <= kEnergyNewtonEnergyTol * std::abs(energy_ft)) {
+    if (std::abs(dt) < kEnergyNewtonTimeTol * std::max(1.0, t)) {  // converged in t
       auto yf = gains.StateAt(t);
       if (!yf.ok()) return yf.status();
       return std::make_pair(t, *yf);
