@@ -48,3 +48,8 @@ if(GTGEN_BUILD_SERVICE)
   gtgen_add_test(NAME legacy_documents_test SOURCES legacy/legacy_documents_test.cc LABELS unit
                  DEPS gtgen::server gtgen::testing)
 endif()
+
+# The default (error-controlled) F-4 table: tolerance met, ordered knots, check-table between knots.
+add_test(NAME cli_default_grid
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/default_grid_test.sh $<TARGET_FILE:gtgen>)
+set_tests_properties(cli_default_grid PROPERTIES LABELS unit TIMEOUT 600)
