@@ -1,4 +1,4 @@
-set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc problem_flags.cc)
+set(GTGEN_CLIENT_SOURCES local_commands.cc flags.cc problem_flags.cc table_file.cc)
 list(APPEND GTGEN_CLIENT_SOURCES accuracy_command.cc climb_command.cc table_check_command.cc)
 if(GTGEN_BUILD_SERVICE)
   list(APPEND GTGEN_CLIENT_SOURCES service_commands.cc)

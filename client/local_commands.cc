@@ -15,6 +15,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/commands.h"
+#include "client/table_file.h"
 #include "client/flags.h"
 #include "client/problem_flags.h"
 #include "common/status_macros.h"
@@ -208,23 +209,10 @@ int RunSimulate(const std::vector<std::string>& args) {
   if (!flags.ok()) return Fail(flags.status());
   auto path = flags->Get("table");
   if (!path) return Fail(absl::InvalidArgumentError("--table: missing (a gtgen local --out file)"));
-  std::ifstream in(*path);
-  if (!in) return Fail(absl::NotFoundError(absl::StrCat("--table ", *path, ": cannot open")));
-  nlohmann::json doc = nlohmann::json::parse(in, nullptr, false);
-  if (doc.is_discarded()) {
-    return Fail(absl::InvalidArgumentError(absl::StrCat("--table ", *path, ": not valid JSON")));
-  }
-  auto table = core::GainTable::FromJson(doc);
-  if (!table.ok()) return Fail(table.status());
-  core::AircraftDocument ad;
-  try {
-    ad.json = doc.at("aircraft").at("json").get<std::string>();
-    ad.files = doc.at("aircraft").at("files").get<std::map<std::string, std::string>>();
-  } catch (const std::exception& e) {
-    return Fail(absl::InvalidArgumentError(absl::StrCat("--table ", *path, ": aircraft: ", e.what())));
-  }
-  auto aircraft = core::Aircraft::FromDocument(ad);
-  if (!aircraft.ok()) return Fail(aircraft.status());
+  auto file = ReadTableFile(*path);
+  if (!file.ok()) return Fail(file.status());
+  const core::GainTable* table = &file->table;
+  const core::Aircraft* aircraft = &file->aircraft;
   core::SimulationOptions o;
   auto dh = flags->GetDouble("altitude-offset", 0.0);
   if (!dh.ok()) return Fail(dh.status());

@@ -17,6 +17,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/commands.h"
+#include "client/table_file.h"
 #include "client/flags.h"
 #include "core/aircraft.h"
 #include "core/gain_table.h"
@@ -35,23 +36,11 @@ int RunCheckTable(const std::vector<std::string>& args) {
     return Fail(absl::InvalidArgumentError(
         absl::StrCat("--points = ", *count, ": must be between 1 and 100000")));
   }
-  std::ifstream in(*path);
-  if (!in) return Fail(absl::NotFoundError(absl::StrCat("--table ", *path, ": cannot open")));
-  nlohmann::json doc = nlohmann::json::parse(in, nullptr, false);
-  if (doc.is_discarded()) {
-    return Fail(absl::InvalidArgumentError(absl::StrCat("--table ", *path, ": not valid JSON")));
-  }
-  auto table = core::GainTable::FromJson(doc);
-  if (!table.ok()) return Fail(table.status());
-  core::AircraftDocument ad;
-  try {
-    ad.json = doc.at("aircraft").at("json").get<std::string>();
-    ad.files = doc.at("aircraft").at("files").get<std::map<std::string, std::string>>();
-  } catch (const std::exception& e) {
-    return Fail(absl::InvalidArgumentError(absl::StrCat("--table ", *path, ": aircraft: ", e.what())));
-  }
-  auto aircraft = core::Aircraft::FromDocument(ad);
-  if (!aircraft.ok()) return Fail(aircraft.status());
+  auto file = ReadTableFile(*path);
+  if (!file.ok()) return Fail(file.status());
+  const core::GainTable* table = &file->table;
+  const core::Aircraft* aircraft = &file->aircraft;
+  const nlohmann::json& doc = table->metadata();  // the document but its gains and splines
   auto error = core::CheckTableAgainstNominal(*aircraft, *table, *count, nullptr);
   if (!error.ok()) return Fail(error.status());
   // The tolerance the table was made for, else the defaults.
