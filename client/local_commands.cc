@@ -122,6 +122,31 @@ absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
   return o;
 }
 
+// A 3-D table's lattice: points, clipping and the agreement of its gains.
+void PrintLatticeSummary(const nlohmann::json& lat) {
+  const nlohmann::json& n = lat["points"];
+  std::printf("lattice: headings-to-go %s deg (start rule %s): %d points, %d converged, %d "
+              "clipped above psi_max(e), %d failed\n",
+              lat["headings_deg"].dump().c_str(), lat.value("start_rule", "").c_str(),
+              n.value("lattice", 0), n.value("converged", 0), n.value("clipped", 0),
+              n.value("failed", 0));
+  const auto psi = lat["psi_max_deg"].get<std::vector<double>>();
+  if (!psi.empty()) {
+    std::printf("psi_max: %.4g deg at the largest energy-to-go, %.4g deg at the smallest\n",
+                psi.front(), psi.back());
+  }
+  for (const auto& [name, a] : lat["agreement"].items()) {
+    std::printf("  %-36s %5.1f %% of %d points\n", name.c_str(),
+                100.0 * a.value("fraction", 0.0), a.value("points", 0));
+  }
+  for (const auto& f : lat["failed"]) {
+    std::printf("  FAILED (%d, %d) energy-to-go %.6g ft, heading-to-go %.4g deg: %s\n",
+                f.value("grid_index", 0), f.value("heading_index", 0),
+                f.value("energy_to_go_ft", 0.0), f.value("heading_to_go_deg", 0.0),
+                f.value("diagnostics", "").c_str());
+  }
+}
+
 nlohmann::json SummaryJson(const core::GainTable& table) {
   const nlohmann::json doc = table.ToJson();
   nlohmann::json out;
@@ -133,7 +158,7 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
   for (const char* k : {"liftoff_energy_ft", "final_time_s", "final_load_factor", "range_ft",
                         "hamiltonian_drift", "table_end", "solves", "options", "variable_mass",
                         "initial_weight_lbf", "final_weight_lbf", "gain_point_weight_lbf",
-                        "gain_point_exact_dcl_dw_per_lbf", "energy_grid"}) {
+                        "gain_point_exact_dcl_dw_per_lbf", "energy_grid", "lattice"}) {
     if (doc.contains(k)) out[k] = doc[k];
   }
   out["gains"] = doc["gains"];
@@ -200,6 +225,7 @@ int RunLocal(const std::vector<std::string>& args) {
                   p.h_ft, p.cl, p.dcl_dh_per_ft, p.dcl_dgamma_per_rad, p.agreement_digits_h,
                   p.agreement_digits_gamma);
     }
+    if (doc.contains("lattice")) PrintLatticeSummary(doc["lattice"]);
   }
   return 0;
 }

@@ -3,12 +3,17 @@
 #include <type_traits>
 #include <utility>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "common/status_macros.h"
 
 namespace gtgen::client {
 
 const std::set<std::string> kProblemValueFlags = {
-    "final-time", "grid", "table-tolerance", "max-grid-points", "delta-h", "delta-gamma", "rtol"};
+    "final-time", "grid", "table-tolerance", "max-grid-points", "delta-h", "delta-gamma", "rtol",
+    "heading-to-go-deg", "delta-psi"};
 
 core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
   if (final_time_s) options.final_time_s = *final_time_s;
@@ -18,6 +23,8 @@ core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
   if (delta_h_ft) options.delta_h_ft = *delta_h_ft;
   if (delta_gamma_rad) options.delta_gamma_rad = *delta_gamma_rad;
   if (integration_rtol) options.integration_rtol = *integration_rtol;
+  if (heading_to_go_deg) options.heading_to_go_deg = *heading_to_go_deg;
+  if (delta_psi_rad) options.delta_psi_rad = *delta_psi_rad;
   if (variable_mass) options.variable_mass = true;
   if (no_reuse_nominal) options.reuse_nominal = false;
   return options;
@@ -37,6 +44,21 @@ absl::Status Read(const Flags& flags, const std::string& name, std::optional<T>*
   return absl::OkStatus();
 }
 
+// "0,15,30" -> {0, 15, 30}; INVALID_ARGUMENT naming the flag and the entry.
+absl::StatusOr<std::vector<double>> ParseDegreeList(const std::string& text) {
+  std::vector<double> out;
+  for (absl::string_view part : absl::StrSplit(text, ',')) {
+    double v = 0.0;
+    if (!absl::SimpleAtod(absl::StripAsciiWhitespace(part), &v)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "--heading-to-go-deg: '", part.substr(0, 32),
+          "' is not a number (give degrees separated by commas, e.g. 0,15,30)"));
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
 }  // namespace
 
 absl::StatusOr<ProblemFlags> ParseProblemFlags(const Flags& flags) {
@@ -50,6 +72,10 @@ absl::StatusOr<ProblemFlags> ParseProblemFlags(const Flags& flags) {
   GTGEN_RETURN_IF_ERROR(Read(flags, "delta-h", &given.delta_h_ft));
   GTGEN_RETURN_IF_ERROR(Read(flags, "delta-gamma", &given.delta_gamma_rad));
   GTGEN_RETURN_IF_ERROR(Read(flags, "rtol", &given.integration_rtol));
+  if (auto text = flags.Get("heading-to-go-deg")) {
+    GTGEN_ASSIGN_OR_RETURN(given.heading_to_go_deg, ParseDegreeList(*text));
+  }
+  GTGEN_RETURN_IF_ERROR(Read(flags, "delta-psi", &given.delta_psi_rad));
   given.variable_mass = flags.Has("variable-mass");
   given.no_reuse_nominal = flags.Has("no-reuse-nominal");
   return given;

@@ -1,6 +1,7 @@
 // The problem-option flags shared by `gtgen local` and `gtgen submit`, read
 // in one place: --final-time S, --grid N, --table-tolerance LIST,
-// --max-grid-points N, --delta-h FT, --delta-gamma RAD, --rtol R, --variable-mass, and --no-reuse-nominal (submit only; a local run
+// --max-grid-points N, --delta-h FT, --delta-gamma RAD, --rtol R,
+// --heading-to-go-deg LIST (comma-separated degrees: a 3-D lattice), --delta-psi RAD, --variable-mass, and --no-reuse-nominal (submit only; a local run
 // has no stored nominal to reuse). Thread-safe: pure functions.
 #ifndef GTGEN_CLIENT_PROBLEM_FLAGS_H_
 #define GTGEN_CLIENT_PROBLEM_FLAGS_H_
@@ -8,6 +9,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "client/flags.h"
@@ -27,6 +29,8 @@ struct ProblemFlags {
   std::optional<double> delta_h_ft;        // --delta-h [ft]
   std::optional<double> delta_gamma_rad;   // --delta-gamma [rad]
   std::optional<double> integration_rtol;  // --rtol (CVODES relative tolerance)
+  std::optional<std::vector<double>> heading_to_go_deg;  // --heading-to-go-deg 0,15,30 [deg]
+  std::optional<double> delta_psi_rad;     // --delta-psi [rad]
   bool variable_mass = false;              // --variable-mass
   bool no_reuse_nominal = false;           // --no-reuse-nominal
 

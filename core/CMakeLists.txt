@@ -36,7 +36,7 @@ file(GLOB GTGEN_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.
 foreach(test_source ${GTGEN_CORE_TESTS})
   get_filename_component(test_name ${test_source} NAME_WE)
   # Suites sharing one nominal solve run in one process.
-  if(test_name MATCHES "^(table_stages|simulate|mass_nominal|exact_gains|grid_refinement|turning_family)_test$")
+  if(test_name MATCHES "^(table_stages|simulate|mass_nominal|exact_gains|grid_refinement|turning_family|heading_lattice)_test$")
     gtgen_add_test(NAME core_${test_name} SOURCES ${test_source} LABELS unit DEPS gtgen::core gtgen::testing
                    ONE_PROCESS)
   else()

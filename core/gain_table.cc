@@ -146,6 +146,32 @@ absl::StatusOr<GainTable> GainTable::Create(const DashPoint& dash, std::vector<G
   return t;
 }
 
+absl::StatusOr<GainTable> GainTable::CreateWithLattice(const DashPoint& dash,
+                                                       std::vector<GridPoint> points,
+                                                       nlohmann::json metadata,
+                                                       std::vector<LatticePoint> lattice_points) {
+  auto table = Create(dash, std::move(points), std::move(metadata));
+  if (!table.ok()) return table.status();
+  std::vector<double> headings;
+  try {
+    headings = table->metadata_.at("lattice").at("headings_deg").get<std::vector<double>>();
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("gain table: lattice: %s", e.what()));
+  }
+  std::vector<double> energies;
+  for (const GridPoint& g : table->points_) energies.push_back(g.energy_to_go_ft);
+  auto lattice = GainLattice::Create(std::move(headings), std::move(energies),
+                                     std::move(lattice_points), table->axis_);
+  if (!lattice.ok()) return lattice.status();
+  table->lattice_ = std::make_shared<const GainLattice>(*std::move(lattice));
+  return table;
+}
+
+absl::StatusOr<GainTable> GainTable::WithMetadata(nlohmann::json metadata) const {
+  if (lattice_ == nullptr) return Create(dash_, points_, std::move(metadata));
+  return CreateWithLattice(dash_, points_, std::move(metadata), lattice_->points());
+}
+
 double GainTable::min_energy_to_go_ft() const { return points_.back().energy_to_go_ft; }
 double GainTable::max_energy_to_go_ft() const { return points_.front().energy_to_go_ft; }
 
@@ -156,13 +182,34 @@ absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double headin
         "energy_to_go_ft = %.6g outside the table's range [%.6g, %.6g] ft", energy_to_go_ft,
         min_energy_to_go_ft(), max_energy_to_go_ft()));
   }
-  if (heading_to_go_deg != 0.0) {
+  GainQuery q;
+  if (lattice_ != nullptr) {
+    auto lq = lattice_->Query(energy_to_go_ft, heading_to_go_deg);
+    if (!lq.ok()) return lq.status();
+    FillLatticeFields(*lq, &q);
+    // Off heading 0 the C_L fields are the lattice's (at 0 the symmetric
+    // table's, below).
+    if (heading_to_go_deg != 0.0) {
+      q.energy_to_go_ft = energy_to_go_ft;
+      q.heading_to_go_deg = heading_to_go_deg;
+      q.energy_ft = dash_.energy_ft - energy_to_go_ft;
+      q.h_ft = lq->values[kLatH];
+      q.gamma_rad = lq->values[kLatGamma];
+      q.cl = lq->quotients.cl;
+      q.dcl_dh_per_ft = lq->quotients.dcl[0];
+      q.dcl_dgamma_per_rad = lq->quotients.dcl[1];
+      q.exact_dcl_dh_per_ft = lq->exact.dcl[0];
+      q.exact_dcl_dgamma_per_rad = lq->exact.dcl[1];
+      NearestLatticeDigits(energy_to_go_ft, heading_to_go_deg, &q);
+      return q;
+    }
+    NearestLatticeDigits(energy_to_go_ft, heading_to_go_deg, &q);
+  } else if (heading_to_go_deg != 0.0) {
     return absl::OutOfRangeError(absl::StrFormat(
         "heading_to_go_deg = %.6g outside the table's range [0, 0] deg (symmetric-flight table)",
         heading_to_go_deg));
   }
   const double s = axis_.Coordinate(energy_to_go_ft);
-  GainQuery q;
   q.energy_to_go_ft = energy_to_go_ft;
   q.heading_to_go_deg = heading_to_go_deg;
   q.energy_ft = dash_.energy_ft - energy_to_go_ft;
@@ -185,6 +232,43 @@ absl::StatusOr<GainQuery> GainTable::Query(double energy_to_go_ft, double headin
   return q;
 }
 
+void GainTable::FillLatticeFields(const LatticeQuery& lq, GainQuery* q) {
+  q->lattice = true;
+  q->values = lq;
+  q->u_v = lq.values[kLatUv];
+  q->u_h = lq.values[kLatUh];
+  q->mu_rad = lq.quotients.mu_rad;
+  q->dcl_dpsi_per_rad = lq.quotients.dcl[2];
+  q->dmu_dh_rad_per_ft = lq.quotients.dmu[0];
+  q->dmu_dgamma_rad_per_rad = lq.quotients.dmu[1];
+  q->dmu_dpsi_rad_per_rad = lq.quotients.dmu[2];
+  q->exact_dcl_dpsi_per_rad = lq.exact.dcl[2];
+  q->exact_dmu_dh_rad_per_ft = lq.exact.dmu[0];
+  q->exact_dmu_dgamma_rad_per_rad = lq.exact.dmu[1];
+  q->exact_dmu_dpsi_rad_per_rad = lq.exact.dmu[2];
+}
+
+void GainTable::NearestLatticeDigits(double energy_to_go_ft, double heading_to_go_deg,
+                                     GainQuery* q) const {
+  const double s = axis_.Coordinate(energy_to_go_ft);
+  const LatticePoint* nearest = nullptr;
+  double best = 0.0;
+  for (const LatticePoint& p : lattice_->points()) {
+    // Distance in (coordinate, heading / 15 deg): a lattice spacing of the
+    // default headings weighs like a unit of the coordinate.
+    const double d = std::hypot(axis_.Coordinate(p.energy_to_go_ft) - s,
+                                (p.heading_to_go_deg - std::abs(heading_to_go_deg)) / 15.0);
+    if (nearest == nullptr || d < best) {
+      nearest = &p;
+      best = d;
+    }
+  }
+  if (nearest == nullptr) return;
+  q->agreement_digits_h = nearest->agreement_digits_h;
+  q->agreement_digits_gamma = nearest->agreement_digits_gamma;
+  q->agreement_digits_psi = nearest->agreement_digits_psi;
+}
+
 double GainTable::GuidanceCl(double energy_ft, double h_ft, double gamma_rad) const {
   const double delta =
       std::clamp(dash_.energy_ft - energy_ft, min_energy_to_go_ft(), max_energy_to_go_ft());
@@ -198,7 +282,21 @@ nlohmann::json GainTable::ToJson() const {
   j["format_version"] = 1;
   j["dash"] = DashToJson(dash_);
   nlohmann::json gains = nlohmann::json::array();
-  for (const GridPoint& p : points_) gains.push_back(GridPointToJson(p));
+  if (lattice_ == nullptr) {
+    for (const GridPoint& p : points_) gains.push_back(GridPointToJson(p));
+  } else {
+    // Every lattice point; those of heading 0 carry the symmetric table's
+    // fields as they are (bit for bit).
+    for (const LatticePoint& p : lattice_->points()) {
+      nlohmann::json g = LatticePointToJson(p);
+      if (p.heading_index == 0 && p.grid_index >= 0 &&
+          p.grid_index < static_cast<int>(points_.size())) {
+        const nlohmann::json symmetric = GridPointToJson(points_[p.grid_index]);
+        for (const auto& [k, v] : symmetric.items()) g[k] = v;
+      }
+      gains.push_back(std::move(g));
+    }
+  }
   j["gains"] = gains;
   j["splines"] = {
       {"variable", axis_.Describe()},
@@ -214,6 +312,7 @@ nlohmann::json GainTable::ToJson() const {
       {"exact_dcl_dgamma_per_rad", SplineToJson(exact_dgamma_)},
   };
   j["valid_energy_to_go_ft"] = {min_energy_to_go_ft(), max_energy_to_go_ft()};
+  if (lattice_ != nullptr) j["lattice_splines"] = lattice_->SplinesToJson();
   return j;
 }
 
@@ -224,12 +323,23 @@ absl::StatusOr<GainTable> GainTable::FromJson(const nlohmann::json& j) {
     }
     auto dash = DashPointFromJson(j.at("dash"));
     if (!dash.ok()) return dash.status();
+    const bool lattice = j.contains("lattice");
     std::vector<GridPoint> points;
-    for (const auto& g : j.at("gains")) points.push_back(GridPointFromJsonOrThrow(g));
+    std::vector<LatticePoint> lattice_points;
+    for (const auto& g : j.at("gains")) {
+      if (lattice) lattice_points.push_back(LatticePointFromJsonOrThrow(g));
+      if (!lattice || g.at("heading_index").get<int>() == 0) {
+        points.push_back(GridPointFromJsonOrThrow(g));
+      }
+    }
     nlohmann::json meta = j;
     for (const char* k : {"format", "format_version", "dash", "gains", "splines",
-                          "valid_energy_to_go_ft"}) {
+                          "valid_energy_to_go_ft", "lattice_splines"}) {
       meta.erase(k);
+    }
+    if (lattice) {
+      return CreateWithLattice(*dash, std::move(points), std::move(meta),
+                               std::move(lattice_points));
     }
     return Create(*dash, std::move(points), std::move(meta));
   } catch (const std::exception& e) {

@@ -9,6 +9,7 @@
 #ifndef GTGEN_CORE_GAIN_TABLE_H_
 #define GTGEN_CORE_GAIN_TABLE_H_
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/energy_axis.h"
+#include "core/gain_lattice.h"
 #include "core/envelope.h"
 #include "core/spline.h"
 
@@ -51,6 +53,19 @@ struct GainQuery {
   double exact_dcl_dgamma_per_rad = 0.0;
   double agreement_digits_h = 0.0;      // at the nearest grid point
   double agreement_digits_gamma = 0.0;
+  // A 3-D table's answer (gain_lattice.h): the lift vector, mu and the
+  // heading gains, and every function of the lattice; the fields above are
+  // then the lattice's C_L and its gains at this heading (at heading-to-go 0
+  // exactly the symmetric table's). Unset for a symmetric table.
+  bool lattice = false;
+  double u_v = 0.0, u_h = 0.0, mu_rad = 0.0;
+  double dcl_dpsi_per_rad = 0.0;
+  double dmu_dh_rad_per_ft = 0.0, dmu_dgamma_rad_per_rad = 0.0, dmu_dpsi_rad_per_rad = 0.0;
+  double exact_dcl_dpsi_per_rad = 0.0;
+  double exact_dmu_dh_rad_per_ft = 0.0, exact_dmu_dgamma_rad_per_rad = 0.0,
+         exact_dmu_dpsi_rad_per_rad = 0.0;
+  double agreement_digits_psi = 0.0;  // at the nearest lattice point (NaN: not applicable)
+  LatticeQuery values;
 };
 
 nlohmann::json DashPointToJson(const DashPoint& dash);
@@ -69,10 +84,17 @@ class GainTable {
   // s = ln(energy_to_go_ft) when absent (tables before it, fixed grids).
   static absl::StatusOr<GainTable> Create(const DashPoint& dash, std::vector<GridPoint> points,
                                           nlohmann::json metadata);
+  // A 3-D table: the symmetric table `points` (the lattice's psi = 0 column)
+  // and the lattice (gain_lattice.h; its points and metadata["lattice"]).
+  static absl::StatusOr<GainTable> CreateWithLattice(const DashPoint& dash,
+                                                     std::vector<GridPoint> points,
+                                                     nlohmann::json metadata,
+                                                     std::vector<LatticePoint> lattice_points);
 
   // Spline evaluation at energy-to-go [ft]; OUT_OF_RANGE (message gives the
   // valid range in ft) outside [min, max] grid energy-to-go, or for a heading-to-go
-  // other than the table's (0 deg for a symmetric table).
+  // outside the table's (0 deg for a symmetric table; for a 3-D table the
+  // lattice's covered range at that energy-to-go, negative by mirror symmetry).
   absl::StatusOr<GainQuery> Query(double energy_to_go_ft, double heading_to_go_deg = 0.0) const;
 
   // The guidance law's C_L at (energy_ft, h_ft, gamma_rad). Outside the
@@ -80,6 +102,10 @@ class GainTable {
   // (no extrapolation of the gains). Not clamped to C_Lmax (the caller's job).
   double GuidanceCl(double energy_ft, double h_ft, double gamma_rad) const;
 
+  // The same table with other metadata (its splines' variable and ends kept).
+  absl::StatusOr<GainTable> WithMetadata(nlohmann::json metadata) const;
+  // A 3-D table's lattice, or null.
+  const GainLattice* lattice() const { return lattice_.get(); }
   const DashPoint& dash() const { return dash_; }
   const std::vector<GridPoint>& points() const { return points_; }
   double min_energy_to_go_ft() const;
@@ -107,6 +133,9 @@ class GainTable {
   SplineEnds ends_ = SplineEnds::kNatural;
   // Splines in axis_.Coordinate(energy_to_go_ft), knots increasing.
   CubicSpline cl_, h_, gamma_, dcl_dh_, dcl_dgamma_, exact_dh_, exact_dgamma_;
+  std::shared_ptr<const GainLattice> lattice_;
+  static void FillLatticeFields(const LatticeQuery& lq, GainQuery* q);
+  void NearestLatticeDigits(double energy_to_go_ft, double heading_to_go_deg, GainQuery* q) const;
 };
 
 }  // namespace gtgen::core

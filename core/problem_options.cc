@@ -6,6 +6,41 @@
 
 namespace gtgen::core {
 
+namespace {
+
+absl::Status ValidateHeadings(const ProblemOptions& o) {
+  const std::vector<double>& psi = o.heading_to_go_deg;
+  if (psi.empty() || psi.size() > static_cast<size_t>(kMaxLatticeHeadings)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "heading_to_go_deg: %d values; give 1 to %d (degrees, e.g. 0,15,30)", psi.size(),
+        kMaxLatticeHeadings));
+  }
+  if (psi[0] != 0.0) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "heading_to_go_deg[0] = %g: the lattice starts at 0 deg (the symmetric table; negative "
+        "headings are answered by mirror symmetry)", psi[0]));
+  }
+  for (size_t j = 1; j < psi.size(); ++j) {
+    if (!std::isfinite(psi[j]) || !(psi[j] > psi[j - 1]) || !(psi[j] < kMaxHeadingToGoDeg)) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "heading_to_go_deg[%d] = %g: the headings must increase strictly and stay below %g deg",
+          j, psi[j], kMaxHeadingToGoDeg));
+    }
+  }
+  if (!std::isfinite(o.delta_psi_rad) || o.delta_psi_rad <= 0.0 || o.delta_psi_rad > 0.1) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "delta_psi_rad = %g: must be > 0 and <= 0.1 rad", o.delta_psi_rad));
+  }
+  if (psi.size() > 1 && o.variable_mass) {
+    return absl::InvalidArgumentError(
+        "heading_to_go_deg: a 3-D lattice has constant weight; it cannot be combined with "
+        "variable_mass");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::Status ValidateOptions(const ProblemOptions& o) {
   if (!std::isfinite(o.final_time_s) || o.final_time_s < 0.0) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -36,10 +71,7 @@ absl::Status ValidateOptions(const ProblemOptions& o) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "integration_rtol = %g: must be in [1e-14, 1e-6]", o.integration_rtol));
   }
-  if (o.heading_to_go_deg.size() != 1 || o.heading_to_go_deg[0] != 0.0) {
-    return absl::InvalidArgumentError(
-        "heading_to_go_deg: only the symmetric-flight grid {0} is implemented");
-  }
+  if (absl::Status st = ValidateHeadings(o); !st.ok()) return st;
   return absl::OkStatus();
 }
 
@@ -66,7 +98,7 @@ std::string NominalProblemKey(const ProblemOptions& options) {
 }
 
 nlohmann::json ToJson(const ProblemOptions& o) {
-  return {{"final_time_s", o.final_time_s},
+  nlohmann::json j = {{"final_time_s", o.final_time_s},
           {"grid_points", o.grid_points},
           {"grid_rule", o.grid_points > 0 ? "fixed" : "tolerance"},
           {"table_tolerance", ToJson(o.table_tolerance)},
@@ -77,6 +109,9 @@ nlohmann::json ToJson(const ProblemOptions& o) {
           {"heading_to_go_deg", o.heading_to_go_deg},
           {"variable_mass", o.variable_mass},
           {"reuse_nominal", o.reuse_nominal}};
+  // Only a 3-D job has heading perturbations (symmetric documents unchanged).
+  if (o.heading_to_go_deg.size() > 1) j["delta_psi_rad"] = o.delta_psi_rad;
+  return j;
 }
 
 absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
@@ -94,6 +129,7 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
     o.delta_gamma_rad = j.value("delta_gamma_rad", o.delta_gamma_rad);
     o.integration_rtol = j.value("integration_rtol", o.integration_rtol);
     o.heading_to_go_deg = j.value("heading_to_go_deg", o.heading_to_go_deg);
+    o.delta_psi_rad = j.value("delta_psi_rad", o.delta_psi_rad);
     o.variable_mass = j.value("variable_mass", o.variable_mass);
     o.reuse_nominal = j.value("reuse_nominal", o.reuse_nominal);
     if (absl::Status st = ValidateOptions(o); !st.ok()) return st;

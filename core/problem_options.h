@@ -23,6 +23,10 @@ inline constexpr int kDefaultMaxGridPoints = 80;
 // fixed, 40 points.
 inline constexpr int kLegacyGridPoints = 40;
 
+// Headings-to-go of a 3-D lattice: below a reversal [deg], at most this many.
+inline constexpr double kMaxHeadingToGoDeg = 180.0;
+inline constexpr int kMaxLatticeHeadings = 64;
+
 struct ProblemOptions {
   double final_time_s = 0.0;        // 0: chosen so that the final load factor is within 1% of 1
   // The energy grid. grid_points > 0: a fixed grid of that many points
@@ -36,7 +40,16 @@ struct ProblemOptions {
   double delta_h_ft = 0.05;         // altitude perturbation of the neighbor solves
   double delta_gamma_rad = 1e-7;    // path-angle perturbation of the neighbor solves
   double integration_rtol = 1e-11;  // CVODES relative tolerance of every arc
-  std::vector<double> heading_to_go_deg = {0.0};  // symmetric flight: one value, 0
+  // The lattice's headings-to-go [deg]: {0} is symmetric flight (the
+  // default); a longer list makes a 3-D job (heading_lattice.h): strictly
+  // increasing from 0, below kMaxHeadingToGoDeg, at most kMaxLatticeHeadings.
+  std::vector<double> heading_to_go_deg = {0.0};
+  // Heading-to-go perturbation of a 3-D job's neighbor solves [rad]. On the
+  // F-4 (headings 0, 5, 10 deg, grid 8): 1e-7 gives du_v/dpsi (~1e-3 at 5 deg)
+  // only 5 digits against the exact gain (43 % of the points reach 6) and
+  // 1e-4 costs the one-sided quotients their 4 digits (53 %); 3e-6 gives 100 %
+  // and 86 % (docs/numerical-results.md).
+  double delta_psi_rad = 3e-6;
   // Weight as a state (report §2.11.1, mass_nominal.h): dW/dt = -T/Isp with
   // the aircraft's specific_impulse_s, lambda_W(t_f) = 0. Off: constant weight.
   bool variable_mass = false;
@@ -58,7 +71,10 @@ std::string NominalProblemKey(const ProblemOptions& options);
 // max_grid_points outside [kInitialIntervals + 1, 2000], a table_tolerance
 // field not finite and > 0 (ValidateTableTolerance), delta_h_ft or
 // delta_gamma_rad not finite or <= 0, final_time_s < 0 or not finite (0 = auto),
-// integration_rtol outside [1e-14, 1e-6], heading_to_go_deg other than {0}.
+// integration_rtol outside [1e-14, 1e-6], heading_to_go_deg not {0} or a
+// strictly increasing list from 0 below kMaxHeadingToGoDeg (at most
+// kMaxLatticeHeadings), delta_psi_rad not finite or outside (0, 0.1], a 3-D
+// lattice with variable_mass (the 3-D system has constant weight).
 absl::Status ValidateOptions(const ProblemOptions& options);
 // ValidateOptions, and for variable_mass an aircraft with specific_impulse_s.
 absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options);

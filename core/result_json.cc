@@ -200,16 +200,19 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
 }
 
 nlohmann::json ToJson(const NeighborTask& t) {
-  return {{"grid_index", t.grid_index},
-          {"perturbation", PerturbationName(t.perturbation)}};
+  nlohmann::json j = {{"grid_index", t.grid_index},
+                      {"perturbation", PerturbationName(t.perturbation)}};
+  if (t.heading_index != 0) j["heading_index"] = t.heading_index;
+  return j;
 }
 
 absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j) {
   try {
     NeighborTask t;
     t.grid_index = j.at("grid_index").get<int>();
+    t.heading_index = j.value("heading_index", 0);
     const std::string p = j.at("perturbation").get<std::string>();
-    for (int k = 0; k <= 4; ++k) {
+    for (int k = 0; k < kPerturbationCount; ++k) {
       if (p == PerturbationName(static_cast<Perturbation>(k))) {
         t.perturbation = static_cast<Perturbation>(k);
         return t;
@@ -229,7 +232,7 @@ nlohmann::json ToJson(const NeighborResult& r) {
                         {"fraction_reached", a.fraction_reached},
                         {"report", ToJson(a.report)}});
   }
-  return {{"task", ToJson(r.task)},
+  nlohmann::json j = {{"task", ToJson(r.task)},
           {"system", SystemName(r.system)},
           {"report", ToJson(r.report)},
           {"attempts", attempts},
@@ -239,6 +242,11 @@ nlohmann::json ToJson(const NeighborResult& r) {
           {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
           {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad},
           {"exact_dcl_dw_per_lbf", r.exact_dcl_dw_per_lbf}};
+  if (r.system == SystemKind::kTurning) {
+    j["u_v0"] = r.u_v0;
+    j["u_h0"] = r.u_h0;
+  }
+  return j;
 }
 
 absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
@@ -249,7 +257,10 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
     if (!t.ok()) return t.status();
     r.task = *t;
     r.system = StatedSystem(j, system_if_unstated);
-    if (system_if_unstated && r.system != *system_if_unstated) {
+    // A 3-D lattice's solves are turning ones in a constant-weight job.
+    const bool lattice_solve = system_if_unstated && r.system == SystemKind::kTurning &&
+                               *system_if_unstated == SystemKind::kConstantWeight;
+    if (system_if_unstated && r.system != *system_if_unstated && !lattice_solve) {
       throw std::runtime_error(absl::StrFormat("system: '%s', but the job's is '%s'",
                                                SystemName(r.system),
                                                SystemName(*system_if_unstated)));
@@ -285,6 +296,8 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
     r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
     r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);
     r.exact_dcl_dw_per_lbf = j.value("exact_dcl_dw_per_lbf", 0.0);
+    r.u_v0 = j.value("u_v0", 0.0);
+    r.u_h0 = j.value("u_h0", 0.0);
     return r;
   } catch (const std::exception& e) {
     return absl::InvalidArgumentError(absl::StrFormat("task result: %s", e.what()));

@@ -43,7 +43,7 @@ nlohmann::json ToJson(const NeighborTask& task);
 absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j);
 nlohmann::json ToJson(const NeighborResult& result);
 // A document with a `system` other than `system_if_unstated` (when given) is
-// refused; one without it needs `system_if_unstated`.
+// refused (except "turning" in a constant-weight job: the 3-D lattice's); one without it needs `system_if_unstated`.
 absl::StatusOr<NeighborResult> NeighborResultFromJson(
     const nlohmann::json& j, std::optional<SystemKind> system_if_unstated = std::nullopt);
 

@@ -36,8 +36,13 @@ namespace gtgen::core {
 enum class SystemKind {
   kConstantWeight = 0,  // StateEulerSystem: y = (E, h, gamma, lambda_E, lambda_h, lambda_gamma)
   kVariableMass = 1,    // VariableMassSystem: y = (E, h, gamma, W, lambda_E, ..., lambda_W)
+  // TurningSystem (turning_dynamics.h): y = (E, h, gamma, chi, lambda_E, ..., lambda_chi).
+  // The 3-D lattice's solves (heading_lattice.h); its nominal is a
+  // constant-weight one, so no job is solved in it alone (SystemOf never
+  // returns it).
+  kTurning = 2,
 };
-// "constant_weight", "variable_mass": the `system` field of result documents.
+// "constant_weight", "variable_mass", "turning": the `system` field of result documents.
 const char* SystemName(SystemKind kind);
 // INVALID_ARGUMENT naming the field `system` for an unknown name.
 absl::StatusOr<SystemKind> SystemKindFromName(const std::string& name);
@@ -121,6 +126,7 @@ decltype(auto) VisitSystem(SystemKind kind, const Aircraft& aircraft, F&& f) {
     case SystemKind::kVariableMass:
       return std::forward<F>(f)(VariableMassSystem(aircraft));
     case SystemKind::kConstantWeight:
+    case SystemKind::kTurning:  // no job's nominal is solved in it (SystemOf)
       break;
   }
   return std::forward<F>(f)(StateEulerSystem(aircraft));

@@ -26,12 +26,31 @@
 
 namespace gtgen::core {
 
-enum class Perturbation { kCenter = 0, kPlusH = 1, kMinusH = 2, kPlusGamma = 3, kMinusGamma = 4 };
+// kCenter..kMinusGamma: the symmetric tasks of every grid point. A 3-D
+// lattice (heading_lattice.h) adds, per lattice point, +-delta_psi in
+// heading-to-go, and per grid point one kHeadingChain task: the chain of
+// centre solves over the lattice's headings.
+enum class Perturbation {
+  kCenter = 0,
+  kPlusH = 1,
+  kMinusH = 2,
+  kPlusGamma = 3,
+  kMinusGamma = 4,
+  kPlusPsi = 5,
+  kMinusPsi = 6,
+  kHeadingChain = 7,
+};
+inline constexpr int kPerturbationCount = 8;
+// "center", "plus_h", ..., "plus_psi", "minus_psi", "heading_chain".
 const char* PerturbationName(Perturbation p);
 
 struct NeighborTask {
   int grid_index = 0;
   Perturbation perturbation = Perturbation::kCenter;
+  // The lattice heading (options.heading_to_go_deg index) of a 3-D task: a
+  // +-h, +-gamma or +-psi solve from that member of the family; 0 for the
+  // symmetric tasks and the heading chains.
+  int heading_index = 0;
 };
 
 // Result of the nominal task, of the system `system`: `solution` is the
@@ -86,7 +105,10 @@ struct NeighborResult {
   SolveReport report;                // of the converged attempt, else of the last attempt
   std::vector<NeighborAttempt> attempts;  // in order; the last one gave `report`
   AnySolution solution;              // converged (or last) solution of this solve
-  double cl0 = 0.0;                  // C_L at the start of the solve
+  double cl0 = 0.0;                  // C_L at the start of the solve (|u| in 3-D)
+  // A 3-D (turning) solve: the lift vector (u_v, u_h) at its start.
+  double u_v0 = 0.0;
+  double u_h0 = 0.0;
   // Wall time of the whole task [s]: the solver's setup, every attempt and,
   // for kCenter, the exact gains' sensitivity integration. 0 in results
   // written before it was recorded (NeighborWallSeconds then sums the attempts).

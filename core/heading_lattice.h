@@ -1,0 +1,130 @@
+// The 3-D gain lattice's tasks (issue 16, DESIGN-3D.md "The family of
+// reference paths"): one member of the family per lattice point (energy-to-go
+// e_i of the nominal's grid point i, heading-to-go psi_j of
+// options.heading_to_go_deg), solved in the 3-D system (turning_dynamics.h):
+//   x(0)  = (E_i, h*(e_i), gamma*(e_i), chi = -psi_j)   (the start rule below),
+//   x(tau) = (E_d, h_d, 0, 0) with tau = t_f - t_i, the nominal's time to go,
+// range along the final heading maximized.
+//
+// Start rule: the symmetric nominal's state at e_i (the "symmetric-nominal
+// start"): h*, gamma* of a lattice point are the symmetric table's, at every
+// heading. (The report's energy-turn altitude is not implemented; see
+// docs/numerical-results.md.)
+//
+// Tasks, per grid point i:
+//   - the five symmetric tasks (neighbor_solve.h): the psi = 0 column is the
+//     symmetric table, bit for bit;
+//   - one kHeadingChain task: the member at psi = 0 (the nominal's tail
+//     embedded, chi = lambda_chi = 0), then continued in psi from one lattice
+//     heading to the next, each solve warm-started from the last; each member
+//     with its lift and its exact gains (implicit-function theorem:
+//     d(u_v, u_h)/d(h, gamma, psi)). The chain stops at psi_max(e_i): where
+//     energy stops rising along the member (energy-to-go is then no longer a
+//     running variable; found by bisection to kPsiMaxResolutionDeg) or where
+//     the continuation fails (its diagnostics kept); the lattice headings above
+//     it are clipped.
+//   - after the chain, per member j >= 1: +-delta_h, +-delta_gamma,
+//     +-delta_psi solves from the member (the retry ladder of
+//     neighbor_solve.h); at j = 0 only +-delta_psi (the symmetric tasks give
+//     the rest: at psi = 0 the cross gains are zero by symmetry).
+// Thread-safe: reentrant; each solve owns its CVODES memory.
+#ifndef GTGEN_CORE_HEADING_LATTICE_H_
+#define GTGEN_CORE_HEADING_LATTICE_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/aircraft.h"
+#include "core/neighbor_solve.h"
+#include "core/problem_options.h"
+#include "core/task_results.h"
+#include "core/turning_dynamics.h"
+
+namespace gtgen::core {
+
+// Continuation in heading-to-go along a chain [deg]: the first step from a
+// member, its growth after a solve within kHeadingEasyIterations Newton
+// iterations, its cap, and the smallest step before the chain gives up. The
+// F-4's members take 15 deg steps in 3-5 iterations over most of the table.
+inline constexpr double kHeadingFirstStepDeg = 5.0;
+inline constexpr double kHeadingStepGrowth = 1.5;
+inline constexpr double kHeadingMaxStepDeg = 15.0;
+inline constexpr double kHeadingMinStepDeg = 1.0 / 16.0;
+inline constexpr int kHeadingEasyIterations = 4;
+// psi_max(e) is bracketed between the last member whose energy rises and the
+// first whose energy falls, and bisected to this width [deg].
+inline constexpr double kPsiMaxResolutionDeg = 0.1;
+// Energy "stops rising" along a member when E(t), inside the table's
+// energy-to-go range, falls below its running maximum by more than this [ft]: far above the integration noise of E
+// (rtol 1e-11 times E ~ 1e5 ft: 1e-6 ft), far below any fall that matters
+// to the table.
+inline constexpr double kEnergyFallToleranceFt = 1e-2;
+
+// One member of the family: the centre of lattice point (grid_index,
+// heading_index).
+struct HeadingMember {
+  int heading_index = 0;
+  double heading_to_go_deg = 0.0;
+  // converged: solved, energy rising along it (a lattice point);
+  // clipped: above psi_max at this energy (not a lattice point; `note` says
+  // why). Neither: the continuation failed here (`report`, `note`).
+  bool converged = false;
+  bool clipped = false;
+  std::string note;
+  SolveReport report;    // of the solve that reached this heading (or failed)
+  AnySolution solution;  // 8-vector nodes (TurningStateIndex), t = 0 at the start
+  double u_v = 0.0;      // the lift vector at t = 0
+  double u_h = 0.0;
+  // Exact gains d(u_v, u_h)/d(h [ft], gamma [rad], psi [rad]) (rows u_v, u_h).
+  Eigen::Matrix<double, 2, 3> exact_lift_gains = Eigen::Matrix<double, 2, 3>::Zero();
+  double max_energy_fall_ft = 0.0;   // largest fall of E(t) below its running maximum
+  double hamiltonian_drift = 0.0;    // max |H - H(0)| / max(1, |H(0)|) along the member
+};
+
+// The result of one kHeadingChain task.
+struct HeadingChainResult {
+  int grid_index = 0;
+  std::vector<HeadingMember> members;  // one per lattice heading, in order
+  // The largest heading-to-go [deg] at which energy rises along the member
+  // (bisected), or the last lattice heading when none is clipped.
+  double psi_max_deg = 0.0;
+  std::string psi_max_reason;  // empty when nothing is clipped
+  int solves = 0;              // shooting solves of the chain (bisection included)
+  double wall_s = 0.0;
+};
+
+// True for a 3-D job: a heading list other than {0}.
+bool IsLatticeJob(const ProblemOptions& options);
+// The tasks of a 3-D job that need only the nominal: the symmetric ones, the
+// chains, and +-delta_psi at psi = 0.
+std::vector<NeighborTask> PlanLatticeTasks(const NominalResult& nominal);
+// The tasks a finished chain makes possible: 6 per converged member j >= 1.
+std::vector<NeighborTask> PlanMemberTasks(const HeadingChainResult& chain);
+
+// Solves the chain of grid point `grid_index`. Never fails with a Status for
+// non-convergence (that is in the members); INVALID_ARGUMENT for a grid index
+// outside the nominal or a nominal of another system than constant weight.
+absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
+                                                     const ProblemOptions& options,
+                                                     const NominalResult& nominal,
+                                                     int grid_index);
+
+// Solves a +-h, +-gamma or +-psi task of the lattice point (task.grid_index,
+// task.heading_index) from its member `centre` (for heading_index 0: from the
+// nominal's tail embedded, `centre` unused and may be null). The result's
+// system is kTurning, with u_v0, u_h0 and cl0 = |u| at its start.
+NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
+                                    const NominalResult& nominal, const HeadingMember* centre,
+                                    const NeighborTask& task,
+                                    const NeighborSolveOptions& solve_options = {});
+
+// Shooting scales of the 3-D solves: the nominal's, chi 1 rad and lambda_chi
+// V_d^2 / g [ft/rad] (TurningSystem::Scale).
+Vec8 LatticeScale(const DashPoint& dash);
+
+}  // namespace gtgen::core
+
+#endif  // GTGEN_CORE_HEADING_LATTICE_H_

@@ -1,0 +1,278 @@
+// The 3-D gain lattice (heading_lattice.h, gain_lattice.h, table_reduction.h
+// ReduceToLatticeTable) on a small F-4 lattice: a fixed grid of 8 energies,
+// headings-to-go 0, 5 and 10 deg (psi_max falls below 10 deg in the second
+// half of the table there: the lattice is clipped). Checks:
+//  - heading 0 is the symmetric table bit for bit, at and between knots;
+//  - the 3-D system's own +-h, +-gamma solves at heading 0 reproduce the
+//    symmetric ones (the embedding), and the cross gains vanish there;
+//  - every member's H is constant; quotients agree with the exact gains;
+//  - mirror symmetry of the queries, OUT_OF_RANGE beyond the covered
+//    headings, the JSON round trip;
+//  - between headings: a member solved at 7.5 deg against the lattice there.
+// The suite shares one nominal and one lattice run (ONE_PROCESS).
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+
+#include "core/heading_lattice.h"
+#include "core/neighbor_solve.h"
+#include "core/nominal_solve.h"
+#include "core/run_local.h"
+#include "core/table_reduction.h"
+
+namespace gtgen::core {
+namespace {
+
+constexpr int kGridPoints = 8;
+const std::vector<double> kHeadings = {0.0, 5.0, 10.0};
+// H along a converged member (relative, as turning_family_test.cc).
+constexpr double kHamiltonianRelTol = 1e-8;
+// The embedding at heading 0: the 3-D solves' lift at the start equals the
+// symmetric solves' C_L to this (relative): both converge to the shooting
+// tolerance 1e-10 (scaled), and their integrations differ at rtol 1e-11.
+constexpr double kEmbeddingClRelTol = 1e-9;
+// A gain zero by symmetry at heading 0, against the size of the gains of the
+// same perturbation: below this.
+constexpr double kSymmetryZeroRelTol = 1e-6;
+
+struct Fixture {
+  Aircraft aircraft;
+  ProblemOptions options;
+  NominalResult nominal;
+  GainTable table;      // 3-D
+  GainTable symmetric;  // the same job at heading 0 only
+};
+
+const Fixture& F4() {
+  static const Fixture* fixture = [] {
+    auto* f = new Fixture;
+    auto ac = Aircraft::Load("f4");
+    EXPECT_TRUE(ac.ok()) << ac.status();
+    f->aircraft = *ac;
+    f->options.grid_points = kGridPoints;
+    f->options.heading_to_go_deg = kHeadings;
+    auto nominal = SolveNominal(f->aircraft, f->options, nullptr, 2);
+    EXPECT_TRUE(nominal.ok()) << nominal.status();
+    f->nominal = *nominal;
+    auto table = RunLocal(f->aircraft, f->options, 2);
+    EXPECT_TRUE(table.ok()) << table.status();
+    f->table = *table;
+    ProblemOptions sym = f->options;
+    sym.heading_to_go_deg = {0.0};
+    auto symmetric = RunLocal(f->aircraft, sym, 2);
+    EXPECT_TRUE(symmetric.ok()) << symmetric.status();
+    f->symmetric = *symmetric;
+    return f;
+  }();
+  return *fixture;
+}
+
+TEST(HeadingLattice, OptionsRefuseBadHeadingLists) {
+  ProblemOptions o;
+  for (const std::vector<double>& bad :
+       std::vector<std::vector<double>>{{5.0, 10.0}, {0.0, 10.0, 10.0}, {0.0, 200.0}, {}}) {
+    o.heading_to_go_deg = bad;
+    const absl::Status st = ValidateOptions(o);
+    EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(st.message().find("heading_to_go_deg"), std::string::npos) << st;
+  }
+  o.heading_to_go_deg = {0.0, 15.0};
+  o.variable_mass = true;
+  EXPECT_EQ(ValidateOptions(o).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(HeadingLattice, HeadingZeroIsTheSymmetricTableBitForBit) {
+  const Fixture& f = F4();
+  ASSERT_NE(f.table.lattice(), nullptr);
+  ASSERT_EQ(f.table.points().size(), f.symmetric.points().size());
+  for (size_t i = 0; i < f.table.points().size(); ++i) {
+    EXPECT_EQ(f.table.points()[i].cl, f.symmetric.points()[i].cl);
+    EXPECT_EQ(f.table.points()[i].dcl_dh_per_ft, f.symmetric.points()[i].dcl_dh_per_ft);
+    EXPECT_EQ(f.table.points()[i].dcl_dgamma_per_rad, f.symmetric.points()[i].dcl_dgamma_per_rad);
+  }
+  // Between knots (the midpoints of the coordinate) and at them.
+  const auto& pts = f.symmetric.points();
+  for (size_t i = 0; i + 1 < pts.size(); ++i) {
+    for (double e : {pts[i].energy_to_go_ft,
+                     std::sqrt(pts[i].energy_to_go_ft * pts[i + 1].energy_to_go_ft)}) {
+      auto a = f.table.Query(e, 0.0);
+      auto b = f.symmetric.Query(e, 0.0);
+      ASSERT_TRUE(a.ok() && b.ok()) << a.status() << b.status();
+      EXPECT_EQ(a->cl, b->cl);
+      EXPECT_EQ(a->h_ft, b->h_ft);
+      EXPECT_EQ(a->gamma_rad, b->gamma_rad);
+      EXPECT_EQ(a->dcl_dh_per_ft, b->dcl_dh_per_ft);
+      EXPECT_EQ(a->dcl_dgamma_per_rad, b->dcl_dgamma_per_rad);
+      EXPECT_EQ(a->u_h, 0.0);
+      EXPECT_EQ(a->mu_rad, 0.0);
+    }
+  }
+}
+
+TEST(HeadingLattice, TheEmbeddedSystemReproducesTheSymmetricNeighborsAtHeadingZero) {
+  const Fixture& f = F4();
+  double worst_cl = 0.0, worst_gain = 0.0, worst_bound = 0.0;
+  for (int k : {0, kGridPoints / 2}) {
+    double cl3[5] = {}, cl2[5] = {};
+    for (int p = 0; p < 5; ++p) {
+      const NeighborTask task{k, static_cast<Perturbation>(p), 0};
+      const NeighborResult sym = SolveNeighbor(f.aircraft, f.options, f.nominal, task);
+      ASSERT_TRUE(sym.report.converged()) << DescribeSolve(sym.report);
+      cl2[p] = sym.cl0;
+      if (p == 0) {
+        cl3[p] = f.table.lattice()->points()[k].values[kLatUv];
+        continue;
+      }
+      const NeighborResult turn =
+          SolveLatticeNeighbor(f.aircraft, f.options, f.nominal, nullptr, task);
+      ASSERT_TRUE(turn.report.converged()) << DescribeSolve(turn.report);
+      EXPECT_EQ(turn.u_h0, 0.0);  // the lateral pair stays at rest
+      cl3[p] = turn.u_v0;
+      worst_cl = std::max(worst_cl, std::abs(cl3[p] - cl2[p]) / std::abs(cl2[p]));
+    }
+    const double g2 = (cl2[1] - cl2[2]) / (2 * f.options.delta_h_ft);
+    const double g3 = (cl3[1] - cl3[2]) / (2 * f.options.delta_h_ft);
+    worst_gain = std::max(worst_gain, std::abs(g3 - g2) / std::abs(g2));
+    worst_bound = std::max(worst_bound, kEmbeddingClRelTol * std::abs(cl2[0]) /
+                                            (f.options.delta_h_ft * std::abs(g2)));
+  }
+  std::printf("[ embedding ] 3-D +-h, +-gamma solves at heading 0 vs symmetric: C_L within "
+              "%.2e (relative), dC_L/dh within %.2e\n", worst_cl, worst_gain);
+  EXPECT_LE(worst_cl, kEmbeddingClRelTol);
+  // The quotient divides those differences by 2 delta_h: its bound.
+  EXPECT_LE(worst_gain, worst_bound);
+}
+
+TEST(HeadingLattice, CrossGainsVanishAtHeadingZero) {
+  const Fixture& f = F4();
+  for (const LatticePoint& p : f.table.lattice()->points()) {
+    if (p.heading_index != 0) continue;
+    const auto& v = p.values;
+    const double lateral = std::abs(v[kLatExactDuhDpsi]);
+    ASSERT_GT(lateral, 0.0);
+    EXPECT_LE(std::abs(v[kLatExactDuhDh]) * 1000.0, kSymmetryZeroRelTol * lateral)
+        << "grid point " << p.grid_index;  // per ft vs per rad: 1000 ft ~ 1 rad of gamma
+    EXPECT_LE(std::abs(v[kLatExactDuhDgamma]), kSymmetryZeroRelTol * lateral);
+    EXPECT_LE(std::abs(v[kLatExactDuvDpsi]), kSymmetryZeroRelTol * std::abs(v[kLatExactDuvDgamma]));
+    EXPECT_LE(std::abs(v[kLatDuvDpsi]), kSymmetryZeroRelTol * std::abs(v[kLatDuvDgamma]));
+    EXPECT_EQ(v[kLatDuhDh], 0.0);
+    EXPECT_EQ(v[kLatDuhDgamma], 0.0);
+  }
+}
+
+TEST(HeadingLattice, TheLatticeIsClippedWhereEnergyStopsRisingAndSaysSo) {
+  const Fixture& f = F4();
+  const nlohmann::json& lat = f.table.metadata().at("lattice");
+  const auto psi_max = lat.at("psi_max_deg").get<std::vector<double>>();
+  ASSERT_EQ(psi_max.size(), static_cast<size_t>(kGridPoints));
+  EXPECT_EQ(psi_max.front(), kHeadings.back());
+  EXPECT_LT(psi_max.back(), kHeadings[1]);  // near the dash point even 5 deg is too much
+  EXPECT_GT(lat.at("points").at("clipped").get<int>(), 0);
+  EXPECT_EQ(lat.at("points").at("failed").get<int>(), 0) << lat.at("failed").dump(1);
+  for (const auto& c : lat.at("clipped")) {
+    EXPECT_NE(c.at("reason").get<std::string>().find("energy stops rising"), std::string::npos);
+  }
+  // Beyond the covered heading: OUT_OF_RANGE naming the range.
+  const double e = f.table.points().back().energy_to_go_ft;
+  auto q = f.table.Query(e, 10.0);
+  EXPECT_EQ(q.status().code(), absl::StatusCode::kOutOfRange);
+  EXPECT_NE(q.status().message().find("heading_to_go_deg"), std::string::npos);
+}
+
+TEST(HeadingLattice, QuotientsAgreeWithTheExactGains) {
+  const Fixture& f = F4();
+  const nlohmann::json& agreement = f.table.metadata().at("lattice").at("agreement");
+  std::printf("[ agreement ] %s\n", agreement.dump().c_str());
+  // The criteria at 90 % of the points: 4 digits between the
+  // one-sided quotients of each perturbation; 6 digits between central
+  // quotients and exact gains for each direct gain (du_v/dh, du_v/dgamma,
+  // du_h/dpsi) and du_h/dh, and for each perturbation's gain vector. The
+  // cross gains du_h/dgamma and du_v/dpsi, zero at heading 0 and small at
+  // 5 deg, are judged by the gain vector (DESIGN-3D.md): their own relative
+  // digits are printed above and reported, not asserted.
+  for (const char* name :
+       {"quotients_4_digits_h", "quotients_4_digits_gamma", "quotients_4_digits_psi",
+        "exact_6_digits_du_v_dh_per_ft", "exact_6_digits_du_v_dgamma_per_rad",
+        "exact_6_digits_du_h_dpsi_per_rad", "exact_6_digits_du_h_dh_per_ft",
+        "exact_6_digits_of_gain_vector_h", "exact_6_digits_of_gain_vector_gamma",
+        "exact_6_digits_of_gain_vector_psi"}) {
+    ASSERT_TRUE(agreement.contains(name)) << name;
+    EXPECT_GT(agreement.at(name).at("points").get<int>(), 0) << name;
+    EXPECT_GE(agreement.at(name).at("fraction").get<double>(), 0.9) << name;
+  }
+}
+
+TEST(HeadingLattice, QueriesAreMirrorSymmetric) {
+  const Fixture& f = F4();
+  const double e = f.table.points()[1].energy_to_go_ft * 0.9;
+  auto plus = f.table.Query(e, 7.0);
+  auto minus = f.table.Query(e, -7.0);
+  ASSERT_TRUE(plus.ok() && minus.ok()) << plus.status() << minus.status();
+  EXPECT_EQ(minus->cl, plus->cl);
+  EXPECT_EQ(minus->mu_rad, -plus->mu_rad);
+  EXPECT_EQ(minus->u_h, -plus->u_h);
+  EXPECT_EQ(minus->dcl_dh_per_ft, plus->dcl_dh_per_ft);
+  EXPECT_EQ(minus->dmu_dh_rad_per_ft, -plus->dmu_dh_rad_per_ft);
+  EXPECT_EQ(minus->dmu_dpsi_rad_per_rad, plus->dmu_dpsi_rad_per_rad);
+  EXPECT_EQ(minus->dcl_dpsi_per_rad, -plus->dcl_dpsi_per_rad);
+  EXPECT_GT(plus->mu_rad, 0.0);  // psi > 0: the final heading to the right, bank right
+}
+
+TEST(HeadingLattice, MembersKeepTheirHamiltonian) {
+  const Fixture& f = F4();
+  for (int k : {0, 2}) {
+    auto chain = SolveHeadingChain(f.aircraft, f.options, f.nominal, k);
+    ASSERT_TRUE(chain.ok()) << chain.status();
+    for (const HeadingMember& m : chain->members) {
+      if (!m.converged) continue;
+      EXPECT_LE(m.hamiltonian_drift, kHamiltonianRelTol) << k << " " << m.heading_to_go_deg;
+    }
+  }
+}
+
+TEST(HeadingLattice, BetweenHeadingsTheLatticeMatchesASolvedMember) {
+  const Fixture& f = F4();
+  ProblemOptions o = f.options;
+  o.heading_to_go_deg = {0.0, 7.5};
+  const int k = 1;
+  auto chain = SolveHeadingChain(f.aircraft, o, f.nominal, k);
+  ASSERT_TRUE(chain.ok()) << chain.status();
+  const HeadingMember& m = chain->members[1];
+  ASSERT_TRUE(m.converged) << m.note;
+  auto q = f.table.Query(f.nominal.grid[k].energy_to_go_ft, 7.5);
+  ASSERT_TRUE(q.ok()) << q.status();
+  const double du_v = std::abs(q->u_v - m.u_v), du_h = std::abs(q->u_h - m.u_h);
+  const double dgain = std::abs(q->values.values[kLatExactDuhDpsi] - m.exact_lift_gains(1, 2)) /
+                       std::abs(m.exact_lift_gains(1, 2));
+  std::printf("[ between headings ] 7.5 deg at energy-to-go %.6g ft: u_v %.6f (lattice) vs %.6f "
+              "(solved), u_h %.6f vs %.6f; exact du_h/dpsi off by %.2e (relative)\n",
+              f.nominal.grid[k].energy_to_go_ft, q->u_v, m.u_v, q->u_h, m.u_h, dgain);
+  // The table tolerance of C_L (problem_options.h) applied to each lift component.
+  EXPECT_LE(du_v, f.options.table_tolerance.cl);
+  EXPECT_LE(du_h, f.options.table_tolerance.cl);
+}
+
+TEST(HeadingLattice, TheTableDocumentRoundTrips) {
+  const Fixture& f = F4();
+  auto back = GainTable::FromJson(f.table.ToJson());
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_NE(back->lattice(), nullptr);
+  EXPECT_EQ(back->ToJson().dump(), f.table.ToJson().dump());
+  const double e = f.table.points()[2].energy_to_go_ft * 1.1;
+  auto a = f.table.Query(e, 3.0);
+  auto b = back->Query(e, 3.0);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->u_v, b->u_v);
+  EXPECT_EQ(a->dmu_dpsi_rad_per_rad, b->dmu_dpsi_rad_per_rad);
+  const nlohmann::json g = f.table.ToJson().at("gains").back();
+  for (const char* k : {"heading_to_go_deg", "u_v", "u_h", "mu_rad", "dcl_dpsi_per_rad",
+                        "dmu_dh_rad_per_ft", "dmu_dgamma_rad_per_rad", "dmu_dpsi_rad_per_rad",
+                        "exact_dcl_dpsi_per_rad", "exact_dmu_dh_rad_per_ft",
+                        "agreement_digits_psi", "agreement_digits_h", "agreement_digits_gamma"}) {
+    EXPECT_TRUE(g.contains(k)) << k;
+  }
+}
+
+}  // namespace
+}  // namespace gtgen::core
