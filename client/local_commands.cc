@@ -31,6 +31,7 @@
 #include "core/table_reduction.h"
 #include "core/shooting.h"
 #include "core/simulate.h"
+#include "core/simulate_turning.h"
 
 namespace gtgen::client {
 
@@ -230,8 +231,65 @@ int RunLocal(const std::vector<std::string>& args) {
   return 0;
 }
 
+// `gtgen simulate` on a 3-D table (core/simulate_turning.h).
+int RunTurningSimulation(const core::Aircraft& aircraft, const core::GainTable& table,
+                         const core::SimulationOptions& base, double heading_offset_deg,
+                         bool json) {
+  core::TurningSimulationOptions o;
+  o.base = base;
+  o.heading_offset_deg = heading_offset_deg;
+  auto r = core::SimulateTurningClosedLoop(aircraft, table, o);
+  if (!r.ok()) return Fail(r.status());
+  auto samples = [](const std::vector<core::TurningSimulationSample>& v) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& s : v) {
+      a.push_back({{"time_s", s.time_s}, {"energy_ft", s.energy_ft}, {"h_ft", s.h_ft},
+                   {"gamma_rad", s.gamma_rad}, {"heading_to_go_deg", s.heading_to_go_deg},
+                   {"x_ft", s.x_ft}, {"y_ft", s.y_ft}, {"cl", s.cl}, {"mu_rad", s.mu_rad}});
+    }
+    return a;
+  };
+  const nlohmann::json out = {
+      {"start", {{"energy_ft", r->start_energy_ft},
+                 {"h_ft", r->start_h_ft},
+                 {"gamma_rad", r->start_gamma_rad},
+                 {"heading_to_go_deg", r->start_heading_to_go_deg},
+                 {"time_on_nominal_s", r->start_time_s},
+                 {"remaining_time_s", r->remaining_time_s}}},
+      {"altitude_offset_ft", base.altitude_offset_ft},
+      {"gamma_offset_rad", base.gamma_offset_rad},
+      {"heading_offset_deg", heading_offset_deg},
+      {"guided_range_ft", r->guided_range_ft},
+      {"guided_cross_range_ft", r->guided_cross_range_ft},
+      {"optimal_range_ft", r->optimal_range_ft},
+      {"optimal_cross_range_ft", r->optimal_cross_range_ft},
+      {"range_deficit_ft", r->range_deficit_ft},
+      {"range_deficit_fraction", r->range_deficit_fraction},
+      {"max_altitude_difference_ft", r->max_altitude_difference_ft},
+      {"guided_final", {{"energy_to_go_ft", r->guided_final_energy_to_go_ft},
+                        {"heading_to_go_deg", r->guided_final_heading_to_go_deg}}},
+      {"homotopy_steps", r->homotopy_steps},
+      {"guided", samples(r->guided)},
+      {"optimal", samples(r->optimal)}};
+  if (json) {
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("start E = %.1f ft, h = %.1f ft (offset %.1f ft), heading-to-go %.4g deg, "
+              "remaining %.2f s\n",
+              r->start_energy_ft, r->start_h_ft, base.altitude_offset_ft, heading_offset_deg,
+              r->remaining_time_s);
+  std::printf("guided range %.2f ft (cross-range %.2f ft), optimal %.2f ft (%.2f ft), deficit "
+              "%.2f ft (%.4f%%), max |dh| %.2f ft, final heading-to-go %.4g deg\n",
+              r->guided_range_ft, r->guided_cross_range_ft, r->optimal_range_ft,
+              r->optimal_cross_range_ft, r->range_deficit_ft, 100.0 * r->range_deficit_fraction,
+              r->max_altitude_difference_ft, r->guided_final_heading_to_go_deg);
+  return 0;
+}
+
 int RunSimulate(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args, {"table", "altitude-offset", "gamma-offset", "energy"}, {"json"});
+  auto flags = Flags::Parse(
+      args, {"table", "altitude-offset", "gamma-offset", "energy", "heading-offset-deg"}, {"json"});
   if (!flags.ok()) return Fail(flags.status());
   auto path = flags->Get("table");
   if (!path) return Fail(absl::InvalidArgumentError("--table: missing (a gtgen local --out file)"));
@@ -249,6 +307,11 @@ int RunSimulate(const std::vector<std::string>& args) {
   o.altitude_offset_ft = *dh;
   o.gamma_offset_rad = *dg;
   o.energy_ft = *e;
+  if (flags->Has("heading-offset-deg") || table->lattice() != nullptr) {
+    auto dpsi = flags->GetDouble("heading-offset-deg", 0.0);
+    if (!dpsi.ok()) return Fail(dpsi.status());
+    return RunTurningSimulation(*aircraft, *table, o, *dpsi, flags->Has("json"));
+  }
   auto r = core::SimulateClosedLoop(*aircraft, *table, o);
   if (!r.ok()) return Fail(r.status());
   auto samples = [](const std::vector<core::SimulationSample>& v) {

@@ -102,6 +102,10 @@ v1::ProblemOptions WireOptions(const ProblemFlags& given) {
   if (given.integration_rtol) o.set_integration_rtol(*given.integration_rtol);
   if (given.variable_mass) o.set_variable_mass(true);
   if (given.no_reuse_nominal) o.set_reuse_nominal(false);
+  if (given.heading_to_go_deg) {
+    for (double h : *given.heading_to_go_deg) o.add_heading_to_go_deg(h);
+  }
+  if (given.delta_psi_rad) o.set_delta_psi_rad(*given.delta_psi_rad);
   return o;
 }
 
@@ -448,7 +452,8 @@ int Query(const std::vector<std::string>& args) {
       CallWithRetry([&](grpc::ClientContext* c) { return ctx.stub->QueryGains(c, request, &p); });
   if (!s.ok()) return Fail(ctx.command, s);
   // The keys of a `gains` entry of `gtgen local --json`.
-  const nlohmann::json j = {
+  nlohmann::json j = {
+      {"heading_to_go_deg", p.heading_to_go_deg()},
       {"energy_ft", p.energy_ft()},
       {"energy_to_go_ft", p.energy_to_go_ft()},
       {"h_ft", p.h_ft()},
@@ -461,6 +466,23 @@ int Query(const std::vector<std::string>& args) {
       {"exact_dcl_dh_per_ft", p.exact_dcl_dh_per_ft()},
       {"exact_dcl_dgamma_per_rad", p.exact_dcl_dgamma_per_rad()},
   };
+  if (p.lattice()) {
+    // A 3-D table: the keys of a lattice `gains` entry.
+    j["u_v"] = p.u_v();
+    j["u_h"] = p.u_h();
+    j["mu_rad"] = p.mu_rad();
+    j["dcl_dpsi_per_rad"] = p.dcl_dpsi_per_rad();
+    j["dmu_dh_rad_per_ft"] = p.dmu_dh_rad_per_ft();
+    j["dmu_dgamma_rad_per_rad"] = p.dmu_dgamma_rad_per_rad();
+    j["dmu_dpsi_rad_per_rad"] = p.dmu_dpsi_rad_per_rad();
+    j["exact_dcl_dpsi_per_rad"] = p.exact_dcl_dpsi_per_rad();
+    j["exact_dmu_dh_rad_per_ft"] = p.exact_dmu_dh_rad_per_ft();
+    j["exact_dmu_dgamma_rad_per_rad"] = p.exact_dmu_dgamma_rad_per_rad();
+    j["exact_dmu_dpsi_rad_per_rad"] = p.exact_dmu_dpsi_rad_per_rad();
+    j["agreement_digits_psi"] = std::isnan(p.agreement_digits_psi())
+                                    ? nlohmann::json()
+                                    : nlohmann::json(p.agreement_digits_psi());
+  }
   if (ctx.json) {
     std::cout << j.dump(2) << "\n";
     return 0;
@@ -475,6 +497,18 @@ int Query(const std::vector<std::string>& args) {
               p.dcl_dh_per_ft(), p.exact_dcl_dh_per_ft(), p.agreement_digits_h());
   std::printf("  dcl_dgamma_per_rad        %.10g   (exact %.10g, %.1f digits agree)\n",
               p.dcl_dgamma_per_rad(), p.exact_dcl_dgamma_per_rad(), p.agreement_digits_gamma());
+  if (p.lattice()) {
+    std::printf("  u_v, u_h                  %.10g, %.10g\n", p.u_v(), p.u_h());
+    std::printf("  mu_rad                    %.10g\n", p.mu_rad());
+    std::printf("  dcl_dpsi_per_rad          %.10g   (exact %.10g, %.1f digits agree)\n",
+                p.dcl_dpsi_per_rad(), p.exact_dcl_dpsi_per_rad(), p.agreement_digits_psi());
+    std::printf("  dmu_dh_rad_per_ft         %.10g   (exact %.10g)\n", p.dmu_dh_rad_per_ft(),
+                p.exact_dmu_dh_rad_per_ft());
+    std::printf("  dmu_dgamma_rad_per_rad    %.10g   (exact %.10g)\n",
+                p.dmu_dgamma_rad_per_rad(), p.exact_dmu_dgamma_rad_per_rad());
+    std::printf("  dmu_dpsi_rad_per_rad      %.10g   (exact %.10g)\n", p.dmu_dpsi_rad_per_rad(),
+                p.exact_dmu_dpsi_rad_per_rad());
+  }
   return 0;
 }
 

@@ -64,6 +64,26 @@ nlohmann::json SplineToJson(const CubicSpline& s) {
 
 nlohmann::json DashPointToJson(const DashPoint& d) { return DashToJson(d); }
 
+GridPoint SymmetricView(const LatticePoint& p) {
+  GridPoint g;
+  g.index = p.grid_index;
+  g.energy_ft = p.energy_ft;
+  g.energy_to_go_ft = p.energy_to_go_ft;
+  g.time_s = p.time_s;
+  g.h_ft = p.values[kLatH];
+  g.gamma_rad = p.values[kLatGamma];
+  const PolarGains q = ToPolar(p.values, kLatDuvDh);
+  const PolarGains e = ToPolar(p.values, kLatExactDuvDh);
+  g.cl = q.cl;
+  g.dcl_dh_per_ft = q.dcl[0];
+  g.dcl_dgamma_per_rad = q.dcl[1];
+  g.exact_dcl_dh_per_ft = e.dcl[0];
+  g.exact_dcl_dgamma_per_rad = e.dcl[1];
+  g.agreement_digits_h = std::isnan(p.agreement_digits_h) ? 0.0 : p.agreement_digits_h;
+  g.agreement_digits_gamma = std::isnan(p.agreement_digits_gamma) ? 0.0 : p.agreement_digits_gamma;
+  return g;
+}
+
 absl::StatusOr<DashPoint> DashPointFromJson(const nlohmann::json& j) {
   try {
     DashPoint d;

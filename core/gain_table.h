@@ -68,6 +68,11 @@ struct GainQuery {
   LatticeQuery values;
 };
 
+// A lattice point's C_L view: cl = |u|, the C_L gains from the central
+// quotients and the exact gains (gain_lattice.h ToPolar), its agreement
+// digits of h and gamma (NaN as 0).
+GridPoint SymmetricView(const LatticePoint& p);
+
 nlohmann::json DashPointToJson(const DashPoint& dash);
 nlohmann::json GridPointToJson(const GridPoint& point);
 // Throws nlohmann::json exceptions on missing keys (callers catch them);

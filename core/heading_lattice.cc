@@ -68,7 +68,10 @@ absl::Status MemberChecks(TurningSolver& solver, const TurningSolver::Problem& p
 // Lift and exact gains of a converged member.
 absl::Status MemberGains(TurningSolver& solver, const TurningSolver::Problem& problem,
                          const TurningSolution& solution, HeadingMember* m) {
-  auto dl = solver.CostateSensitivity(problem, solution);
+  if (absl::Status st = solver.ArcTransitions(problem, solution, &m->arc_transitions); !st.ok()) {
+    return st;
+  }
+  auto dl = solver.CostateSensitivity(problem, solution, &m->arc_transitions);
   if (!dl.ok()) return dl.status();
   Vec8 y0 = solution.nodes[0];
   y0.head<4>() = problem.x0;
@@ -296,6 +299,7 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
   }
   const double psi_deg = options.heading_to_go_deg[task.heading_index];
   TurningSolution tail;
+  std::vector<Mat8> tail_phis;
   if (task.heading_index == 0) {
     tail = EmbeddedTail(nominal, k);
   } else {
@@ -304,6 +308,10 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
                                   task.heading_index));
     }
     tail = ToFixedSolution<TurningSystem::kDim>(centre->solution);
+    // The centre's own arcs: their matrices known, and converged but for the
+    // first, which starts at the perturbed state (its matrix left unknown:
+    // integrated, as for the symmetric tasks).
+    tail_phis = centre->arc_transitions;
   }
   Eigen::Vector4d delta = Eigen::Vector4d::Zero();
   switch (task.perturbation) {
@@ -327,8 +335,20 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
   auto solver_or = TurningSolver::Create(sys, so);
   if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
   const TurningSolver::Problem centre_problem = MemberProblem(nominal, k, psi_deg * kRadPerDeg);
+  if (task.heading_index > 0 && static_cast<int>(tail_phis.size()) != tail.arcs()) {
+    // A member from a document (its matrices are not written): integrated
+    // here, the same matrices bit for bit as the chain's (the same nodes, a
+    // deterministic integrator), so a worker's result equals `gtgen local`'s.
+    if (absl::Status st = (*solver_or)->ArcTransitions(centre_problem, tail, &tail_phis);
+        !st.ok()) {
+      return fail(absl::StrFormat("the centre's arc transition matrices: %s", st.message()));
+    }
+  }
+  // The first arc starts at the perturbed state: its matrix is left unknown
+  // (integrated), the others are the converged centre's.
+  if (!tail_phis.empty()) tail_phis[0].setZero();
   ladder::LadderOutcome<TurningSystem> run = ladder::RunNeighborLadder(
-      sys, **solver_or, so, centre_problem, delta, tail, {}, solve_options);
+      sys, **solver_or, so, centre_problem, delta, tail, tail_phis, solve_options);
   run.result.task = task;
   run.result.system = SystemKind::kTurning;
   if (!run.failed_setup) {

@@ -80,6 +80,9 @@ struct HeadingMember {
   double u_h = 0.0;
   // Exact gains d(u_v, u_h)/d(h [ft], gamma [rad], psi [rad]) (rows u_v, u_h).
   Eigen::Matrix<double, 2, 3> exact_lift_gains = Eigen::Matrix<double, 2, 3>::Zero();
+  // d y(t_{j+1}) / d y(t_j) of every arc of `solution` (in memory only, not
+  // in the documents): the lattice neighbors' first Jacobian when present.
+  std::vector<Mat8> arc_transitions;
   double max_energy_fall_ft = 0.0;   // largest fall of E(t) below its running maximum
   double hamiltonian_drift = 0.0;    // max |H - H(0)| / max(1, |H(0)|) along the member
 };

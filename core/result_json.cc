@@ -305,3 +305,92 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
 }
 
 }  // namespace gtgen::core
+
+namespace gtgen::core {
+
+nlohmann::json ToJson(const HeadingMember& m) {
+  nlohmann::json gains = nlohmann::json::array();
+  for (int r = 0; r < 2; ++r) {
+    gains.push_back({m.exact_lift_gains(r, 0), m.exact_lift_gains(r, 1), m.exact_lift_gains(r, 2)});
+  }
+  nlohmann::json j = {{"heading_index", m.heading_index},
+                      {"heading_to_go_deg", m.heading_to_go_deg},
+                      {"converged", m.converged},
+                      {"clipped", m.clipped},
+                      {"note", m.note},
+                      {"report", ToJson(m.report)},
+                      {"u_v", m.u_v},
+                      {"u_h", m.u_h},
+                      {"exact_lift_gains", gains},
+                      {"max_energy_fall_ft", m.max_energy_fall_ft},
+                      {"hamiltonian_drift", m.hamiltonian_drift}};
+  // Only a converged member's path is needed (its neighbor tasks start from it).
+  if (m.converged) j["solution"] = ToJson(m.solution);
+  return j;
+}
+
+absl::StatusOr<HeadingMember> HeadingMemberFromJson(const nlohmann::json& j) {
+  try {
+    HeadingMember m;
+    m.heading_index = j.at("heading_index").get<int>();
+    m.heading_to_go_deg = j.at("heading_to_go_deg").get<double>();
+    m.converged = j.at("converged").get<bool>();
+    m.clipped = j.at("clipped").get<bool>();
+    m.note = j.value("note", std::string());
+    m.report = SolveReportFromJson(j.at("report"));
+    m.u_v = j.at("u_v").get<double>();
+    m.u_h = j.at("u_h").get<double>();
+    const auto& g = j.at("exact_lift_gains");
+    for (int r = 0; r < 2; ++r) {
+      for (int c = 0; c < 3; ++c) m.exact_lift_gains(r, c) = g.at(r).at(c).get<double>();
+    }
+    m.max_energy_fall_ft = j.value("max_energy_fall_ft", 0.0);
+    m.hamiltonian_drift = j.value("hamiltonian_drift", 0.0);
+    if (m.converged) {
+      auto s = AnySolutionFromJson(j.at("solution"), TurningSystem::kDim);
+      if (!s.ok()) return s.status();
+      m.solution = *std::move(s);
+    }
+    return m;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("heading member: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const HeadingChainResult& c) {
+  nlohmann::json members = nlohmann::json::array();
+  for (const HeadingMember& m : c.members) members.push_back(ToJson(m));
+  return {{"task", ToJson(NeighborTask{c.grid_index, Perturbation::kHeadingChain, 0})},
+          {"system", SystemName(SystemKind::kTurning)},
+          {"grid_index", c.grid_index},
+          {"members", members},
+          {"psi_max_deg", c.psi_max_deg},
+          {"psi_max_reason", c.psi_max_reason},
+          {"solves", c.solves},
+          {"wall_s", c.wall_s}};
+}
+
+absl::StatusOr<HeadingChainResult> HeadingChainResultFromJson(const nlohmann::json& j) {
+  try {
+    HeadingChainResult c;
+    c.grid_index = j.at("grid_index").get<int>();
+    for (const auto& m : j.at("members")) {
+      auto member = HeadingMemberFromJson(m);
+      if (!member.ok()) return member.status();
+      c.members.push_back(*std::move(member));
+    }
+    c.psi_max_deg = j.at("psi_max_deg").get<double>();
+    c.psi_max_reason = j.value("psi_max_reason", std::string());
+    c.solves = j.value("solves", 0);
+    c.wall_s = j.value("wall_s", 0.0);
+    return c;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("heading chain result: %s", e.what()));
+  }
+}
+
+bool IsHeadingChainResult(const nlohmann::json& j) {
+  return j.is_object() && j.contains("members") && j.contains("psi_max_deg");
+}
+
+}  // namespace gtgen::core

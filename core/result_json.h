@@ -16,6 +16,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/shooting.h"
+#include "core/heading_lattice.h"
 #include "core/system.h"
 #include "core/task_results.h"
 
@@ -46,6 +47,15 @@ nlohmann::json ToJson(const NeighborResult& result);
 // refused (except "turning" in a constant-weight job: the 3-D lattice's); one without it needs `system_if_unstated`.
 absl::StatusOr<NeighborResult> NeighborResultFromJson(
     const nlohmann::json& j, std::optional<SystemKind> system_if_unstated = std::nullopt);
+
+// The 3-D lattice's chain results and members (heading_lattice.h). A
+// member's path is written only when it converged.
+nlohmann::json ToJson(const HeadingMember& member);
+absl::StatusOr<HeadingMember> HeadingMemberFromJson(const nlohmann::json& j);
+nlohmann::json ToJson(const HeadingChainResult& chain);
+absl::StatusOr<HeadingChainResult> HeadingChainResultFromJson(const nlohmann::json& j);
+// True for a document written by ToJson(HeadingChainResult).
+bool IsHeadingChainResult(const nlohmann::json& j);
 
 }  // namespace gtgen::core
 

@@ -12,6 +12,7 @@
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
 #include "core/table_reduction.h"
+#include "core/task_documents.h"
 
 namespace gtgen::core {
 
@@ -64,7 +65,7 @@ absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOption
   auto nominal = SolveNominal(aircraft, options, progress, std::max(1, threads));
   if (!nominal.ok()) return nominal.status();
   const bool lattice = IsLatticeJob(options);
-  TaskQueue queue(lattice ? PlanLatticeTasks(*nominal) : PlanNeighborTasks(*nominal));
+  TaskQueue queue(PlanTasksAfterNominal(options, *nominal));
   std::mutex results_mutex;
   std::vector<NeighborResult> results;
   std::vector<HeadingChainResult> chains(nominal->grid.size());
@@ -88,9 +89,7 @@ absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOption
           std::lock_guard<std::mutex> lock(results_mutex);
           centre = &chains[task.grid_index].members[task.heading_index];
         }
-        NeighborResult r = lattice && (task.heading_index > 0 ||
-                                       task.perturbation == Perturbation::kPlusPsi ||
-                                       task.perturbation == Perturbation::kMinusPsi)
+        NeighborResult r = IsLatticeNeighbor(options, task)
                                ? SolveLatticeNeighbor(aircraft, options, *nominal, centre, task)
                                : SolveNeighbor(aircraft, options, *nominal, task);
         std::lock_guard<std::mutex> lock(results_mutex);

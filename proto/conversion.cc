@@ -23,6 +23,7 @@ core::ProblemOptions FromProto(const v1::ProblemOptions& options) {
   if (options.has_integration_rtol()) o.integration_rtol = options.integration_rtol();
   if (options.has_variable_mass()) o.variable_mass = options.variable_mass();
   if (options.has_reuse_nominal()) o.reuse_nominal = options.reuse_nominal();
+  if (options.has_delta_psi_rad()) o.delta_psi_rad = options.delta_psi_rad();
   if (options.has_max_grid_points()) o.max_grid_points = options.max_grid_points();
   if (options.has_table_tolerance()) {
     const v1::TableTolerance& t = options.table_tolerance();
@@ -59,6 +60,7 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
   o.set_max_grid_points(options.max_grid_points);
   *o.mutable_table_tolerance() = ToProto(options.table_tolerance);
   for (double h : options.heading_to_go_deg) o.add_heading_to_go_deg(h);
+  if (options.heading_to_go_deg.size() > 1) o.set_delta_psi_rad(options.delta_psi_rad);
   return o;
 }
 
@@ -76,6 +78,21 @@ v1::GainPoint ToProto(const core::GainQuery& q) {
   p.set_agreement_digits_gamma(q.agreement_digits_gamma);
   p.set_exact_dcl_dh_per_ft(q.exact_dcl_dh_per_ft);
   p.set_exact_dcl_dgamma_per_rad(q.exact_dcl_dgamma_per_rad);
+  if (q.lattice) {
+    p.set_lattice(true);
+    p.set_u_v(q.u_v);
+    p.set_u_h(q.u_h);
+    p.set_mu_rad(q.mu_rad);
+    p.set_dcl_dpsi_per_rad(q.dcl_dpsi_per_rad);
+    p.set_dmu_dh_rad_per_ft(q.dmu_dh_rad_per_ft);
+    p.set_dmu_dgamma_rad_per_rad(q.dmu_dgamma_rad_per_rad);
+    p.set_dmu_dpsi_rad_per_rad(q.dmu_dpsi_rad_per_rad);
+    p.set_exact_dcl_dpsi_per_rad(q.exact_dcl_dpsi_per_rad);
+    p.set_exact_dmu_dh_rad_per_ft(q.exact_dmu_dh_rad_per_ft);
+    p.set_exact_dmu_dgamma_rad_per_rad(q.exact_dmu_dgamma_rad_per_rad);
+    p.set_exact_dmu_dpsi_rad_per_rad(q.exact_dmu_dpsi_rad_per_rad);
+    p.set_agreement_digits_psi(q.agreement_digits_psi);
+  }
   return p;
 }
 

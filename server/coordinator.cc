@@ -548,12 +548,24 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   if (task.kind == storage::TaskKind::kNominal) {
     if (!solution.converged) {
       failure = absl::StrCat("nominal (task ", task.id, ") did not converge: ", solution.termination);
-    } else if (auto plan = numerics_->PlanNeighbors(task, request.result_json()); plan.ok()) {
+    } else if (auto job = store_->GetJob(task.job_id); !job.ok()) {
+      return job.status();
+    } else if (auto plan = numerics_->PlanNeighbors(task, request.result_json(),
+                                                    job->options_json);
+               plan.ok()) {
       effects.new_tasks = std::move(plan->tasks);
       effects.grid_json = std::move(plan->grid_json);
       if (effects.new_tasks.empty()) failure = "planning the neighbor tasks gave no task";
     } else {
       failure = absl::StrCat("planning the neighbor tasks: ", plan.status().message());
+    }
+  } else if (numerics_->PlansAfter(task)) {
+    // A 3-D job's heading chain: its members' neighbor tasks, stored with it.
+    if (auto more = numerics_->PlanAfterTask(task, request.result_json()); more.ok()) {
+      effects.new_tasks = std::move(*more);
+    } else {
+      failure = absl::StrCat("planning the tasks after ", task.perturbation, " of grid point ",
+                             task.grid_index, ": ", more.status().message());
     }
   }
   GTGEN_ASSIGN_OR_RETURN(storage::CompleteResult result,
@@ -631,7 +643,8 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
       outcome->set_accepted(false);  // duplicate: ignored
       continue;
     }
-    if (task->kind == storage::TaskKind::kNominal) {
+    if (task->kind == storage::TaskKind::kNominal || numerics_->PlansAfter(*task)) {
+      // It plans tasks: on its own, through CompleteTask.
       v1::CompleteTaskRequest single;
       single.set_worker_id(request.worker_id());
       single.set_task_id(r.task_id());

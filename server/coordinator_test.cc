@@ -685,7 +685,7 @@ TEST_F(CoordinatorTest, RecoverReducesJobsLeftUnreducedByACrash) {
   s.converged = true;
   s.result_json = NominalResult(2);
   storage::TaskRecord nominal = **lease;
-  auto plan = numerics_.PlanNeighbors(nominal, NominalResult(2));
+  auto plan = numerics_.PlanNeighbors(nominal, NominalResult(2), "{}");
   storage::CompletionEffects effects{plan->tasks, plan->grid_json};
   ASSERT_TRUE(store_->CompleteTask(w, nominal.id, s, effects, now_ms_).ok());
   s.result_json = "{}";

@@ -8,6 +8,7 @@
 #include "common/status_macros.h"
 #include "core/neighbor_solve.h"
 #include "core/result_json.h"
+#include "core/task_documents.h"
 #include "core/table_reduction.h"
 #include "server/gain_points.h"
 
@@ -122,16 +123,16 @@ absl::StatusOr<ValidatedJob> CoreJobNumerics::Validate(const std::optional<std::
   const int headings = static_cast<int>(options.heading_to_go_deg.size());
   // The error-controlled grid's points are known once the nominal is: its cap.
   const int points = options.grid_points > 0 ? options.grid_points : options.max_grid_points;
-  job.tasks_planned = headings * (1 + 5 * points);
-  for (int i = 0; i < headings; ++i) {
-    storage::NewTask nominal;
-    nominal.kind = storage::TaskKind::kNominal;
-    nominal.heading_index = i;
-    nominal.payload_json =
-        nlohmann::json{{"heading_index", i}, {"heading_to_go_deg", options.heading_to_go_deg[i]}}
-            .dump();
-    job.initial_tasks.push_back(std::move(nominal));
-  }
+  // One nominal; per grid point the 5 symmetric tasks and, for a 3-D job,
+  // its chain, +-psi at heading 0 and 6 per further heading (fewer where the
+  // lattice is clipped).
+  job.tasks_planned = core::IsLatticeJob(options) ? 1 + points * (5 + 3 + 6 * (headings - 1))
+                                                  : 1 + 5 * points;
+  storage::NewTask nominal;
+  nominal.kind = storage::TaskKind::kNominal;
+  nominal.heading_index = 0;
+  nominal.payload_json = nlohmann::json{{"heading_index", 0}, {"heading_to_go_deg", 0.0}}.dump();
+  job.initial_tasks.push_back(std::move(nominal));
   return job;
 }
 
@@ -154,6 +155,21 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(storage::Task
     out.residual_norm = 0.0;  // not reported by the continuation; see result_json
     out.wall_s = nominal.statistics.wall_s;
     CopyNodes(nominal.solution, &out);
+  } else if (core::IsHeadingChainResult(j)) {
+    GTGEN_ASSIGN_OR_RETURN(core::HeadingChainResult chain, core::HeadingChainResultFromJson(j));
+    // The task is done when its members are (converged, clipped or failed
+    // with their diagnostics: the reduction lists them); the summary is that
+    // of its last converged member.
+    out.converged = !chain.members.empty() && chain.members[0].converged;
+    out.termination = core::TerminationName(out.converged ? core::Termination::kConverged
+                                                          : chain.members[0].report.termination);
+    out.iterations = chain.solves;
+    for (const core::HeadingMember& m : chain.members) {
+      if (!m.converged) continue;
+      out.residual_norm = m.report.residual_norm;
+      CopyNodes(m.solution, &out);
+    }
+    out.wall_s = chain.wall_s;
   } else {
     // The summary needs no system: the result's own vectors are copied (the
     // job's reduction checks them against its system).
@@ -169,29 +185,59 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(storage::Task
   return out;
 }
 
+namespace {
+
+storage::NewTask NewNeighborTask(const core::NeighborTask& t, const nlohmann::json& payload) {
+  storage::NewTask task;
+  task.kind = storage::TaskKind::kNeighbor;
+  task.heading_index = t.heading_index;
+  task.grid_index = t.grid_index;
+  task.perturbation = core::PerturbationName(t.perturbation);
+  task.payload_json = payload.dump();
+  return task;
+}
+
+}  // namespace
+
 absl::StatusOr<PlannedNeighbors> CoreJobNumerics::PlanNeighbors(const storage::TaskRecord& nominal_task,
-                                                             const std::string& nominal_json) {
+                                                             const std::string& nominal_json,
+                                                             const std::string& options_json) {
+  (void)nominal_task;
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(nominal_json, "nominal result"));
   GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
+  GTGEN_ASSIGN_OR_RETURN(core::ProblemOptions options, ParseOptions(options_json));
   PlannedNeighbors plan;
-  for (const core::NeighborTask& t : core::PlanNeighborTasks(nominal)) {
-    storage::NewTask task;
-    task.kind = storage::TaskKind::kNeighbor;
-    task.heading_index = nominal_task.heading_index;
-    task.grid_index = t.grid_index;
-    task.perturbation = core::PerturbationName(t.perturbation);
-    task.payload_json = core::ToJson(t).dump();
-    plan.tasks.push_back(std::move(task));
+  for (const core::NeighborTask& t : core::PlanTasksAfterNominal(options, nominal)) {
+    plan.tasks.push_back(NewNeighborTask(t, core::TaskPayload(t)));
   }
   nlohmann::json energies = nlohmann::json::array();
   for (const core::GridPoint& p : nominal.grid) energies.push_back(p.energy_to_go_ft);
-  double heading_deg = 0.0;
-  if (auto payload = ParseJson(nominal_task.payload_json, "nominal payload"); payload.ok()) {
-    heading_deg = payload->value("heading_to_go_deg", 0.0);
-  }
-  plan.grid_json =
-      nlohmann::json{{"energy_to_go_ft", energies}, {"heading_to_go_deg", {heading_deg}}}.dump();
+  plan.grid_json = nlohmann::json{{"energy_to_go_ft", energies},
+                                  {"heading_to_go_deg", options.heading_to_go_deg}}
+                       .dump();
   return plan;
+}
+
+bool CoreJobNumerics::PlansAfter(const storage::TaskRecord& task) const {
+  return task.kind == storage::TaskKind::kNeighbor &&
+         task.perturbation == core::PerturbationName(core::Perturbation::kHeadingChain);
+}
+
+absl::StatusOr<std::vector<storage::NewTask>> CoreJobNumerics::PlanAfterTask(
+    const storage::TaskRecord& task, const std::string& result_json) {
+  std::vector<storage::NewTask> out;
+  if (!PlansAfter(task)) return out;
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(result_json, "heading chain result"));
+  GTGEN_ASSIGN_OR_RETURN(core::HeadingChainResult chain, core::HeadingChainResultFromJson(j));
+  if (chain.grid_index != task.grid_index) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "heading chain result: grid_index ", chain.grid_index, " but the task's is ",
+        task.grid_index));
+  }
+  for (const auto& [t, payload] : core::PayloadsAfterChain(chain)) {
+    out.push_back(NewNeighborTask(t, payload));
+  }
+  return out;
 }
 
 absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInputs& inputs) {
@@ -205,20 +251,37 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json nj, ParseJson(inputs.nominal_result_json[0], "nominal result"));
   GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(nj));
   std::vector<core::NeighborResult> results;
+  std::vector<core::HeadingChainResult> chains;
   results.reserve(inputs.neighbor_result_json.size());
   for (size_t i = 0; i < inputs.neighbor_result_json.size(); ++i) {
     GTGEN_ASSIGN_OR_RETURN(nlohmann::json rj,
                            ParseJson(inputs.neighbor_result_json[i], "neighbor result"));
+    if (core::IsHeadingChainResult(rj)) {
+      GTGEN_ASSIGN_OR_RETURN(core::HeadingChainResult c, core::HeadingChainResultFromJson(rj));
+      chains.push_back(std::move(c));
+      continue;
+    }
     GTGEN_ASSIGN_OR_RETURN(core::NeighborResult r,
                            core::NeighborResultFromJson(rj, core::SystemOf(options)));
     results.push_back(std::move(r));
   }
-  GTGEN_ASSIGN_OR_RETURN(core::GainTable table, core::ReduceToGainTable(*aircraft, options, nominal, results));
+  const bool lattice = core::IsLatticeJob(options);
+  GTGEN_ASSIGN_OR_RETURN(
+      core::GainTable table,
+      lattice ? core::ReduceToLatticeTable(*aircraft, options, nominal, results, chains)
+              : core::ReduceToGainTable(*aircraft, options, nominal, results));
   ReducedTable out;
   out.table_json = table.ToJson().dump();
-  const double heading_deg = options.heading_to_go_deg.empty() ? 0.0 : options.heading_to_go_deg[0];
   for (const core::GridPoint& p : table.points()) {
-    out.points.push_back(ToGainPointRecord(p, /*heading_index=*/0, heading_deg));
+    out.points.push_back(ToGainPointRecord(p, /*heading_index=*/0, 0.0));
+  }
+  if (lattice) {
+    // Every further lattice point, its C_L gains in the symmetric fields.
+    for (const core::LatticePoint& lp : table.lattice()->points()) {
+      if (lp.heading_index == 0) continue;
+      out.points.push_back(ToGainPointRecord(core::SymmetricView(lp), lp.heading_index,
+                                             lp.heading_to_go_deg));
+    }
   }
   return out;
 }

@@ -16,7 +16,11 @@ class CoreJobNumerics : public JobNumerics {
   absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind kind,
                                                     const std::string& result_json) override;
   absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
-                                                 const std::string& nominal_json) override;
+                                                 const std::string& nominal_json,
+                                                 const std::string& options_json) override;
+  bool PlansAfter(const storage::TaskRecord& task) const override;
+  absl::StatusOr<std::vector<storage::NewTask>> PlanAfterTask(
+      const storage::TaskRecord& task, const std::string& result_json) override;
   absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& inputs) override;
   absl::StatusOr<std::shared_ptr<const TableView>> LoadTable(
       const std::string& table_json) override;

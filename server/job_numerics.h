@@ -65,9 +65,24 @@ class JobNumerics {
   // not a result of that kind.
   virtual absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind kind,
                                                             const std::string& result_json) = 0;
-  // The neighbor tasks of a finished nominal (core::PlanNeighborTasks).
+  // The neighbor tasks of a finished nominal (core::PlanTasksAfterNominal)
+  // of the job with these options.
   virtual absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
-                                                         const std::string& nominal_json) = 0;
+                                                         const std::string& nominal_json,
+                                                         const std::string& options_json) = 0;
+  // True if a finished task of this kind may plan further tasks (a 3-D
+  // job's heading chain: its members' neighbor tasks; core/heading_lattice.h).
+  virtual bool PlansAfter(const storage::TaskRecord& task) const {
+    (void)task;
+    return false;
+  }
+  // The tasks a finished neighbor task makes possible (empty for most).
+  virtual absl::StatusOr<std::vector<storage::NewTask>> PlanAfterTask(
+      const storage::TaskRecord& task, const std::string& result_json) {
+    (void)task;
+    (void)result_json;
+    return std::vector<storage::NewTask>();
+  }
   // core::ReduceToGainTable on the stored results; FAILED_PRECONDITION naming the grid
   // point if a neighbor solve did not converge.
   virtual absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& inputs) = 0;

@@ -10,6 +10,7 @@
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
 #include "core/result_json.h"
+#include "core/task_documents.h"
 #include "proto/conversion.h"
 
 namespace gtgen::worker {
@@ -113,10 +114,10 @@ absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::Jo
     return core::ToJson(nominal).dump();
   }
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json pj, ParseJson(task.payload_json(), "payload_json"));
-  GTGEN_ASSIGN_OR_RETURN(core::NeighborTask neighbor_task, core::NeighborTaskFromJson(pj));
-  const core::NeighborResult result =
-      core::SolveNeighbor(model->aircraft, model->options, *model->nominal, neighbor_task);
-  return core::ToJson(result).dump();
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json result,
+                         core::SolveTaskPayload(model->aircraft, model->options, *model->nominal,
+                                                pj));
+  return result.dump();
 }
 
 }  // namespace gtgen::worker

@@ -216,5 +216,79 @@ TEST_F(ClusterTest, LaterJobReusesTheStoredNominalWithIdenticalGains) {
   EXPECT_EQ(b["range_ft"], c["range_ft"]);
 }
 
+// A 3-D job (issue 16) on the two-worker cluster: the heading chains, then
+// their members' neighbor tasks planned as each chain is stored; the table
+// equals `gtgen local`'s, queried between knots in energy and between
+// lattice headings, at negative headings by mirror symmetry, and
+// OUT_OF_RANGE beyond the lattice's covered heading.
+TEST_F(ClusterTest, SmallF4LatticeJobMatchesLocalRun) {
+  constexpr int kLatticeGrid = 6;
+  const std::string headings = "0,5,10";
+  const ShellRun submitted = Gtgen("submit --aircraft f4 --grid " + std::to_string(kLatticeGrid) +
+                                   " --heading-to-go-deg " + headings + " --json");
+  ASSERT_EQ(submitted.exit_code, 0) << submitted.out;
+  const std::string job = nlohmann::json::parse(submitted.out).at("job_id").get<std::string>();
+  auto aircraft = core::Aircraft::Load("f4");
+  ASSERT_TRUE(aircraft.ok()) << aircraft.status();
+  core::ProblemOptions options;
+  options.grid_points = kLatticeGrid;
+  options.heading_to_go_deg = {0.0, 5.0, 10.0};
+  auto local = core::RunLocal(*aircraft, options, 1);
+  ASSERT_TRUE(local.ok()) << local.status();
+  ASSERT_NE(local->lattice(), nullptr);
+
+  const auto deadline = std::chrono::steady_clock::now() + kJobTimeout;
+  nlohmann::json status;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const ShellRun s = Gtgen("status " + job + " --json");
+    ASSERT_EQ(s.exit_code, 0) << s.out;
+    status = nlohmann::json::parse(s.out);
+    if (status["state"] != "RUNNING" && status["state"] != "QUEUED") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+  ASSERT_EQ(status["state"], "DONE") << status.dump(1);
+
+  const auto& pts = local->points();
+  for (size_t i = 0; i + 1 < pts.size(); ++i) {
+    const double e = std::sqrt(pts[i].energy_to_go_ft * pts[i + 1].energy_to_go_ft);
+    const double covered = local->lattice()->CoveredHeadingDeg(e);
+    for (double psi : {0.0, 0.5 * covered, -0.5 * covered, covered}) {
+      char arg[128];
+      std::snprintf(arg, sizeof(arg), " --energy-to-go %.17g --heading-to-go-deg %.17g", e, psi);
+      const ShellRun q = Gtgen("query " + job + arg + " --json");
+      ASSERT_EQ(q.exit_code, 0) << arg << ": " << q.out;
+      const nlohmann::json j = nlohmann::json::parse(q.out);
+      auto expected = local->Query(e, psi);
+      ASSERT_TRUE(expected.ok()) << expected.status();
+      const std::string at = arg;
+      ExpectRelativelyNear(j["cl"], expected->cl, "cl" + at);
+      ExpectRelativelyNear(j["dcl_dh_per_ft"], expected->dcl_dh_per_ft, "dcl_dh_per_ft" + at);
+      ExpectRelativelyNear(j["u_v"], expected->u_v, "u_v" + at);
+      ExpectRelativelyNear(j["u_h"], expected->u_h, "u_h" + at);
+      ExpectRelativelyNear(j["mu_rad"], expected->mu_rad, "mu_rad" + at);
+      ExpectRelativelyNear(j["dmu_dpsi_rad_per_rad"], expected->dmu_dpsi_rad_per_rad,
+                           "dmu_dpsi_rad_per_rad" + at);
+      ExpectRelativelyNear(j["exact_dmu_dpsi_rad_per_rad"], expected->exact_dmu_dpsi_rad_per_rad,
+                           "exact_dmu_dpsi_rad_per_rad" + at);
+    }
+  }
+  // Beyond the covered heading near the dash point: OUT_OF_RANGE naming it.
+  char arg[128];
+  std::snprintf(arg, sizeof(arg), " --energy-to-go %.17g --heading-to-go-deg 10",
+                pts.back().energy_to_go_ft);
+  const ShellRun outside = Gtgen("query " + job + arg + " 2>&1");
+  EXPECT_NE(outside.exit_code, 0);
+  EXPECT_THAT(outside.out, ::testing::HasSubstr("heading_to_go_deg"));
+  // The exported document's lattice is the local one.
+  const std::string out = dir_ + "/lattice.json";
+  ASSERT_EQ(Gtgen("export " + job + " --format json --out '" + out + "'").exit_code, 0);
+  std::ifstream file(out);
+  auto table = core::GainTable::FromJson(nlohmann::json::parse(file));
+  ASSERT_TRUE(table.ok()) << table.status();
+  ASSERT_NE(table->lattice(), nullptr);
+  EXPECT_EQ(table->lattice()->points().size(), local->lattice()->points().size());
+  EXPECT_EQ(table->metadata()["lattice"]["points"], local->metadata()["lattice"]["points"]);
+}
+
 }  // namespace
 }  // namespace gtgen

@@ -85,7 +85,8 @@ class FakeJobNumerics : public JobNumerics {
     return s;
   }
   absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& task,
-                                                 const std::string& json) override {
+                                                 const std::string& json,
+                                                 const std::string& /*options_json*/) override {
     const int n = nlohmann::json::parse(json).at("grid_points").get<int>();
     PlannedNeighbors plan;
     const char* names[] = {"center", "plus_h", "minus_h", "plus_gamma", "minus_gamma"};
