@@ -68,8 +68,11 @@ absl::Status MemberChecks(TurningSolver& solver, const TurningSolver::Problem& p
 // Lift and exact gains of a converged member.
 absl::Status MemberGains(TurningSolver& solver, const TurningSolver::Problem& problem,
                          const TurningSolution& solution, HeadingMember* m) {
-  if (absl::Status st = solver.ArcTransitions(problem, solution, &m->arc_transitions); !st.ok()) {
-    return st;
+  if (static_cast<int>(m->arc_transitions.size()) != solution.arcs()) {
+    if (absl::Status st = solver.ArcTransitions(problem, solution, &m->arc_transitions);
+        !st.ok()) {
+      return st;
+    }
   }
   auto dl = solver.CostateSensitivity(problem, solution, &m->arc_transitions);
   if (!dl.ok()) return dl.status();
@@ -95,28 +98,69 @@ struct Step {
   HeadingMember checks;
   bool energy_rises = false;
   absl::Status status;  // of the checks' integration
+  std::vector<Mat8> phis;  // the solution's arc matrices (when energy rises)
+  int solves = 0;
+  bool by_chord = false;  // converged by chord steps (an easy step)
 };
 
-Step SolveAt(TurningSolver& solver, const NominalResult& nominal, int k, double psi_deg,
-             const TurningSolution& start) {
+// The chain's two solvers: chord steps (from the last member's arc
+// matrices, the neighbor tasks' way) first, damped Newton when they fail.
+struct ChainSolvers {
+  TurningSolver& newton;
+  TurningSolver& chord;
+};
+
+Step SolveAt(ChainSolvers& solvers, const NominalResult& nominal, int k, double psi_deg,
+             const TurningSolution& start, const std::vector<Mat8>& start_phis) {
   Step s;
-  s.solution = start;
   const TurningSolver::Problem problem = MemberProblem(nominal, k, psi_deg * kRadPerDeg);
-  s.report = solver.Solve(problem, &s.solution);
+  TurningSolver* used = &solvers.newton;
+  if (static_cast<int>(start_phis.size()) == start.arcs()) {
+    // Every arc of `start` converged with known matrices but the first, which
+    // starts at the new heading.
+    std::vector<Mat8> phis = start_phis;
+    phis[0].setZero();
+    s.solution = start;
+    s.report = solvers.chord.Solve(problem, &s.solution, &phis, /*known_arcs_converged=*/true);
+    s.solves = 1;
+    used = &solvers.chord;
+    s.by_chord = s.report.converged();
+  }
+  if (!s.report.converged()) {
+    s.solution = start;
+    s.report = solvers.newton.Solve(problem, &s.solution);
+    ++s.solves;
+    used = &solvers.newton;
+  }
   if (!s.report.converged()) return s;
   const double table_end_energy_ft =
       nominal.dash.energy_ft - nominal.grid.back().energy_to_go_ft;
-  s.status = MemberChecks(solver, problem, s.solution, table_end_energy_ft, &s.checks);
+  s.status = MemberChecks(*used, problem, s.solution, table_end_energy_ft, &s.checks);
   s.energy_rises = s.status.ok() && s.checks.max_energy_fall_ft <= kEnergyFallToleranceFt;
+  if (s.energy_rises) {
+    // The next step's chord Jacobian.
+    s.status = solvers.newton.ArcTransitions(problem, s.solution, &s.phis);
+    if (!s.status.ok()) s.energy_rises = false;
+  }
   return s;
 }
+
+// lambda_chi's shooting scale as a fraction of V_d^2 / g (~1e5 ft/rad on the
+// F-4): 0.1, a scaled tolerance of 1e-10 is 1e-6 ft/rad, 14x the integration
+// error of lambda_chi (rtol 1e-11 times |lambda_chi| <= 7e3 ft/rad). At 1
+// the tolerance (1e-5 ft/rad) left u_h ~4e-13 of noise, and the one-sided
+// gamma quotients of the cross gain du_h/dgamma (~1e-2) agreed to < 4 digits
+// at 8 % of a 16 x 4 lattice's points (0 % at 0.1; docs/numerical-results.md).
+constexpr double kLambdaChiScaleFraction = 0.1;
 
 }  // namespace
 
 Vec8 LatticeScale(const DashPoint& dash) {
   const double v = dash.speed_ft_s;
-  return TurningSystem::Scale(ShootingScale(dash), 1.0, v * v / kGravityFtPerS2);
+  return TurningSystem::Scale(ShootingScale(dash), 1.0,
+                              kLambdaChiScaleFraction * v * v / kGravityFtPerS2);
 }
+
 
 bool IsLatticeJob(const ProblemOptions& options) {
   return !(options.heading_to_go_deg.size() == 1 && options.heading_to_go_deg[0] == 0.0);
@@ -167,6 +211,11 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   so.scale = LatticeScale(nominal.dash);
   auto solver_or = TurningSolver::Create(sys, so);
   if (!solver_or.ok()) return solver_or.status();
+  TurningSolver::Options chord_options = so;
+  chord_options.reuse_jacobian = true;
+  auto chord_or = TurningSolver::Create(sys, chord_options);
+  if (!chord_or.ok()) return chord_or.status();
+  ChainSolvers solvers{**solver_or, **chord_or};
   TurningSolver& solver = **solver_or;
   HeadingChainResult out;
   out.grid_index = grid_index;
@@ -178,6 +227,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     out.members.push_back(m);
   }
   TurningSolution current = EmbeddedTail(nominal, grid_index);
+  std::vector<Mat8> current_phis;  // empty until the first member
   double psi = 0.0;             // heading of `current` [deg] (solved once j = 0 is)
   double step = kHeadingFirstStepDeg;
   size_t j = 0;
@@ -196,8 +246,8 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     Step last;
     while (!reached) {
       const double trial_psi = started ? std::min(target, psi + step) : target;
-      Step s = SolveAt(solver, nominal, grid_index, trial_psi, current);
-      ++out.solves;
+      Step s = SolveAt(solvers, nominal, grid_index, trial_psi, current, current_phis);
+      out.solves += s.solves;
       if (!s.report.converged() || !s.status.ok()) {
         if (!started || step * 0.5 < kHeadingMinStepDeg) {
           last = std::move(s);
@@ -210,13 +260,15 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         // psi_max lies in (psi, trial_psi]: bisect it.
         double lo = psi, hi = trial_psi;
         TurningSolution lo_solution = current;
+        std::vector<Mat8> lo_phis = current_phis;
         while (hi - lo > kPsiMaxResolutionDeg) {
           const double mid = 0.5 * (lo + hi);
-          Step b = SolveAt(solver, nominal, grid_index, mid, lo_solution);
-          ++out.solves;
+          Step b = SolveAt(solvers, nominal, grid_index, mid, lo_solution, lo_phis);
+          out.solves += b.solves;
           if (b.report.converged() && b.energy_rises) {
             lo = mid;
             lo_solution = std::move(b.solution);
+            lo_phis = std::move(b.phis);
           } else {
             hi = mid;
           }
@@ -231,11 +283,12 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         return out;
       }
       started = true;
-      if (s.report.iterations <= kHeadingEasyIterations) {
+      if (s.by_chord || s.report.iterations <= kHeadingEasyIterations) {
         step = std::min(kHeadingMaxStepDeg, step * kHeadingStepGrowth);
       }
       psi = trial_psi;
       current = std::move(s.solution);
+      current_phis = std::move(s.phis);
       last = std::move(s);
       reached = psi >= target;
     }
@@ -253,6 +306,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
       return out;
     }
     m.solution = ToAnySolution(current);
+    m.arc_transitions = current_phis;
     m.max_energy_fall_ft = last.checks.max_energy_fall_ft;
     m.hamiltonian_drift = last.checks.hamiltonian_drift;
     const TurningSolver::Problem problem =

@@ -47,8 +47,9 @@ namespace gtgen::core {
 
 // Continuation in heading-to-go along a chain [deg]: the first step from a
 // member, its growth after a solve within kHeadingEasyIterations Newton
-// iterations, its cap, and the smallest step before the chain gives up. The
-// F-4's members take 15 deg steps in 3-5 iterations over most of the table.
+// iterations (or by chord steps), its cap, and the smallest step before the
+// chain gives up. Each step tries chord steps from the last member's arc
+// matrices first (as a neighbor task does), then damped Newton.
 inline constexpr double kHeadingFirstStepDeg = 5.0;
 inline constexpr double kHeadingStepGrowth = 1.5;
 inline constexpr double kHeadingMaxStepDeg = 15.0;

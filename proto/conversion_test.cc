@@ -79,14 +79,32 @@ TEST(Conversion, AGainQueryFillsEveryFieldOfTheWireGainPointByName) {
   q.agreement_digits_gamma = 10;
   q.exact_dcl_dh_per_ft = 11;
   q.exact_dcl_dgamma_per_rad = 12;
+  // A 3-D table's answer (field 13 is the bool `lattice`).
+  q.lattice = true;
+  q.u_v = 14;
+  q.u_h = 15;
+  q.mu_rad = 16;
+  q.dcl_dpsi_per_rad = 17;
+  q.dmu_dh_rad_per_ft = 18;
+  q.dmu_dgamma_rad_per_rad = 19;
+  q.dmu_dpsi_rad_per_rad = 20;
+  q.exact_dcl_dpsi_per_rad = 21;
+  q.exact_dmu_dh_rad_per_ft = 22;
+  q.exact_dmu_dgamma_rad_per_rad = 23;
+  q.exact_dmu_dpsi_rad_per_rad = 24;
+  q.agreement_digits_psi = 25;
   const v1::GainPoint p = ToProto(q);
   // Each value went to the field of its name: the field numbers of
-  // proto/gtgen.proto are 1..12 in this order.
+  // proto/gtgen.proto are 1..25 in this order.
   const google::protobuf::Descriptor* d = p.GetDescriptor();
   const google::protobuf::Reflection* r = p.GetReflection();
-  ASSERT_EQ(d->field_count(), 12);
+  ASSERT_EQ(d->field_count(), 25);
   for (int i = 0; i < d->field_count(); ++i) {
     const google::protobuf::FieldDescriptor* f = d->field(i);
+    if (f->type() == google::protobuf::FieldDescriptor::TYPE_BOOL) {
+      EXPECT_TRUE(r->GetBool(p, f)) << f->name();
+      continue;
+    }
     EXPECT_EQ(r->GetDouble(p, f), static_cast<double>(f->number())) << f->name();
   }
   EXPECT_EQ(p.exact_dcl_dgamma_per_rad(), 12);
