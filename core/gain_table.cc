@@ -381,6 +381,31 @@ std::string GainTable::ToCsv() const {
       out << "# interpolation_error " << g["interpolation_error"].dump() << "\n";
     }
   }
+  if (lattice_ != nullptr) {
+    // A 3-D table: one row per lattice point, every field of its `gains`
+    // entry (empty for a digit count that does not apply).
+    std::vector<std::string> columns;
+    const std::vector<LatticePoint>& lp = lattice_->points();
+    for (const auto& [k, v] : LatticePointToJson(lp.front()).items()) columns.push_back(k);
+    out << "# lattice headings_deg=" << metadata_["lattice"]["headings_deg"].dump()
+        << " points=" << metadata_["lattice"]["points"].dump() << "\n";
+    for (size_t c = 0; c < columns.size(); ++c) out << (c ? "," : "") << columns[c];
+    out << "\n";
+    for (const LatticePoint& p : lp) {
+      const nlohmann::json row = LatticePointToJson(p);
+      for (size_t c = 0; c < columns.size(); ++c) {
+        const nlohmann::json& v = row[columns[c]];
+        out << (c ? "," : "");
+        if (v.is_number_integer()) {
+          out << v.get<long>();
+        } else if (v.is_number()) {
+          out << absl::StrFormat("%.17g", v.get<double>());
+        }
+      }
+      out << "\n";
+    }
+    return out.str();
+  }
   out << "index,energy_ft,energy_to_go_ft,time_s,h_ft,gamma_rad,cl,dcl_dh_per_ft,"
          "dcl_dgamma_per_rad,agreement_digits_h,agreement_digits_gamma,exact_dcl_dh_per_ft,"
          "exact_dcl_dgamma_per_rad\n";
