@@ -1,7 +1,7 @@
 # gtgen::storage — SQLite schema, migrations and the job/task store.
 find_package(SQLite3 REQUIRED)
 
-add_library(gtgen_storage sqlite.cc store.cc)
+add_library(gtgen_storage db_lock.cc sqlite.cc store.cc)
 add_library(gtgen::storage ALIAS gtgen_storage)
 target_compile_features(gtgen_storage PUBLIC cxx_std_17)
 target_include_directories(gtgen_storage PUBLIC ${PROJECT_SOURCE_DIR})

@@ -117,6 +117,12 @@ CREATE TABLE spline_tables (
 ALTER TABLE jobs ADD COLUMN nominal_key TEXT NOT NULL DEFAULT '';  -- core::NominalProblemKey
 ALTER TABLE jobs ADD COLUMN waits_for_nominal INTEGER NOT NULL DEFAULT 0;
 )sql",
+    // 2 -> 3: workers prove who they are by the secret issued at registration;
+    // only its SHA-256 is kept. A worker registered before (empty) has none
+    // and must register again.
+    R"sql(
+ALTER TABLE workers ADD COLUMN secret_sha256 TEXT NOT NULL DEFAULT '';  -- hex
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -542,7 +548,7 @@ absl::StatusOr<JobRecord> Store::CancelJob(int64_t job_id, int64_t now_ms) {
 }
 
 absl::StatusOr<std::string> Store::RegisterWorker(std::string_view hostname, int pid, int threads,
-                                                  int64_t now_ms) {
+                                                  int64_t now_ms, std::string_view secret_sha256) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
@@ -555,8 +561,10 @@ absl::StatusOr<std::string> Store::RegisterWorker(std::string_view hostname, int
   const std::string id = absl::StrCat("worker-", next);
   GTGEN_ASSIGN_OR_RETURN(Statement st,
                          db_->Prepare("INSERT INTO workers (id, hostname, pid, threads, "
-                                      "registered_unix_ms, last_seen_unix_ms) VALUES (?, ?, ?, ?, ?, ?)"));
-  st.Bind(1, id).Bind(2, hostname).Bind(3, pid).Bind(4, threads).Bind(5, now_ms).Bind(6, now_ms);
+                                      "registered_unix_ms, last_seen_unix_ms, secret_sha256) "
+                                      "VALUES (?, ?, ?, ?, ?, ?, ?)"));
+  st.Bind(1, id).Bind(2, hostname).Bind(3, pid).Bind(4, threads).Bind(5, now_ms).Bind(6, now_ms)
+      .Bind(7, secret_sha256);
   GTGEN_RETURN_IF_ERROR(st.Run());
   GTGEN_RETURN_IF_ERROR(txn.Commit());
   return id;
@@ -567,6 +575,16 @@ absl::StatusOr<bool> Store::WorkerExists(std::string_view worker_id) {
   GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT 1 FROM workers WHERE id = ?"));
   st.Bind(1, worker_id);
   return st.Step();
+}
+
+absl::StatusOr<std::optional<std::string>> Store::WorkerSecretSha256(std::string_view worker_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("SELECT secret_sha256 FROM workers WHERE id = ?"));
+  st.Bind(1, worker_id);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return std::optional<std::string>();
+  return std::optional<std::string>(st.ColumnText(0));
 }
 
 absl::StatusOr<std::optional<TaskRecord>> Store::LeaseTask(std::string_view worker_id,

@@ -44,7 +44,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -232,9 +232,14 @@ class Store {
   // are cancelled.
   absl::Status FailJob(int64_t job_id, std::string_view reason, int64_t now_ms);
 
+  // A new worker id ("worker-N"); `secret_sha256` (hex) is what WorkerSecretSha256
+  // returns for it.
   absl::StatusOr<std::string> RegisterWorker(std::string_view hostname, int pid, int threads,
-                                             int64_t now_ms);
+                                             int64_t now_ms, std::string_view secret_sha256 = "");
   absl::StatusOr<bool> WorkerExists(std::string_view worker_id);
+  // The SHA-256 of the worker's secret as given to RegisterWorker ("" for a
+  // worker registered before schema 3); nullopt for an unknown worker.
+  absl::StatusOr<std::optional<std::string>> WorkerSecretSha256(std::string_view worker_id);
 
   // Leases the oldest queued task of the oldest active job to `worker_id` until
   // now_ms + lease_ms; the job becomes RUNNING. nullopt: nothing queued. A
