@@ -163,7 +163,13 @@ grpc::Status CallWithRetry(const CallPolicy& policy,
 
 // Coordinator side.
 struct ServerTransportOptions {
-  std::string token_file;     // --token-file: require this bearer token on every call
+  // --token-file: require this bearer token on every call; with
+  // worker_token_file set, on GainTableService calls only (the clients').
+  std::string token_file;
+  // --worker-token-file: require this bearer token on WorkerService calls
+  // (the workers'), in place of token_file's. Empty: token_file's (one token
+  // for both services, as before this option).
+  std::string worker_token_file;
   std::string tls_cert;       // --tls-cert: PEM server certificate chain; set = TLS
   std::string tls_key;        // --tls-key
   std::string tls_client_ca;  // --tls-client-ca: require client certificates signed by it
