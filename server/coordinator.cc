@@ -1,10 +1,16 @@
 #include "server/coordinator.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
+#include <optional>
+#include <set>
+
+#include <openssl/evp.h>
+#include <sys/random.h>
 
 #include <nlohmann/json.hpp>
 
@@ -52,6 +58,76 @@ constexpr int kMaxAircraftFiles = 32;
 constexpr int kMaxHeadings = 360;
 // Stored nominals of the same aircraft examined for a new job's nominal task.
 constexpr int kReuseCandidates = 16;
+// Characters of a caller's worker id quoted in an error.
+constexpr size_t kMaxQuotedIdChars = 64;
+
+std::string Hex(const unsigned char* bytes, size_t n) {
+  static const char kDigits[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(2 * n);
+  for (size_t i = 0; i < n; ++i) {
+    out.push_back(kDigits[bytes[i] >> 4]);
+    out.push_back(kDigits[bytes[i] & 15]);
+  }
+  return out;
+}
+
+std::string Sha256Hex(const std::string& text) {
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int n = 0;
+  if (EVP_Digest(text.data(), text.size(), digest, &n, EVP_sha256(), nullptr) != 1) return "";
+  return Hex(digest, n);
+}
+
+// kWorkerSecretBytes from the kernel's random source, as hex.
+absl::StatusOr<std::string> NewWorkerSecret() {
+  unsigned char bytes[kWorkerSecretBytes];
+  size_t got = 0;
+  while (got < sizeof(bytes)) {
+    const ssize_t n = getrandom(bytes + got, sizeof(bytes) - got, 0);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return absl::InternalError("getrandom failed: no worker secret could be made");
+    }
+    got += static_cast<size_t>(n);
+  }
+  return Hex(bytes, sizeof(bytes));
+}
+
+// Compares in time independent of where the strings differ.
+bool ConstantTimeEquals(const std::string& a, const std::string& b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  const std::string& c = a.size() == b.size() ? b : a;
+  for (size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ c[i]);
+  return diff == 0;
+}
+
+// A result's attempt must be that of a lease of its task: >= 1 and not later
+// than the task's attempts (an earlier one is stale: FAILED_PRECONDITION from
+// the store).
+absl::Status CheckAttempt(const storage::TaskRecord& task, int attempt, const char* what) {
+  if (attempt < 1 || attempt > task.attempts) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "job ", task.job_id, ", task ", task.id, ": attempt=", attempt, ": not an attempt of this ",
+        what, "'s lease (Task.attempt, 1 to ", task.attempts, ")"));
+  }
+  return absl::OkStatus();
+}
+
+// References to aircraft files: the string values of aircraft_json's "tables"
+// object. nullopt if the JSON is not an object with such an object (the
+// numerics report what is wrong with it).
+std::optional<std::set<std::string>> ReferencedFiles(const std::string& aircraft_json) {
+  const nlohmann::json j = nlohmann::json::parse(aircraft_json, nullptr, false);
+  if (!j.is_object()) return std::nullopt;
+  const auto tables = j.find("tables");
+  if (tables == j.end() || !tables->is_object()) return std::nullopt;
+  std::set<std::string> names;
+  for (const auto& [key, value] : tables->items()) {
+    if (value.is_string()) names.insert(value.get<std::string>());
+  }
+  return names;
+}
 
 // What the numerics do not check: sizes, and options the wire can express
 // but the core reads differently (an explicit final_time_s of 0 is "auto" to
@@ -94,6 +170,18 @@ absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
                          " bytes exceeds the limit of ", kMaxAircraftFileBytes, " bytes"));
       }
     }
+    // Every file must be one the aircraft reads: anything else would only be
+    // stored, cached and sent to every worker.
+    if (auto referenced = ReferencedFiles(d.aircraft_json())) {
+      for (const auto& [name, text] : d.files()) {
+        if (!referenced->count(name)) {
+          return absl::InvalidArgumentError(absl::StrCat(
+              "aircraft.document.files[", name.substr(0, 64),
+              "]: not referenced by aircraft_json (its \"tables\" name ", referenced->size(),
+              " files); remove it"));
+        }
+      }
+    }
   }
   const v1::ProblemOptions& o = request.options();
   if (o.has_final_time_s() && !(std::isfinite(o.final_time_s()) && o.final_time_s() > 0.0)) {
@@ -128,8 +216,16 @@ absl::StatusOr<int64_t> ParseJobId(const std::string& job_id) {
 }
 
 Coordinator::Coordinator(storage::Store* store, JobNumerics* numerics, CoordinatorOptions options)
-    : store_(store), numerics_(numerics), options_(std::move(options)) {
+    : store_(store),
+      numerics_(numerics),
+      options_(std::move(options)),
+      cache_(options_.cache_budget_bytes) {
   if (!options_.clock) options_.clock = SystemNowMs;
+}
+
+Coordinator::CacheStats Coordinator::cache_stats() {
+  std::lock_guard<std::mutex> lock(mu_);
+  return CacheStats{cache_.bytes(), cache_.size(), cache_.evictions()};
 }
 
 Coordinator::~Coordinator() { Stop(); }
@@ -339,7 +435,9 @@ absl::StatusOr<v1::ListJobsResponse> Coordinator::ListJobs(const v1::ListJobsReq
 absl::StatusOr<std::shared_ptr<const TableView>> Coordinator::Table(int64_t job_id) {
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (auto it = tables_.find(job_id); it != tables_.end()) return it->second;
+    if (const CacheValue* v = cache_.Get({CacheKind::kTable, job_id})) {
+      return std::get<std::shared_ptr<const TableView>>(*v);
+    }
   }
   GTGEN_ASSIGN_OR_RETURN(storage::JobRecord job, store_->GetJob(job_id));
   if (job.state != storage::JobState::kDone) {
@@ -350,8 +448,9 @@ absl::StatusOr<std::shared_ptr<const TableView>> Coordinator::Table(int64_t job_
   }
   GTGEN_ASSIGN_OR_RETURN(std::string json, store_->GetTable(job_id));
   GTGEN_ASSIGN_OR_RETURN(std::shared_ptr<const TableView> table, numerics_->LoadTable(json));
+  // Charged as its document's size (the parsed table is not larger).
   std::lock_guard<std::mutex> lock(mu_);
-  tables_[job_id] = table;
+  cache_.Put({CacheKind::kTable, job_id}, table, json.size());
   return table;
 }
 
@@ -390,23 +489,41 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
   if (request.threads() < 0) {
     return absl::InvalidArgumentError(absl::StrCat("threads=", request.threads(), ": must be >= 0"));
   }
+  GTGEN_ASSIGN_OR_RETURN(std::string secret, NewWorkerSecret());
   GTGEN_ASSIGN_OR_RETURN(std::string id,
                          store_->RegisterWorker(request.hostname(), request.pid(),
-                                                request.threads(), Now()));
+                                                request.threads(), Now(), Sha256Hex(secret)));
   std::cerr << "gtgen-coordinator: registered " << id << " (" << request.hostname() << ", pid "
             << request.pid() << ", " << request.threads() << " threads)\n";
   v1::RegisterWorkerResponse response;
   response.set_worker_id(id);
+  response.set_worker_secret(secret);
   response.set_heartbeat_interval_ms(options_.heartbeat_interval_ms);
   response.set_lease_duration_ms(static_cast<int32_t>(options_.lease_ms));
   return response;
 }
 
-absl::Status Coordinator::CheckWorker(const std::string& worker_id) {
-  GTGEN_ASSIGN_OR_RETURN(bool exists, store_->WorkerExists(worker_id));
-  if (!exists) {
+absl::Status Coordinator::CheckWorker(const std::string& worker_id, const std::string& secret) {
+  GTGEN_ASSIGN_OR_RETURN(std::optional<std::string> stored, store_->WorkerSecretSha256(worker_id));
+  const std::string quoted = worker_id.substr(0, kMaxQuotedIdChars);
+  if (!stored) {
     return absl::NotFoundError(
-        absl::StrCat("worker '", worker_id, "' not registered (call RegisterWorker)"));
+        absl::StrCat("worker '", quoted, "' not registered (call RegisterWorker)"));
+  }
+  if (stored->empty()) {
+    return absl::NotFoundError(absl::StrCat(
+        "worker '", quoted,
+        "' was registered without a secret (by an older coordinator): call RegisterWorker"));
+  }
+  if (secret.empty()) {
+    return absl::PermissionDeniedError(absl::StrCat(
+        "worker_secret: missing for worker '", quoted,
+        "' (every worker call carries the secret RegisterWorker returned)"));
+  }
+  if (!ConstantTimeEquals(Sha256Hex(secret), *stored)) {
+    return absl::PermissionDeniedError(absl::StrCat(
+        "worker_secret: not the secret issued to worker '", quoted,
+        "' (a worker speaks only for itself, with the secret RegisterWorker returned to it)"));
   }
   return absl::OkStatus();
 }
@@ -414,7 +531,9 @@ absl::Status Coordinator::CheckWorker(const std::string& worker_id) {
 absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_nominal) {
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (auto it = contexts_.find(job_id); it != contexts_.end()) return it->second;
+    if (const CacheValue* v = cache_.Get({CacheKind::kContext, job_id})) {
+      return *std::get<std::shared_ptr<const v1::JobContext>>(*v);
+    }
   }
   GTGEN_ASSIGN_OR_RETURN(storage::JobInputs in, store_->LoadJobContext(job_id));
   v1::JobContext context;
@@ -453,15 +572,17 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
     }
   }
   if (!context.nominal_result_json().empty()) {
+    const size_t bytes = context.ByteSizeLong();
+    auto shared = std::make_shared<const v1::JobContext>(context);
     std::lock_guard<std::mutex> lock(mu_);
-    contexts_[job_id] = context;
+    cache_.Put({CacheKind::kContext, job_id}, std::move(shared), bytes);
   }
   return context;
 }
 
 absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
     const v1::LeaseTaskRequest& request, const std::function<bool()>& cancelled) {
-  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
   if (request.wait_ms() < 0) {
     return absl::InvalidArgumentError(absl::StrCat("wait_ms=", request.wait_ms(), ": must be >= 0"));
   }
@@ -514,7 +635,7 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
 }
 
 absl::StatusOr<v1::HeartbeatResponse> Coordinator::Heartbeat(const v1::HeartbeatRequest& request) {
-  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
   const int64_t now = Now();
   std::vector<int64_t> ids(request.task_ids().begin(), request.task_ids().end());
   GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> lost,
@@ -527,14 +648,16 @@ absl::StatusOr<v1::HeartbeatResponse> Coordinator::Heartbeat(const v1::Heartbeat
 
 absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
     const v1::CompleteTaskRequest& request) {
-  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
   GTGEN_ASSIGN_OR_RETURN(storage::TaskRecord task, store_->GetTask(request.task_id()));
   v1::CompleteTaskResponse response;
   if (task.state == storage::TaskState::kDone) {
     response.set_accepted(false);  // duplicate: ignored
     return response;
   }
-  auto summary = numerics_->Summarize(task.kind, request.result_json());
+  GTGEN_RETURN_IF_ERROR(CheckAttempt(task, request.attempt(), "result"));
+  // Also checks that the result is of this task (grid index, perturbation).
+  auto summary = numerics_->Summarize(task, request.result_json());
   if (!summary.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("job ", task.job_id, ", task ", task.id,
                                                    ": result_json: ", summary.status().message()));
@@ -568,8 +691,9 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   }
   NotifyChange(/*job_may_have_ended=*/response.accepted() && !failure.empty());
   if (request.has_lease_next()) {
-    v1::LeaseTaskResponse next = LeaseNext(request.lease_next(), request.worker_id(),
-                                           absl::StrCat("the completion of task ", task.id));
+    v1::LeaseTaskResponse next =
+        LeaseNext(request.lease_next(), request.worker_id(), request.worker_secret(),
+                  absl::StrCat("the completion of task ", task.id));
     if (next.has_task()) {
       *response.mutable_next_task() = std::move(*next.mutable_task());
       for (v1::Task& more : *next.mutable_more_tasks()) {
@@ -582,11 +706,13 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
 
 v1::LeaseTaskResponse Coordinator::LeaseNext(const v1::LeaseTaskRequest& lease_next,
                                              const std::string& worker_id,
+                                             const std::string& secret,
                                              const std::string& with) {
   // The completion is stored whatever happens here: a failed lease leaves the
   // worker to call LeaseTask.
   v1::LeaseTaskRequest next = lease_next;
   next.set_worker_id(worker_id);
+  next.set_worker_secret(secret);
   next.set_wait_ms(0);
   auto leased = LeaseTask(next, nullptr);
   if (!leased.ok()) {
@@ -599,7 +725,7 @@ v1::LeaseTaskResponse Coordinator::LeaseNext(const v1::LeaseTaskRequest& lease_n
 
 absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     const v1::CompleteTasksRequest& request) {
-  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
   if (request.results_size() == 0) {
     return absl::InvalidArgumentError("results: empty (nothing to complete)");
   }
@@ -634,6 +760,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     if (task->kind == storage::TaskKind::kNominal) {
       v1::CompleteTaskRequest single;
       single.set_worker_id(request.worker_id());
+      single.set_worker_secret(request.worker_secret());
       single.set_task_id(r.task_id());
       single.set_attempt(r.attempt());
       single.set_result_json(r.result_json());
@@ -646,7 +773,11 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
       }
       continue;
     }
-    auto summary = numerics_->Summarize(task->kind, r.result_json());
+    if (absl::Status a = CheckAttempt(*task, r.attempt(), "result"); !a.ok()) {
+      fail(a);
+      continue;
+    }
+    auto summary = numerics_->Summarize(*task, r.result_json());
     if (!summary.ok()) {
       fail(absl::InvalidArgumentError(absl::StrCat("job ", task->job_id, ", task ", task->id,
                                                    ": result_json: ",
@@ -684,7 +815,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   NotifyChange();
   if (request.has_lease_next()) {
     v1::LeaseTaskResponse next =
-        LeaseNext(request.lease_next(), request.worker_id(),
+        LeaseNext(request.lease_next(), request.worker_id(), request.worker_secret(),
                   absl::StrCat("a batch of ", request.results_size(), " completions"));
     if (next.has_task()) {
       *response.add_next_tasks() = std::move(*next.mutable_task());
@@ -730,9 +861,13 @@ absl::Status Coordinator::ReduceJob(int64_t job_id) {
 }
 
 absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskRequest& request) {
-  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id()));
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
   if (request.message().empty()) {
     return absl::InvalidArgumentError("message: empty (say what failed)");
+  }
+  {
+    GTGEN_ASSIGN_OR_RETURN(storage::TaskRecord task, store_->GetTask(request.task_id()));
+    GTGEN_RETURN_IF_ERROR(CheckAttempt(task, request.attempt(), "failure"));
   }
   GTGEN_ASSIGN_OR_RETURN(bool requeued,
                          store_->FailTask(request.worker_id(), request.task_id(), request.message(),

@@ -17,7 +17,13 @@
 //   FailTask / lease expiry -> back to the queue, or the job FAILS after
 //               max_attempts
 // Duplicate completions are ignored (accepted=false); results of tasks whose
-// lease was lost are refused with FAILED_PRECONDITION.
+// lease was lost are refused with FAILED_PRECONDITION, results that do not fit
+// the leased task (attempt, grid index, perturbation) with INVALID_ARGUMENT.
+// Worker identity: RegisterWorker issues a random secret (the store keeps its
+// SHA-256); every other worker call must carry worker_id and that secret
+// (PERMISSION_DENIED otherwise, NOT_FOUND for an unknown id).
+// Memory: job contexts and parsed tables are cached in one LRU cache of at
+// most CoordinatorOptions::cache_budget_bytes (kDefaultCacheBudgetBytes).
 // Thread-safe. `store` and `numerics` must outlive the Coordinator.
 #ifndef GTGEN_SERVER_COORDINATOR_H_
 #define GTGEN_SERVER_COORDINATOR_H_
@@ -32,11 +38,14 @@
 #include <set>
 #include <string>
 #include <thread>
+#include <utility>
+#include <variant>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "proto/gtgen.pb.h"
+#include "server/byte_budget_cache.h"
 #include "server/job_numerics.h"
 #include "storage/store.h"
 
@@ -45,6 +54,14 @@ namespace gtgen::server {
 // CompleteTasksRequest.results accepted in one call (a worker sends one
 // lease's batch, at most CoordinatorOptions::max_tasks_per_lease).
 inline constexpr int kMaxResultsPerCall = 256;
+
+// Default bound on the coordinator's caches of job contexts (the aircraft
+// document and nominal result sent with a job's tasks) and parsed gain tables,
+// counted as their serialized bytes: 256 MiB.
+inline constexpr size_t kDefaultCacheBudgetBytes = size_t{256} << 20;
+
+// Bytes of randomness in a worker secret (sent as twice as many hex digits).
+inline constexpr int kWorkerSecretBytes = 32;
 
 struct CoordinatorOptions {
   int64_t lease_ms = 30000;           // a lease not renewed for this long expires
@@ -58,6 +75,9 @@ struct CoordinatorOptions {
   // runs (its tasks change it hundreds of times a second); the end of a job
   // (done, failed, cancelled) is sent at once. 0: after every change.
   int watch_min_interval_ms = 50;
+  // Bound on the cached job contexts and tables together (least recently
+  // used evicted first; an evicted entry is read from the store again).
+  size_t cache_budget_bytes = kDefaultCacheBudgetBytes;
   // Milliseconds since the Unix epoch; tests substitute their own clock.
   std::function<int64_t()> clock;
 };
@@ -102,18 +122,28 @@ class Coordinator {
   // One pass of the lease reaper (the background thread calls it).
   absl::Status ExpireLeases();
 
+  struct CacheStats {
+    size_t bytes = 0;      // held now, at most cache_budget_bytes
+    size_t entries = 0;
+    uint64_t evictions = 0;
+  };
+  CacheStats cache_stats();
+
  private:
   int64_t Now() const;
   // Wakes every waiting call; `job_may_have_ended`: also watchers that are
   // holding back a status for watch_min_interval_ms.
   void NotifyChange(bool job_may_have_ended = false);
   absl::StatusOr<v1::JobStatus> ToStatus(const storage::JobRecord& job);
-  absl::Status CheckWorker(const std::string& worker_id);
+  // NOT_FOUND for an unknown worker, PERMISSION_DENIED unless `secret` is the
+  // one issued to it.
+  absl::Status CheckWorker(const std::string& worker_id, const std::string& secret);
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
   // LeaseTask without waiting for `worker_id` (a completion's lease_next); a
   // failure is logged, naming `with`, and leases nothing.
   v1::LeaseTaskResponse LeaseNext(const v1::LeaseTaskRequest& lease_next,
-                                  const std::string& worker_id, const std::string& with);
+                                  const std::string& worker_id, const std::string& secret,
+                                  const std::string& with);
   // Reduces a job whose tasks are all done: stores the table or fails the job.
   absl::Status ReduceJob(int64_t job_id);
   absl::StatusOr<std::shared_ptr<const TableView>> Table(int64_t job_id);
@@ -129,8 +159,11 @@ class Coordinator {
   uint64_t ended_ ABSL_GUARDED_BY(mu_) = 0;
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::set<int64_t> reducing_ ABSL_GUARDED_BY(mu_);
-  std::map<int64_t, v1::JobContext> contexts_ ABSL_GUARDED_BY(mu_);  // with nominal results
-  std::map<int64_t, std::shared_ptr<const TableView>> tables_ ABSL_GUARDED_BY(mu_);
+  // Job contexts (with nominal results) and parsed tables, by job id.
+  enum class CacheKind { kContext, kTable };
+  using CacheValue =
+      std::variant<std::shared_ptr<const v1::JobContext>, std::shared_ptr<const TableView>>;
+  ByteBudgetCache<std::pair<CacheKind, int64_t>, CacheValue> cache_ ABSL_GUARDED_BY(mu_);
   // Started by Start() with mu_ held; joined by Stop() without it (the thread
   // itself takes mu_).
   std::thread reaper_;

@@ -25,7 +25,9 @@ int Usage(const std::string& error) {
   if (!error.empty()) std::cerr << "gtgen-coordinator: " << error << "\n";
   std::cerr << "usage: gtgen-coordinator --db FILE [--listen HOST:PORT (default 127.0.0.1:50051)]\n"
                "         [--port-file FILE] [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N]\n"
-               "         [--token-file FILE]\n"
+               "         [--token-file FILE (clients'; also workers' without --worker-token-file)]\n"
+               "         [--worker-token-file FILE (workers')] [--cache-mib N (default "
+            << (kDefaultCacheBudgetBytes >> 20) << ")]\n"
                "         [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]\n";
   return 2;
 }
@@ -48,6 +50,7 @@ int CoordinatorMain(int argc, char** argv) {
   MainFlags flags;
   const std::set<std::string> with_value = {"db", "listen", "port-file", "lease-ms",
                                             "heartbeat-ms", "max-attempts", "token-file",
+                                            "worker-token-file", "cache-mib",
                                             "tls-cert", "tls-key", "tls-client-ca"};
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
@@ -67,6 +70,7 @@ int CoordinatorMain(int argc, char** argv) {
     else if (name == "listen") flags.config.listen = value;
     else if (name == "port-file") flags.port_file = value;
     else if (name == "token-file") flags.config.transport.token_file = value;
+    else if (name == "worker-token-file") flags.config.transport.worker_token_file = value;
     else if (name == "tls-cert") flags.config.transport.tls_cert = value;
     else if (name == "tls-key") flags.config.transport.tls_key = value;
     else if (name == "tls-client-ca") flags.config.transport.tls_client_ca = value;
@@ -79,6 +83,9 @@ int CoordinatorMain(int argc, char** argv) {
     } else if (name == "max-attempts") {
       if (!ParseInt(name, value, 1, 100, &n)) return 2;
       flags.config.coordinator.max_attempts = static_cast<int>(n);
+    } else if (name == "cache-mib") {
+      if (!ParseInt(name, value, 1, 65536, &n)) return 2;
+      flags.config.coordinator.cache_budget_bytes = static_cast<size_t>(n) << 20;
     }
   }
   if (flags.config.db_path.empty()) return Usage("--db FILE is required");
@@ -104,7 +111,9 @@ int CoordinatorMain(int argc, char** argv) {
             << flags.config.db_path
             << (flags.config.transport.tls_cert.empty() ? ", plaintext" : ", TLS")
             << (flags.config.transport.tls_client_ca.empty() ? "" : " with client certificates")
-            << (flags.config.transport.token_file.empty() ? "" : ", token required") << ")\n";
+            << (flags.config.transport.token_file.empty() ? "" : ", token required")
+            << (flags.config.transport.worker_token_file.empty() ? "" : ", workers' own token")
+            << ")\n";
   if (!flags.port_file.empty()) {
     const std::string tmp = flags.port_file + ".tmp";
     std::ofstream(tmp) << (*server)->port() << "\n";

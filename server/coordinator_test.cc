@@ -3,6 +3,7 @@
 #include "server/coordinator.h"
 
 #include <atomic>
+#include <map>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -48,12 +49,19 @@ class CoordinatorTest : public ::testing::Test {
     request.set_threads(1);
     auto response = coordinator_->RegisterWorker(request);
     EXPECT_TRUE(response.ok()) << response.status();
+    secrets_[response->worker_id()] = response->worker_secret();
     return response->worker_id();
+  }
+  // The secret RegisterWorker issued to `worker` ("" for an unknown one).
+  std::string Secret(const std::string& worker) {
+    auto it = secrets_.find(worker);
+    return it == secrets_.end() ? "" : it->second;
   }
 
   absl::StatusOr<v1::LeaseTaskResponse> Lease(const std::string& worker, int wait_ms = 0) {
     v1::LeaseTaskRequest request;
     request.set_worker_id(worker);
+    request.set_worker_secret(Secret(worker));
     request.set_wait_ms(wait_ms);
     return coordinator_->LeaseTask(request, nullptr);
   }
@@ -62,6 +70,7 @@ class CoordinatorTest : public ::testing::Test {
                                                     const std::string& result) {
     v1::CompleteTaskRequest request;
     request.set_worker_id(worker);
+    request.set_worker_secret(Secret(worker));
     request.set_task_id(task.task_id());
     request.set_attempt(task.attempt());
     request.set_result_json(result);
@@ -83,6 +92,7 @@ class CoordinatorTest : public ::testing::Test {
     }
   }
 
+  std::map<std::string, std::string> secrets_;  // worker id -> secret
   std::atomic<int64_t> now_ms_{1'000'000};
   std::unique_ptr<storage::Store> store_;
   FakeJobNumerics numerics_;
@@ -128,6 +138,72 @@ TEST_F(CoordinatorTest, UnknownJobIsNotFound) {
   EXPECT_EQ(coordinator_->GetJob("42").status().message(), "job 42 not found");
 }
 
+TEST_F(CoordinatorTest, WorkerCallsNeedTheSecretIssuedAtRegistration) {
+  const std::string w1 = Register("a"), w2 = Register("b");
+  EXPECT_NE(Secret(w1), Secret(w2));
+  EXPECT_EQ(Secret(w1).size(), 2u * kWorkerSecretBytes);
+  Submit(2);
+  v1::LeaseTaskRequest request;
+  request.set_worker_id(w1);
+  for (const std::string& secret : {std::string(), Secret(w2), std::string("x")}) {
+    request.set_worker_secret(secret);
+    auto refused = coordinator_->LeaseTask(request, nullptr);
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kPermissionDenied) << secret;
+    EXPECT_THAT(std::string(refused.status().message()), HasSubstr("worker_secret"));
+  }
+  request.set_worker_secret(Secret(w1));
+  auto leased = coordinator_->LeaseTask(request, nullptr);
+  ASSERT_TRUE(leased.ok()) << leased.status();
+  EXPECT_TRUE(leased->has_task());
+}
+
+TEST_F(CoordinatorTest, CachedContextsAndTablesStayWithinTheBudget) {
+  constexpr size_t kFileBytes = 10000;
+  options_.cache_budget_bytes = 3 * kFileBytes + 1000;  // about three contexts
+  coordinator_ = std::make_unique<Coordinator>(store_.get(), &numerics_, options_);
+  const std::string w = Register("a");
+  std::vector<std::string> jobs;
+  for (int i = 0; i < 6; ++i) {
+    v1::SubmitJobRequest request;
+    request.mutable_options()->set_grid_points(2);
+    auto* d = request.mutable_aircraft()->mutable_document();
+    d->set_aircraft_json(absl::StrCat("{\"name\": \"a", i, "\", \"tables\": {\"cd0\": \"cd0.csv\"}}"));
+    (*d->mutable_files())["cd0.csv"] = std::string(kFileBytes, static_cast<char>('a' + i));
+    auto submitted = coordinator_->SubmitJob(request);
+    ASSERT_TRUE(submitted.ok()) << submitted.status();
+    jobs.push_back(submitted->job_id());
+    RunAll({w}, [](const v1::Task& t) {
+      return t.kind() == v1::TASK_KIND_NOMINAL ? NominalResult(2) : std::string("{}");
+    });
+    EXPECT_LE(coordinator_->cache_stats().bytes, options_.cache_budget_bytes);
+  }
+  auto stats = coordinator_->cache_stats();
+  EXPECT_GT(stats.evictions, 0u);
+  EXPECT_LE(stats.entries, 4u);
+  // Evicted entries are read from the store again: every table answers.
+  for (const std::string& job : jobs) {
+    v1::QueryGainsRequest q;
+    q.set_job_id(job);
+    q.set_energy_to_go_ft(10);
+    EXPECT_TRUE(coordinator_->QueryGains(q).ok()) << job;
+  }
+  EXPECT_LE(coordinator_->cache_stats().bytes, options_.cache_budget_bytes);
+}
+
+TEST_F(CoordinatorTest, AnAircraftFileItsJsonDoesNotNameIsRefused) {
+  v1::SubmitJobRequest request;
+  request.mutable_options()->set_grid_points(2);
+  auto* d = request.mutable_aircraft()->mutable_document();
+  d->set_aircraft_json("{\"name\": \"a\", \"tables\": {\"cd0\": \"cd0.csv\"}}");
+  (*d->mutable_files())["cd0.csv"] = "mach,cd0\n";
+  (*d->mutable_files())["extra.csv"] = std::string(1000, 'x');
+  auto refused = coordinator_->SubmitJob(request);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("files[extra.csv]"));
+  d->mutable_files()->erase("extra.csv");
+  EXPECT_TRUE(coordinator_->SubmitJob(request).ok());
+}
+
 TEST_F(CoordinatorTest, UnregisteredWorkerIsNotFound) {
   auto lease = Lease("worker-9");
   EXPECT_EQ(lease.status().code(), absl::StatusCode::kNotFound);
@@ -165,6 +241,7 @@ TEST_F(CoordinatorTest, JobRunsNominalThenNeighborsThenReduces) {
   // Neighbor tasks carry the nominal result, unless the worker has it cached.
   v1::LeaseTaskRequest cached;
   cached.set_worker_id(w2);
+  cached.set_worker_secret(Secret(w2));
   cached.add_cached_job_ids(job);
   auto first = coordinator_->LeaseTask(cached, nullptr);
   ASSERT_TRUE(first.ok() && first->has_task());
@@ -246,6 +323,7 @@ TEST_F(CoordinatorTest, ExpiredLeaseIsRequeuedAndLateResultRefused) {
   now_ms_ += kLeaseMs - 10;
   v1::HeartbeatRequest hb;
   hb.set_worker_id(w1);
+  hb.set_worker_secret(Secret(w1));
   hb.add_task_ids(nominal->task().task_id());
   auto beat = coordinator_->Heartbeat(hb);
   ASSERT_TRUE(beat.ok());
@@ -305,12 +383,15 @@ TEST_F(CoordinatorTest, PermanentFailureFailsJobRetryableRequeues) {
   auto t = Lease(w);
   v1::FailTaskRequest fail;
   fail.set_worker_id(w);
+  fail.set_worker_secret(Secret(w));
   fail.set_task_id(t->task().task_id());
+  fail.set_attempt(t->task().attempt());
   fail.set_message("worker ran out of memory");
   auto r = coordinator_->FailTask(fail);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_TRUE(r->requeued());
   t = Lease(w);
+  fail.set_attempt(t->task().attempt());
   fail.set_message("dash point: newton did not converge (residual 1e-3)");
   fail.set_permanent(true);
   r = coordinator_->FailTask(fail);
@@ -341,6 +422,7 @@ TEST_F(CoordinatorTest, CancelledJobRefusesResultsAndLosesLeases) {
             absl::StatusCode::kFailedPrecondition);
   v1::HeartbeatRequest hb;
   hb.set_worker_id(w);
+  hb.set_worker_secret(Secret(w));
   hb.add_task_ids(t->task().task_id());
   EXPECT_EQ(coordinator_->Heartbeat(hb)->lost_task_ids_size(), 1);
   EXPECT_FALSE(Lease(w)->has_task());
@@ -455,10 +537,11 @@ TEST_F(CoordinatorTest, CompletionLeasesTheNextTaskInTheSameCall) {
                       bool cached) {
     v1::CompleteTaskRequest request;
     request.set_worker_id(worker);
+    request.set_worker_secret(Secret(worker));
     request.set_task_id(task.task_id());
     request.set_attempt(task.attempt());
     request.set_result_json(result);
-    request.mutable_lease_next()->set_worker_id(w2);  // ignored: the completing worker's
+    request.mutable_lease_next()->set_worker_id(w2);
     request.mutable_lease_next()->set_wait_ms(5000);  // ignored: no waiting
     if (cached) request.mutable_lease_next()->add_cached_job_ids(job);
     return coordinator_->CompleteTask(request);
@@ -505,6 +588,7 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
   const std::string w1 = Register("a"), w2 = Register("b");
   v1::LeaseTaskRequest bad_lease;
   bad_lease.set_worker_id(w1);
+  bad_lease.set_worker_secret(Secret(w1));
   bad_lease.set_max_tasks(-1);
   auto refused = coordinator_->LeaseTask(bad_lease, nullptr);
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
@@ -512,6 +596,7 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
 
   v1::LeaseTaskRequest lease;
   lease.set_worker_id(w1);
+  lease.set_worker_secret(Secret(w1));
   lease.set_max_tasks(8);
   auto nominal = coordinator_->LeaseTask(lease, nullptr);
   ASSERT_TRUE(nominal.ok() && nominal->has_task()) << nominal.status();
@@ -522,6 +607,7 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
                       const std::function<std::string(const v1::Task&)>& result) {
     v1::CompleteTasksRequest request;
     request.set_worker_id(worker);
+    request.set_worker_secret(Secret(worker));
     for (const v1::Task& t : tasks) {
       v1::TaskResult* r = request.add_results();
       r->set_task_id(t.task_id());
@@ -535,11 +621,13 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
   };
   v1::CompleteTasksRequest empty;
   empty.set_worker_id(w1);
+  empty.set_worker_secret(Secret(w1));
   auto nothing = coordinator_->CompleteTasks(empty);
   EXPECT_EQ(nothing.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(nothing.status().message()), HasSubstr("results"));
   v1::CompleteTasksRequest too_many;
   too_many.set_worker_id(w1);
+  too_many.set_worker_secret(Secret(w1));
   for (int i = 0; i <= kMaxResultsPerCall; ++i) too_many.add_results()->set_task_id(i + 1);
   auto refused_batch = coordinator_->CompleteTasks(too_many);
   EXPECT_EQ(refused_batch.status().code(), absl::StatusCode::kInvalidArgument);
@@ -551,6 +639,7 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
   // batch is leased with it. Two live workers: a share of 20 / 4 = 5.
   v1::CompleteTasksRequest first;
   first.set_worker_id(w1);
+  first.set_worker_secret(Secret(w1));
   v1::TaskResult* r = first.add_results();
   r->set_task_id(nominal->task().task_id());
   r->set_attempt(nominal->task().attempt());
@@ -608,6 +697,7 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
   EXPECT_EQ(store_->GetTask(w1s.task_id())->lease_owner, w1);
   v1::FailTaskRequest fail;
   fail.set_worker_id(w1);
+  fail.set_worker_secret(Secret(w1));
   fail.set_task_id(unreadable);
   fail.set_attempt(mine[2].attempt());
   fail.set_message("result refused");

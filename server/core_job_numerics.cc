@@ -140,11 +140,11 @@ absl::StatusOr<core::ProblemOptions> CoreJobNumerics::ParseOptions(const std::st
   return core::ProblemOptionsFromJson(j);
 }
 
-absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(storage::TaskKind kind,
+absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(const storage::TaskRecord& task,
                                                                 const std::string& result_json) {
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(result_json, "result_json"));
   storage::SolutionRecord out;
-  if (kind == storage::TaskKind::kNominal) {
+  if (task.kind == storage::TaskKind::kNominal) {
     GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
     // SolveNominal returns a result only when the nominal converged.
     out.converged = true;
@@ -159,6 +159,19 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(storage::Task
     // job's reduction checks them against its system).
     GTGEN_ASSIGN_OR_RETURN(core::NeighborResult result,
                            core::NeighborResultFromJson(j, ResultSystem(j)));
+    // The result must be of the task it is reported for: the reduction reads
+    // the grid point and perturbation from the result itself.
+    if (result.task.grid_index != task.grid_index) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "task.grid_index=", result.task.grid_index, " in the result, but task ", task.id,
+          " is grid point ", task.grid_index));
+    }
+    const std::string perturbation = core::PerturbationName(result.task.perturbation);
+    if (perturbation != task.perturbation) {
+      return absl::InvalidArgumentError(absl::StrCat("task.perturbation='", perturbation,
+                                                     "' in the result, but task ", task.id,
+                                                     " is '", task.perturbation, "'"));
+    }
     out.converged = result.report.converged();
     out.termination = core::TerminationName(result.report.termination);
     out.iterations = result.report.iterations;

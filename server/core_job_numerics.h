@@ -13,7 +13,7 @@ class CoreJobNumerics : public JobNumerics {
                                         const core::AircraftDocument* document,
                                         const core::ProblemOptions& options) override;
   absl::StatusOr<core::ProblemOptions> ParseOptions(const std::string& options_json) override;
-  absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind kind,
+  absl::StatusOr<storage::SolutionRecord> Summarize(const storage::TaskRecord& task,
                                                     const std::string& result_json) override;
   absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
                                                  const std::string& nominal_json) override;

@@ -61,9 +61,11 @@ class JobNumerics {
                                                 const core::AircraftDocument* document,
                                                 const core::ProblemOptions& options) = 0;
   virtual absl::StatusOr<core::ProblemOptions> ParseOptions(const std::string& options_json) = 0;
-  // The solutions-table row of a task result; INVALID_ARGUMENT if the JSON is
-  // not a result of that kind.
-  virtual absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind kind,
+  // The solutions-table row of a result of `task`; INVALID_ARGUMENT if the
+  // JSON is not a result of the task's kind, or (a neighbor result) says it
+  // solves another grid point or perturbation than the task's (the message
+  // names the field: task.grid_index, task.perturbation).
+  virtual absl::StatusOr<storage::SolutionRecord> Summarize(const storage::TaskRecord& task,
                                                             const std::string& result_json) = 0;
   // The neighbor tasks of a finished nominal (core::PlanNeighborTasks).
   virtual absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,

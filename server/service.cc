@@ -54,13 +54,16 @@ grpc::Status TokenCheck::Check(const grpc::ServerContext* ctx) const {
   const auto it = metadata.find(proto::kAuthorizationKey);
   if (it == metadata.end()) {
     return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
-                        "missing authorization metadata (give the client --token-file)");
+                        absl::StrCat("missing authorization metadata (give the client the token of "
+                                     "the coordinator's --", flag_, ")"));
   }
   const std::string value(it->second.data(), it->second.size());
   const std::string prefix = proto::kBearerPrefix;
   if (value.compare(0, prefix.size(), prefix) != 0 ||
       !ConstantTimeEquals(value.substr(prefix.size()), token_)) {
-    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "authorization: wrong bearer token");
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                        absl::StrCat("authorization: wrong bearer token (not the coordinator's --",
+                                     flag_, ")"));
   }
   return grpc::Status::OK;
 }
@@ -169,14 +172,34 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
   }
   s->host_ = config.listen.substr(0, colon);
   // Transport files first: a bad flag is reported before the database is touched.
-  std::string token;
+  std::string token, worker_token;
   if (!config.transport.token_file.empty()) {
     auto read = proto::ReadTokenFile("token-file", config.transport.token_file);
     if (!read.ok()) return read.status();
     token = std::move(*read);
   }
+  // One token for both services unless the workers have their own.
+  std::string worker_flag = "token-file";
+  worker_token = token;
+  if (!config.transport.worker_token_file.empty()) {
+    auto read = proto::ReadTokenFile("worker-token-file", config.transport.worker_token_file);
+    if (!read.ok()) return read.status();
+    worker_token = std::move(*read);
+    worker_flag = "worker-token-file";
+    if (worker_token == token) {
+      return absl::InvalidArgumentError(
+          "--worker-token-file: the same token as --token-file (give the workers their own, "
+          "or omit --worker-token-file for one token)");
+    }
+  }
   auto credentials = proto::MakeServerCredentials(config.transport);
   if (!credentials.ok()) return credentials.status();
+  // One coordinator per database: the lock before anything reads or writes it.
+  if (config.db_path != ":memory:" && !config.db_path.empty()) {
+    auto lock = storage::DatabaseLock::Acquire(config.db_path, config.listen);
+    if (!lock.ok()) return lock.status();
+    s->db_lock_ = std::move(*lock);
+  }
   auto store = storage::Store::Open(config.db_path);
   if (!store.ok()) {
     return absl::Status(store.status().code(), absl::StrCat("db '", config.db_path, "': ",
@@ -186,14 +209,19 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
   s->numerics_ = std::move(numerics);
   s->coordinator_ = std::make_unique<Coordinator>(s->store_.get(), s->numerics_.get(), config.coordinator);
   if (absl::Status r = s->coordinator_->Recover(); !r.ok()) return r;
-  s->auth_ = std::make_unique<TokenCheck>(std::move(token));
+  s->auth_ = std::make_unique<TokenCheck>(std::move(token), "token-file");
+  s->worker_auth_ = std::make_unique<TokenCheck>(std::move(worker_token), worker_flag);
   s->client_service_ =
       std::make_unique<GainTableServiceImpl>(s->coordinator_.get(), s->auth_.get());
-  s->worker_service_ = std::make_unique<WorkerServiceImpl>(s->coordinator_.get(), s->auth_.get());
+  s->worker_service_ =
+      std::make_unique<WorkerServiceImpl>(s->coordinator_.get(), s->worker_auth_.get());
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
+  // gRPC sets SO_REUSEPORT by default: a second coordinator on the same port
+  // would bind too and the kernel would split the clients between the two.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddListeningPort(config.listen, *credentials, &s->port_);
   builder.SetMaxReceiveMessageSize(proto::kMaxMessageBytes);
   builder.SetMaxSendMessageSize(proto::kMaxMessageBytes);
@@ -201,7 +229,11 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
   builder.RegisterService(s->worker_service_.get());
   s->server_ = builder.BuildAndStart();
   if (!s->server_ || s->port_ == 0) {
-    return absl::UnavailableError(absl::StrCat("listen='", config.listen, "': cannot bind"));
+    return absl::UnavailableError(absl::StrCat(
+        "listen='", config.listen, "': cannot bind (is another process listening on it?)"));
+  }
+  if (s->db_lock_) {
+    if (absl::Status w = s->db_lock_->SetListen(s->address()); !w.ok()) return w;
   }
   if (auto* health = s->server_->GetHealthCheckService()) {
     health->SetServingStatus(true);
@@ -230,6 +262,7 @@ void CoordinatorServer::Shutdown() {
     server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
     server_->Wait();
   }
+  db_lock_.reset();  // nothing writes the database any more
 }
 
 }  // namespace gtgen::server

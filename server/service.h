@@ -14,22 +14,26 @@
 #include "proto/transport.h"
 #include "server/coordinator.h"
 #include "server/job_numerics.h"
+#include "storage/db_lock.h"
 #include "storage/store.h"
 
 namespace gtgen::server {
 
-// The bearer-token check at the top of every handler of both services (the
+// The bearer-token check at the top of every handler of a service (the
 // standard health service stays open for probes). An empty token admits
-// every call. Thread-safe: immutable.
+// every call. `flag` names the coordinator's flag of the token in messages
+// ("token-file", "worker-token-file"). Thread-safe: immutable.
 class TokenCheck {
  public:
-  explicit TokenCheck(std::string token = "") : token_(std::move(token)) {}
+  explicit TokenCheck(std::string token = "", std::string flag = "token-file")
+      : token_(std::move(token)), flag_(std::move(flag)) {}
   // OK, or UNAUTHENTICATED if the call lacks `authorization: Bearer <token>`.
   grpc::Status Check(const grpc::ServerContext* ctx) const;
   bool enabled() const { return !token_.empty(); }
 
  private:
   std::string token_;
+  std::string flag_;
 };
 
 // Client-facing service. `coordinator` must outlive it.
@@ -83,15 +87,19 @@ struct ServerConfig {
   std::string db_path;                     // SQLite file (":memory:" for tests)
   std::string listen = "127.0.0.1:50051";  // HOST:PORT; port 0 = chosen by the OS
   CoordinatorOptions coordinator;
-  // --token-file, --tls-cert, --tls-key, --tls-client-ca (empty = off).
+  // --token-file, --worker-token-file, --tls-cert, --tls-key, --tls-client-ca
+  // (empty = off).
   proto::ServerTransportOptions transport;
 };
 
 // A running coordinator: store, coordinator, gRPC server. Thread-safe.
 class CoordinatorServer {
  public:
-  // Opens the store, recovers the previous run's state, binds and serves.
-  // UNAVAILABLE if the address cannot be bound.
+  // Locks the database (storage::DatabaseLock: FAILED_PRECONDITION naming
+  // the pid and address of the coordinator that holds it), opens the store,
+  // recovers the previous run's state, binds and serves. UNAVAILABLE if the
+  // address cannot be bound, also when another process listens on it (the
+  // port is bound without SO_REUSEPORT).
   static absl::StatusOr<std::unique_ptr<CoordinatorServer>> Start(
       const ServerConfig& config, std::unique_ptr<JobNumerics> numerics);
   ~CoordinatorServer();
@@ -101,17 +109,20 @@ class CoordinatorServer {
   std::string address() const;
   Coordinator* coordinator() { return coordinator_.get(); }
   storage::Store* store() { return store_.get(); }
-  // Stops serving: wakes long-polls and watches, waits for handlers (bounded).
+  // Stops serving: wakes long-polls and watches, waits for handlers
+  // (bounded), then releases the database lock.
   void Shutdown();
 
  private:
   CoordinatorServer() = default;
   std::string host_;
   int port_ = 0;
+  std::unique_ptr<storage::DatabaseLock> db_lock_;  // null for ":memory:"
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<JobNumerics> numerics_;
   std::unique_ptr<Coordinator> coordinator_;
-  std::unique_ptr<TokenCheck> auth_;
+  std::unique_ptr<TokenCheck> auth_;         // GainTableService
+  std::unique_ptr<TokenCheck> worker_auth_;  // WorkerService
   std::unique_ptr<GainTableServiceImpl> client_service_;
   std::unique_ptr<WorkerServiceImpl> worker_service_;
   std::unique_ptr<grpc::Server> server_;
@@ -120,6 +131,7 @@ class CoordinatorServer {
 
 // gtgen-coordinator --db FILE [--listen HOST:PORT] [--port-file FILE]
 //   [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N] [--token-file FILE]
+//   [--worker-token-file FILE] [--cache-mib N]
 //   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]
 // Serves until SIGINT/SIGTERM. Returns the process exit code.
 int CoordinatorMain(int argc, char** argv);

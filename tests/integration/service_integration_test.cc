@@ -313,6 +313,7 @@ TEST_F(ServiceTest, LeaseOfADeadWorkerExpiresAndAnotherFinishes) {
   }
   v1::LeaseTaskRequest lease;
   lease.set_worker_id(reg.worker_id());
+  lease.set_worker_secret(reg.worker_secret());
   v1::LeaseTaskResponse leased;
   {
     grpc::ClientContext ctx;
@@ -329,6 +330,7 @@ TEST_F(ServiceTest, LeaseOfADeadWorkerExpiresAndAnotherFinishes) {
   // The dead worker's late result is refused.
   v1::CompleteTaskRequest late;
   late.set_worker_id(reg.worker_id());
+  late.set_worker_secret(reg.worker_secret());
   late.set_task_id(leased.task().task_id());
   late.set_result_json("{\"grid_points\": 2}");
   v1::CompleteTaskResponse ignored;

@@ -71,10 +71,26 @@ class FakeJobNumerics : public JobNumerics {
     o.grid_points = nlohmann::json::parse(json).at("grid_points").get<int>();
     return o;
   }
-  absl::StatusOr<storage::SolutionRecord> Summarize(storage::TaskKind,
+  // A neighbor result may say which task it solves, as the core's do:
+  // {"task": {"grid_index": g, "perturbation": "plus_h"}}; if it does, both
+  // must be the task's (INVALID_ARGUMENT naming the field otherwise).
+  absl::StatusOr<storage::SolutionRecord> Summarize(const storage::TaskRecord& task,
                                                     const std::string& json) override {
     const nlohmann::json j = nlohmann::json::parse(json, nullptr, false);
     if (!j.is_object()) return absl::InvalidArgumentError("not a result document");
+    if (task.kind == storage::TaskKind::kNeighbor && j.contains("task")) {
+      const nlohmann::json& t = j.at("task");
+      if (t.value("grid_index", -1) != task.grid_index) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "task.grid_index=", t.value("grid_index", -1), " in the result, but task ", task.id,
+            " is grid point ", task.grid_index));
+      }
+      if (t.value("perturbation", std::string()) != task.perturbation) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("task.perturbation='", t.value("perturbation", std::string()),
+                         "' in the result, but task ", task.id, " is '", task.perturbation, "'"));
+      }
+    }
     storage::SolutionRecord s;
     s.converged = j.value("converged", true);
     s.termination = s.converged ? "converged" : "max_iterations";
