@@ -61,11 +61,52 @@ std::string Worker::worker_id() const {
   return worker_id_;
 }
 
+std::string Worker::WorkerSecret() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return worker_secret_;
+}
+
 void Worker::Stop() {
   std::lock_guard<std::mutex> lock(mu_);
   stopping_ = true;
   for (grpc::ClientContext* ctx : pending_) ctx->TryCancel();
   stop_cv_.notify_all();
+}
+
+void Worker::Fail(const absl::Status& error) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (failure_.ok()) {
+    failure_ = error;
+    std::cerr << "gtgen-worker: " << absl::StatusCodeToString(error.code()) << ": "
+              << error.message() << "; stopping\n";
+  }
+  stopping_ = true;
+  for (grpc::ClientContext* ctx : pending_) ctx->TryCancel();
+  stop_cv_.notify_all();
+}
+
+bool Worker::CredentialsRefused(const grpc::Status& s, const std::string& call) {
+  if (s.error_code() == grpc::StatusCode::UNAUTHENTICATED) {
+    Fail(absl::UnauthenticatedError(absl::StrCat(
+        call, ": the coordinator refused this worker's token (give gtgen-worker --token-file "
+              "the coordinator's --worker-token-file, or its --token-file if it has one token): ",
+        s.error_message())));
+    return true;
+  }
+  if (s.error_code() == grpc::StatusCode::PERMISSION_DENIED) {
+    bool confirmed;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      confirmed = identity_confirmed_;
+    }
+    if (!confirmed) {
+      Fail(absl::PermissionDeniedError(absl::StrCat(
+          call, ": the coordinator refused this worker's identity right after registering it: ",
+          s.error_message())));
+    }
+    return true;
+  }
+  return false;
 }
 
 bool Worker::Stopping() const {
@@ -108,6 +149,8 @@ absl::Status Worker::Register() {
     return proto::FromGrpcStatus(s);
   }
   worker_id_ = response.worker_id();
+  worker_secret_ = response.worker_secret();
+  identity_confirmed_ = false;
   heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
   std::cerr << "gtgen-worker: registered as " << worker_id_ << " (" << options_.threads
             << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
@@ -117,6 +160,13 @@ absl::Status Worker::Register() {
 absl::Status Worker::Run() {
   if (absl::Status s = Register(); !s.ok()) {
     if (s.code() == absl::StatusCode::kCancelled) return absl::OkStatus();
+    if (s.code() == absl::StatusCode::kUnauthenticated) {
+      return absl::UnauthenticatedError(absl::StrCat(
+          "RegisterWorker: the coordinator refused this worker's token (give gtgen-worker "
+          "--token-file the coordinator's --worker-token-file, or its --token-file if it has one "
+          "token): ",
+          s.message()));
+    }
     return s;
   }
   std::vector<std::thread> threads;
@@ -129,7 +179,8 @@ absl::Status Worker::Run() {
     stop_cv_.notify_all();
   }
   heartbeat.join();
-  return absl::OkStatus();
+  std::lock_guard<std::mutex> lock(mu_);
+  return failure_;
 }
 
 std::vector<std::string> Worker::CachedJobIds() {
@@ -182,6 +233,7 @@ void Worker::SolveLoop(int thread_index) {
         std::lock_guard<std::mutex> lock(mu_);
         if (stopping_) return;
         request.set_worker_id(worker_id_);
+        request.set_worker_secret(worker_secret_);
       }
       request.set_wait_ms(options_.lease_wait_ms);
       FillLeaseRequest(&request);
@@ -201,11 +253,18 @@ void Worker::SolveLoop(int thread_index) {
         if (stopping_ && !(s.ok() && response.has_task())) return;
       }
       if (!s.ok()) {
-        if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+        if (worker_id() != request.worker_id()) continue;  // another thread registered again
+        if (s.error_code() == grpc::StatusCode::NOT_FOUND ||
+            s.error_code() == grpc::StatusCode::PERMISSION_DENIED) {
+          if (CredentialsRefused(s, "LeaseTask") && Stopping()) return;
           std::cerr << "gtgen-worker: " << s.error_message() << "; registering again\n";
-          if (!Register().ok()) return;
+          if (absl::Status r = Register(); !r.ok()) {
+            if (r.code() != absl::StatusCode::kCancelled) Fail(r);
+            return;
+          }
           continue;
         }
+        if (CredentialsRefused(s, "LeaseTask")) return;
         // Every other failure is retried: leasing is what this loop is for.
         if (attempt == 0) {
           std::cerr << "gtgen-worker: LeaseTask: " << CodeName(s) << ": " << s.error_message()
@@ -215,6 +274,10 @@ void Worker::SolveLoop(int thread_index) {
         continue;
       }
       attempt = 0;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (worker_id_ == request.worker_id()) identity_confirmed_ = true;
+      }
       if (!response.has_task()) continue;
       std::vector<v1::Task> leased;
       leased.push_back(std::move(*response.mutable_task()));
@@ -285,7 +348,7 @@ grpc::Status Worker::SendCompletion(
     request->mutable_lease_next()->set_worker_id(request->worker_id());
     FillLeaseRequest(request->mutable_lease_next());
   }
-  return proto::CallWithRetry(
+  const grpc::Status s = proto::CallWithRetry(
       proto::kWorkerReportPolicy,
       [&](grpc::ClientContext* ctx) {
         if (Stopping()) request->clear_lease_next();  // no new work once stopping
@@ -293,6 +356,8 @@ grpc::Status Worker::SendCompletion(
         return (stub_.get()->*method)(ctx, *request, response);
       },
       Retrying(what));
+  if (s.error_code() == grpc::StatusCode::UNAUTHENTICATED) CredentialsRefused(s, what);
+  return s;
 }
 
 std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool lease_next) {
@@ -319,6 +384,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
   };
   v1::CompleteTasksRequest request;
   request.set_worker_id(worker_id);
+  request.set_worker_secret(WorkerSecret());
   for (const Finished& f : finished) {
     v1::TaskResult* r = request.add_results();
     r->set_task_id(f.task.task_id());
@@ -401,6 +467,7 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
   if (!result.ok()) return ReportFailure(task, result.status(), wall_s, worker_id);
   v1::CompleteTaskRequest request;
   request.set_worker_id(worker_id);
+  request.set_worker_secret(WorkerSecret());
   request.set_task_id(task.task_id());
   request.set_attempt(task.attempt());
   request.set_result_json(*result);
@@ -437,6 +504,7 @@ std::vector<v1::Task> Worker::ReportFailure(const v1::Task& task, const absl::St
                                             double wall_s, const std::string& worker_id) {
   v1::FailTaskRequest request;
   request.set_worker_id(worker_id);
+  request.set_worker_secret(WorkerSecret());
   request.set_task_id(task.task_id());
   request.set_attempt(task.attempt());
   request.set_message(std::string(error.message()));
@@ -451,6 +519,9 @@ std::vector<v1::Task> Worker::ReportFailure(const v1::Task& task, const absl::St
         return stub_->FailTask(ctx, request, &response);
       },
       Retrying(absl::StrCat("FailTask of ", Describe(task))));
+  if (s.error_code() == grpc::StatusCode::UNAUTHENTICATED) {
+    CredentialsRefused(s, absl::StrCat("FailTask of ", Describe(task)));
+  }
   if (s.ok()) {
     ++tasks_failed_;
     std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: " << error
@@ -472,6 +543,7 @@ void Worker::HeartbeatLoop() {
       stop_cv_.wait_for(lock, std::chrono::milliseconds(interval_ms), [this] { return stopping_; });
       if (stopping_ && active_.empty()) return;
       request.set_worker_id(worker_id_);
+      request.set_worker_secret(worker_secret_);
       for (int64_t id : active_) request.add_task_ids(id);
     }
     if (request.task_ids_size() == 0) continue;
@@ -482,6 +554,10 @@ void Worker::HeartbeatLoop() {
     proto::PrepareCall(beat, &ctx);
     v1::HeartbeatResponse response;
     const grpc::Status s = stub_->Heartbeat(&ctx, request, &response);
+    if (s.error_code() == grpc::StatusCode::UNAUTHENTICATED) {
+      CredentialsRefused(s, "Heartbeat");
+      return;
+    }
     if (!s.ok()) continue;
     if (response.lost_task_ids_size() > 0) {
       std::lock_guard<std::mutex> lock(mu_);

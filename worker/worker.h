@@ -10,7 +10,12 @@
 // a finished result is reported through a coordinator outage of at least 60 s
 // (kWorkerReportPolicy: wait-for-ready, UNAVAILABLE, ABORTED and
 // DEADLINE_EXCEEDED retried); NOT_FOUND for the worker id (a coordinator with
-// a new database) re-registers. `channel` should come from
+// a new database) re-registers, and so does PERMISSION_DENIED for its secret
+// (a new database where another worker has this id), once: refused again
+// before any call succeeded, the worker stops. Refused credentials stop it:
+// UNAUTHENTICATED (the token) on any call makes Run() return that error (and
+// gtgen-worker exit 1) instead of retrying. Every call after registration
+// carries the worker id and the secret RegisterWorker returned. `channel` should come from
 // proto::MakeClientChannel (gRPC's retry policy, message limits). Thread-safe:
 // Stop() may be called from any thread. `solver` must outlive the Worker.
 #ifndef GTGEN_WORKER_WORKER_H_
@@ -58,7 +63,9 @@ class Worker {
   ~Worker();
 
   // Registers, then serves until Stop(). Returns OK after Stop(), or the error
-  // that made registration impossible (other than UNAVAILABLE, which is retried).
+  // that made registration impossible (other than UNAVAILABLE, which is
+  // retried), or the refusal of this worker's credentials (UNAUTHENTICATED,
+  // PERMISSION_DENIED) that stopped it.
   absl::Status Run();
   // Asks Run() to return: stops leasing and cancels pending long-polls; the
   // tasks already leased (one batch at most per thread) are solved and
@@ -75,6 +82,14 @@ class Worker {
   void SolveLoop(int thread_index);
   void HeartbeatLoop();
   bool Stopping() const;
+  std::string WorkerSecret() const;
+  // A call's refusal of this worker's credentials: UNAUTHENTICATED stops the
+  // worker (Run() returns it); PERMISSION_DENIED (the secret) asks for a new
+  // registration once (true: register again), and stops it when it comes
+  // again before a call has succeeded. False for any other status.
+  bool CredentialsRefused(const grpc::Status& s, const std::string& call);
+  // Stops the worker; Run() returns `error`.
+  void Fail(const absl::Status& error);
   // Sleeps `ms` or until Stop(); false if stopping.
   bool SleepUnlessStopping(std::chrono::milliseconds ms);
   // The sleep of proto::CallWithRetry for this worker: the first retry of
@@ -118,6 +133,11 @@ class Worker {
   std::condition_variable stop_cv_;  // waited on with mu_ held; notified by Stop()
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::string worker_id_ ABSL_GUARDED_BY(mu_);
+  std::string worker_secret_ ABSL_GUARDED_BY(mu_);  // RegisterWorkerResponse.worker_secret
+  // A call has succeeded since the last registration (PERMISSION_DENIED then
+  // means a new coordinator database, not a bad secret of our own).
+  bool identity_confirmed_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Status failure_ ABSL_GUARDED_BY(mu_);  // what stopped the worker, returned by Run()
   int heartbeat_interval_ms_ ABSL_GUARDED_BY(mu_) = 3000;
   std::set<int64_t> active_ ABSL_GUARDED_BY(mu_);  // tasks leased and not yet reported
   std::set<int64_t> lost_ ABSL_GUARDED_BY(mu_);    // of those, lost per the coordinator
