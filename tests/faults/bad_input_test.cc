@@ -227,6 +227,10 @@ std::vector<BadInput> Cases() {
        },
        "files"},
       {"FileNameWithSlash", File("../cd0.csv", "mach,cd0\n"), "files"},
+      // Files the aircraft does not read would only be stored, cached and
+      // sent to every worker (issue 19).
+      {"UnreferencedFile", File("notes.csv", "not a table of this aircraft\n"), "notes.csv"},
+      {"UnreferencedLargeFile", File("padding.csv", std::string(3u << 20, 'x')), "padding.csv"},
   };
 }
 

@@ -105,10 +105,13 @@ class Process {
     int status = 0;
     if (waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
+      exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
       return false;
     }
     return true;
   }
+  // Its exit status once Alive() has seen it end by itself; -1 otherwise.
+  int exit_code() const { return exit_code_; }
   void Kill() {
     if (pid_ <= 0) return;
     kill(pid_, SIGKILL);
@@ -120,6 +123,7 @@ class Process {
 
  private:
   pid_t pid_ = -1;
+  int exit_code_ = -1;
   std::string log_;
 };
 
@@ -486,17 +490,27 @@ TEST_F(CrashTest, CoordinatorKilledThreeTimes) {
   }
   ExpectDatabaseSound(job);
 
-  // A late, duplicate completion is ignored and stores nothing.
+  // A late, duplicate completion is ignored and stores nothing. (It comes
+  // from a worker registered for it: the solving worker's secret is its own.)
   const auto solved = Sql(db_, "SELECT s.task_id, s.worker_id, t.attempts FROM solutions s JOIN "
                                "tasks t ON t.id = s.task_id WHERE s.job_id = " + job +
                                    " AND t.kind = 'neighbor' LIMIT 1");
   ASSERT_EQ(solved.size(), 1u);
+  auto stub = v1::WorkerService::NewStub(grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+  v1::RegisterWorkerResponse late_worker;
+  {
+    grpc::ClientContext c;
+    SetDeadline(&c);
+    v1::RegisterWorkerRequest r;
+    r.set_hostname("late");
+    ASSERT_TRUE(stub->RegisterWorker(&c, r, &late_worker).ok());
+  }
   const auto before = DbFingerprint(db_);
   const std::string old_result =
       SqlOne(db_, "SELECT result_json FROM solutions WHERE task_id = " + solved[0][0]);
-  auto stub = v1::WorkerService::NewStub(grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
   v1::CompleteTaskRequest late;
-  late.set_worker_id(solved[0][1]);
+  late.set_worker_id(late_worker.worker_id());
+  late.set_worker_secret(late_worker.worker_secret());
   late.set_task_id(std::stoll(solved[0][0]));
   late.set_attempt(std::stoi(solved[0][2]));
   late.set_result_json(old_result);
@@ -511,6 +525,59 @@ TEST_F(CrashTest, CoordinatorKilledThreeTimes) {
   EXPECT_EQ(SqlOne(db_, "SELECT count(*) FROM solutions WHERE task_id = " + solved[0][0]), "1");
 
   ExpectTableEqualsReference(job);
+}
+
+// Issue 19, item 1, with real processes: a second gtgen-coordinator on the
+// database of a running one exits 1 naming the holder's pid and address; one
+// on its port exits 1 (cannot bind); a SIGKILLed holder leaves no stale lock.
+TEST(OneCoordinatorProcessTest, SharedDatabaseOrPortIsRefusedAndAKilledHolderFreesTheDatabase) {
+  ASSERT_TRUE(std::filesystem::exists(kCoordinatorBin)) << kCoordinatorBin;
+  TempDir dir;
+  const std::string db = dir.Path("a.db");
+  auto start = [&](const std::string& db_path, const std::string& listen, const std::string& name) {
+    std::filesystem::remove(dir.Path(name + ".port"));
+    return std::make_unique<Process>(
+        std::vector<std::string>{kCoordinatorBin, "--db", db_path, "--listen", listen,
+                                 "--port-file", dir.Path(name + ".port")},
+        dir.Path(name + ".log"));
+  };
+  auto port_of = [&](const std::string& name, Process* p) {
+    int port = 0;
+    EXPECT_TRUE(WaitFor(std::chrono::seconds(20), [&] {
+      return std::filesystem::exists(dir.Path(name + ".port")) || !p->Alive();
+    }));
+    std::ifstream(dir.Path(name + ".port")) >> port;
+    return port;
+  };
+  auto holder = start(db, "127.0.0.1:0", "holder");
+  const int port = port_of("holder", holder.get());
+  ASSERT_GT(port, 0) << ReadAll(dir.Path("holder.log"));
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+
+  auto same_db = start(db, "127.0.0.1:0", "same-db");
+  ASSERT_TRUE(WaitFor(std::chrono::seconds(20), [&] { return !same_db->Alive(); }))
+      << "a second coordinator runs on " << db;
+  EXPECT_EQ(same_db->exit_code(), 1);
+  const std::string refused = ReadAll(dir.Path("same-db.log"));
+  EXPECT_NE(refused.find("FAILED_PRECONDITION: db '" + db + "' is in use by another "
+                         "gtgen-coordinator (pid " + std::to_string(holder->pid()) +
+                         ", listening on " + address),
+            std::string::npos)
+      << refused;
+
+  auto same_port = start(dir.Path("b.db"), address, "same-port");
+  ASSERT_TRUE(WaitFor(std::chrono::seconds(20), [&] { return !same_port->Alive(); }))
+      << "a second coordinator listens on " << address;
+  EXPECT_EQ(same_port->exit_code(), 1);
+  EXPECT_NE(ReadAll(dir.Path("same-port.log")).find("cannot bind"), std::string::npos)
+      << ReadAll(dir.Path("same-port.log"));
+
+  // SIGKILL: the kernel releases the lock; the lock file stays, unlocked.
+  holder->Kill();
+  ASSERT_TRUE(std::filesystem::exists(db + ".lock"));
+  auto next = start(db, "127.0.0.1:0", "next");
+  EXPECT_GT(port_of("next", next.get()), 0) << ReadAll(dir.Path("next.log"));
+  EXPECT_TRUE(next->Alive()) << ReadAll(dir.Path("next.log"));
 }
 
 }  // namespace

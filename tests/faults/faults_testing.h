@@ -45,7 +45,8 @@ class TempDir {
   std::string path_;
 };
 
-// Solves instantly; the nominal "result" tells FakeJobNumerics the grid size.
+// Solves instantly; the nominal "result" tells FakeJobNumerics the grid size,
+// a neighbor result names its task as the core's do (FakeJobNumerics checks it).
 class FakeSolver : public worker::TaskSolver {
  public:
   absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override {
@@ -54,7 +55,12 @@ class FakeSolver : public worker::TaskSolver {
       const int n = nlohmann::json::parse(context.options_json()).at("grid_points").get<int>();
       return nlohmann::json{{"grid_points", n}}.dump();
     }
-    return std::string("{\"converged\": true}");
+    const nlohmann::json payload = nlohmann::json::parse(task.payload_json());
+    return nlohmann::json{{"converged", true},
+                          {"task",
+                           {{"grid_index", payload.at("grid_index")},
+                            {"perturbation", payload.at("perturbation")}}}}
+        .dump();
   }
   std::atomic<int> solves{0};
 };
@@ -91,6 +97,17 @@ inline grpc::ChannelArguments BigMessages() {
   args.SetMaxReceiveMessageSize(proto::kMaxMessageBytes);
   args.SetMaxSendMessageSize(proto::kMaxMessageBytes);
   return args;
+}
+
+// Polls `done` every 20 ms until it is true or `timeout` has passed.
+template <typename Duration, typename Fn>
+bool WaitUntil(Duration timeout, Fn done) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return done();
 }
 
 inline void SetDeadline(grpc::ClientContext* ctx, int ms = 10000) {
