@@ -121,11 +121,12 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
     old_job = CreateTestJob(store->get());
   }
   {
-    // Back to version 1: without the columns version 2 added.
+    // Back to version 1: without the columns versions 2 and 3 added.
     sqlite3* db = nullptr;
     ASSERT_EQ(sqlite3_open(Path("v1.db").c_str(), &db), SQLITE_OK);
     for (const char* sql : {"ALTER TABLE jobs DROP COLUMN nominal_key",
                             "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
+                            "ALTER TABLE workers DROP COLUMN secret_sha256",
                             "PRAGMA user_version = 1"}) {
       ASSERT_EQ(sqlite3_exec(db, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sql;
     }
