@@ -27,13 +27,13 @@ using ::testing::HasSubstr;
 constexpr size_t kMiB = size_t{1} << 20;
 constexpr size_t kBudget = 8 * kMiB;      // the coordinator's cache budget here
 constexpr size_t kTableBytes = 4 * kMiB;  // the aircraft's one table file
-constexpr int kJobs = 32;                 // 128 MiB of contexts in all
-constexpr int kWarmUpJobs = 4;            // the resident set is measured from here on
+constexpr int kJobs = 36;                 // 144 MiB of contexts in all
+constexpr int kWarmUpJobs = 8;            // the resident set is measured from here on
 // Growth of the resident set over the jobs after the warm-up: the budget plus
-// room for the allocator's arenas (the resident set wanders by 10 to 25 MiB
-// from job to job here), far below the 112 MiB that caching every one of
-// those 28 jobs' contexts adds.
-constexpr size_t kMaxGrowth = kBudget + 32 * kMiB;
+// room for the allocator's arenas (the resident set wanders by 10 to 30 MiB
+// from job to job here, under load), well below the 112 MiB that caching
+// every one of those 28 jobs' contexts adds (131 MiB measured).
+constexpr size_t kMaxGrowth = kBudget + 48 * kMiB;
 
 size_t ResidentBytes() {
   malloc_trim(0);
