@@ -28,7 +28,9 @@
 // ClimbShootingSystem below, t_f - t_1 and t_1 its free parameters. CVODES
 // rtol (default 1e-10) with atol = rtol * scale; Newton stops at a scaled
 // residual max-norm <= 1e-9 (and a last scaled step <= 1e-6), or at the
-// integration noise floor (the report's message says so).
+// integration noise floor (the report's message says so). Backtracked
+// line-search trials are plain integrations first (ClimbOptions::
+// plain_backtracking), as the climb's own Newton had them before.
 // The first solve is on 48 arcs from the energy-state guess; other meshes are
 // reached by remeshing it, constant weight by continuation in the fuel flow.
 #ifndef GTGEN_CORE_CLIMB_H_
@@ -230,6 +232,9 @@ struct ClimbOptions {
   double rtol = 1e-10;           // CVODES relative tolerance
   double tolerance = 1e-9;       // scaled residual max-norm
   int max_iterations = 60;
+  // ShootingOptionsT::plain_backtracking: shorter line-search trials first as
+  // plain integrations (the same Newton path; off only for comparison).
+  bool plain_backtracking = true;
 };
 
 struct ClimbSample {

@@ -168,6 +168,26 @@ TEST(MinTimeClimb, InitialCostatesAreTheSensitivitiesOfTheFinalTime) {
   EXPECT_NEAR(r.initial_lambda_speed, dtf_dv, 2e-3 * std::abs(dtf_dv));
 }
 
+// Plain backtracked trials (the default) follow the Newton path of full
+// ones bit for bit, and spare sensitivity integrations: from the guess the
+// first iterations backtrack.
+TEST(MinTimeClimb, PlainBacktrackingFollowsTheSameNewtonPathAtLessCost) {
+  const ClimbResult& plain = Bryson();
+  ASSERT_TRUE(plain.converged) << plain.message;
+  ClimbOptions o;
+  o.plain_backtracking = false;
+  auto full = SolveMinTimeClimb(F4(), BrysonMinTimeClimb(), o);
+  ASSERT_TRUE(full.ok() && full->converged) << full->message;
+  EXPECT_GT(plain.report.rejected_trials, 0);
+  EXPECT_LT(plain.report.damping_history.front(), 1.0);
+  EXPECT_EQ(plain.report.rejected_trials, full->report.rejected_trials);
+  EXPECT_EQ(plain.report.damping_history, full->report.damping_history);
+  EXPECT_EQ(plain.report.residual_history, full->report.residual_history);
+  EXPECT_EQ(plain.final_time_s, full->final_time_s);
+  EXPECT_EQ(plain.initial_lambda_weight, full->initial_lambda_weight);
+  EXPECT_LT(plain.jacobian_evaluations, full->jacobian_evaluations);
+}
+
 TEST(MinTimeClimb, FinalTimeDoesNotDependOnTheMesh) {
   const ClimbResult& r = Bryson();
   ClimbOptions o;

@@ -646,14 +646,26 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     bool accepted = false;
     std::string last_trial;
     const double f2 = f.squaredNorm();
+    // Sufficient decrease of a trial's residual `r` at damping alpha.
+    auto acceptable = [&](const absl::Status& ts, const Eigen::VectorXd& r) {
+      return ts.ok() && r.allFinite() &&
+             (r.squaredNorm() <= (1.0 - 0.5 * alpha) * f2 || r.squaredNorm() < 1e-24 ||
+              (norm <= options_.tolerance * 10.0 &&
+               r.lpNorm<Eigen::Infinity>() <= options_.tolerance * 10.0));
+    };
+    bool backtracking = false;  // a trial of this iteration was rejected
     while (alpha >= options_.min_damping) {
       Solution trial = *solution;
       SetUnknowns(z + alpha * dz, &trial);
-      absl::Status ts = Evaluate(problem, trial, &f_trial, reuse ? nullptr : &jac_trial);
-      if (ts.ok() && f_trial.allFinite() &&
-          (f_trial.squaredNorm() <= (1.0 - 0.5 * alpha) * f2 || f_trial.squaredNorm() < 1e-24 ||
-           (norm <= options_.tolerance * 10.0 &&
-            f_trial.lpNorm<Eigen::Infinity>() <= options_.tolerance * 10.0))) {
+      absl::Status ts;
+      if (!reuse && backtracking && options_.plain_backtracking) {
+        // A plain integration first; the full evaluation only if it passes.
+        ts = Evaluate(problem, trial, &f_trial, nullptr);
+        if (acceptable(ts, f_trial)) ts = Evaluate(problem, trial, &f_trial, &jac_trial);
+      } else {
+        ts = Evaluate(problem, trial, &f_trial, reuse ? nullptr : &jac_trial);
+      }
+      if (acceptable(ts, f_trial)) {
         *solution = std::move(trial);
         f = f_trial;
         if (!reuse) {
@@ -663,11 +675,13 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
         accepted = true;
         break;
       }
+      ++report.rejected_trials;
       last_trial = ts.ok() ? absl::StrFormat("residual %.3e at damping %.3g", 
                                              f_trial.lpNorm<Eigen::Infinity>(), alpha)
                            : std::string(ts.message());
       // A stale Jacobian may be why: refresh it before damping further.
       if (reuse && !lu_current) break;
+      backtracking = true;
       alpha *= 0.5;
     }
     report.iterations = it + 1;
@@ -687,6 +701,8 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
                                     it + 1, norm, WorstNode(f, N, &report.worst_residual), last_trial));
     }
     last_step = alpha * dz.lpNorm<Eigen::Infinity>();
+    report.damping_history.push_back(alpha);
+    report.step_history.push_back(last_step);
     const double previous = norm;
     norm = f.lpNorm<Eigen::Infinity>();
     report.residual_history.push_back(norm);

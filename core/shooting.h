@@ -113,6 +113,9 @@ struct SolveReport {
   int iterations = 0;
   double residual_norm = 0.0;               // scaled max-norm at the end
   std::vector<double> residual_history;     // scaled max-norm per iteration (incl. initial)
+  std::vector<double> damping_history;      // accepted damping factor alpha per iteration
+  std::vector<double> step_history;         // scaled max-norm of the accepted step per iteration
+  int rejected_trials = 0;                  // line-search trials rejected
   int worst_node = -1;                      // node (1..N; N = terminal) with the largest residual
   int worst_residual = -1;                  // its index in the residual vector
   double hamiltonian_drift = 0.0;           // max |H(t_j) - H(t_0)| / max(1, |H(t_0)|) over nodes
@@ -152,6 +155,19 @@ struct ShootingOptionsT {
   int max_iterations = 30;
   double tolerance = 1e-10;     // scaled residual max-norm for convergence
   double min_damping = 1.0 / 1048576.0;
+  // Newton's backtracking (without reuse_jacobian): the first trial of an
+  // iteration is a full evaluation (residual and Jacobian, i.e. sensitivity
+  // integrations), and by default so is each shorter trial after it. With
+  // plain_backtracking, a shorter trial is first a plain integration at rtol
+  // (no sensitivities): rejected on it, it costs that only; passing it, the
+  // trial is evaluated in full and the acceptance test applied again to the
+  // full residual. The iterates and their residuals are those of the default
+  // unless the two integrations' residuals fall on either side of the
+  // acceptance threshold (they differ by the integration error). For solves
+  // that start far from the solution and backtrack often (the minimum-time
+  // climb from its energy-state guess, core/climb.cc); a trial accepted after
+  // backtracking then costs one plain integration more.
+  bool plain_backtracking = false;
   // Chord steps: keep the factorized Jacobian while each step cuts the
   // residual by kChordContraction or more; trial residuals are then plain
   // integrations (no sensitivities) at the tight chord rtol below. For solves
