@@ -12,6 +12,7 @@
 #include "client/flags.h"
 #include "core/aircraft.h"
 #include "core/climb.h"
+#include "core/result_json.h"
 #include "core/units.h"
 
 namespace gtgen::client {
@@ -83,13 +84,24 @@ int RunClimb(const std::vector<std::string>& args) {
   j["fuel_used_lbf"] = p.initial_weight_lbf - r->final_weight_lbf;
   j["energy_state_time_s"] = r->energy_state_time_s;
   j["guess_time_s"] = r->guess_time_s;
+  // A stage's shooting solve: the report of the tables' documents
+  // (core/result_json.h) and the line search's record.
+  auto report_json = [](const core::SolveReport& report) {
+    nlohmann::json out = core::ToJson(report);
+    out["worst_residual"] = report.worst_residual;
+    out["damping_history"] = report.damping_history;
+    out["step_history"] = report.step_history;
+    out["rejected_trials"] = report.rejected_trials;
+    return out;
+  };
   nlohmann::json stages = nlohmann::json::array();
   for (const core::ClimbStage& st : r->stages) {
     stages.push_back({{"name", st.name},
                       {"iterations", st.iterations},
                       {"residual_norm", st.residual_norm},
                       {"converged", st.converged},
-                      {"note", st.note}});
+                      {"note", st.note},
+                      {"report", report_json(st.report)}});
   }
   nlohmann::json effects = nlohmann::json::array();
   for (const auto& [name, dt] : r->model_effects) {
@@ -116,7 +128,8 @@ int RunClimb(const std::vector<std::string>& args) {
                 {"rhs_evaluations", r->rhs_evaluations},
                 {"jacobian_evaluations", r->jacobian_evaluations},
                 {"integration_steps", r->integration_steps},
-                {"wall_s", r->wall_s}};
+                {"wall_s", r->wall_s},
+                {"report", report_json(r->report)}};
   nlohmann::json path = nlohmann::json::array();
   for (size_t i = 0; i < r->path.size(); ++i) {
     if (i % *every != 0 && i + 1 != r->path.size()) continue;

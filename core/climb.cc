@@ -611,7 +611,7 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
     s.last = s.solver->Solve(s.prep.problem, &s.solution);
     const bool plain = s.last.converged() && s.last.message == "converged";
     s.stages.push_back({name, s.last.iterations, s.last.residual_norm, s.last.converged(),
-                        plain ? "" : s.last.message});
+                        plain ? "" : s.last.message, s.last});
     s.rhs += s.last.rhs_evaluations;
     s.jac += s.last.jacobian_evaluations;
     s.steps += s.last.integration_steps;

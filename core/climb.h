@@ -248,6 +248,7 @@ struct ClimbStage {
   double residual_norm = 0.0;
   bool converged = false;
   std::string note;  // why it stopped, if not plainly converged
+  SolveReport report;  // of the stage's shooting solve
 };
 
 struct ClimbResult {

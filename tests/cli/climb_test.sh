@@ -22,6 +22,11 @@ check "path ends at the final state at t_f" \
 check "time increases along the path" '[.path[].t_s] as $t | [range(1; $t | length) | $t[.] > $t[. - 1]] | all'
 check "solve statistics" '.solve | .iterations > 0 and .rhs_evaluations > 0 and .wall_s > 0
   and (.residual_history | length) > 1 and (.stages | length) >= 1'
+check "the last stage's solve report" '.solve.tolerance as $tol | .solve.report
+  | .termination == "converged" and .iterations > 0 and .residual_norm <= $tol
+  and (.residual_history | length) == .iterations + 1
+  and (.damping_history | length) == .iterations and (.step_history | length) == .iterations'
+check "each stage's solve report" '[.solve.stages[] | .report.iterations == .iterations] | all'
 check "fuel burnt (variable mass)" '.fuel_used_lbf > 1000 and .fuel_used_lbf < 10000'
 expect_error() {  # description, expected text, args...
   local what=$1 text=$2
