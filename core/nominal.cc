@@ -341,6 +341,8 @@ absl::Status HomotopyToTerrain(Context& c, const DashPoint& dash, Iterate* it) {
   ShootingSolution previous;
   double s_previous = 0.0;
   bool have_previous = false;
+  // Steps tried (accepted and rejected): the homotopy's cap.
+  int steps = 0;
   while (s_done < 1.0) {
     if (ds < t.homotopy_min_step) {
       const Eigen::Vector3d& x0 = it->problem.x0;
@@ -349,6 +351,14 @@ absl::Status HomotopyToTerrain(Context& c, const DashPoint& dash, Iterate* it) {
           "h0 = %.1f ft, gamma0 = %.5f rad: %s",
           s_done, x0[0], x0[1], x0[2], DescribeSolve(it->report)));
     }
+    if (steps >= c.options.max_continuation_steps) {
+      const Eigen::Vector3d& x0 = it->problem.x0;
+      return absl::InternalError(absl::StrFormat(
+          "nominal stage 2 (initial-state homotopy): %d steps (max_continuation_steps) "
+          "reached s = %.5f only, E0 = %.1f ft, h0 = %.1f ft, gamma0 = %.5f rad",
+          steps, s_done, x0[0], x0[1], x0[2]));
+    }
+    ++steps;
     const double s_new = std::min(1.0, s_done + ds);
     ShootingProblem trial = it->problem;
     trial.x0 = (1.0 - s_new) * x_start + s_new * x_end;

@@ -147,6 +147,8 @@ struct NominalOptions {
   double initial_horizon_s = 40.0;
   double final_load_factor_tolerance = 0.01;  // |n(t_f) - 1|
   double fixed_final_time_s = 0.0;            // > 0: use this t_f instead of the n(t_f) rule
+  // Steps (accepted and rejected) of the initial-state homotopy, stage 2 (the
+  // one continuation whose steps have no other cap): more is an error.
   int max_continuation_steps = 400;
   bool adjust_final_time = true;              // stage 4 (off: keep the horizon)
   int threads = 1;  // arcs of each shooting evaluation on this many threads (bit-identical)

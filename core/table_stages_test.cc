@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "core/envelope.h"
 #include "core/nominal.h"
 
 namespace gtgen::core {
@@ -62,6 +63,23 @@ const Fixture& F4() {
 }
 
 double Digits(double a, double b) { return -std::log10(std::abs(a - b) / std::abs(b)); }
+
+// The initial-state homotopy (stage 2) takes more than one step: capped at
+// one, ComputeNominal fails naming the cap.
+TEST(Nominal, HomotopyStopsAtMaxContinuationSteps) {
+  auto aircraft = Aircraft::Load("f4");
+  ASSERT_TRUE(aircraft.ok()) << aircraft.status();
+  auto dash = FindDashPoint(*aircraft);
+  ASSERT_TRUE(dash.ok()) << dash.status();
+  StateEulerSystem sys(*aircraft);
+  NominalOptions o;
+  o.max_continuation_steps = 1;
+  auto path = ComputeNominal(sys, *dash, o);
+  ASSERT_FALSE(path.ok());
+  EXPECT_EQ(path.status().code(), absl::StatusCode::kInternal);
+  EXPECT_NE(path.status().message().find("max_continuation_steps"), std::string::npos)
+      << path.status();
+}
 
 TEST(Nominal, MeetsTerminalConditionsAndKeepsHamiltonianConstant) {
   const Fixture& f = F4();
