@@ -599,8 +599,9 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
   so.max_iterations = options.max_iterations;
   so.tolerance = options.tolerance;
   // From the energy-state guess the first two iterations backtrack to 1/64
-  // and 1/4 (8 rejected trials, 4 of them integrated to the end): each costs
-  // a plain integration instead of a sensitivity one.
+  // and 1/4 (8 rejected trials, 4 of them integrated to the end); the 6
+  // shorter ones then cost a plain integration each instead of a sensitivity
+  // one (the first trial of an iteration stays a full evaluation).
   so.plain_backtracking = options.plain_backtracking;
   // One stage: a fresh solver (its arc cache must not outlive a change of the
   // fuel flow), solving from the current solution.
