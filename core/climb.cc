@@ -598,6 +598,11 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
   so.scale = s.prep.scale;
   so.max_iterations = options.max_iterations;
   so.tolerance = options.tolerance;
+  // From the energy-state guess the first two iterations backtrack to 1/64
+  // and 1/4 (8 rejected trials, 4 of them integrated to the end); the 6
+  // shorter ones then cost a plain integration each instead of a sensitivity
+  // one (the first trial of an iteration stays a full evaluation).
+  so.plain_backtracking = options.plain_backtracking;
   // One stage: a fresh solver (its arc cache must not outlive a change of the
   // fuel flow), solving from the current solution.
   auto run = [&](const std::string& name) -> absl::StatusOr<bool> {
@@ -607,7 +612,7 @@ absl::StatusOr<Solved> Solve(const Aircraft& aircraft, const ClimbProblem& probl
     s.last = s.solver->Solve(s.prep.problem, &s.solution);
     const bool plain = s.last.converged() && s.last.message == "converged";
     s.stages.push_back({name, s.last.iterations, s.last.residual_norm, s.last.converged(),
-                        plain ? "" : s.last.message});
+                        plain ? "" : s.last.message, s.last});
     s.rhs += s.last.rhs_evaluations;
     s.jac += s.last.jacobian_evaluations;
     s.steps += s.last.integration_steps;
