@@ -22,6 +22,8 @@ find_package(absl REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(GTest REQUIRED)
+find_package(CLI11 2 REQUIRED CONFIG)  # libcli11-dev
+find_package(spdlog REQUIRED)          # libspdlog-dev
 
 enable_testing()
 include(GoogleTest)
@@ -37,3 +39,13 @@ if(GTGEN_BUILD_SERVICE)
 endif()
 add_subdirectory(client)
 add_subdirectory(tests)
+
+# `cmake --install BUILD [--prefix DIR]`: the three programs and the
+# documentation (tests/cli/install_test.sh).
+include(GNUInstallDirs)
+if(GTGEN_BUILD_SERVICE)
+  install(TARGETS gtgen gtgen-coordinator gtgen-worker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+else()
+  install(TARGETS gtgen RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+install(FILES README.md LICENSE docs/cli.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
