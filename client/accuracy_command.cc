@@ -56,28 +56,23 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-// A comma-separated list of positive finite numbers, or `fallback` if absent.
-absl::StatusOr<std::vector<double>> GetList(const Flags& flags, const std::string& name,
-                                            const std::vector<double>& fallback) {
-  auto v = flags.Get(name);
-  if (!v) return fallback;
-  std::vector<double> out;
-  std::stringstream in(*v);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    char* end = nullptr;
-    const double d = std::strtod(item.c_str(), &end);
-    if (item.empty() || *end != '\0' || !std::isfinite(d) || d <= 0.0) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("--", name, " = '", *v, "': '", item, "' is not a positive number"));
-    }
-    out.push_back(d);
-  }
-  if (out.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("--", name, ": empty list"));
-  }
-  return out;
+// "5,0.5,0.05" of a list.
+std::string ListText(const std::vector<double>& list) {
+  std::ostringstream out;
+  for (size_t i = 0; i < list.size(); ++i) out << (i ? "," : "") << list[i];
+  return out.str();
 }
+
+struct AccuracyFlags {
+  std::string aircraft;
+  int grid = 12;
+  int threads = 2;
+  std::vector<double> delta_h_list = kDefaultDeltaHFt;
+  std::vector<double> delta_gamma_list = kDefaultDeltaGammaRad;
+  std::vector<double> rtol_list = kDefaultRtol;
+  bool own_nominal = false;
+  bool json = false;
+};
 
 // SolveNeighbor for every task on `threads` threads (each solve owns its
 // solver, as in core::RunLocal). Sets *wall_s to the elapsed time.
@@ -211,34 +206,19 @@ void PrintTable(const std::string& title, const nlohmann::json& rows, const char
 
 }  // namespace
 
-int RunAccuracy(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args,
-                            {"aircraft", "grid", "threads", "delta-h-list", "delta-gamma-list",
-                             "rtol-list"},
-                            {"json", "own-nominal"});
-  if (!flags.ok()) return Fail(flags.status());
-  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+int Accuracy(const AccuracyFlags& flags) {
+  auto aircraft = core::Aircraft::Load(flags.aircraft);
   if (!aircraft.ok()) return Fail(aircraft.status());
   core::ProblemOptions base;
-  auto grid = flags->GetInt("grid", 12);
-  if (!grid.ok()) return Fail(grid.status());
-  base.grid_points = *grid;
+  base.grid_points = flags.grid;
   if (base.grid_points < 3) {
     return Fail(absl::InvalidArgumentError(
         absl::StrCat("--grid = ", base.grid_points, ": grid_points must be >= 3 for a table")));
   }
-  auto threads = flags->GetInt("threads", 2);
-  if (!threads.ok()) return Fail(threads.status());
-  if (*threads < 1 || *threads > 256) {
-    return Fail(absl::InvalidArgumentError(
-        absl::StrCat("--threads = ", *threads, ": must be between 1 and 256")));
-  }
-  auto dh_list = GetList(*flags, "delta-h-list", kDefaultDeltaHFt);
-  if (!dh_list.ok()) return Fail(dh_list.status());
-  auto dg_list = GetList(*flags, "delta-gamma-list", kDefaultDeltaGammaRad);
-  if (!dg_list.ok()) return Fail(dg_list.status());
-  auto rtol_list = GetList(*flags, "rtol-list", kDefaultRtol);
-  if (!rtol_list.ok()) return Fail(rtol_list.status());
+  const int* threads = &flags.threads;
+  const std::vector<double>* dh_list = &flags.delta_h_list;
+  const std::vector<double>* dg_list = &flags.delta_gamma_list;
+  const std::vector<double>* rtol_list = &flags.rtol_list;
   // Validate every setting before any solve.
   for (double dh : *dh_list) {
     core::ProblemOptions o = base;
@@ -255,7 +235,7 @@ int RunAccuracy(const std::vector<std::string>& args) {
     o.integration_rtol = rtol;
     if (absl::Status st = core::ValidateOptions(o); !st.ok()) return Fail(st);
   }
-  const bool own_nominal = flags->Has("own-nominal");
+  const bool own_nominal = flags.own_nominal;
   using P = core::Perturbation;
   const auto start = Clock::now();
 
@@ -370,7 +350,7 @@ int RunAccuracy(const std::vector<std::string>& args) {
       {"delta_gamma_sweep", dg_rows},
       {"rtol_sweep", rtol_rows},
       {"total_s", Seconds(start, Clock::now())}};
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << out.dump(2) << "\n";
     return 0;
   }
@@ -397,6 +377,36 @@ int RunAccuracy(const std::vector<std::string>& args) {
                 e["gamma_median"].get<double>(), e["gamma_max"].get<double>());
   }
   return 0;
+}
+
+Command AccuracyCommand() {
+  return {"accuracy", "the gains' accuracy against delta_h, delta_gamma and rtol (docs/accuracy.md)",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<AccuracyFlags>();
+            AddAircraftFlag(app, &f->aircraft);
+            app->add_option("--grid", f->grid, "a fixed energy grid of N points (N >= 3)")
+                ->type_name("N")->check(cli::Integer(-1000000000L, 1000000000L))
+                ->capture_default_str();
+            AddThreadsFlag(app, &f->threads, "threads of the solves");
+            // A comma-separated list of numbers > 0 into *list.
+            auto list = [&](const std::string& name, std::vector<double>* target,
+                            const std::string& unit, const std::string& what) {
+              app->add_option_function<std::string>(
+                     name, [target](const std::string& text) { *target = cli::ParseList(text); },
+                     what)
+                  ->type_name(unit + ",...")->check(cli::PositiveList())
+                  ->default_str(ListText(*target));
+            };
+            list("--delta-h-list", &f->delta_h_list, "FT", "the altitude perturbations swept [ft]");
+            list("--delta-gamma-list", &f->delta_gamma_list, "RAD",
+                 "the path-angle perturbations swept [rad]");
+            list("--rtol-list", &f->rtol_list, "R", "the CVODES relative tolerances swept");
+            app->add_flag("--own-nominal", f->own_nominal,
+                          "solve the nominal again at each rtol (else the default rtol's nominal)")
+                ->disable_flag_override();
+            AddJsonFlag(app, &f->json, "print the study as JSON (else a text table)");
+            return [f] { return Accuracy(*f); };
+          }};
 }
 
 }  // namespace gtgen::client

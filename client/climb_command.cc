@@ -1,5 +1,6 @@
 // gtgen climb: the minimum-time climb (Bryson's F-4 problem by default) by
 // indirect multiple shooting with free final time (core/climb.h).
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -10,55 +11,40 @@
 #include "absl/strings/str_format.h"
 #include "client/commands.h"
 #include "client/flags.h"
+#include "common/cli.h"
 #include "core/aircraft.h"
 #include "core/climb.h"
 #include "core/units.h"
 
 namespace gtgen::client {
 
-int RunClimb(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args,
-                            {"aircraft", "nodes", "rtol", "initial-altitude", "initial-speed",
-                             "initial-weight", "final-altitude", "final-speed", "path-every"},
-                            {"min-time", "json", "constant-mass", "no-terrain-arc"});
-  if (!flags.ok()) return Fail(flags.status());
-  if (!flags->Has("min-time")) {
+namespace {
+
+struct ClimbFlags {
+  bool min_time = false;
+  std::string aircraft;
+  core::ClimbProblem problem = core::BrysonMinTimeClimb();
+  bool initial_weight_given = false;
+  bool constant_mass = false;
+  bool no_terrain_arc = false;
+  core::ClimbOptions options;
+  int path_every = 1;
+  bool json = false;
+};
+
+int Climb(const ClimbFlags& flags) {
+  if (!flags.min_time) {
     return Fail(absl::InvalidArgumentError(
         "--min-time: required (the minimum-time climb is the only climb problem so far)"));
   }
-  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+  auto aircraft = core::Aircraft::Load(flags.aircraft);
   if (!aircraft.ok()) return Fail(aircraft.status());
-  core::ClimbProblem p = core::BrysonMinTimeClimb();
-  p.initial_weight_lbf = aircraft->weight_lbf();
-  struct DoubleFlag {
-    const char* name;
-    double* field;
-  };
-  for (const DoubleFlag& f : {DoubleFlag{"initial-altitude", &p.initial_altitude_ft},
-                              DoubleFlag{"initial-speed", &p.initial_speed_ft_s},
-                              DoubleFlag{"initial-weight", &p.initial_weight_lbf},
-                              DoubleFlag{"final-altitude", &p.final_altitude_ft},
-                              DoubleFlag{"final-speed", &p.final_speed_ft_s}}) {
-    auto v = flags->GetDouble(f.name, *f.field);
-    if (!v.ok()) return Fail(v.status());
-    *f.field = *v;
-  }
-  p.variable_mass = !flags->Has("constant-mass");
-  p.terrain_arc = !flags->Has("no-terrain-arc");
-  core::ClimbOptions o;
-  auto nodes = flags->GetInt("nodes", o.nodes);
-  if (!nodes.ok()) return Fail(nodes.status());
-  o.nodes = *nodes;
-  auto rtol = flags->GetDouble("rtol", o.rtol);
-  if (!rtol.ok()) return Fail(rtol.status());
-  if (!(*rtol >= 1e-14 && *rtol <= 1e-6)) {
-    return Fail(absl::InvalidArgumentError(
-        absl::StrCat("--rtol = ", *flags->Get("rtol"), ": must be in [1e-14, 1e-6]")));
-  }
-  o.rtol = *rtol;
-  auto every = flags->GetInt("path-every", 1);
-  if (!every.ok()) return Fail(every.status());
-  if (*every < 1) return Fail(absl::InvalidArgumentError("--path-every: must be >= 1"));
+  core::ClimbProblem p = flags.problem;
+  if (!flags.initial_weight_given) p.initial_weight_lbf = aircraft->weight_lbf();
+  p.variable_mass = !flags.constant_mass;
+  p.terrain_arc = !flags.no_terrain_arc;
+  const core::ClimbOptions& o = flags.options;
+  const int* every = &flags.path_every;
 
   auto r = core::SolveMinTimeClimb(*aircraft, p, o);
   if (!r.ok()) return Fail(r.status());
@@ -131,12 +117,12 @@ int RunClimb(const std::vector<std::string>& args) {
                     {"load_factor", s.load_factor}});
   }
   j["path"] = path;
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << j.dump(1) << "\n";
   } else {
     std::cout << absl::StrFormat(
         "%s: minimum-time climb %s\n  final time %.4f s (level run %.2f s; energy-state "
-        "approximation %.1f s)\n  fuel %.1f lb; max Mach %.3f; altitude %.0f..%.0f ft; |H + 1| <= %.2g\n  "
+        "approximation %.1f s)\n  fuel %.1f lbf; max Mach %.3f; altitude %.0f..%.0f ft; |H + 1| <= %.2g\n  "
         "%d iterations, residual %.2g, %.2f s\n",
         aircraft->name(), r->message, r->final_time_s, r->terrain_run_s, r->energy_state_time_s,
         p.initial_weight_lbf - r->final_weight_lbf, r->max_mach, r->min_altitude_ft,
@@ -146,7 +132,59 @@ int RunClimb(const std::vector<std::string>& args) {
       std::cout << absl::StrFormat("  first-order effect on t_f: %+.3f s  %s\n", dt, name);
     }
   }
-  return r->converged ? 0 : 3;
+  // Not converged: the operation failed (exit code 1, common/cli.h).
+  return r->converged ? cli::kExitOk : cli::kExitFailed;
+}
+
+}  // namespace
+
+Command ClimbCommand() {
+  return {"climb", "the minimum-time climb (Bryson's F-4 problem by default)",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<ClimbFlags>();
+            app->add_flag("--min-time", f->min_time,
+                          "the minimum-time climb (required: the only climb problem so far)")
+                ->disable_flag_override();
+            AddAircraftFlag(app, &f->aircraft);
+            core::ClimbProblem& p = f->problem;
+            auto number = [&](const std::string& name, double* field, const std::string& unit,
+                              const std::string& what) {
+              return app->add_option(name, *field, what)->type_name(unit)->check(cli::Number())
+                  ->capture_default_str();
+            };
+            number("--initial-altitude", &p.initial_altitude_ft, "FT", "initial altitude [ft]");
+            number("--initial-speed", &p.initial_speed_ft_s, "FT/S", "initial speed [ft/s]");
+            number("--initial-weight", &p.initial_weight_lbf, "LBF", "initial weight [lbf]")
+                ->default_str("the aircraft's weight")
+                ->each([f](const std::string&) { f->initial_weight_given = true; });
+            number("--final-altitude", &p.final_altitude_ft, "FT", "final altitude [ft]");
+            number("--final-speed", &p.final_speed_ft_s, "FT/S", "final speed [ft/s]");
+            app->add_flag("--constant-mass", f->constant_mass,
+                          "constant weight (default: weight as a state, dW/dt = -T/Isp)")
+                ->disable_flag_override();
+            app->add_flag("--no-terrain-arc", f->no_terrain_arc,
+                          "no constrained arc on the terrain limit at the start")
+                ->disable_flag_override();
+            app->add_option("--nodes", f->options.nodes, "multiple-shooting arcs (the first solve)")
+                ->type_name("N")->check(cli::Integer(-1000000000L, 1000000000L))
+                ->capture_default_str();
+            app->add_option("--rtol", f->options.rtol, "CVODES relative tolerance, in [1e-14, 1e-6]")
+                ->type_name("R")
+                ->check(CLI::Validator(
+                    [](std::string& text) -> std::string {
+                      char* end = nullptr;
+                      const double v = std::strtod(text.c_str(), &end);
+                      return !text.empty() && *end == '\0' && v >= 1e-14 && v <= 1e-6
+                                 ? ""
+                                 : "'" + text + "': must be in [1e-14, 1e-6]";
+                    },
+                    "", "rtol"))
+                ->capture_default_str();
+            app->add_option("--path-every", f->path_every, "print every K-th point of the path")
+                ->type_name("K")->check(cli::Integer(1, 1000000000L))->capture_default_str();
+            AddJsonFlag(app, &f->json, "print the solution as JSON (else a summary)");
+            return [f] { return Climb(*f); };
+          }};
 }
 
 }  // namespace gtgen::client

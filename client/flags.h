@@ -1,40 +1,30 @@
-// Minimal flag parsing for the gtgen sub-commands: --name VALUE, --name=VALUE
-// and boolean --name. Unknown flags are errors naming the flag.
+// Helpers of the gtgen sub-commands over common/cli.h: the error path and the
+// flags several commands share.
 #ifndef GTGEN_CLIENT_FLAGS_H_
 #define GTGEN_CLIENT_FLAGS_H_
 
-#include <map>
-#include <optional>
-#include <set>
 #include <string>
-#include <vector>
 
-#include "absl/status/statusor.h"
+#include "absl/status/status.h"
+#include "common/cli.h"
 
 namespace gtgen::client {
 
-// Prints "gtgen: MESSAGE" on stderr and returns exit code 1 (the local
-// commands' error path).
+// Prints "gtgen: MESSAGE" on stderr and returns the exit code of the
+// status's code (cli::ExitCodeFor: INVALID_ARGUMENT 2, NOT_FOUND 3, ...).
 int Fail(const absl::Status& status);
 
-class Flags {
- public:
-  // `with_value`: flags that take a value; `booleans`: flags without one.
-  // Positional arguments are collected in positional().
-  static absl::StatusOr<Flags> Parse(const std::vector<std::string>& args,
-                                     const std::set<std::string>& with_value,
-                                     const std::set<std::string>& booleans);
-  bool Has(const std::string& name) const { return values_.count(name) > 0; }
-  std::optional<std::string> Get(const std::string& name) const;
-  // INVALID_ARGUMENT naming the flag if the value is not a finite number.
-  absl::StatusOr<double> GetDouble(const std::string& name, double default_value) const;
-  absl::StatusOr<int> GetInt(const std::string& name, int default_value) const;
-  const std::vector<std::string>& positional() const { return positional_; }
+// --aircraft f4|PATH (default f4) into *aircraft.
+CLI::Option* AddAircraftFlag(CLI::App* app, std::string* aircraft);
+// --json into *json.
+CLI::Option* AddJsonFlag(CLI::App* app, bool* json, const std::string& what = "");
+// --threads N in [1, 256] into *threads (its value is the default shown).
+CLI::Option* AddThreadsFlag(CLI::App* app, int* threads, const std::string& what);
 
- private:
-  std::map<std::string, std::string> values_;
-  std::vector<std::string> positional_;
-};
+// NOT_FOUND naming `flag` if the folder `path` is to be written in does not
+// exist, PERMISSION_DENIED if the file cannot be written otherwise; checked
+// after a failed write.
+absl::Status WriteError(const std::string& flag, const std::string& path);
 
 }  // namespace gtgen::client
 

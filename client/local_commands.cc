@@ -17,6 +17,7 @@
 #include "client/commands.h"
 #include "client/table_file.h"
 #include "client/flags.h"
+#include "common/cli.h"
 #include "client/problem_flags.h"
 #include "common/status_macros.h"
 #include "core/aircraft.h"
@@ -34,13 +35,18 @@
 
 namespace gtgen::client {
 
-int RunEnvelope(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args, {"aircraft", "samples"}, {"json"});
-  if (!flags.ok()) return Fail(flags.status());
-  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+namespace {
+
+struct EnvelopeFlags {
+  std::string aircraft;
+  int samples = 40;
+  bool json = false;
+};
+
+int Envelope(const EnvelopeFlags& flags) {
+  auto aircraft = core::Aircraft::Load(flags.aircraft);
   if (!aircraft.ok()) return Fail(aircraft.status());
-  auto samples = flags->GetInt("samples", 40);
-  if (!samples.ok()) return Fail(samples.status());
+  const int* samples = &flags.samples;
   auto dash = core::FindDashPoint(*aircraft);
   if (!dash.ok()) return Fail(dash.status());
   nlohmann::json out;
@@ -67,7 +73,7 @@ int RunEnvelope(const std::vector<std::string>& args) {
                      {"specific_excess_power_ft_s", p.specific_excess_power_ft_s}});
   }
   out["energy_climb"] = climb;
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << out.dump(2) << "\n";
   } else {
     std::printf("dash point: E = %.1f ft, h = %.1f ft, V = %.2f ft/s, M = %.4f\n",
@@ -75,8 +81,6 @@ int RunEnvelope(const std::vector<std::string>& args) {
   }
   return 0;
 }
-
-namespace {
 
 // A progress bar on stderr, only when stderr is a terminal.
 class ProgressBar {
@@ -100,15 +104,12 @@ class ProgressBar {
   bool drawn_ = false;
 };
 
-}  // namespace
-
 // The core's defaults with the problem flags given written over them,
 // validated. An explicit --final-time must be > 0 (0 is the default "auto").
-absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const Flags& flags) {
-  GTGEN_ASSIGN_OR_RETURN(const ProblemFlags given, ParseProblemFlags(flags));
+absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const ProblemFlags& given) {
   if (given.final_time_s && !(*given.final_time_s > 0.0)) {
     return absl::InvalidArgumentError(
-        absl::StrCat("--final-time = ", *flags.Get("final-time"), ": final_time_s must be > 0"));
+        absl::StrCat("--final-time = ", *given.final_time_s, ": final_time_s must be > 0"));
   }
   // --grid N is a fixed grid of N points; without it the grid is
   // error-controlled (--table-tolerance, --max-grid-points).
@@ -140,32 +141,30 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
   return out;
 }
 
-int RunLocal(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args, FlagNames(kProblemValueFlags, {"aircraft", "threads", "out"}),
-                            {"json", "variable-mass"});
-  if (!flags.ok()) return Fail(flags.status());
-  auto options = OptionsFromFlags(*flags);
+struct LocalFlags {
+  std::string aircraft;
+  ProblemFlags problem;
+  int threads = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, 256);
+  std::string out;
+  bool json = false;
+};
+
+int Local(const LocalFlags& flags) {
+  auto options = OptionsFromFlags(flags.problem);
   if (!options.ok()) return Fail(options.status());
-  auto threads = flags->GetInt("threads", static_cast<int>(std::thread::hardware_concurrency()));
-  if (!threads.ok()) return Fail(threads.status());
-  if (*threads < 1 || *threads > 256) {
-    return Fail(absl::InvalidArgumentError(
-        absl::StrCat("--threads = ", *threads, ": must be between 1 and 256")));
-  }
-  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+  const int* threads = &flags.threads;
+  auto aircraft = core::Aircraft::Load(flags.aircraft);
   if (!aircraft.ok()) return Fail(aircraft.status());
   ProgressBar bar;
   auto table = core::RunLocal(*aircraft, *options, *threads,
                               [&](const std::string& stage, double f) { bar.Update(stage, f); });
   if (!table.ok()) return Fail(table.status());
-  if (auto out = flags->Get("out")) {
-    std::ofstream file(*out);
+  if (!flags.out.empty()) {
+    std::ofstream file(flags.out);
     file << table->ToJson().dump(1) << "\n";
-    if (!file) {
-      return Fail(absl::UnavailableError(absl::StrCat("--out ", *out, ": cannot write the file")));
-    }
+    if (!file) return Fail(WriteError("--out", flags.out));
   }
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << SummaryJson(*table).dump(2) << "\n";
   } else {
     const auto& d = table->dash();
@@ -204,25 +203,18 @@ int RunLocal(const std::vector<std::string>& args) {
   return 0;
 }
 
-int RunSimulate(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args, {"table", "altitude-offset", "gamma-offset", "energy"}, {"json"});
-  if (!flags.ok()) return Fail(flags.status());
-  auto path = flags->Get("table");
-  if (!path) return Fail(absl::InvalidArgumentError("--table: missing (a gtgen local --out file)"));
-  auto file = ReadTableFile(*path);
+struct SimulateFlags {
+  std::string table;
+  core::SimulationOptions options;
+  bool json = false;
+};
+
+int Simulate(const SimulateFlags& flags) {
+  auto file = ReadTableFile(flags.table);
   if (!file.ok()) return Fail(file.status());
   const core::GainTable* table = &file->table;
   const core::Aircraft* aircraft = &file->aircraft;
-  core::SimulationOptions o;
-  auto dh = flags->GetDouble("altitude-offset", 0.0);
-  if (!dh.ok()) return Fail(dh.status());
-  auto dg = flags->GetDouble("gamma-offset", 0.0);
-  if (!dg.ok()) return Fail(dg.status());
-  auto e = flags->GetDouble("energy", 0.0);
-  if (!e.ok()) return Fail(e.status());
-  o.altitude_offset_ft = *dh;
-  o.gamma_offset_rad = *dg;
-  o.energy_ft = *e;
+  const core::SimulationOptions& o = flags.options;
   auto r = core::SimulateClosedLoop(*aircraft, *table, o);
   if (!r.ok()) return Fail(r.status());
   auto samples = [](const std::vector<core::SimulationSample>& v) {
@@ -251,7 +243,7 @@ int RunSimulate(const std::vector<std::string>& args) {
                         {"homotopy_steps", r->homotopy_steps},
                         {"guided", samples(r->guided)},
                         {"optimal", samples(r->optimal)}};
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << out.dump(2) << "\n";
   } else {
     std::printf("start E = %.1f ft, h = %.1f ft (offset %.1f ft), remaining %.2f s\n",
@@ -263,18 +255,20 @@ int RunSimulate(const std::vector<std::string>& args) {
   return 0;
 }
 
-int RunBench(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args, {"aircraft", "grid", "threads"}, {"json"});
-  if (!flags.ok()) return Fail(flags.status());
-  auto aircraft = core::Aircraft::Load(flags->Get("aircraft").value_or("f4"));
+struct BenchFlags {
+  std::string aircraft;
+  int grid = core::kLegacyGridPoints;
+  int threads = 2;
+  bool json = false;
+};
+
+int Bench(const BenchFlags& flags) {
+  auto aircraft = core::Aircraft::Load(flags.aircraft);
   if (!aircraft.ok()) return Fail(aircraft.status());
   core::ProblemOptions o;
-  auto grid = flags->GetInt("grid", 40);
-  if (!grid.ok()) return Fail(grid.status());
-  o.grid_points = *grid;
+  o.grid_points = flags.grid;
   if (absl::Status st = core::ValidateOptions(o); !st.ok()) return Fail(st);
-  auto threads = flags->GetInt("threads", 2);
-  if (!threads.ok()) return Fail(threads.status());
+  const int* threads = &flags.threads;
   using Clock = std::chrono::steady_clock;
   auto seconds = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
@@ -421,12 +415,76 @@ int RunBench(const std::vector<std::string>& args) {
       {"nominal_threaded_identical", threaded_identical},
       {"table_local_s", seconds(t2, t3)},
       {"table_local_threads", *threads}};
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << out.dump(2) << "\n";
   } else {
     for (auto it = out.begin(); it != out.end(); ++it) std::cout << it.key() << " " << *it << "\n";
   }
   return 0;
+}
+
+}  // namespace
+
+Command EnvelopeCommand() {
+  return {"envelope", "the dash point, the level-flight envelope and the energy-climb schedule",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<EnvelopeFlags>();
+            AddAircraftFlag(app, &f->aircraft);
+            app->add_option("--samples", f->samples,
+                            "points of the envelope and of the energy-climb schedule")
+                ->type_name("N")->check(cli::Integer(2, 100000))->capture_default_str();
+            AddJsonFlag(app, &f->json, "print everything as JSON (else the dash point only)");
+            return [f] { return Envelope(*f); };
+          }};
+}
+
+Command LocalCommand() {
+  return {"local", "make a gain table in this process (no server)",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<LocalFlags>();
+            AddAircraftFlag(app, &f->aircraft);
+            AddProblemFlags(app, &f->problem, /*with_reuse_nominal=*/false);
+            AddThreadsFlag(app, &f->threads, "threads of the neighbor solves (default: the cores)")
+                ->default_str("");
+            app->add_option("--out", f->out, "write the table document (JSON) to FILE")
+                ->type_name("FILE");
+            AddJsonFlag(app, &f->json, "print a summary with the gains as JSON (else a text table)");
+            return [f] { return Local(*f); };
+          }};
+}
+
+Command SimulateCommand() {
+  return {"simulate", "fly a table closed loop from an offset start against the optimal path",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<SimulateFlags>();
+            app->add_option("--table", f->table, "a table file (gtgen local --out, gtgen export)")
+                ->type_name("FILE")->required();
+            app->add_option("--altitude-offset", f->options.altitude_offset_ft,
+                            "altitude offset of the start from the nominal [ft]")
+                ->type_name("FT")->check(cli::Number())->capture_default_str();
+            app->add_option("--gamma-offset", f->options.gamma_offset_rad,
+                            "path-angle offset of the start [rad]")
+                ->type_name("RAD")->check(cli::Number())->capture_default_str();
+            app->add_option("--energy", f->options.energy_ft,
+                            "energy of the start [ft]; 0: the lowest grid energy where the offset state is flyable")
+                ->type_name("FT")->check(cli::Number())->capture_default_str();
+            AddJsonFlag(app, &f->json, "print the result with both paths as JSON (else a summary)");
+            return [f] { return Simulate(*f); };
+          }};
+}
+
+Command BenchCommand() {
+  return {"bench", "time the nominal, the neighbor solves, a whole table and the climb",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<BenchFlags>();
+            AddAircraftFlag(app, &f->aircraft);
+            app->add_option("--grid", f->grid, "a fixed energy grid of N points")
+                ->type_name("N")->check(cli::Integer(-1000000000L, 1000000000L))
+                ->capture_default_str();
+            AddThreadsFlag(app, &f->threads, "threads of the threaded nominal and of the table");
+            AddJsonFlag(app, &f->json, "print the figures as JSON (else one per line)");
+            return [f] { return Bench(*f); };
+          }};
 }
 
 }  // namespace gtgen::client

@@ -1,14 +1,8 @@
 #include "client/problem_flags.h"
 
-#include <type_traits>
-#include <utility>
-
-#include "common/status_macros.h"
+#include <sstream>
 
 namespace gtgen::client {
-
-const std::set<std::string> kProblemValueFlags = {
-    "final-time", "grid", "table-tolerance", "max-grid-points", "delta-h", "delta-gamma", "rtol"};
 
 core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
   if (final_time_s) options.final_time_s = *final_time_s;
@@ -23,41 +17,77 @@ core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
   return options;
 }
 
+bool ProblemFlags::Any() const {
+  return final_time_s || grid_points || table_tolerance || max_grid_points || delta_h_ft ||
+         delta_gamma_rad || integration_rtol || variable_mass || no_reuse_nominal;
+}
+
 namespace {
 
-// The value of --name into *out if given.
-template <typename T>
-absl::Status Read(const Flags& flags, const std::string& name, std::optional<T>* out) {
-  if (!flags.Has(name)) return absl::OkStatus();
-  if constexpr (std::is_same_v<T, int>) {
-    GTGEN_ASSIGN_OR_RETURN(*out, flags.GetInt(name, 0));
-  } else {
-    GTGEN_ASSIGN_OR_RETURN(*out, flags.GetDouble(name, 0.0));
-  }
-  return absl::OkStatus();
+std::string Text(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// The default tolerance as its flag is written.
+std::string ToleranceText(const core::TableTolerance& t) {
+  return "h=" + Text(t.h_ft) + ",gamma=" + Text(t.gamma_rad) + ",cl=" + Text(t.cl) +
+         ",gain=" + Text(t.gain_fraction);
+}
+
+// --table-tolerance: checked by core::ParseTableTolerance, its message kept.
+CLI::Validator ToleranceList() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        auto t = core::ParseTableTolerance(text);
+        return t.ok() ? "" : std::string(t.status().message());
+      },
+      "", "tolerance");
 }
 
 }  // namespace
 
-absl::StatusOr<ProblemFlags> ParseProblemFlags(const Flags& flags) {
-  ProblemFlags given;
-  GTGEN_RETURN_IF_ERROR(Read(flags, "final-time", &given.final_time_s));
-  GTGEN_RETURN_IF_ERROR(Read(flags, "grid", &given.grid_points));
-  if (auto text = flags.Get("table-tolerance")) {
-    GTGEN_ASSIGN_OR_RETURN(given.table_tolerance, core::ParseTableTolerance(*text));
+void AddProblemFlags(CLI::App* app, ProblemFlags* given, bool with_reuse_nominal) {
+  const core::ProblemOptions d;  // the core's defaults, shown in --help
+  const std::string g = "Problem options";
+  app->add_option("--final-time", given->final_time_s, "final time of the nominal [s]")
+      ->type_name("S")->default_str("automatic: final load factor within 1 % of 1")
+      ->check(cli::Number())->group(g);
+  app->add_option("--grid", given->grid_points,
+                  "a fixed energy grid of N points, uniform in ln(energy-to-go)")
+      ->type_name("N")->default_str("the error-controlled grid (--table-tolerance)")
+      ->check(cli::Integer(-1000000000L, 1000000000L))->group(g);
+  app->add_option_function<std::string>(
+         "--table-tolerance",
+         [given](const std::string& text) {
+           given->table_tolerance = *core::ParseTableTolerance(text);
+         },
+         "error-controlled grid: the splines' largest error between knots (h [ft], gamma "
+         "[rad], cl, gain [fraction of the gain])")
+      ->type_name("h=FT,gamma=RAD,cl=C,gain=F")->default_str(ToleranceText(d.table_tolerance))
+      ->check(ToleranceList())->group(g);
+  app->add_option("--max-grid-points", given->max_grid_points,
+                  "error-controlled grid: at most N points")
+      ->type_name("N")->default_str(std::to_string(d.max_grid_points))
+      ->check(cli::Integer(-1000000000L, 1000000000L))->group(g);
+  app->add_option("--delta-h", given->delta_h_ft, "altitude perturbation of the neighbor solves [ft]")
+      ->type_name("FT")->default_str(Text(d.delta_h_ft))->check(cli::Number())->group(g);
+  app->add_option("--delta-gamma", given->delta_gamma_rad,
+                  "path-angle perturbation of the neighbor solves [rad]")
+      ->type_name("RAD")->default_str(Text(d.delta_gamma_rad))->check(cli::Number())->group(g);
+  app->add_option("--rtol", given->integration_rtol, "CVODES relative tolerance of every arc")
+      ->type_name("R")->default_str(Text(d.integration_rtol))->check(cli::Number())->group(g);
+  app->add_flag("--variable-mass", given->variable_mass,
+                "weight as a state, dW/dt = -T/Isp (needs the aircraft's specific_impulse_s); "
+                "default: constant weight")
+      ->disable_flag_override()->group(g);
+  if (with_reuse_nominal) {
+    app->add_flag("--no-reuse-nominal", given->no_reuse_nominal,
+                  "solve the nominal again even if an earlier job of the same aircraft, rtol, "
+                  "final time and mass model has it")
+        ->disable_flag_override()->group(g);
   }
-  GTGEN_RETURN_IF_ERROR(Read(flags, "max-grid-points", &given.max_grid_points));
-  GTGEN_RETURN_IF_ERROR(Read(flags, "delta-h", &given.delta_h_ft));
-  GTGEN_RETURN_IF_ERROR(Read(flags, "delta-gamma", &given.delta_gamma_rad));
-  GTGEN_RETURN_IF_ERROR(Read(flags, "rtol", &given.integration_rtol));
-  given.variable_mass = flags.Has("variable-mass");
-  given.no_reuse_nominal = flags.Has("no-reuse-nominal");
-  return given;
-}
-
-std::set<std::string> FlagNames(std::set<std::string> a, const std::set<std::string>& b) {
-  a.insert(b.begin(), b.end());
-  return a;
 }
 
 }  // namespace gtgen::client

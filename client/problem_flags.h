@@ -1,22 +1,19 @@
-// The problem-option flags shared by `gtgen local` and `gtgen submit`, read
-// in one place: --final-time S, --grid N, --table-tolerance LIST,
-// --max-grid-points N, --delta-h FT, --delta-gamma RAD, --rtol R, --variable-mass, and --no-reuse-nominal (submit only; a local run
-// has no stored nominal to reuse). Thread-safe: pure functions.
+// The problem-option flags shared by `gtgen local` and `gtgen submit`,
+// defined in one place (AddProblemFlags): --final-time S, --grid N,
+// --table-tolerance LIST, --max-grid-points N, --delta-h FT, --delta-gamma
+// RAD, --rtol R, --variable-mass, and --no-reuse-nominal (submit only; a
+// local run has no stored nominal to reuse). A new problem flag is one line
+// in AddProblemFlags (and its field below). Thread-safe: pure functions.
 #ifndef GTGEN_CLIENT_PROBLEM_FLAGS_H_
 #define GTGEN_CLIENT_PROBLEM_FLAGS_H_
 
 #include <optional>
-#include <set>
 #include <string>
 
-#include "absl/status/statusor.h"
-#include "client/flags.h"
+#include "common/cli.h"
 #include "core/problem_options.h"
 
 namespace gtgen::client {
-
-// The names of the value flags above, for Flags::Parse.
-extern const std::set<std::string> kProblemValueFlags;
 
 // The problem-option flags a command was given; unset: not given.
 struct ProblemFlags {
@@ -32,15 +29,16 @@ struct ProblemFlags {
 
   // `options` with each flag given written over it.
   core::ProblemOptions ApplyTo(core::ProblemOptions options) const;
+  // True if any problem flag was given.
+  bool Any() const;
 };
 
-// The flags of `flags` above. INVALID_ARGUMENT naming the flag if a value is
-// not a number; nothing else is checked here (core::ValidateOptions and the
-// coordinator do that).
-absl::StatusOr<ProblemFlags> ParseProblemFlags(const Flags& flags);
-
-// `a` and `b` together.
-std::set<std::string> FlagNames(std::set<std::string> a, const std::set<std::string>& b);
+// Adds the problem flags to `app` (group "Problem options"), parsed into
+// *given, which must outlive the parse. A value that is not a number (or a
+// tolerance list that does not parse) is a usage error naming the flag;
+// nothing else is checked here (core::ValidateOptions and the coordinator do
+// that). `with_reuse_nominal`: add --no-reuse-nominal (submit).
+void AddProblemFlags(CLI::App* app, ProblemFlags* given, bool with_reuse_nominal);
 
 }  // namespace gtgen::client
 

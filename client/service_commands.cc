@@ -1,9 +1,12 @@
 // The service commands of gtgen: submit, watch, status, jobs, cancel, query,
 // export. Each talks to the coordinator over gRPC (GainTableService), prints
 // a person's view or, with --json, a machine's, and exits non-zero on error
-// after one line "gtgen CMD: CODE: message" on stderr. UNAVAILABLE and
-// ABORTED are retried with exponential backoff; nothing else is
-// (proto::kClientCallPolicy).
+// after one line "gtgen CMD: CODE: message" on stderr, the exit code that of
+// the status (cli::ExitCodeFor), whether the client or the coordinator found
+// the mistake. Each call has a deadline (--timeout) and is not retried by
+// hand: gRPC's channel policy spans a hiccup (proto::ClientCallPolicy), and an
+// unreachable coordinator is reported within seconds, with its address and
+// how to start one.
 #include <unistd.h>
 
 #include <algorithm>
@@ -42,50 +45,90 @@ constexpr const char* kDefaultCoordinator = "127.0.0.1:50051";
 
 using Clock = std::chrono::steady_clock;
 
+// The flags of every service command (AddServiceFlags).
+struct ServiceFlags {
+  std::string coordinator = kDefaultCoordinator;  // --coordinator, $GTGEN_COORDINATOR
+  proto::ClientTransportOptions transport;        // --token-file ($GTGEN_TOKEN_FILE), --tls-*
+  double timeout_s = 0;                           // --timeout; 0: none (watch)
+  bool json = false;                              // --json
+};
+
+// Adds the flags above; `timeout_s` > 0 adds --timeout with that default.
+void AddServiceFlags(CLI::App* app, ServiceFlags* f, double timeout_s) {
+  const std::string g = "Connection";
+  app->add_option("--coordinator", f->coordinator, "the coordinator's address")
+      ->type_name("HOST:PORT")->envname("GTGEN_COORDINATOR")->capture_default_str()->group(g);
+  app->add_option("--token-file", f->transport.token_file,
+                  "send the bearer token in FILE with every call")
+      ->type_name("FILE")->envname("GTGEN_TOKEN_FILE")->group(g);
+  app->add_option("--tls-ca", f->transport.tls_ca,
+                  "TLS: PEM roots that verify the coordinator (default: plaintext)")
+      ->type_name("FILE")->group(g);
+  app->add_option("--tls-cert", f->transport.tls_cert, "TLS: PEM client certificate (mutual TLS)")
+      ->type_name("FILE")->group(g);
+  app->add_option("--tls-key", f->transport.tls_key, "TLS: PEM private key of --tls-cert")
+      ->type_name("FILE")->group(g);
+  if (timeout_s > 0) {
+    f->timeout_s = timeout_s;
+    app->add_option("--timeout", f->timeout_s,
+                    "deadline of the call to the coordinator [s]; an unreachable coordinator "
+                    "is reported sooner")
+        ->type_name("S")->check(cli::PositiveNumber())->capture_default_str()->group(g);
+  }
+  AddJsonFlag(app, &f->json, "print JSON on stdout (for scripts)");
+  app->footer(cli::EnvironmentHelp(
+                  {{"GTGEN_COORDINATOR", "the coordinator's HOST:PORT when --coordinator is "
+                                         "not given (else " + std::string(kDefaultCoordinator) +
+                                         ")"},
+                   {"GTGEN_TOKEN_FILE", "the token file when --token-file is not given"}}) +
+              cli::ExitCodeHelp());
+}
+
 struct Context {
-  explicit Context(std::string name) : command(std::move(name)) {}
   std::string command;
   std::string coordinator;
   bool json = false;
+  proto::CallPolicy policy;
   std::unique_ptr<v1::GainTableService::Stub> stub;
 };
 
-int Fail(const std::string& command, const absl::Status& status, int exit_code = 1) {
-  std::cerr << "gtgen " << command << ": " << absl::StatusCodeToString(status.code()) << ": "
+// One line "gtgen CMD: CODE: message" on stderr, and for an unreachable
+// coordinator or a passed deadline a second line: the address tried and how
+// to start a coordinator. Returns the status's exit code.
+int Fail(const Context& ctx, const absl::Status& status) {
+  std::cerr << "gtgen " << ctx.command << ": " << absl::StatusCodeToString(status.code()) << ": "
             << status.message() << "\n";
-  return exit_code;
+  if (status.code() == absl::StatusCode::kUnavailable ||
+      status.code() == absl::StatusCode::kDeadlineExceeded) {
+    std::cerr << "gtgen " << ctx.command << ": no answer from a coordinator at "
+              << ctx.coordinator << "; start one with `gtgen-coordinator --db gtgen.db --listen "
+              << ctx.coordinator << "` (or deploy/local-cluster.sh start), or give its address "
+              << "with --coordinator or GTGEN_COORDINATOR\n";
+  }
+  return cli::ExitCodeFor(status.code());
 }
 
-int Fail(const std::string& command, const grpc::Status& status) {
-  return Fail(command, proto::FromGrpcStatus(status));
+int Fail(const Context& ctx, const grpc::Status& status) {
+  return Fail(ctx, proto::FromGrpcStatus(status));
 }
 
-// A unary call under the client's policy.
-grpc::Status CallWithRetry(const std::function<grpc::Status(grpc::ClientContext*)>& rpc) {
-  return proto::CallWithRetry(proto::kClientCallPolicy, rpc);
-}
-
-// Parses the flags of a command plus the common --coordinator, --json,
-// --token-file (default $GTGEN_TOKEN_FILE) and --tls-ca/--tls-cert/--tls-key.
-absl::StatusOr<Flags> ParseFlags(const std::vector<std::string>& args, std::set<std::string> values,
-                                 std::set<std::string> booleans, Context* ctx) {
-  values.insert({"coordinator", "token-file", "tls-ca", "tls-cert", "tls-key"});
-  booleans.insert("json");
-  auto flags = Flags::Parse(args, values, booleans);
-  if (!flags.ok()) return flags.status();
-  const char* env = std::getenv("GTGEN_COORDINATOR");
-  ctx->coordinator = flags->Get("coordinator").value_or(env && *env ? env : kDefaultCoordinator);
-  ctx->json = flags->Has("json");
-  proto::ClientTransportOptions transport;
-  const char* token_env = std::getenv("GTGEN_TOKEN_FILE");
-  transport.token_file = flags->Get("token-file").value_or(token_env ? token_env : "");
-  transport.tls_ca = flags->Get("tls-ca").value_or("");
-  transport.tls_cert = flags->Get("tls-cert").value_or("");
-  transport.tls_key = flags->Get("tls-key").value_or("");
-  auto channel = proto::MakeClientChannel(ctx->coordinator, transport);
+// The channel to the coordinator of `flags`, for command `name`.
+absl::Status Connect(const std::string& name, const ServiceFlags& flags, Context* ctx) {
+  ctx->command = name;
+  ctx->coordinator = flags.coordinator;
+  ctx->json = flags.json;
+  ctx->policy = proto::ClientCallPolicy(std::chrono::milliseconds(
+      static_cast<std::int64_t>(std::ceil(flags.timeout_s * 1000.0))));
+  auto channel = proto::MakeClientChannel(ctx->coordinator, flags.transport);
   if (!channel.ok()) return channel.status();
   ctx->stub = v1::GainTableService::NewStub(*channel);
-  return flags;
+  return absl::OkStatus();
+}
+
+// A unary call under the command's policy.
+grpc::Status Call(const Context& ctx,
+                  const std::function<grpc::Status(grpc::ClientContext*)>& rpc) {
+  return proto::CallWithRetry(ctx.policy, rpc);
 }
 
 // The problem flags given, and only those: the coordinator's defaults fill
@@ -105,12 +148,10 @@ v1::ProblemOptions WireOptions(const ProblemFlags& given) {
   return o;
 }
 
-absl::StatusOr<std::string> OneJobId(const Flags& flags) {
-  if (flags.positional().size() != 1) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("expected one JOB id, got ", flags.positional().size(), " arguments"));
-  }
-  return flags.positional()[0];
+// The JOB argument of status, watch, cancel, query and export.
+void AddJobArgument(CLI::App* app, std::string* job_id) {
+  app->add_option("JOB", *job_id, "the job id (gtgen submit prints it; gtgen jobs lists them)")
+      ->required();
 }
 
 nlohmann::json StatusJson(const v1::JobStatus& s) {
@@ -205,19 +246,25 @@ void PrintStatus(const v1::JobStatus& s) {
 
 // ---------------------------------------------------------------------------
 
-int Submit(const std::vector<std::string>& args) {
-  Context ctx("submit");
-  auto flags = ParseFlags(args, FlagNames(kProblemValueFlags, {"aircraft"}),
-                          {"variable-mass", "no-reuse-nominal"}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  if (!flags->positional().empty()) {
-    return Fail(ctx.command,
-                absl::InvalidArgumentError(
-                    absl::StrCat("unexpected argument '", flags->positional()[0], "'")),
-                2);
+struct SubmitFlags {
+  ServiceFlags service;
+  std::string aircraft;
+  CLI::Option* aircraft_option = nullptr;
+  ProblemFlags problem;
+};
+
+int Submit(const SubmitFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("submit", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
+  // No job without a word of what job: `gtgen submit` alone used to start a
+  // full default F-4 job.
+  if (flags.aircraft_option->count() == 0 && !flags.problem.Any()) {
+    return Fail(ctx, absl::InvalidArgumentError(
+                         "say which job: --aircraft f4|PATH and any problem options (the "
+                         "default F-4 job: gtgen submit --aircraft f4; see gtgen submit --help)"));
   }
   v1::SubmitJobRequest request;
-  const std::string aircraft = flags->Get("aircraft").value_or("f4");
+  const std::string& aircraft = flags.aircraft;
   const std::vector<std::string> builtins = core::Aircraft::BuiltinNames();
   if (std::find(builtins.begin(), builtins.end(), aircraft) != builtins.end()) {
     request.mutable_aircraft()->set_builtin_name(aircraft);
@@ -225,16 +272,14 @@ int Submit(const std::vector<std::string>& args) {
     std::string path = aircraft;
     if (std::filesystem::is_directory(path)) path = (std::filesystem::path(path) / "aircraft.json").string();
     auto loaded = core::Aircraft::Load(path);
-    if (!loaded.ok()) return Fail(ctx.command, loaded.status(), 2);
+    if (!loaded.ok()) return Fail(ctx, loaded.status());
     *request.mutable_aircraft()->mutable_document() = proto::ToProto(loaded->document());
   }
-  auto given = ParseProblemFlags(*flags);
-  if (!given.ok()) return Fail(ctx.command, given.status(), 2);
-  *request.mutable_options() = WireOptions(*given);
+  *request.mutable_options() = WireOptions(flags.problem);
   v1::SubmitJobResponse response;
-  const grpc::Status s = CallWithRetry(
-      [&](grpc::ClientContext* c) { return ctx.stub->SubmitJob(c, request, &response); });
-  if (!s.ok()) return Fail(ctx.command, s);
+  const grpc::Status s =
+      Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->SubmitJob(c, request, &response); });
+  if (!s.ok()) return Fail(ctx, s);
   if (ctx.json) {
     std::cout << nlohmann::json{{"job_id", response.job_id()}}.dump() << "\n";
   } else {
@@ -246,18 +291,20 @@ int Submit(const std::vector<std::string>& args) {
   return 0;
 }
 
-int Status(const std::vector<std::string>& args) {
-  Context ctx("status");
-  auto flags = ParseFlags(args, {}, {}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  auto job_id = OneJobId(*flags);
-  if (!job_id.ok()) return Fail(ctx.command, job_id.status(), 2);
+struct JobFlags {
+  ServiceFlags service;
+  std::string job_id;
+};
+
+int Status(const JobFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("status", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
   v1::GetJobRequest request;
-  request.set_job_id(*job_id);
+  request.set_job_id(flags.job_id);
   v1::JobStatus status;
   const grpc::Status s =
-      CallWithRetry([&](grpc::ClientContext* c) { return ctx.stub->GetJob(c, request, &status); });
-  if (!s.ok()) return Fail(ctx.command, s);
+      Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->GetJob(c, request, &status); });
+  if (!s.ok()) return Fail(ctx, s);
   if (ctx.json) {
     std::cout << StatusJson(status).dump(2) << "\n";
   } else {
@@ -266,18 +313,20 @@ int Status(const std::vector<std::string>& args) {
   return 0;
 }
 
-int Jobs(const std::vector<std::string>& args) {
-  Context ctx("jobs");
-  auto flags = ParseFlags(args, {"limit"}, {}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  auto limit = flags->GetInt("limit", 50);
-  if (!limit.ok()) return Fail(ctx.command, limit.status(), 2);
+struct JobsFlags {
+  ServiceFlags service;
+  int limit = 50;
+};
+
+int Jobs(const JobsFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("jobs", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
   v1::ListJobsRequest request;
-  request.set_limit(*limit);
+  request.set_limit(flags.limit);
   v1::ListJobsResponse response;
-  const grpc::Status s = CallWithRetry(
-      [&](grpc::ClientContext* c) { return ctx.stub->ListJobs(c, request, &response); });
-  if (!s.ok()) return Fail(ctx.command, s);
+  const grpc::Status s =
+      Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->ListJobs(c, request, &response); });
+  if (!s.ok()) return Fail(ctx, s);
   if (ctx.json) {
     nlohmann::json jobs = nlohmann::json::array();
     for (const auto& j : response.jobs()) jobs.push_back(StatusJson(j));
@@ -295,18 +344,15 @@ int Jobs(const std::vector<std::string>& args) {
   return 0;
 }
 
-int Cancel(const std::vector<std::string>& args) {
-  Context ctx("cancel");
-  auto flags = ParseFlags(args, {}, {}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  auto job_id = OneJobId(*flags);
-  if (!job_id.ok()) return Fail(ctx.command, job_id.status(), 2);
+int Cancel(const JobFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("cancel", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
   v1::CancelJobRequest request;
-  request.set_job_id(*job_id);
+  request.set_job_id(flags.job_id);
   v1::JobStatus status;
-  const grpc::Status s = CallWithRetry(
-      [&](grpc::ClientContext* c) { return ctx.stub->CancelJob(c, request, &status); });
-  if (!s.ok()) return Fail(ctx.command, s);
+  const grpc::Status s =
+      Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->CancelJob(c, request, &status); });
+  if (!s.ok()) return Fail(ctx, s);
   if (ctx.json) {
     std::cout << StatusJson(status).dump(2) << "\n";
   } else {
@@ -362,15 +408,12 @@ std::string ProgressLine(const v1::JobStatus& s, double rate, bool bar) {
   return line;
 }
 
-int Watch(const std::vector<std::string>& args) {
-  Context ctx("watch");
-  auto flags = ParseFlags(args, {}, {}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  auto job_id = OneJobId(*flags);
-  if (!job_id.ok()) return Fail(ctx.command, job_id.status(), 2);
+int Watch(const JobFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("watch", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
   const bool tty = !ctx.json && isatty(STDOUT_FILENO);
   v1::WatchJobRequest request;
-  request.set_job_id(*job_id);
+  request.set_job_id(flags.job_id);
   RateMeter meter;
   v1::JobStatus last;
   bool have_last = false;
@@ -402,17 +445,24 @@ int Watch(const std::vector<std::string>& args) {
     }
     return reader->Finish();
   };
+  // The first stream is not retried by hand (a coordinator that never
+  // answered is reported at once); one that delivered before it broke gets a
+  // fresh round of retries (a coordinator restarting mid-job).
+  proto::CallPolicy policy = proto::kClientWatchPolicy;
+  policy.retry_for = std::chrono::milliseconds(0);
   while (true) {
     delivered = false;
-    const grpc::Status s = proto::CallWithRetry(proto::kClientWatchPolicy, stream);
+    const grpc::Status s = proto::CallWithRetry(policy, stream);
     if (s.ok()) break;
-    // A stream that delivered before it broke: a fresh round of retries.
-    if (delivered && proto::IsRetryable(proto::kClientWatchPolicy, s.error_code())) continue;
+    if (delivered && proto::IsRetryable(proto::kClientWatchPolicy, s.error_code())) {
+      policy = proto::kClientWatchPolicy;
+      continue;
+    }
     if (tty) std::cout << "\n";
-    return Fail(ctx.command, s);
+    return Fail(ctx, s);
   }
   if (tty) std::cout << "\n";
-  if (!have_last) return Fail(ctx.command, absl::UnknownError("stream ended without a status"));
+  if (!have_last) return Fail(ctx, absl::UnknownError("stream ended without a status"));
   if (!ctx.json) {
     if (last.state() == v1::JOB_STATE_DONE) {
       std::printf("job %s DONE in %s: %d tasks on %d worker%s (%.1f s of solving)\n",
@@ -426,27 +476,25 @@ int Watch(const std::vector<std::string>& args) {
   return last.state() == v1::JOB_STATE_DONE ? 0 : 1;
 }
 
-int Query(const std::vector<std::string>& args) {
-  Context ctx("query");
-  auto flags = ParseFlags(args, {"energy-to-go", "heading-to-go-deg"}, {}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  auto job_id = OneJobId(*flags);
-  if (!job_id.ok()) return Fail(ctx.command, job_id.status(), 2);
-  if (!flags->Has("energy-to-go")) {
-    return Fail(ctx.command, absl::InvalidArgumentError("--energy-to-go FT is required"), 2);
-  }
-  auto energy = flags->GetDouble("energy-to-go", 0.0);
-  if (!energy.ok()) return Fail(ctx.command, energy.status(), 2);
-  auto heading = flags->GetDouble("heading-to-go-deg", 0.0);
-  if (!heading.ok()) return Fail(ctx.command, heading.status(), 2);
+struct QueryFlags {
+  ServiceFlags service;
+  std::string job_id;
+  double energy_to_go_ft = 0;
+  double heading_to_go_deg = 0;
+};
+
+int Query(const QueryFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("query", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
+  const std::string* job_id = &flags.job_id;
   v1::QueryGainsRequest request;
-  request.set_job_id(*job_id);
-  request.set_energy_to_go_ft(*energy);
-  request.set_heading_to_go_deg(*heading);
+  request.set_job_id(flags.job_id);
+  request.set_energy_to_go_ft(flags.energy_to_go_ft);
+  request.set_heading_to_go_deg(flags.heading_to_go_deg);
   v1::GainPoint p;
   const grpc::Status s =
-      CallWithRetry([&](grpc::ClientContext* c) { return ctx.stub->QueryGains(c, request, &p); });
-  if (!s.ok()) return Fail(ctx.command, s);
+      Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->QueryGains(c, request, &p); });
+  if (!s.ok()) return Fail(ctx, s);
   // The keys of a `gains` entry of `gtgen local --json`.
   const nlohmann::json j = {
       {"energy_ft", p.energy_ft()},
@@ -478,38 +526,33 @@ int Query(const std::vector<std::string>& args) {
   return 0;
 }
 
-int Export(const std::vector<std::string>& args) {
-  Context ctx("export");
-  auto flags = ParseFlags(args, {"format", "out"}, {}, &ctx);
-  if (!flags.ok()) return Fail(ctx.command, flags.status(), 2);
-  auto job_id = OneJobId(*flags);
-  if (!job_id.ok()) return Fail(ctx.command, job_id.status(), 2);
-  const std::string format = flags->Get("format").value_or("json");
+struct ExportFlags {
+  ServiceFlags service;
+  std::string job_id;
+  std::string format = "json";
+  std::string out = "-";
+};
+
+int Export(const ExportFlags& flags) {
+  Context ctx;
+  if (absl::Status st = Connect("export", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
+  const std::string* job_id = &flags.job_id;
+  const std::string& format = flags.format;
   v1::ExportTableRequest request;
-  request.set_job_id(*job_id);
-  if (format == "csv") {
-    request.set_format(v1::EXPORT_FORMAT_CSV);
-  } else if (format == "json") {
-    request.set_format(v1::EXPORT_FORMAT_JSON);
-  } else {
-    return Fail(ctx.command,
-                absl::InvalidArgumentError(absl::StrCat("--format '", format, "': give csv or json")),
-                2);
-  }
+  request.set_job_id(flags.job_id);
+  request.set_format(format == "csv" ? v1::EXPORT_FORMAT_CSV : v1::EXPORT_FORMAT_JSON);
   v1::ExportTableResponse response;
-  const grpc::Status s = CallWithRetry(
-      [&](grpc::ClientContext* c) { return ctx.stub->ExportTable(c, request, &response); });
-  if (!s.ok()) return Fail(ctx.command, s);
+  const grpc::Status s = Call(
+      ctx, [&](grpc::ClientContext* c) { return ctx.stub->ExportTable(c, request, &response); });
+  if (!s.ok()) return Fail(ctx, s);
   std::string content = response.content();
   if (format == "json") {
     // The stored document, laid out as `gtgen local --out` writes it.
     const nlohmann::json doc = nlohmann::json::parse(content, nullptr, false);
-    if (doc.is_discarded()) {
-      return Fail(ctx.command, absl::DataLossError("stored table is not valid JSON"));
-    }
+    if (doc.is_discarded()) return Fail(ctx, absl::DataLossError("stored table is not valid JSON"));
     content = doc.dump(1) + "\n";
   }
-  const std::string out = flags->Get("out").value_or("-");
+  const std::string& out = flags.out;
   if (out == "-") {
     std::cout << content;
     return 0;
@@ -517,9 +560,7 @@ int Export(const std::vector<std::string>& args) {
   {
     std::ofstream file(out, std::ios::binary);
     file << content;
-    if (!file) {
-      return Fail(ctx.command, absl::PermissionDeniedError(absl::StrCat("cannot write '", out, "'")));
-    }
+    if (!file) return Fail(ctx, WriteError("--out", out));
   }
   if (ctx.json) {
     std::cout << nlohmann::json{{"job_id", *job_id}, {"format", format}, {"out", out},
@@ -534,34 +575,76 @@ int Export(const std::vector<std::string>& args) {
 
 }  // namespace
 
-int RunServiceCommand(const std::string& command, const std::vector<std::string>& args) {
-  if (command == "submit") return Submit(args);
-  if (command == "watch") return Watch(args);
-  if (command == "status") return Status(args);
-  if (command == "jobs") return Jobs(args);
-  if (command == "cancel") return Cancel(args);
-  if (command == "query") return Query(args);
-  if (command == "export") return Export(args);
-  return -1;
-}
-
-std::string ServiceUsage() {
-  return "  submit    [--aircraft f4|PATH] [--final-time S] [--grid N] [--delta-h FT]\n"
-         "            [--delta-gamma RAD] [--rtol R] [--variable-mass] [--no-reuse-nominal]\n"
-         "            [--json]                               prints the job id; the nominal\n"
-         "                                                   path of an earlier job of the same\n"
-         "                                                   aircraft, rtol, final time and mass\n"
-         "                                                   model is reused unless told not to\n"
-         "  watch     JOB [--json]                            progress until the job ends\n"
-         "  status    JOB [--json]\n"
-         "  jobs      [--limit N] [--json]\n"
-         "  cancel    JOB [--json]\n"
-         "  query     JOB --energy-to-go FT [--heading-to-go-deg DEG] [--json]\n"
-         "  export    JOB --format csv|json [--out FILE] [--json]\n"
-         "  (service commands: --coordinator HOST:PORT, default $GTGEN_COORDINATOR or "
-         "127.0.0.1:50051;\n"
-         "   --token-file FILE, default $GTGEN_TOKEN_FILE; --tls-ca FILE [--tls-cert FILE "
-         "--tls-key FILE])\n";
+std::vector<Command> ServiceCommands() {
+  constexpr double kRead = std::chrono::duration<double>(proto::kClientReadTimeout).count();
+  constexpr double kWrite = std::chrono::duration<double>(proto::kClientWriteTimeout).count();
+  return {
+      {"submit", "submit a gain-table job; prints its id",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<SubmitFlags>();
+         f->aircraft_option = AddAircraftFlag(app, &f->aircraft);
+         AddProblemFlags(app, &f->problem, /*with_reuse_nominal=*/true);
+         AddServiceFlags(app, &f->service, kWrite);
+         app->description(
+             "submit a gain-table job; prints its id. Give at least --aircraft (the default "
+             "F-4 job: gtgen submit --aircraft f4). The nominal path of an earlier job of the "
+             "same aircraft, rtol, final time and mass model is reused unless "
+             "--no-reuse-nominal.");
+         return [f] { return Submit(*f); };
+       }},
+      {"watch", "follow a job's progress until it ends (exit 0 if DONE)",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<JobFlags>();
+         AddJobArgument(app, &f->job_id);
+         AddServiceFlags(app, &f->service, 0);
+         return [f] { return Watch(*f); };
+       }},
+      {"status", "a job's state, tasks, workers and options",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<JobFlags>();
+         AddJobArgument(app, &f->job_id);
+         AddServiceFlags(app, &f->service, kRead);
+         return [f] { return Status(*f); };
+       }},
+      {"jobs", "list the jobs, newest first",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<JobsFlags>();
+         app->add_option("--limit", f->limit, "at most N jobs")
+             ->type_name("N")->check(cli::Integer(0, 1000000000L))->capture_default_str();
+         AddServiceFlags(app, &f->service, kRead);
+         return [f] { return Jobs(*f); };
+       }},
+      {"cancel", "cancel a job (its running tasks are dropped by their workers)",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<JobFlags>();
+         AddJobArgument(app, &f->job_id);
+         AddServiceFlags(app, &f->service, kWrite);
+         return [f] { return Cancel(*f); };
+       }},
+      {"query", "a DONE job's gains at an energy-to-go (spline interpolation)",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<QueryFlags>();
+         AddJobArgument(app, &f->job_id);
+         app->add_option("--energy-to-go", f->energy_to_go_ft, "energy-to-go E_dash - E [ft]")
+             ->type_name("FT")->check(cli::Number())->required();
+         app->add_option("--heading-to-go-deg", f->heading_to_go_deg,
+                         "heading-to-go [deg] (symmetric flight: 0)")
+             ->type_name("DEG")->check(cli::Number())->capture_default_str();
+         AddServiceFlags(app, &f->service, kRead);
+         return [f] { return Query(*f); };
+       }},
+      {"export", "a DONE job's table as JSON (the gtgen local --out document) or CSV",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<ExportFlags>();
+         AddJobArgument(app, &f->job_id);
+         app->add_option("--format", f->format, "json or csv")
+             ->type_name("json|csv")->check(CLI::IsMember({"json", "csv"}))->capture_default_str();
+         app->add_option("--out", f->out, "write to FILE; -: stdout")
+             ->type_name("FILE")->capture_default_str();
+         AddServiceFlags(app, &f->service, kWrite);
+         return [f] { return Export(*f); };
+       }},
+  };
 }
 
 }  // namespace gtgen::client

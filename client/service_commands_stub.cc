@@ -2,6 +2,5 @@
 #include "client/commands.h"
 
 namespace gtgen::client {
-int RunServiceCommand(const std::string&, const std::vector<std::string>&) { return -1; }
-std::string ServiceUsage() { return ""; }
+std::vector<Command> ServiceCommands() { return {}; }
 }  // namespace gtgen::client

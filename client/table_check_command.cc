@@ -25,18 +25,18 @@
 
 namespace gtgen::client {
 
-int RunCheckTable(const std::vector<std::string>& args) {
-  auto flags = Flags::Parse(args, {"table", "points"}, {"json"});
-  if (!flags.ok()) return Fail(flags.status());
-  auto path = flags->Get("table");
-  if (!path) return Fail(absl::InvalidArgumentError("--table: missing (a gtgen local --out file)"));
-  auto count = flags->GetInt("points", 200);
-  if (!count.ok()) return Fail(count.status());
-  if (*count < 1 || *count > 100000) {
-    return Fail(absl::InvalidArgumentError(
-        absl::StrCat("--points = ", *count, ": must be between 1 and 100000")));
-  }
-  auto file = ReadTableFile(*path);
+namespace {
+
+struct CheckTableFlags {
+  std::string table;
+  int points = 200;
+  bool json = false;
+};
+
+int CheckTable(const CheckTableFlags& flags) {
+  const int* count = &flags.points;
+  const std::string* path = &flags.table;
+  auto file = ReadTableFile(flags.table);
   if (!file.ok()) return Fail(file.status());
   const core::GainTable* table = &file->table;
   const core::Aircraft* aircraft = &file->aircraft;
@@ -70,7 +70,7 @@ int RunCheckTable(const std::vector<std::string>& args) {
       {"tolerance", core::ToJson(tol)},
       {"worst_ratio", ratio},
       {"within_tolerance", ratio <= 1.0}};
-  if (flags->Has("json")) {
+  if (flags.json) {
     std::cout << out.dump(2) << "\n";
   } else {
     std::printf("%s: %s grid, %d points, splines in %s\n", path->c_str(), rule.c_str(),
@@ -90,6 +90,22 @@ int RunCheckTable(const std::vector<std::string>& args) {
                 ratio <= 1.0 ? "within tolerance" : "OUTSIDE tolerance");
   }
   return 0;
+}
+
+}  // namespace
+
+Command CheckTableCommand() {
+  return {"check-table", "a table's splines against the exact values of its nominal between knots",
+          [](CLI::App* app) -> CommandMain {
+            auto f = std::make_shared<CheckTableFlags>();
+            app->add_option("--table", f->table, "a table file (gtgen local --out, gtgen export)")
+                ->type_name("FILE")->required();
+            app->add_option("--points", f->points,
+                            "energies-to-go checked, uniform in the spline coordinate, none a knot")
+                ->type_name("N")->check(cli::Integer(1, 100000))->capture_default_str();
+            AddJsonFlag(app, &f->json, "print the errors as JSON (else a text summary)");
+            return [f] { return CheckTable(*f); };
+          }};
 }
 
 }  // namespace gtgen::client

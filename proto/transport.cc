@@ -79,6 +79,15 @@ void PrepareCall(const CallPolicy& policy, grpc::ClientContext* ctx,
   ctx->set_wait_for_ready(policy.wait_for_ready);
 }
 
+CallPolicy ClientCallPolicy(std::chrono::milliseconds timeout) {
+  CallPolicy policy;
+  policy.attempt_timeout = timeout;
+  policy.wait_for_ready = false;
+  policy.retry_deadline_exceeded = false;
+  policy.retry_for = std::chrono::milliseconds(0);
+  return policy;
+}
+
 std::chrono::milliseconds RetryBackoff(const CallPolicy& policy, int retry) {
   std::chrono::milliseconds backoff = policy.initial_backoff;
   for (int i = 0; i < retry && backoff < policy.max_backoff; ++i) backoff *= 2;

@@ -99,20 +99,25 @@ struct CallPolicy {
   std::chrono::milliseconds max_backoff{3000};
 };
 
-// The client commands: fail fast on an unreachable coordinator (a person is
-// waiting: UNAVAILABLE after 6 retries, 0.2 s .. 6.4 s apart, none started
-// later than 13 s after the first attempt), each attempt at most 60 s.
-inline constexpr CallPolicy kClientCallPolicy = {
-    std::chrono::seconds(60), /*wait_for_ready=*/false, /*retry_deadline_exceeded=*/false,
-    std::chrono::milliseconds(13000), std::chrono::milliseconds(200),
-    std::chrono::milliseconds(6400)};
-// `gtgen watch`: the same, without a deadline (the stream lasts as long as
-// the job); a stream that breaks after delivering statuses starts a fresh
-// round of retries.
+// The client commands (issue 20): a person is waiting. One attempt with the
+// command's deadline (`timeout`, its --timeout), not waiting for an
+// unreachable coordinator, not retried by hand: gRPC's channel policy (up to
+// kGrpcMaxAttempts attempts, 0.1 s .. 1 s apart) spans a hiccup, and a
+// coordinator that is not there is reported UNAVAILABLE within about 1.5 s.
+// (The loop this replaces retried for 13 s: `gtgen jobs` was silent 12.7 s.)
+CallPolicy ClientCallPolicy(std::chrono::milliseconds timeout);
+// The default deadlines of the client commands: reads (status, jobs,
+// query) and writes (submit, cancel, export).
+inline constexpr std::chrono::seconds kClientReadTimeout{5};
+inline constexpr std::chrono::seconds kClientWriteTimeout{30};
+// `gtgen watch`: no deadline (the stream lasts as long as the job); a stream
+// that breaks after delivering statuses starts a round of retries, 0.2 s ..
+// 6.4 s apart, none later than 13 s after it broke (a coordinator restarting
+// mid-job). The first stream is not retried (ClientCallPolicy's rule).
 inline constexpr CallPolicy kClientWatchPolicy = {
     std::chrono::milliseconds(0), /*wait_for_ready=*/false, /*retry_deadline_exceeded=*/false,
-    kClientCallPolicy.retry_for, kClientCallPolicy.initial_backoff,
-    kClientCallPolicy.max_backoff};
+    std::chrono::milliseconds(13000), std::chrono::milliseconds(200),
+    std::chrono::milliseconds(6400)};
 // A worker's registration and leases: retried until they succeed or the
 // worker stops (a worker may start before its coordinator, and outlives its
 // restarts), 0.1 s .. 3 s apart; each attempt fails fast on an unreachable

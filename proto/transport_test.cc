@@ -238,11 +238,17 @@ std::pair<int, milliseconds> RetriesAgainstARefusingCoordinator(const CallPolicy
   return {retries, slept};
 }
 
-TEST(CallPolicies, EveryCallerWaitsAtLeastAsLongAsTheLoopsItReplaced) {
-  // The client: as before, 6 retries 0.2 s .. 6.4 s apart.
-  const auto client = RetriesAgainstARefusingCoordinator(kClientCallPolicy);
-  EXPECT_EQ(client.first, 6);
-  EXPECT_EQ(client.second, milliseconds(12600));
+TEST(CallPolicies, TheClientFailsFastAndTheWorkersWaitAsLongAsTheLoopsTheyReplaced) {
+  // The client commands (issue 20): no retries by hand (gRPC's channel policy
+  // only), so that an unreachable coordinator is reported within seconds;
+  // `gtgen watch` retries a stream that broke, 6 retries 0.2 s .. 6.4 s apart.
+  const auto client = RetriesAgainstARefusingCoordinator(ClientCallPolicy(milliseconds(5000)));
+  EXPECT_EQ(client.first, 0);
+  EXPECT_EQ(ClientCallPolicy(milliseconds(5000)).attempt_timeout, milliseconds(5000));
+  EXPECT_FALSE(ClientCallPolicy(milliseconds(5000)).wait_for_ready);
+  const auto watch = RetriesAgainstARefusingCoordinator(kClientWatchPolicy);
+  EXPECT_EQ(watch.first, 6);
+  EXPECT_EQ(watch.second, milliseconds(12600));
   // A worker's report: before, 8 retries (12.1 s of backoff) against a
   // refusing coordinator and one 30-s attempt against a stopped one.
   const auto report = RetriesAgainstARefusingCoordinator(kWorkerReportPolicy);

@@ -341,14 +341,14 @@ TEST_F(AuthTest, ClientCommandsSendTheTokenFromTheFlagOrTheEnvironment) {
   ::testing::internal::CaptureStderr();
   int rc = client::RunServiceCommand("jobs", {"--coordinator", address, "--json"});
   std::string err = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, cli::kExitDenied);
   EXPECT_THAT(err, HasSubstr("gtgen jobs: UNAUTHENTICATED: missing authorization"));
 
   ::testing::internal::CaptureStderr();
   rc = client::RunServiceCommand(
       "submit", {"--coordinator", address, "--grid", "2", "--token-file", wrong_file_});
   err = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, cli::kExitDenied);
   EXPECT_THAT(err, HasSubstr("gtgen submit: UNAUTHENTICATED"));
   EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")).at("jobs"), 0);
 
@@ -371,7 +371,7 @@ TEST_F(AuthTest, ClientCommandsSendTheTokenFromTheFlagOrTheEnvironment) {
   rc = client::RunServiceCommand("jobs",
                                  {"--coordinator", address, "--token-file", dir_.Path("nope")});
   err = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 2);
+  EXPECT_EQ(rc, cli::kExitNotFound);  // the file named by the flag does not exist
   EXPECT_THAT(err, HasSubstr("--token-file"));
 }
 

@@ -378,18 +378,27 @@ TEST_F(BadInputServiceTest, ThroughTheClientCommands) {
     std::string command;
     std::vector<std::string> args;
     std::string expect;
+    int exit_code;  // the convention's (common/cli.h), whichever side found the mistake
   };
+  const int kUsage = cli::kExitUsage, kNotFound = cli::kExitNotFound;
   const std::vector<Case> cases = {
-      {"submit", {"--grid", "1"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
-      {"submit", {"--max-grid-points", "3"}, "gtgen submit: INVALID_ARGUMENT: max_grid_points"},
-      {"submit", {"--grid", "5000000"}, "gtgen submit: INVALID_ARGUMENT: grid_points"},
-      {"submit", {"--final-time", "0"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s"},
-      {"submit", {"--final-time", "-3"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s"},
-      {"submit", {"--delta-h", "0"}, "gtgen submit: INVALID_ARGUMENT: delta_h_ft"},
-      {"submit", {"--delta-gamma", "-1"}, "gtgen submit: INVALID_ARGUMENT: delta_gamma_rad"},
-      {"submit", {"--rtol", "1"}, "gtgen submit: INVALID_ARGUMENT: integration_rtol"},
-      {"status", {"424242"}, "gtgen status: NOT_FOUND: job 424242 not found"},
-      {"query", {"424242", "--energy-to-go", "100"}, "gtgen query: NOT_FOUND"},
+      {"submit", {"--grid", "1"}, "gtgen submit: INVALID_ARGUMENT: grid_points", kUsage},
+      {"submit", {"--max-grid-points", "3"}, "gtgen submit: INVALID_ARGUMENT: max_grid_points",
+       kUsage},
+      {"submit", {"--grid", "5000000"}, "gtgen submit: INVALID_ARGUMENT: grid_points", kUsage},
+      {"submit", {"--final-time", "0"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s",
+       kUsage},
+      {"submit", {"--final-time", "-3"}, "gtgen submit: INVALID_ARGUMENT: options.final_time_s",
+       kUsage},
+      {"submit", {"--delta-h", "0"}, "gtgen submit: INVALID_ARGUMENT: delta_h_ft", kUsage},
+      {"submit", {"--delta-gamma", "-1"}, "gtgen submit: INVALID_ARGUMENT: delta_gamma_rad",
+       kUsage},
+      {"submit", {"--rtol", "1"}, "gtgen submit: INVALID_ARGUMENT: integration_rtol", kUsage},
+      // Found by the client before any call: the same exit code.
+      {"submit", {"--grid", "abc"}, "gtgen submit: --grid: 'abc'", kUsage},
+      {"submit", {}, "gtgen submit: INVALID_ARGUMENT: say which job: --aircraft", kUsage},
+      {"status", {"424242"}, "gtgen status: NOT_FOUND: job 424242 not found", kNotFound},
+      {"query", {"424242", "--energy-to-go", "100"}, "gtgen query: NOT_FOUND", kNotFound},
   };
   for (const Case& c : cases) {
     std::vector<std::string> args = c.args;
@@ -397,7 +406,8 @@ TEST_F(BadInputServiceTest, ThroughTheClientCommands) {
     ::testing::internal::CaptureStderr();
     const int rc = client::RunServiceCommand(c.command, args);
     const std::string err = ::testing::internal::GetCapturedStderr();
-    EXPECT_EQ(rc, 1) << c.command << " " << c.args[0] << ": " << err;
+    EXPECT_EQ(rc, c.exit_code) << c.command << " " << (c.args.empty() ? "" : c.args[0]) << ": "
+                               << err;
     EXPECT_THAT(err, HasSubstr(c.expect));
     EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
   }
@@ -488,6 +498,13 @@ TEST_F(BadInputServiceTest, UnconvergedNeighborFailsTheJobWithItsAttemptsInTheSt
   EXPECT_EQ(rc, 0);
   EXPECT_THAT(out, HasSubstr("reason:"));
   EXPECT_THAT(out, HasSubstr(absl::StrCat("after ", core::kMaxNeighborAttempts, " attempts")));
+  // `gtgen watch` of the FAILED job: exit 1, the operation failed (issue 20).
+  ::testing::internal::CaptureStdout();
+  const int watched = client::RunServiceCommand(
+      "watch", {submitted.job_id(), "--coordinator", server_->address()});
+  const std::string watch_out = ::testing::internal::GetCapturedStdout();
+  EXPECT_EQ(watched, cli::kExitFailed) << watch_out;
+  EXPECT_THAT(watch_out, HasSubstr("FAILED"));
   const auto counts = DbFingerprint(dir_.Path("gtgen.db"));
   EXPECT_EQ(counts.at("gain_points"), 0);
   EXPECT_EQ(counts.at("spline_tables"), 0);

@@ -196,7 +196,7 @@ TEST_F(TlsTest, ClientCommandsWithTlsAndToken) {
   ::testing::internal::CaptureStderr();
   rc = client::RunServiceCommand("jobs", args);
   const std::string err = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, cli::kExitDenied);
   EXPECT_THAT(err, HasSubstr("UNAUTHENTICATED"));
 }
 

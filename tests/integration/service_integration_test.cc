@@ -615,7 +615,7 @@ TEST_F(ServiceTest, ClientCommandsPrintMachineReadableJson) {
   ::testing::internal::CaptureStderr();
   rc = client::RunServiceCommand("query", {job, "--energy-to-go", "5000"});
   const std::string out_of_range = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, cli::kExitNotFound);
   EXPECT_THAT(out_of_range, HasSubstr("OUT_OF_RANGE"));
 
   const std::string out = dir_.Path("table.json");
@@ -628,7 +628,7 @@ TEST_F(ServiceTest, ClientCommandsPrintMachineReadableJson) {
   ::testing::internal::CaptureStderr();
   rc = client::RunServiceCommand("status", {"12345"});
   const std::string missing = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, cli::kExitNotFound);
   EXPECT_EQ(missing, "gtgen status: NOT_FOUND: job 12345 not found\n");
 
   ::testing::internal::CaptureStdout();
@@ -641,10 +641,18 @@ TEST_F(ServiceTest, ClientCommandsPrintMachineReadableJson) {
 
 TEST_F(ServiceTest, ClientGivesUpOnAnUnreachableCoordinatorWithUnavailable) {
   ::testing::internal::CaptureStderr();
+  const auto start = std::chrono::steady_clock::now();
   const int rc = client::RunServiceCommand("status", {"1", "--coordinator", "127.0.0.1:1"});
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const std::string err = ::testing::internal::GetCapturedStderr();
-  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(rc, cli::kExitUnreachable);
   EXPECT_THAT(err, HasSubstr("UNAVAILABLE"));
+  // Within seconds, with the address tried and how to start a coordinator.
+  EXPECT_LT(seconds, 5.0);
+  EXPECT_THAT(err, HasSubstr("127.0.0.1:1"));
+  EXPECT_THAT(err, HasSubstr("gtgen-coordinator --db"));
+  EXPECT_THAT(err, HasSubstr("GTGEN_COORDINATOR"));
 }
 
 }  // namespace
