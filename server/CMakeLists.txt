@@ -6,7 +6,7 @@ target_compile_features(gtgen_server PUBLIC cxx_std_17)
 target_include_directories(gtgen_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gtgen_server
   PUBLIC gtgen::proto gtgen::storage gtgen::core gRPC::grpc++ absl::core_headers
-  PRIVATE gtgen::common gRPC::grpc++_reflection absl::strings nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE gtgen::common gtgen::cli gtgen::log gRPC::grpc++_reflection absl::strings nlohmann_json::nlohmann_json Threads::Threads)
 
 add_executable(gtgen-coordinator coordinator_main.cc)
 target_link_libraries(gtgen-coordinator PRIVATE gtgen::server)

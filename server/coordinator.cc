@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/log.h"
 #include "common/status_macros.h"
 #include "proto/conversion.h"
 
@@ -157,7 +158,7 @@ void Coordinator::Start() {
       if (stopping_) break;
       lock.unlock();
       if (absl::Status s = ExpireLeases(); !s.ok()) {
-        std::cerr << "gtgen-coordinator: lease reaper: " << s << "\n";
+        GTGEN_LOG(err) << "lease reaper: " << s << "\n";
       }
       lock.lock();
     }
@@ -184,7 +185,7 @@ absl::Status Coordinator::ExpireLeases() {
   GTGEN_ASSIGN_OR_RETURN(std::vector<storage::ExpiredLease> expired,
                          store_->ExpireLeases(Now(), options_.max_attempts));
   for (const auto& e : expired) {
-    std::cerr << "gtgen-coordinator: job " << e.job_id << ", task " << e.task_id << ": lease of "
+    GTGEN_LOG(warn) << "job " << e.job_id << ", task " << e.task_id << ": lease of "
               << e.worker_id << " expired; " << (e.requeued ? "requeued" : "job failed") << "\n";
   }
   if (!expired.empty()) NotifyChange(/*job_may_have_ended=*/true);
@@ -273,6 +274,8 @@ absl::StatusOr<v1::SubmitJobResponse> Coordinator::SubmitJob(const v1::SubmitJob
                                            job.initial_tasks, Now(), sharing));
   NotifyChange();
   GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->GetJob(job_id));
+  GTGEN_LOG(info) << "job " << job_id << " submitted: " << record.aircraft_name << ", "
+                  << job.tasks_planned << " tasks planned, options " << job.options_json;
   v1::SubmitJobResponse response;
   response.set_job_id(std::to_string(job_id));
   GTGEN_ASSIGN_OR_RETURN(*response.mutable_status(), ToStatus(record));
@@ -320,6 +323,8 @@ absl::Status Coordinator::WatchJob(const std::string& job_id,
 absl::StatusOr<v1::JobStatus> Coordinator::CancelJob(const std::string& job_id) {
   GTGEN_ASSIGN_OR_RETURN(int64_t id, ParseJobId(job_id));
   GTGEN_ASSIGN_OR_RETURN(storage::JobRecord record, store_->CancelJob(id, Now()));
+  GTGEN_LOG(info) << "job " << id << " cancelled (" << record.tasks_done << "/"
+                  << record.tasks_total << " tasks were done)";
   NotifyChange(/*job_may_have_ended=*/true);
   return ToStatus(record);
 }
@@ -393,7 +398,7 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
   GTGEN_ASSIGN_OR_RETURN(std::string id,
                          store_->RegisterWorker(request.hostname(), request.pid(),
                                                 request.threads(), Now()));
-  std::cerr << "gtgen-coordinator: registered " << id << " (" << request.hostname() << ", pid "
+  GTGEN_LOG(info) << "registered " << id << " (" << request.hostname() << ", pid "
             << request.pid() << ", " << request.threads() << " threads)\n";
   v1::RegisterWorkerResponse response;
   response.set_worker_id(id);
@@ -437,7 +442,7 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
       // Reuse only saves time: a failed lookup leaves the task to a cold solve.
       auto stored = store_->StoredNominalsLike(job_id, kReuseCandidates);
       if (!stored.ok()) {
-        std::cerr << "gtgen-coordinator: job " << job_id
+        GTGEN_LOG(warn) << "job " << job_id
                   << ": no stored nominal offered (lookup failed: " << stored.status().message()
                   << ")\n";
         stored = std::vector<storage::StoredNominal>();
@@ -590,7 +595,7 @@ v1::LeaseTaskResponse Coordinator::LeaseNext(const v1::LeaseTaskRequest& lease_n
   next.set_wait_ms(0);
   auto leased = LeaseTask(next, nullptr);
   if (!leased.ok()) {
-    std::cerr << "gtgen-coordinator: next tasks for " << worker_id << " not leased with " << with
+    GTGEN_LOG(warn) << "next tasks for " << worker_id << " not leased with " << with
               << ": " << leased.status() << "\n";
     return v1::LeaseTaskResponse();
   }
@@ -717,11 +722,11 @@ absl::Status Coordinator::ReduceJob(int64_t job_id) {
   if (table.ok()) {
     stored = store_->FinishJob(job_id, table->table_json, table->points, Now());
     if (stored.code() == absl::StatusCode::kFailedPrecondition) stored = absl::OkStatus();  // cancelled meanwhile
-    std::cerr << "gtgen-coordinator: job " << job_id << ": reduced " << inputs.neighbor_tasks.size()
+    GTGEN_LOG(info) << "job " << job_id << ": DONE: reduced " << inputs.neighbor_tasks.size()
               << " neighbor results into " << table->points.size() << " grid points in "
               << reduce_s << " s\n";
   } else {
-    std::cerr << "gtgen-coordinator: job " << job_id << ": reduction failed: " << table.status()
+    GTGEN_LOG(err) << "job " << job_id << ": FAILED: reduction failed: " << table.status()
               << "\n";
     stored = store_->FailJob(job_id, absl::StrCat("reduction: ", table.status().message()), Now());
   }
@@ -738,7 +743,7 @@ absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskReq
                          store_->FailTask(request.worker_id(), request.task_id(), request.message(),
                                           request.permanent(), options_.max_attempts, Now(),
                                           request.attempt()));
-  std::cerr << "gtgen-coordinator: task " << request.task_id() << " failed on "
+  GTGEN_LOG(warn) << "task " << request.task_id() << " failed on "
             << request.worker_id() << ": " << request.message()
             << (requeued ? " (requeued)" : " (job failed)") << "\n";
   NotifyChange(/*job_may_have_ended=*/!requeued);

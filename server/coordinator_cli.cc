@@ -5,10 +5,11 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
-#include <set>
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "common/cli.h"
+#include "common/log.h"
 #include "server/core_job_numerics.h"
 #include "server/service.h"
 
@@ -21,67 +22,49 @@ struct MainFlags {
   std::string port_file;
 };
 
-int Usage(const std::string& error) {
-  if (!error.empty()) std::cerr << "gtgen-coordinator: " << error << "\n";
-  std::cerr << "usage: gtgen-coordinator --db FILE [--listen HOST:PORT (default 127.0.0.1:50051)]\n"
-               "         [--port-file FILE] [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N]\n"
-               "         [--token-file FILE]\n"
-               "         [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]\n";
-  return 2;
-}
-
-bool ParseInt(const std::string& flag, const std::string& text, long min, long max, long* out) {
-  char* end = nullptr;
-  const long v = std::strtol(text.c_str(), &end, 10);
-  if (text.empty() || *end != '\0' || v < min || v > max) {
-    std::cerr << "gtgen-coordinator: --" << flag << "='" << text << "': expected an integer in ["
-              << min << ", " << max << "]\n";
-    return false;
-  }
-  *out = v;
-  return true;
-}
-
 }  // namespace
 
 int CoordinatorMain(int argc, char** argv) {
   MainFlags flags;
-  const std::set<std::string> with_value = {"db", "listen", "port-file", "lease-ms",
-                                            "heartbeat-ms", "max-attempts", "token-file",
-                                            "tls-cert", "tls-key", "tls-client-ca"};
-  for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i];
-    if (arg == "--help" || arg == "-h") return Usage(""), 0;
-    if (arg.rfind("--", 0) != 0) return Usage("unexpected argument '" + arg + "'");
-    std::string name = arg.substr(2), value;
-    if (const size_t eq = name.find('='); eq != std::string::npos) {
-      value = name.substr(eq + 1);
-      name = name.substr(0, eq);
-    } else if (with_value.count(name)) {
-      if (i + 1 >= argc) return Usage("--" + name + ": missing value");
-      value = argv[++i];
-    }
-    if (!with_value.count(name)) return Usage("unknown flag --" + name);
-    long n = 0;
-    if (name == "db") flags.config.db_path = value;
-    else if (name == "listen") flags.config.listen = value;
-    else if (name == "port-file") flags.port_file = value;
-    else if (name == "token-file") flags.config.transport.token_file = value;
-    else if (name == "tls-cert") flags.config.transport.tls_cert = value;
-    else if (name == "tls-key") flags.config.transport.tls_key = value;
-    else if (name == "tls-client-ca") flags.config.transport.tls_client_ca = value;
-    else if (name == "lease-ms") {
-      if (!ParseInt(name, value, 100, 3600000, &n)) return 2;
-      flags.config.coordinator.lease_ms = n;
-    } else if (name == "heartbeat-ms") {
-      if (!ParseInt(name, value, 10, 600000, &n)) return 2;
-      flags.config.coordinator.heartbeat_interval_ms = static_cast<int>(n);
-    } else if (name == "max-attempts") {
-      if (!ParseInt(name, value, 1, 100, &n)) return 2;
-      flags.config.coordinator.max_attempts = static_cast<int>(n);
-    }
+  CoordinatorOptions& c = flags.config.coordinator;
+  auto app = cli::NewApp("gtgen-coordinator",
+                         "the gtgen coordinator: keeps jobs in SQLite, splits them into tasks, "
+                         "leases them to gtgen-worker processes over gRPC",
+                         /*with_version=*/true);
+  app->add_option("--db", flags.config.db_path, "the SQLite database (created if absent)")
+      ->type_name("FILE")->required();
+  app->add_option("--listen", flags.config.listen, "address to serve on; port 0: any free port")
+      ->type_name("HOST:PORT")->capture_default_str();
+  app->add_option("--port-file", flags.port_file, "write the bound port to FILE once serving")
+      ->type_name("FILE");
+  app->add_option("--lease-ms", c.lease_ms, "a lease not renewed for this long expires [ms]")
+      ->type_name("MS")->check(cli::Integer(100, 3600000))->capture_default_str();
+  app->add_option("--heartbeat-ms", c.heartbeat_interval_ms,
+                  "heartbeat interval told to workers [ms] (at most a third of --lease-ms)")
+      ->type_name("MS")->check(cli::Integer(10, 600000))->capture_default_str();
+  app->add_option("--max-attempts", c.max_attempts, "leases per task before its job fails")
+      ->type_name("N")->check(cli::Integer(1, 100))->capture_default_str();
+  const std::string security = "Security";
+  app->add_option("--token-file", flags.config.transport.token_file,
+                  "require the bearer token in FILE on every call")
+      ->type_name("FILE")->group(security);
+  app->add_option("--tls-cert", flags.config.transport.tls_cert,
+                  "TLS: PEM server certificate chain (default: plaintext)")
+      ->type_name("FILE")->group(security);
+  app->add_option("--tls-key", flags.config.transport.tls_key, "TLS: PEM private key")
+      ->type_name("FILE")->group(security);
+  app->add_option("--tls-client-ca", flags.config.transport.tls_client_ca,
+                  "TLS: require client certificates signed by this CA")
+      ->type_name("FILE")->group(security);
+  std::string log_level = "info";
+  app->add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
+      ->type_name("LEVEL")->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  if (std::optional<int> rc = cli::Parse(app.get(), argc, argv)) return *rc;
+  if (absl::Status st = logging::Init("gtgen-coordinator", log_level); !st.ok()) {
+    std::cerr << "gtgen-coordinator: " << st.message() << "\n";
+    return cli::kExitUsage;
   }
-  if (flags.config.db_path.empty()) return Usage("--db FILE is required");
   if (flags.config.coordinator.heartbeat_interval_ms * 2 > flags.config.coordinator.lease_ms) {
     flags.config.coordinator.heartbeat_interval_ms =
         static_cast<int>(flags.config.coordinator.lease_ms / 3);
@@ -96,15 +79,20 @@ int CoordinatorMain(int argc, char** argv) {
 
   auto server = CoordinatorServer::Start(flags.config, std::make_unique<CoreJobNumerics>());
   if (!server.ok()) {
-    std::cerr << "gtgen-coordinator: " << absl::StatusCodeToString(server.status().code()) << ": "
-              << server.status().message() << "\n";
-    return 1;
+    GTGEN_LOG(err) << absl::StatusCodeToString(server.status().code()) << ": "
+                     << server.status().message();
+    // A bad flag's file: its code (INVALID_ARGUMENT 2, NOT_FOUND 3); the
+    // address taken (UNAVAILABLE) is a failure to start, not an unreachable
+    // coordinator.
+    const absl::StatusCode code = server.status().code();
+    return code == absl::StatusCode::kUnavailable ? cli::kExitFailed : cli::ExitCodeFor(code);
   }
-  std::cerr << "gtgen-coordinator: listening on " << (*server)->address() << " (db "
+  GTGEN_LOG(info) << "listening on " << (*server)->address() << " (db "
             << flags.config.db_path
             << (flags.config.transport.tls_cert.empty() ? ", plaintext" : ", TLS")
             << (flags.config.transport.tls_client_ca.empty() ? "" : " with client certificates")
-            << (flags.config.transport.token_file.empty() ? "" : ", token required") << ")\n";
+            << (flags.config.transport.token_file.empty() ? "" : ", token required") << "), "
+            << cli::Version();
   if (!flags.port_file.empty()) {
     const std::string tmp = flags.port_file + ".tmp";
     std::ofstream(tmp) << (*server)->port() << "\n";
@@ -112,7 +100,7 @@ int CoordinatorMain(int argc, char** argv) {
   }
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
-  std::cerr << "gtgen-coordinator: signal " << signal_number << ", shutting down\n";
+  GTGEN_LOG(info) << "signal " << signal_number << ", shutting down";
   (*server)->Shutdown();
   return 0;
 }

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "common/log.h"
 #include "common/status_macros.h"
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
@@ -103,7 +104,7 @@ absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::Jo
       // for this job's grid; if it does not fit, solved from cold below.
       auto reused = ReuseStoredNominal(*model, context);
       if (reused.ok()) return core::ToJson(*reused).dump();
-      std::cerr << "gtgen-worker: job " << context.job_id() << ": stored nominal of job "
+      GTGEN_LOG(warn) << "job " << context.job_id() << ": stored nominal of job "
                 << context.reusable_nominal_job_id() << " not used ("
                 << reused.status().message() << "); solving from cold\n";
     }

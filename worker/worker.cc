@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "common/log.h"
 #include "proto/conversion.h"
 #include "proto/transport.h"
 
@@ -84,7 +85,7 @@ proto::RetrySleep Worker::Retrying(std::string what) {
              const grpc::Status& failed, std::chrono::milliseconds backoff) mutable {
     if (!logged) {
       logged = true;
-      std::cerr << "gtgen-worker: " << what << ": " << CodeName(failed) << ": "
+      GTGEN_LOG(warn) << what << ": " << CodeName(failed) << ": "
                 << failed.error_message() << "; retrying\n";
     }
     return SleepUnlessStopping(backoff);
@@ -109,7 +110,7 @@ absl::Status Worker::Register() {
   }
   worker_id_ = response.worker_id();
   heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
-  std::cerr << "gtgen-worker: registered as " << worker_id_ << " (" << options_.threads
+  GTGEN_LOG(info) << "registered as " << worker_id_ << " (" << options_.threads
             << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
   return absl::OkStatus();
 }
@@ -202,13 +203,13 @@ void Worker::SolveLoop(int thread_index) {
       }
       if (!s.ok()) {
         if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
-          std::cerr << "gtgen-worker: " << s.error_message() << "; registering again\n";
+          GTGEN_LOG(warn) << s.error_message() << "; registering again\n";
           if (!Register().ok()) return;
           continue;
         }
         // Every other failure is retried: leasing is what this loop is for.
         if (attempt == 0) {
-          std::cerr << "gtgen-worker: LeaseTask: " << CodeName(s) << ": " << s.error_message()
+          GTGEN_LOG(warn) << "LeaseTask: " << CodeName(s) << ": " << s.error_message()
                     << "; retrying\n";
         }
         if (!SleepUnlessStopping(proto::RetryBackoff(proto::kWorkerCallPolicy, attempt++))) return;
@@ -228,8 +229,9 @@ void Worker::SolveLoop(int thread_index) {
       if (lost_.erase(task.task_id()) > 0) {
         // Cancelled or expired while it waited in this batch.
         active_.erase(task.task_id());
-        std::cerr << "gtgen-worker " << worker_id_ << ": " << Describe(task)
-                  << ": lease lost before solving; skipped\n";
+        GTGEN_LOG(info) << "worker " << worker_id_ << ": " << Describe(task)
+                  << ": no longer leased to this worker (job cancelled, or lease expired and "
+                     "requeued); skipped";
         task.clear_task_id();
       }
     }
@@ -304,8 +306,9 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     for (Finished& f : finished) {
       if (lost_.erase(f.task.task_id()) > 0) {
         active_.erase(f.task.task_id());
-        std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task)
-                  << ": lease lost while solving; result discarded\n";
+        GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(f.task)
+                  << ": no longer leased to this worker (job cancelled, or lease expired and "
+                     "requeued); result discarded";
       } else {
         kept.push_back(std::move(f));
       }
@@ -335,7 +338,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     // A coordinator older than CompleteTasks: one result per call from now
     // on (it ignores max_tasks, so it leases one task at a time too).
     if (!no_complete_tasks_rpc_.exchange(true)) {
-      std::cerr << "gtgen-worker " << worker_id
+      GTGEN_LOG(info) << "worker " << worker_id
                 << ": the coordinator has no CompleteTasks (an older version); reporting one "
                    "result per call\n";
     }
@@ -350,7 +353,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
   }
   release();
   if (!s.ok()) {
-    std::cerr << "gtgen-worker " << worker_id << ": " << finished.size() << " results (first "
+    GTGEN_LOG(warn) << "worker " << worker_id << ": " << finished.size() << " results (first "
               << Describe(finished.front().task) << "): report refused: " << CodeName(s) << ": "
               << s.error_message() << "\n";
     return {};
@@ -361,7 +364,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     if (o.error_code() == 0) {
       ++tasks_completed_;
       if (options_.verbose) {
-        std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task) << " done in "
+        GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(f.task) << " done in "
                   << f.wall_s << " s" << (o.accepted() ? "" : " (duplicate, ignored)") << "\n";
       }
     } else if (o.error_code() == static_cast<int32_t>(absl::StatusCode::kInvalidArgument)) {
@@ -373,7 +376,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
       Report(f.task, absl::InternalError(absl::StrCat("result refused: ", o.error_message())),
              f.wall_s, false);
     } else {
-      std::cerr << "gtgen-worker " << worker_id << ": " << Describe(f.task)
+      GTGEN_LOG(warn) << "worker " << worker_id << ": " << Describe(f.task)
                 << ": report refused: "
                 << absl::StatusCodeToString(static_cast<absl::StatusCode>(o.error_code())) << ": "
                 << o.error_message() << "\n";
@@ -394,8 +397,9 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
     worker_id = worker_id_;
   }
   if (lost) {
-    std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
-              << ": lease lost while solving; result discarded\n";
+    GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(task)
+              << ": no longer leased to this worker (job cancelled, or lease expired and "
+                     "requeued); result discarded";
     return {};
   }
   if (!result.ok()) return ReportFailure(task, result.status(), wall_s, worker_id);
@@ -413,7 +417,7 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
   if (s.ok()) {
     ++tasks_completed_;
     if (options_.verbose) {
-      std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " done in " << wall_s
+      GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(task) << " done in " << wall_s
                 << " s" << (response.accepted() ? "" : " (duplicate, ignored)") << "\n";
     }
     std::vector<v1::Task> next;
@@ -428,7 +432,7 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
     return ReportFailure(task, absl::InternalError(absl::StrCat("result refused: ", s.error_message())),
                          wall_s, worker_id);
   }
-  std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
+  GTGEN_LOG(warn) << "worker " << worker_id << ": " << Describe(task)
             << ": report refused: " << CodeName(s) << ": " << s.error_message() << "\n";
   return {};
 }
@@ -453,10 +457,10 @@ std::vector<v1::Task> Worker::ReportFailure(const v1::Task& task, const absl::St
       Retrying(absl::StrCat("FailTask of ", Describe(task))));
   if (s.ok()) {
     ++tasks_failed_;
-    std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task) << " failed: " << error
+    GTGEN_LOG(warn) << "worker " << worker_id << ": " << Describe(task) << " failed: " << error
               << (response.requeued() ? " (requeued)" : "") << "\n";
   } else {
-    std::cerr << "gtgen-worker " << worker_id << ": " << Describe(task)
+    GTGEN_LOG(warn) << "worker " << worker_id << ": " << Describe(task)
               << ": report refused: " << CodeName(s) << ": " << s.error_message() << "\n";
   }
   return {};

@@ -9,91 +9,68 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "common/cli.h"
+#include "common/log.h"
 #include "proto/transport.h"
 #include "worker/core_solver.h"
 #include "worker/worker.h"
 
 namespace gtgen::worker {
-namespace {
-
-int Usage(const std::string& error) {
-  if (!error.empty()) std::cerr << "gtgen-worker: " << error << "\n";
-  std::cerr << "usage: gtgen-worker --coordinator HOST:PORT (default $GTGEN_COORDINATOR or "
-               "127.0.0.1:50051) [--threads N]\n"
-               "         [--nominal-threads N (default: this machine's cores, at most 64)]\n"
-               "         [--token-file FILE (default $GTGEN_TOKEN_FILE)]\n"
-               "         [--separate-lease (lease each task by its own call, not with the\n"
-               "          previous task's completion)]\n"
-               "         [--batch N (neighbor tasks leased and reported together, default 16;\n"
-               "          1: one at a time)]\n"
-               "         [--tls-ca FILE [--tls-cert FILE --tls-key FILE]]\n";
-  return 2;
-}
-
-// An integer in [lo, hi] into *out; false (and *out unchanged) otherwise.
-bool ParseInt(const std::string& value, long lo, long hi, int* out) {
-  char* end = nullptr;
-  const long n = std::strtol(value.c_str(), &end, 10);
-  if (value.empty() || *end != '\0' || n < lo || n > hi) return false;
-  *out = static_cast<int>(n);
-  return true;
-}
-
-int BadInt(const std::string& name, const std::string& value, long lo, long hi) {
-  return Usage(absl::StrCat(name, "='", value, "': expected an integer in [", lo, ", ", hi, "]"));
-}
-
-}  // namespace
 
 int WorkerMain(int argc, char** argv) {
-  const char* env = std::getenv("GTGEN_COORDINATOR");
-  std::string coordinator = env && *env ? env : "127.0.0.1:50051";
+  std::string coordinator = "127.0.0.1:50051";
   WorkerOptions options;
   // Threads of a nominal task's arc integrations (core_solver.h).
   int nominal_threads =
       std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, 64);
   proto::ClientTransportOptions transport;
-  const char* token_env = std::getenv("GTGEN_TOKEN_FILE");
-  if (token_env && *token_env) transport.token_file = token_env;
-  for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i];
-    if (arg == "--help" || arg == "-h") return Usage(""), 0;
-    std::string name = arg, value;
-    if (const size_t eq = arg.find('='); eq != std::string::npos) {
-      name = arg.substr(0, eq);
-      value = arg.substr(eq + 1);
-    } else if (name == "--coordinator" || name == "--threads" || name == "--nominal-threads" ||
-               name == "--hostname" || name == "--batch" ||
-               name == "--token-file" || name == "--tls-ca" || name == "--tls-cert" ||
-               name == "--tls-key") {
-      if (i + 1 >= argc) return Usage(name + ": missing value");
-      value = argv[++i];
-    }
-    if (name == "--separate-lease") {
-      if (!value.empty()) return Usage("--separate-lease takes no value");
-      options.lease_with_completion = false;
-    } else if (name == "--coordinator") {
-      coordinator = value;
-    } else if (name == "--token-file") {
-      transport.token_file = value;
-    } else if (name == "--tls-ca") {
-      transport.tls_ca = value;
-    } else if (name == "--tls-cert") {
-      transport.tls_cert = value;
-    } else if (name == "--tls-key") {
-      transport.tls_key = value;
-    } else if (name == "--hostname") {
-      options.hostname = value;
-    } else if (name == "--threads") {
-      if (!ParseInt(value, 1, 256, &options.threads)) return BadInt(name, value, 1, 256);
-    } else if (name == "--batch") {
-      if (!ParseInt(value, 1, 64, &options.max_tasks_per_lease)) return BadInt(name, value, 1, 64);
-    } else if (name == "--nominal-threads") {
-      if (!ParseInt(value, 1, 64, &nominal_threads)) return BadInt(name, value, 1, 64);
-    } else {
-      return Usage("unknown flag " + name);
-    }
+  bool separate_lease = false;
+  auto app = cli::NewApp("gtgen-worker",
+                         "a gtgen worker: leases tasks from the coordinator and solves them",
+                         /*with_version=*/true);
+  app->add_option("--coordinator", coordinator, "the coordinator's address")
+      ->type_name("HOST:PORT")->envname("GTGEN_COORDINATOR")->capture_default_str();
+  app->add_option("--threads", options.threads, "tasks solved at once")
+      ->type_name("N")->check(cli::Integer(1, 256))->capture_default_str();
+  app->add_option("--nominal-threads", nominal_threads,
+                  "threads of a nominal task's arc integrations (default: this machine's cores, "
+                  "at most 64)")
+      ->type_name("N")->check(cli::Integer(1, 64));
+  app->add_option("--batch", options.max_tasks_per_lease,
+                  "neighbor tasks leased and reported together; 1: one at a time")
+      ->type_name("N")->check(cli::Integer(1, 64))->capture_default_str();
+  app->add_flag("--separate-lease", separate_lease,
+                "lease each task by its own call, not with the previous task's completion")
+      ->disable_flag_override();
+  app->add_option("--hostname", options.hostname,
+                  "the name reported to the coordinator (default: this machine's)")
+      ->type_name("NAME");
+  const std::string security = "Security";
+  app->add_option("--token-file", transport.token_file,
+                  "send the bearer token in FILE with every call")
+      ->type_name("FILE")->envname("GTGEN_TOKEN_FILE")->group(security);
+  app->add_option("--tls-ca", transport.tls_ca,
+                  "TLS: PEM roots that verify the coordinator (default: plaintext)")
+      ->type_name("FILE")->group(security);
+  app->add_option("--tls-cert", transport.tls_cert, "TLS: PEM client certificate (mutual TLS)")
+      ->type_name("FILE")->group(security);
+  app->add_option("--tls-key", transport.tls_key, "TLS: PEM private key of --tls-cert")
+      ->type_name("FILE")->group(security);
+  app->footer(cli::EnvironmentHelp(
+                  {{"GTGEN_COORDINATOR", "the coordinator's HOST:PORT when --coordinator is "
+                                         "not given"},
+                   {"GTGEN_TOKEN_FILE", "the token file when --token-file is not given"}}) +
+              cli::ExitCodeHelp());
+  std::string log_level = "info";
+  app->add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
+      ->type_name("LEVEL")->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  if (std::optional<int> rc = cli::Parse(app.get(), argc, argv)) return *rc;
+  if (absl::Status st = logging::Init("gtgen-worker", log_level); !st.ok()) {
+    std::cerr << "gtgen-worker: " << st.message() << "\n";
+    return cli::kExitUsage;
   }
+  if (separate_lease) options.lease_with_completion = false;
 
   sigset_t stop_signals;
   sigemptyset(&stop_signals);
@@ -105,17 +82,17 @@ int WorkerMain(int argc, char** argv) {
   if (!channel.ok()) {
     std::cerr << "gtgen-worker: " << absl::StatusCodeToString(channel.status().code()) << ": "
               << channel.status().message() << "\n";
-    return 2;
+    return cli::ExitCodeFor(channel.status().code());
   }
   CoreSolver solver(nominal_threads);
   Worker worker(*channel, &solver, options);
-  std::cerr << "gtgen-worker: coordinator " << coordinator << ", nominal tasks on "
-            << nominal_threads << " thread" << (nominal_threads == 1 ? "" : "s") << "\n";
+  GTGEN_LOG(info) << "coordinator " << coordinator << ", nominal tasks on " << nominal_threads
+                  << " thread" << (nominal_threads == 1 ? "" : "s") << ", " << cli::Version();
 
   std::thread signals([&] {
     int signal_number = 0;
     sigwait(&stop_signals, &signal_number);
-    std::cerr << "gtgen-worker: signal " << signal_number << ", stopping\n";
+    GTGEN_LOG(info) << "signal " << signal_number << ", stopping";
     worker.Stop();
     // Solves cannot be interrupted; do not hold the process for them. The
     // coordinator re-queues their leases when they expire.
@@ -125,9 +102,8 @@ int WorkerMain(int argc, char** argv) {
   signals.detach();
   const absl::Status s = worker.Run();
   if (!s.ok()) {
-    std::cerr << "gtgen-worker: " << absl::StatusCodeToString(s.code()) << ": " << s.message()
-              << "\n";
-    return 1;
+    GTGEN_LOG(err) << absl::StatusCodeToString(s.code()) << ": " << s.message();
+    return cli::ExitCodeFor(s.code());
   }
   return 0;
 }

@@ -22,14 +22,15 @@ check() {  # expected text on the first line, flags...
   fi
 }
 
-check "--batch='0': expected an integer in [1, 64]" --batch 0
-check "--batch='65': expected an integer in [1, 64]" --batch 65
-check "--batch='4x': expected an integer in [1, 64]" --batch=4x
-check "--batch: missing value" --batch
-check "--threads='0': expected an integer in [1, 256]" --threads 0
-check "--nominal-threads='65': expected an integer in [1, 64]" --nominal-threads 65
-check "--separate-lease takes no value" --separate-lease=yes
+check "--batch: '0': expected an integer in [1, 64]" --batch 0
+check "--batch: '65': expected an integer in [1, 64]" --batch 65
+check "--batch: '4x': expected an integer in [1, 64]" --batch=4x
+check "--batch: 1 required N missing" --batch
+check "--threads: '0': expected an integer in [1, 256]" --threads 0
+check "--nominal-threads: '65': expected an integer in [1, 64]" --nominal-threads 65
+check "separate-lease was given a disallowed flag override" --separate-lease=yes
 check "unknown flag --batches" --batches 4
+check "unexpected argument 'extra'" extra
 
 echo "worker flags: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
