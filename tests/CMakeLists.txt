@@ -11,6 +11,18 @@ if(GTGEN_BUILD_SERVICE)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/worker_flags_test.sh
                    $<TARGET_FILE:gtgen-worker>)
   set_tests_properties(cli_worker_flags PROPERTIES LABELS unit TIMEOUT 120)
+  # The command-line conventions of the three programs (issue 20): --help,
+  # --version, unknown and stray arguments, exit codes, an unreachable coordinator.
+  add_test(NAME cli_conventions
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/conventions_test.sh $<TARGET_FILE:gtgen>
+                   $<TARGET_FILE:gtgen-coordinator> $<TARGET_FILE:gtgen-worker>
+                   ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_conventions PROPERTIES LABELS unit TIMEOUT 300)
+  # `cmake --install` into a temporary prefix; the installed programs run
+  # (gtgen local --grid 6, --version of the three) and docs/cli.md is there.
+  add_test(NAME cli_install
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/install_test.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(cli_install PROPERTIES LABELS unit TIMEOUT 600)
 endif()
 
 # Command-line checks of `gtgen local` input validation.
