@@ -164,6 +164,15 @@ int Local(const LocalFlags& flags) {
     file << table->ToJson().dump(1) << "\n";
     if (!file) return Fail(WriteError("--out", flags.out));
   }
+  // A table whose splines miss their tolerance between the knots (a coarse
+  // fixed grid): said on stderr, whatever the output format.
+  if (const nlohmann::json doc = table->ToJson();
+      doc.contains("energy_grid") && doc["energy_grid"].contains("tolerance_met") &&
+      !doc["energy_grid"]["tolerance_met"].get<bool>()) {
+    std::cerr << "gtgen: warning: the table's splines do not meet the interpolation tolerance "
+                 "between the knots (see energy_grid.interpolation_error; a finer --grid or the "
+                 "error-controlled grid, without --grid, does)\n";
+  }
   if (flags.json) {
     std::cout << SummaryJson(*table).dump(2) << "\n";
   } else {
@@ -192,10 +201,12 @@ int Local(const LocalFlags& flags) {
                     g.value("tolerance_met", false) ? "met" : "NOT met");
       }
     }
-    std::printf("%-12s %-10s %-12s %-14s %-14s %-6s %-6s\n", "E_to_go_ft", "h_ft", "cl",
-                "dcl_dh", "dcl_dgamma", "dig_h", "dig_g");
+    std::printf("gains from central quotients; digits_h, digits_g: the digits in which the "
+                "one-sided quotients agree\n");
+    std::printf("%-12s %-10s %-12s %-14s %-14s %-8s %-8s\n", "E_to_go_ft", "h_ft", "cl",
+                "dcl_dh_per_ft", "dcl_dg_per_rad", "digits_h", "digits_g");
     for (const auto& p : table->points()) {
-      std::printf("%-12.4g %-10.1f %-12.6f %-14.6e %-14.6e %-6.2f %-6.2f\n", p.energy_to_go_ft,
+      std::printf("%-12.4g %-10.1f %-12.6f %-14.6e %-14.6e %-8.2f %-8.2f\n", p.energy_to_go_ft,
                   p.h_ft, p.cl, p.dcl_dh_per_ft, p.dcl_dgamma_per_rad, p.agreement_digits_h,
                   p.agreement_digits_gamma);
     }

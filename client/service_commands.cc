@@ -399,8 +399,13 @@ std::string ProgressLine(const v1::JobStatus& s, double rate, bool bar) {
   std::string eta = "-";
   if (rate > 0.0 && remaining > 0) eta = Seconds(remaining / rate);
   if (remaining == 0 && s.tasks_total() > 0) eta = Seconds(0);
-  std::snprintf(buf, sizeof(buf), "%d/%d tasks, %d failed, %.1f solves/s, ETA %s",
-                s.tasks_done(), s.tasks_total(), s.tasks_failed(), rate, eta.c_str());
+  if (proto::IsTerminal(s.state())) {  // no rate or ETA for a job that has ended
+    std::snprintf(buf, sizeof(buf), "%d/%d tasks, %d failed", s.tasks_done(), s.tasks_total(),
+                  s.tasks_failed());
+  } else {
+    std::snprintf(buf, sizeof(buf), "%d/%d tasks, %d failed, %.1f solves/s, ETA %s",
+                  s.tasks_done(), s.tasks_total(), s.tasks_failed(), rate, eta.c_str());
+  }
   line += buf;
   if (!s.waiting_for_nominal_of_job_id().empty()) {
     line += absl::StrCat(", waiting for job ", s.waiting_for_nominal_of_job_id(), "'s nominal");
@@ -515,13 +520,13 @@ int Query(const QueryFlags& flags) {
   }
   std::printf("job %s at energy-to-go %.6g ft, heading-to-go %g deg\n", job_id->c_str(),
               p.energy_to_go_ft(), p.heading_to_go_deg());
-  std::printf("  energy_ft                 %.10g\n", p.energy_ft());
-  std::printf("  h_ft                      %.10g\n", p.h_ft());
-  std::printf("  gamma_rad                 %.10g\n", p.gamma_rad());
-  std::printf("  cl                        %.10g\n", p.cl());
-  std::printf("  dcl_dh_per_ft             %.10g   (exact %.10g, %.1f digits agree)\n",
+  std::printf("  energy_ft            %18.10g\n", p.energy_ft());
+  std::printf("  h_ft                 %18.10g\n", p.h_ft());
+  std::printf("  gamma_rad            %18.10g\n", p.gamma_rad());
+  std::printf("  cl                   %18.10g\n", p.cl());
+  std::printf("  dcl_dh_per_ft        %18.10g   (exact %.10g, %.1f digits agree)\n",
               p.dcl_dh_per_ft(), p.exact_dcl_dh_per_ft(), p.agreement_digits_h());
-  std::printf("  dcl_dgamma_per_rad        %.10g   (exact %.10g, %.1f digits agree)\n",
+  std::printf("  dcl_dgamma_per_rad   %18.10g   (exact %.10g, %.1f digits agree)\n",
               p.dcl_dgamma_per_rad(), p.exact_dcl_dgamma_per_rad(), p.agreement_digits_gamma());
   return 0;
 }
