@@ -164,14 +164,15 @@ int Local(const LocalFlags& flags) {
     file << table->ToJson().dump(1) << "\n";
     if (!file) return Fail(WriteError("--out", flags.out));
   }
-  // A table whose splines miss their tolerance between the knots (a coarse
-  // fixed grid): said on stderr, whatever the output format.
+  // A table whose recorded interpolation error misses its tolerance (an
+  // error-controlled grid stopped by --max-grid-points): said on stderr,
+  // whatever the output format. (A fixed grid records none.)
   if (const nlohmann::json doc = table->ToJson();
       doc.contains("energy_grid") && doc["energy_grid"].contains("tolerance_met") &&
       !doc["energy_grid"]["tolerance_met"].get<bool>()) {
     std::cerr << "gtgen: warning: the table's splines do not meet the interpolation tolerance "
-                 "between the knots (see energy_grid.interpolation_error; a finer --grid or the "
-                 "error-controlled grid, without --grid, does)\n";
+                 "between the knots (see energy_grid.interpolation_error; allow more points with "
+                 "--max-grid-points)\n";
   }
   if (flags.json) {
     std::cout << SummaryJson(*table).dump(2) << "\n";

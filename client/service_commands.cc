@@ -151,7 +151,7 @@ v1::ProblemOptions WireOptions(const ProblemFlags& given) {
 // The JOB argument of status, watch, cancel, query and export.
 void AddJobArgument(CLI::App* app, std::string* job_id) {
   app->add_option("JOB", *job_id, "the job id (gtgen submit prints it; gtgen jobs lists them)")
-      ->required();
+      ->type_name("ID")->required();
 }
 
 nlohmann::json StatusJson(const v1::JobStatus& s) {
@@ -643,7 +643,7 @@ std::vector<Command> ServiceCommands() {
          auto f = std::make_shared<ExportFlags>();
          AddJobArgument(app, &f->job_id);
          app->add_option("--format", f->format, "json or csv")
-             ->type_name("json|csv")->check(CLI::IsMember({"json", "csv"}))->capture_default_str();
+             ->type_name("FORMAT")->check(CLI::IsMember({"json", "csv"}))->capture_default_str();
          app->add_option("--out", f->out, "write to FILE; -: stdout")
              ->type_name("FILE")->capture_default_str();
          AddServiceFlags(app, &f->service, kWrite);
