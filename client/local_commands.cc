@@ -7,6 +7,7 @@
 #include <thread>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -32,6 +33,7 @@
 #include "core/table_reduction.h"
 #include "core/shooting.h"
 #include "core/simulate.h"
+#include "core/simulate_turning.h"
 
 namespace gtgen::client {
 
@@ -123,6 +125,31 @@ absl::StatusOr<core::ProblemOptions> OptionsFromFlags(const ProblemFlags& given)
   return o;
 }
 
+// A 3-D table's lattice: points, clipping and the agreement of its gains.
+void PrintLatticeSummary(const nlohmann::json& lat) {
+  const nlohmann::json& n = lat["points"];
+  std::printf("lattice: headings-to-go %s deg (start rule %s): %d points, %d converged, %d "
+              "clipped above psi_max(e), %d failed\n",
+              lat["headings_deg"].dump().c_str(), lat.value("start_rule", "").c_str(),
+              n.value("lattice", 0), n.value("converged", 0), n.value("clipped", 0),
+              n.value("failed", 0));
+  const auto psi = lat["psi_max_deg"].get<std::vector<double>>();
+  if (!psi.empty()) {
+    std::printf("psi_max: %.4g deg at the largest energy-to-go, %.4g deg at the smallest\n",
+                psi.front(), psi.back());
+  }
+  for (const auto& [name, a] : lat["agreement"].items()) {
+    std::printf("  %-36s %5.1f %% of %d points\n", name.c_str(),
+                100.0 * a.value("fraction", 0.0), a.value("points", 0));
+  }
+  for (const auto& f : lat["failed"]) {
+    std::printf("  FAILED (%d, %d) energy-to-go %.6g ft, heading-to-go %.4g deg: %s\n",
+                f.value("grid_index", 0), f.value("heading_index", 0),
+                f.value("energy_to_go_ft", 0.0), f.value("heading_to_go_deg", 0.0),
+                f.value("diagnostics", "").c_str());
+  }
+}
+
 nlohmann::json SummaryJson(const core::GainTable& table) {
   const nlohmann::json doc = table.ToJson();
   nlohmann::json out;
@@ -134,7 +161,7 @@ nlohmann::json SummaryJson(const core::GainTable& table) {
   for (const char* k : {"liftoff_energy_ft", "final_time_s", "final_load_factor", "range_ft",
                         "hamiltonian_drift", "table_end", "solves", "options", "variable_mass",
                         "initial_weight_lbf", "final_weight_lbf", "gain_point_weight_lbf",
-                        "gain_point_exact_dcl_dw_per_lbf", "energy_grid"}) {
+                        "gain_point_exact_dcl_dw_per_lbf", "energy_grid", "lattice"}) {
     if (doc.contains(k)) out[k] = doc[k];
   }
   out["gains"] = doc["gains"];
@@ -211,13 +238,71 @@ int Local(const LocalFlags& flags) {
                   p.h_ft, p.cl, p.dcl_dh_per_ft, p.dcl_dgamma_per_rad, p.agreement_digits_h,
                   p.agreement_digits_gamma);
     }
+    if (doc.contains("lattice")) PrintLatticeSummary(doc["lattice"]);
   }
+  return 0;
+}
+
+// `gtgen simulate` on a 3-D table (core/simulate_turning.h).
+int RunTurningSimulation(const core::Aircraft& aircraft, const core::GainTable& table,
+                         const core::SimulationOptions& base, double heading_offset_deg,
+                         bool json) {
+  core::TurningSimulationOptions o;
+  o.base = base;
+  o.heading_offset_deg = heading_offset_deg;
+  auto r = core::SimulateTurningClosedLoop(aircraft, table, o);
+  if (!r.ok()) return Fail(r.status());
+  auto samples = [](const std::vector<core::TurningSimulationSample>& v) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& s : v) {
+      a.push_back({{"time_s", s.time_s}, {"energy_ft", s.energy_ft}, {"h_ft", s.h_ft},
+                   {"gamma_rad", s.gamma_rad}, {"heading_to_go_deg", s.heading_to_go_deg},
+                   {"x_ft", s.x_ft}, {"y_ft", s.y_ft}, {"cl", s.cl}, {"mu_rad", s.mu_rad}});
+    }
+    return a;
+  };
+  const nlohmann::json out = {
+      {"start", {{"energy_ft", r->start_energy_ft},
+                 {"h_ft", r->start_h_ft},
+                 {"gamma_rad", r->start_gamma_rad},
+                 {"heading_to_go_deg", r->start_heading_to_go_deg},
+                 {"time_on_nominal_s", r->start_time_s},
+                 {"remaining_time_s", r->remaining_time_s}}},
+      {"altitude_offset_ft", base.altitude_offset_ft},
+      {"gamma_offset_rad", base.gamma_offset_rad},
+      {"heading_offset_deg", heading_offset_deg},
+      {"guided_range_ft", r->guided_range_ft},
+      {"guided_cross_range_ft", r->guided_cross_range_ft},
+      {"optimal_range_ft", r->optimal_range_ft},
+      {"optimal_cross_range_ft", r->optimal_cross_range_ft},
+      {"range_deficit_ft", r->range_deficit_ft},
+      {"range_deficit_fraction", r->range_deficit_fraction},
+      {"max_altitude_difference_ft", r->max_altitude_difference_ft},
+      {"guided_final", {{"energy_to_go_ft", r->guided_final_energy_to_go_ft},
+                        {"heading_to_go_deg", r->guided_final_heading_to_go_deg}}},
+      {"homotopy_steps", r->homotopy_steps},
+      {"guided", samples(r->guided)},
+      {"optimal", samples(r->optimal)}};
+  if (json) {
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("start E = %.1f ft, h = %.1f ft (offset %.1f ft), heading-to-go %.4g deg, "
+              "remaining %.2f s\n",
+              r->start_energy_ft, r->start_h_ft, base.altitude_offset_ft, heading_offset_deg,
+              r->remaining_time_s);
+  std::printf("guided range %.2f ft (cross-range %.2f ft), optimal %.2f ft (%.2f ft), deficit "
+              "%.2f ft (%.4f%%), max |dh| %.2f ft, final heading-to-go %.4g deg\n",
+              r->guided_range_ft, r->guided_cross_range_ft, r->optimal_range_ft,
+              r->optimal_cross_range_ft, r->range_deficit_ft, 100.0 * r->range_deficit_fraction,
+              r->max_altitude_difference_ft, r->guided_final_heading_to_go_deg);
   return 0;
 }
 
 struct SimulateFlags {
   std::string table;
   core::SimulationOptions options;
+  std::optional<double> heading_offset_deg;  // given: the 3-D simulation
   bool json = false;
 };
 
@@ -227,6 +312,10 @@ int Simulate(const SimulateFlags& flags) {
   const core::GainTable* table = &file->table;
   const core::Aircraft* aircraft = &file->aircraft;
   const core::SimulationOptions& o = flags.options;
+  if (flags.heading_offset_deg || table->lattice() != nullptr) {
+    return RunTurningSimulation(*aircraft, *table, o, flags.heading_offset_deg.value_or(0.0),
+                                flags.json);
+  }
   auto r = core::SimulateClosedLoop(*aircraft, *table, o);
   if (!r.ok()) return Fail(r.status());
   auto samples = [](const std::vector<core::SimulationSample>& v) {
@@ -480,6 +569,10 @@ Command SimulateCommand() {
             app->add_option("--energy", f->options.energy_ft,
                             "energy of the start [ft]; 0: the lowest grid energy where the offset state is flyable")
                 ->type_name("FT")->check(cli::Number())->capture_default_str();
+            app->add_option("--heading-offset-deg", f->heading_offset_deg,
+                            "heading offset of the start [deg]: the 3-D simulation (a 3-D table "
+                            "is always simulated in 3-D)")
+                ->type_name("DEG")->default_str("0")->check(cli::Number());
             AddJsonFlag(app, &f->json, "print the result with both paths as JSON (else a summary)");
             return [f] { return Simulate(*f); };
           }};

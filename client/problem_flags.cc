@@ -12,6 +12,8 @@ core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
   if (delta_h_ft) options.delta_h_ft = *delta_h_ft;
   if (delta_gamma_rad) options.delta_gamma_rad = *delta_gamma_rad;
   if (integration_rtol) options.integration_rtol = *integration_rtol;
+  if (heading_to_go_deg) options.heading_to_go_deg = *heading_to_go_deg;
+  if (delta_psi_rad) options.delta_psi_rad = *delta_psi_rad;
   if (variable_mass) options.variable_mass = true;
   if (no_reuse_nominal) options.reuse_nominal = false;
   return options;
@@ -19,7 +21,8 @@ core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
 
 bool ProblemFlags::Any() const {
   return final_time_s || grid_points || table_tolerance || max_grid_points || delta_h_ft ||
-         delta_gamma_rad || integration_rtol || variable_mass || no_reuse_nominal;
+         delta_gamma_rad || integration_rtol || heading_to_go_deg || delta_psi_rad ||
+         variable_mass || no_reuse_nominal;
 }
 
 namespace {
@@ -78,6 +81,15 @@ void AddProblemFlags(CLI::App* app, ProblemFlags* given, bool with_reuse_nominal
       ->type_name("RAD")->default_str(Text(d.delta_gamma_rad))->check(cli::Number())->group(g);
   app->add_option("--rtol", given->integration_rtol, "CVODES relative tolerance of every arc")
       ->type_name("R")->default_str(Text(d.integration_rtol))->check(cli::Number())->group(g);
+  app->add_option_function<std::string>(
+         "--heading-to-go-deg",
+         [given](const std::string& text) { given->heading_to_go_deg = cli::ParseList(text); },
+         "headings-to-go of a 3-D lattice, comma-separated [deg] (e.g. 0,15,30)")
+      ->type_name("DEG,...")->default_str("0 (symmetric flight)")->check(cli::NumberList())
+      ->group(g);
+  app->add_option("--delta-psi", given->delta_psi_rad,
+                  "heading perturbation of the lattice's neighbor solves [rad]")
+      ->type_name("RAD")->default_str(Text(d.delta_psi_rad))->check(cli::Number())->group(g);
   app->add_flag("--variable-mass", given->variable_mass,
                 "weight as a state, dW/dt = -T/Isp (needs the aircraft's specific_impulse_s); "
                 "default: constant weight")

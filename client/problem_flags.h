@@ -1,7 +1,8 @@
 // The problem-option flags shared by `gtgen local` and `gtgen submit`,
 // defined in one place (AddProblemFlags): --final-time S, --grid N,
 // --table-tolerance LIST, --max-grid-points N, --delta-h FT, --delta-gamma
-// RAD, --rtol R, --variable-mass, and --no-reuse-nominal (submit only; a
+// RAD, --rtol R, --heading-to-go-deg LIST (comma-separated degrees: a 3-D
+// lattice), --delta-psi RAD, --variable-mass, and --no-reuse-nominal (submit only; a
 // local run has no stored nominal to reuse). A new problem flag is one line
 // in AddProblemFlags (and its field below). Thread-safe: pure functions.
 #ifndef GTGEN_CLIENT_PROBLEM_FLAGS_H_
@@ -9,6 +10,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "common/cli.h"
 #include "core/problem_options.h"
@@ -24,6 +26,8 @@ struct ProblemFlags {
   std::optional<double> delta_h_ft;        // --delta-h [ft]
   std::optional<double> delta_gamma_rad;   // --delta-gamma [rad]
   std::optional<double> integration_rtol;  // --rtol (CVODES relative tolerance)
+  std::optional<std::vector<double>> heading_to_go_deg;  // --heading-to-go-deg 0,15,30 [deg]
+  std::optional<double> delta_psi_rad;     // --delta-psi [rad]
   bool variable_mass = false;              // --variable-mass
   bool no_reuse_nominal = false;           // --no-reuse-nominal
 

@@ -191,6 +191,27 @@ CLI::Validator PositiveList() {
       "", "list");
 }
 
+CLI::Validator NumberList() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        std::stringstream in(text);
+        std::string item;
+        int n = 0;
+        while (std::getline(in, item, ',')) {
+          double v = 0;
+          // Spaces around an entry are allowed ("0, 15, 30").
+          const size_t a = item.find_first_not_of(' '), b = item.find_last_not_of(' ');
+          if (a == std::string::npos || !ParseFinite(item.substr(a, b - a + 1), &v)) {
+            return Quote(text) + ": " + Quote(item) +
+                   " is not a number (give numbers separated by commas, e.g. 0,15,30)";
+          }
+          ++n;
+        }
+        return n > 0 ? "" : Quote(text) + ": empty list";
+      },
+      "", "numbers");
+}
+
 std::vector<double> ParseList(const std::string& text) {
   std::vector<double> out;
   std::stringstream in(text);

@@ -66,7 +66,9 @@ CLI::Validator Number();
 CLI::Validator PositiveNumber();
 // A comma-separated list of finite numbers > 0 (e.g. --delta-h-list 5,0.5).
 CLI::Validator PositiveList();
-// `text` as such a list (after PositiveList accepted it).
+// A comma-separated list of finite numbers (e.g. --heading-to-go-deg 0,15,30).
+CLI::Validator NumberList();
+// `text` as such a list (after PositiveList or NumberList accepted it).
 std::vector<double> ParseList(const std::string& text);
 
 // The help footer lines naming an environment variable (and a blank line).

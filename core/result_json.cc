@@ -200,16 +200,19 @@ absl::StatusOr<NominalResult> NominalResultFromJson(const nlohmann::json& j) {
 }
 
 nlohmann::json ToJson(const NeighborTask& t) {
-  return {{"grid_index", t.grid_index},
-          {"perturbation", PerturbationName(t.perturbation)}};
+  nlohmann::json j = {{"grid_index", t.grid_index},
+                      {"perturbation", PerturbationName(t.perturbation)}};
+  if (t.heading_index != 0) j["heading_index"] = t.heading_index;
+  return j;
 }
 
 absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j) {
   try {
     NeighborTask t;
     t.grid_index = j.at("grid_index").get<int>();
+    t.heading_index = j.value("heading_index", 0);
     const std::string p = j.at("perturbation").get<std::string>();
-    for (int k = 0; k <= 4; ++k) {
+    for (int k = 0; k < kPerturbationCount; ++k) {
       if (p == PerturbationName(static_cast<Perturbation>(k))) {
         t.perturbation = static_cast<Perturbation>(k);
         return t;
@@ -229,7 +232,7 @@ nlohmann::json ToJson(const NeighborResult& r) {
                         {"fraction_reached", a.fraction_reached},
                         {"report", ToJson(a.report)}});
   }
-  return {{"task", ToJson(r.task)},
+  nlohmann::json j = {{"task", ToJson(r.task)},
           {"system", SystemName(r.system)},
           {"report", ToJson(r.report)},
           {"attempts", attempts},
@@ -239,6 +242,11 @@ nlohmann::json ToJson(const NeighborResult& r) {
           {"exact_dcl_dh_per_ft", r.exact_dcl_dh_per_ft},
           {"exact_dcl_dgamma_per_rad", r.exact_dcl_dgamma_per_rad},
           {"exact_dcl_dw_per_lbf", r.exact_dcl_dw_per_lbf}};
+  if (r.system == SystemKind::kTurning) {
+    j["u_v0"] = r.u_v0;
+    j["u_h0"] = r.u_h0;
+  }
+  return j;
 }
 
 absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
@@ -249,7 +257,10 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
     if (!t.ok()) return t.status();
     r.task = *t;
     r.system = StatedSystem(j, system_if_unstated);
-    if (system_if_unstated && r.system != *system_if_unstated) {
+    // A 3-D lattice's solves are turning ones in a constant-weight job.
+    const bool lattice_solve = system_if_unstated && r.system == SystemKind::kTurning &&
+                               *system_if_unstated == SystemKind::kConstantWeight;
+    if (system_if_unstated && r.system != *system_if_unstated && !lattice_solve) {
       throw std::runtime_error(absl::StrFormat("system: '%s', but the job's is '%s'",
                                                SystemName(r.system),
                                                SystemName(*system_if_unstated)));
@@ -285,10 +296,101 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
     r.exact_dcl_dh_per_ft = j.value("exact_dcl_dh_per_ft", 0.0);
     r.exact_dcl_dgamma_per_rad = j.value("exact_dcl_dgamma_per_rad", 0.0);
     r.exact_dcl_dw_per_lbf = j.value("exact_dcl_dw_per_lbf", 0.0);
+    r.u_v0 = j.value("u_v0", 0.0);
+    r.u_h0 = j.value("u_h0", 0.0);
     return r;
   } catch (const std::exception& e) {
     return absl::InvalidArgumentError(absl::StrFormat("task result: %s", e.what()));
   }
+}
+
+}  // namespace gtgen::core
+
+namespace gtgen::core {
+
+nlohmann::json ToJson(const HeadingMember& m) {
+  nlohmann::json gains = nlohmann::json::array();
+  for (int r = 0; r < 2; ++r) {
+    gains.push_back({m.exact_lift_gains(r, 0), m.exact_lift_gains(r, 1), m.exact_lift_gains(r, 2)});
+  }
+  nlohmann::json j = {{"heading_index", m.heading_index},
+                      {"heading_to_go_deg", m.heading_to_go_deg},
+                      {"converged", m.converged},
+                      {"clipped", m.clipped},
+                      {"note", m.note},
+                      {"report", ToJson(m.report)},
+                      {"u_v", m.u_v},
+                      {"u_h", m.u_h},
+                      {"exact_lift_gains", gains},
+                      {"max_energy_fall_ft", m.max_energy_fall_ft},
+                      {"hamiltonian_drift", m.hamiltonian_drift}};
+  // Only a converged member's path is needed (its neighbor tasks start from it).
+  if (m.converged) j["solution"] = ToJson(m.solution);
+  return j;
+}
+
+absl::StatusOr<HeadingMember> HeadingMemberFromJson(const nlohmann::json& j) {
+  try {
+    HeadingMember m;
+    m.heading_index = j.at("heading_index").get<int>();
+    m.heading_to_go_deg = j.at("heading_to_go_deg").get<double>();
+    m.converged = j.at("converged").get<bool>();
+    m.clipped = j.at("clipped").get<bool>();
+    m.note = j.value("note", std::string());
+    m.report = SolveReportFromJson(j.at("report"));
+    m.u_v = j.at("u_v").get<double>();
+    m.u_h = j.at("u_h").get<double>();
+    const auto& g = j.at("exact_lift_gains");
+    for (int r = 0; r < 2; ++r) {
+      for (int c = 0; c < 3; ++c) m.exact_lift_gains(r, c) = g.at(r).at(c).get<double>();
+    }
+    m.max_energy_fall_ft = j.value("max_energy_fall_ft", 0.0);
+    m.hamiltonian_drift = j.value("hamiltonian_drift", 0.0);
+    if (m.converged) {
+      auto s = AnySolutionFromJson(j.at("solution"), TurningSystem::kDim);
+      if (!s.ok()) return s.status();
+      m.solution = *std::move(s);
+    }
+    return m;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("heading member: %s", e.what()));
+  }
+}
+
+nlohmann::json ToJson(const HeadingChainResult& c) {
+  nlohmann::json members = nlohmann::json::array();
+  for (const HeadingMember& m : c.members) members.push_back(ToJson(m));
+  return {{"task", ToJson(NeighborTask{c.grid_index, Perturbation::kHeadingChain, 0})},
+          {"system", SystemName(SystemKind::kTurning)},
+          {"grid_index", c.grid_index},
+          {"members", members},
+          {"psi_max_deg", c.psi_max_deg},
+          {"psi_max_reason", c.psi_max_reason},
+          {"solves", c.solves},
+          {"wall_s", c.wall_s}};
+}
+
+absl::StatusOr<HeadingChainResult> HeadingChainResultFromJson(const nlohmann::json& j) {
+  try {
+    HeadingChainResult c;
+    c.grid_index = j.at("grid_index").get<int>();
+    for (const auto& m : j.at("members")) {
+      auto member = HeadingMemberFromJson(m);
+      if (!member.ok()) return member.status();
+      c.members.push_back(*std::move(member));
+    }
+    c.psi_max_deg = j.at("psi_max_deg").get<double>();
+    c.psi_max_reason = j.value("psi_max_reason", std::string());
+    c.solves = j.value("solves", 0);
+    c.wall_s = j.value("wall_s", 0.0);
+    return c;
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrFormat("heading chain result: %s", e.what()));
+  }
+}
+
+bool IsHeadingChainResult(const nlohmann::json& j) {
+  return j.is_object() && j.contains("members") && j.contains("psi_max_deg");
 }
 
 }  // namespace gtgen::core
