@@ -221,6 +221,10 @@ TEST(HeadingLattice, QueriesAreMirrorSymmetric) {
 
 TEST(HeadingLattice, MembersKeepTheirHamiltonian) {
   const Fixture& f = F4();
+  // Every converged member of the lattice (recorded by the reduction) ...
+  EXPECT_LE(f.table.metadata().at("lattice").at("max_hamiltonian_drift").get<double>(),
+            kHamiltonianRelTol);
+  // ... and members solved here again.
   for (int k : {0, 2}) {
     auto chain = SolveHeadingChain(f.aircraft, f.options, f.nominal, k);
     ASSERT_TRUE(chain.ok()) << chain.status();

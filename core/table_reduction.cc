@@ -261,6 +261,7 @@ absl::StatusOr<GainTable> ReduceToLatticeTable(const Aircraft& aircraft,
   std::vector<double> psi_max(ng, 0.0);
   std::vector<std::string> psi_max_reason(ng);
   int chain_solves = 0, lattice_solves = 0;
+  double max_drift = 0.0;  // of H along the converged members
   double chain_wall = 0.0, lattice_wall = 0.0;
   auto result = [&](int i, int j, Perturbation p) -> const NeighborResult* {
     auto it = lattice.find({i, j, static_cast<int>(p)});
@@ -290,6 +291,7 @@ absl::StatusOr<GainTable> ReduceToLatticeTable(const Aircraft& aircraft,
         chain_wall += chain->wall_s;
       }
       const HeadingMember& m = chain->members[j];
+      if (m.converged) max_drift = std::max(max_drift, m.hamiltonian_drift);
       if (m.clipped) {
         where["reason"] = m.note;
         clipped.push_back(where);
@@ -399,6 +401,7 @@ absl::StatusOr<GainTable> ReduceToLatticeTable(const Aircraft& aircraft,
       {"clipped", clipped},
       {"failed", failed},
       {"agreement", AgreementSummary(points)},
+      {"max_hamiltonian_drift", max_drift},
       {"chains", {{"solves", chain_solves}, {"wall_s", chain_wall}}},
       {"neighbor_solves", {{"count", lattice_solves}, {"wall_s", lattice_wall}}}};
   meta["lattice"] = lat;
