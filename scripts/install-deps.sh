@@ -9,7 +9,7 @@ packages=(
   libsqlite3-dev sqlite3
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev
-  openssl jq
+  libssl-dev openssl jq
 )
 missing=()
 for p in "${packages[@]}"; do
