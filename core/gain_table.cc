@@ -386,7 +386,8 @@ std::string GainTable::ToCsv() const {
     // entry (empty for a digit count that does not apply).
     std::vector<std::string> columns;
     const std::vector<LatticePoint>& lp = lattice_->points();
-    for (const auto& [k, v] : LatticePointToJson(lp.front()).items()) columns.push_back(k);
+    const nlohmann::json first = LatticePointToJson(lp.front());
+    for (const auto& [k, v] : first.items()) columns.push_back(k);
     out << "# lattice headings_deg=" << metadata_["lattice"]["headings_deg"].dump()
         << " points=" << metadata_["lattice"]["points"].dump() << "\n";
     for (size_t c = 0; c < columns.size(); ++c) out << (c ? "," : "") << columns[c];
