@@ -257,6 +257,24 @@ TEST(HeadingLattice, BetweenHeadingsTheLatticeMatchesASolvedMember) {
   EXPECT_LE(du_h, f.options.table_tolerance.cl);
 }
 
+TEST(HeadingLattice, TheCsvHasOneRowPerLatticePointWithItsFields) {
+  const Fixture& f = F4();
+  const std::string csv = f.table.ToCsv();
+  std::vector<std::string> lines;
+  size_t start = 0;
+  for (size_t end; (end = csv.find('\n', start)) != std::string::npos; start = end + 1) {
+    lines.push_back(csv.substr(start, end - start));
+  }
+  size_t header = 0;
+  while (header < lines.size() && lines[header].rfind("#", 0) == 0) ++header;
+  ASSERT_LT(header, lines.size());
+  EXPECT_EQ(lines.size() - header - 1, f.table.lattice()->points().size());
+  for (const char* column : {"heading_to_go_deg", "u_h", "mu_rad", "dmu_dpsi_rad_per_rad",
+                             "agreement_digits_psi"}) {
+    EXPECT_NE(lines[header].find(column), std::string::npos) << column;
+  }
+}
+
 TEST(HeadingLattice, TheTableDocumentRoundTrips) {
   const Fixture& f = F4();
   auto back = GainTable::FromJson(f.table.ToJson());
