@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
+#include "core/closed_loop.h"
 #include "core/heading_lattice.h"
 #include "core/integrator.h"
 #include "core/nominal.h"
@@ -65,16 +66,6 @@ struct GuidedTurn {
     return 0;
   }
 };
-
-double InterpolateH(const std::vector<TurningSimulationSample>& s, double t) {
-  auto it = std::lower_bound(s.begin(), s.end(), t,
-                             [](const TurningSimulationSample& a, double v) { return a.time_s < v; });
-  if (it == s.begin()) return s.front().h_ft;
-  if (it == s.end()) return s.back().h_ft;
-  const TurningSimulationSample& b = *it;
-  const TurningSimulationSample& a = *(it - 1);
-  return a.h_ft + (b.h_ft - a.h_ft) * (t - a.time_s) / (b.time_s - a.time_s);
-}
 
 }  // namespace
 
@@ -151,20 +142,9 @@ absl::StatusOr<TurningSimulationResult> SimulateTurningClosedLoop(
   GuidedTurn model{&sys, lattice, table.dash().energy_ft};
   auto rhs = [&model](double, const double* y, double* ydot) { return model.Rhs(y, ydot); };
   auto jac = [&model](double, const double* y, double* j) -> int {
-    // Corrector matrix only (accuracy comes from the error control).
-    const double steps[kGuidedStates] = {1e-3, 1e-3, 1e-7, 1e-7, 1e-3, 1e-3};
-    double yp[kGuidedStates], ym[kGuidedStates], fp[kGuidedStates], fm[kGuidedStates];
-    for (int c = 0; c < kGuidedStates; ++c) {
-      std::copy(y, y + kGuidedStates, yp);
-      std::copy(y, y + kGuidedStates, ym);
-      yp[c] += steps[c];
-      ym[c] -= steps[c];
-      if (model.Rhs(yp, fp) != 0 || model.Rhs(ym, fm) != 0) return 1;
-      for (int r = 0; r < kGuidedStates; ++r) {
-        j[c * kGuidedStates + r] = (fp[r] - fm[r]) / (2.0 * steps[c]);
-      }
-    }
-    return 0;
+    return CentralDifferenceJacobian<kGuidedStates>(
+        [&model](const double* x, double* f) { return model.Rhs(x, f); },
+        std::array<double, kGuidedStates>{1e-3, 1e-3, 1e-7, 1e-7, 1e-3, 1e-3}, y, j);
   };
   IntegratorOptions io;
   io.rtol = rtol;
@@ -261,7 +241,7 @@ absl::StatusOr<TurningSimulationResult> SimulateTurningClosedLoop(
   out.range_deficit_fraction = out.range_deficit_ft / out.optimal_range_ft;
   for (const TurningSimulationSample& o : out.optimal) {
     out.max_altitude_difference_ft = std::max(out.max_altitude_difference_ft,
-                                              std::abs(o.h_ft - InterpolateH(out.guided, o.time_s)));
+                                              std::abs(o.h_ft - AltitudeAt(out.guided, o.time_s)));
   }
   return out;
 }
