@@ -14,6 +14,7 @@ core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
   if (integration_rtol) options.integration_rtol = *integration_rtol;
   if (heading_to_go_deg) options.heading_to_go_deg = *heading_to_go_deg;
   if (delta_psi_rad) options.delta_psi_rad = *delta_psi_rad;
+  if (start_rule) options.start_rule = *core::StartRuleFromName(*start_rule);
   if (variable_mass) options.variable_mass = true;
   if (no_reuse_nominal) options.reuse_nominal = false;
   return options;
@@ -21,7 +22,7 @@ core::ProblemOptions ProblemFlags::ApplyTo(core::ProblemOptions options) const {
 
 bool ProblemFlags::Any() const {
   return final_time_s || grid_points || table_tolerance || max_grid_points || delta_h_ft ||
-         delta_gamma_rad || integration_rtol || heading_to_go_deg || delta_psi_rad ||
+         delta_gamma_rad || integration_rtol || heading_to_go_deg || delta_psi_rad || start_rule ||
          variable_mass || no_reuse_nominal;
 }
 
@@ -90,6 +91,12 @@ void AddProblemFlags(CLI::App* app, ProblemFlags* given, bool with_reuse_nominal
   app->add_option("--delta-psi", given->delta_psi_rad,
                   "heading perturbation of the lattice's neighbor solves [rad]")
       ->type_name("RAD")->default_str(Text(d.delta_psi_rad))->check(cli::Number())->group(g);
+  app->add_option("--start-rule", given->start_rule,
+                  "a 3-D lattice member's start altitude: symmetric_nominal (h*(e) at every "
+                  "heading) or energy_turn (h*(e) shifted by the energy-turn altitude's change "
+                  "with heading)")
+      ->type_name("RULE")->default_str(core::StartRuleName(d.start_rule))
+      ->check(CLI::IsMember({"symmetric_nominal", "energy_turn"}))->group(g);
   app->add_flag("--variable-mass", given->variable_mass,
                 "weight as a state, dW/dt = -T/Isp (needs the aircraft's specific_impulse_s); "
                 "default: constant weight")

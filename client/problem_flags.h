@@ -28,6 +28,7 @@ struct ProblemFlags {
   std::optional<double> integration_rtol;  // --rtol (CVODES relative tolerance)
   std::optional<std::vector<double>> heading_to_go_deg;  // --heading-to-go-deg 0,15,30 [deg]
   std::optional<double> delta_psi_rad;     // --delta-psi [rad]
+  std::optional<std::string> start_rule;   // --start-rule
   bool variable_mass = false;              // --variable-mass
   bool no_reuse_nominal = false;           // --no-reuse-nominal
 

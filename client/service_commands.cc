@@ -149,6 +149,7 @@ v1::ProblemOptions WireOptions(const ProblemFlags& given) {
     for (double h : *given.heading_to_go_deg) o.add_heading_to_go_deg(h);
   }
   if (given.delta_psi_rad) o.set_delta_psi_rad(*given.delta_psi_rad);
+  if (given.start_rule) o.set_start_rule(*given.start_rule);
   return o;
 }
 

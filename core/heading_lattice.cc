@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "absl/strings/str_format.h"
+#include "core/energy_turn.h"
 #include "core/neighbor_ladder.h"
 #include "core/nominal.h"
 #include "core/shooting.h"
@@ -33,10 +34,13 @@ TurningSolution EmbeddedTail(const NominalResult& nominal, int k) {
   return out;
 }
 
-TurningSolver::Problem MemberProblem(const NominalResult& nominal, int k, double psi_rad) {
+// The member of grid point k at heading-to-go psi starting at `altitude_ft`
+// (the start rule's), with the nominal's energy and path angle there.
+TurningSolver::Problem MemberProblem(const NominalResult& nominal, int k, double psi_rad,
+                                     double altitude_ft) {
   const Vec6& y = nominal.grid_states[k];
   TurningSolver::Problem p;
-  p.x0 = Eigen::Vector4d(y[kEnergy], y[kAltitude], y[kPathAngle], -psi_rad);
+  p.x0 = Eigen::Vector4d(y[kEnergy], altitude_ft, y[kPathAngle], -psi_rad);
   p.xf = Eigen::Vector4d(nominal.dash.energy_ft, nominal.dash.altitude_ft, 0.0, 0.0);
   return p;
 }
@@ -52,13 +56,14 @@ absl::Status MemberChecks(TurningSolver& solver, const TurningSolver::Problem& p
   solution.nodes[0].head<4>() = problem.x0;
   std::vector<std::pair<double, Vec8>> samples;
   if (absl::Status st = solver.Trajectory(solution, &samples); !st.ok()) return st;
+  const TurningSystem& sys = solver.system();
   double peak = -std::numeric_limits<double>::infinity(), fall = 0.0;
-  const double h0 = solver.system().Hamiltonian(samples.front().second);
+  const double h0 = sys.Hamiltonian(samples.front().second);
   double drift = 0.0;
   for (const auto& [t, y] : samples) {
     peak = std::max(peak, y[kTurnEnergy]);
     if (y[kTurnEnergy] < table_end_energy_ft) fall = std::max(fall, peak - y[kTurnEnergy]);
-    drift = std::max(drift, std::abs(solver.system().Hamiltonian(y) - h0));
+    drift = std::max(drift, std::abs(sys.Hamiltonian(y) - h0));
   }
   m->max_energy_fall_ft = fall;
   m->hamiltonian_drift = drift / std::max(1.0, std::abs(h0));
@@ -98,51 +103,158 @@ struct Step {
   HeadingMember checks;
   bool energy_rises = false;
   absl::Status status;  // of the checks' integration
-  std::vector<Mat8> phis;  // the solution's arc matrices (when energy rises)
+  std::vector<Mat8> phis;  // the solution's arc matrices (when energy rises and asked for)
   int solves = 0;
   bool by_chord = false;  // converged by chord steps (an easy step)
 };
 
-// The chain's two solvers: chord steps (from the last member's arc
-// matrices, the neighbor tasks' way) first, damped Newton when they fail.
-struct ChainSolvers {
+// What every solve of one chain shares: its two solvers (chord steps from
+// the last member's arc matrices, the neighbor tasks' way, first; damped
+// Newton when they fail), the nominal and grid point, and the start rule's
+// state.
+struct Chain {
   TurningSolver& newton;
   TurningSolver& chord;
+  const NominalResult& nominal;
+  int k = 0;
+  StartRule rule = StartRule::kSymmetricNominal;
+  // kEnergyTurn: the energy-turn altitude at heading 0 (with the psi = 0
+  // member's lambda_E) and the last one found along the chain (the local
+  // minimum followed), [ft].
+  double energy_turn_altitude0_ft = 0.0;
+  double last_energy_turn_altitude_ft = 0.0;
+  double h_star_ft() const { return nominal.grid_states[k][kAltitude]; }
 };
 
-Step SolveAt(ChainSolvers& solvers, const NominalResult& nominal, int k, double psi_deg,
-             const TurningSolution& start, const std::vector<Mat8>& start_phis) {
+// Solves the member at psi_deg starting at altitude_ft. With `start_phis`
+// (the arc matrices of `start`): chord steps first, from `start` (its first
+// arc's matrix integrated at the new start); damped Newton from `start` when
+// they fail. `want_phis`: integrate the converged solution's arc
+// matrices (a member of the lattice or the next continuation step's start;
+// not for the root finder of psi_max).
+Step SolveAt(Chain& c, double psi_deg, double altitude_ft, const TurningSolution& start,
+             const std::vector<Mat8>& start_phis, bool want_phis) {
   Step s;
-  const TurningSolver::Problem problem = MemberProblem(nominal, k, psi_deg * kRadPerDeg);
-  TurningSolver* used = &solvers.newton;
+  const TurningSolver::Problem problem =
+      MemberProblem(c.nominal, c.k, psi_deg * kRadPerDeg, altitude_ft);
+  TurningSolver* used = &c.newton;
   if (static_cast<int>(start_phis.size()) == start.arcs()) {
-    // Every arc of `start` converged with known matrices but the first, which
-    // starts at the new heading.
+    // Every arc of `start` converged with known matrices but the first,
+    // which starts at the new heading (or altitude).
     std::vector<Mat8> phis = start_phis;
     phis[0].setZero();
     s.solution = start;
-    s.report = solvers.chord.Solve(problem, &s.solution, &phis, /*known_arcs_converged=*/true);
+    s.report = c.chord.Solve(problem, &s.solution, &phis, /*known_arcs_converged=*/true);
     s.solves = 1;
-    used = &solvers.chord;
+    used = &c.chord;
     s.by_chord = s.report.converged();
   }
   if (!s.report.converged()) {
     s.solution = start;
-    s.report = solvers.newton.Solve(problem, &s.solution);
+    s.report = c.newton.Solve(problem, &s.solution);
     ++s.solves;
-    used = &solvers.newton;
+    used = &c.newton;
   }
   if (!s.report.converged()) return s;
   const double table_end_energy_ft =
-      nominal.dash.energy_ft - nominal.grid.back().energy_to_go_ft;
+      c.nominal.dash.energy_ft - c.nominal.grid.back().energy_to_go_ft;
   s.status = MemberChecks(*used, problem, s.solution, table_end_energy_ft, &s.checks);
   s.energy_rises = s.status.ok() && s.checks.max_energy_fall_ft <= kEnergyFallToleranceFt;
-  if (s.energy_rises) {
-    // The next step's chord Jacobian.
-    s.status = solvers.newton.ArcTransitions(problem, s.solution, &s.phis);
+  if (s.energy_rises && want_phis) {
+    // The next step's chord Jacobian, the member's exact gains.
+    s.status = c.newton.ArcTransitions(problem, s.solution, &s.phis);
     if (!s.status.ok()) s.energy_rises = false;
   }
   return s;
+}
+
+// The start altitude the energy-turn rule gives a converged member at psi:
+// h*(e) + h_ET(lambda_E(0), lambda_chi(0), psi) - h_ET(e, 0) (ProblemOptions
+// StartRule), following the local minimum of the last one.
+absl::StatusOr<double> EnergyTurnStart(const Chain& c, const TurningSystem& system,
+                                       const TurningSolution& solution, double psi_deg) {
+  const Vec8& y0 = solution.nodes[0];
+  auto et = EnergyTurnAltitude(system, c.nominal.grid_states[c.k][kEnergy], -psi_deg * kRadPerDeg,
+                               y0[kTurnLambdaE], y0[kTurnLambdaChi],
+                               c.last_energy_turn_altitude_ft);
+  if (!et.ok()) return et.status();
+  return c.h_star_ft() + (et->altitude_ft - c.energy_turn_altitude0_ft);
+}
+
+// SolveAt under the start rule: for kEnergyTurn, the fixed point
+// h(0) = EnergyTurnStart(member(h(0))) by successive re-solves (each from the
+// last, only its first arc's start moved), from `altitude_guess_ft` to
+// kStartRuleToleranceFt in at most kStartRuleIterations solves.
+Step SolveMember(Chain& c, const TurningSystem& system, double psi_deg,
+                 double altitude_guess_ft, const TurningSolution& start,
+                 const std::vector<Mat8>& start_phis, bool want_phis, double* altitude_ft) {
+  *altitude_ft = c.rule == StartRule::kEnergyTurn && psi_deg > 0.0 ? altitude_guess_ft
+                                                                   : c.h_star_ft();
+  if (c.rule != StartRule::kEnergyTurn || psi_deg == 0.0) {
+    return SolveAt(c, psi_deg, *altitude_ft, start, start_phis, want_phis);
+  }
+  Step s = SolveAt(c, psi_deg, *altitude_ft, start, start_phis, false);
+  int solves = s.solves;
+  for (int it = 1;; ++it) {
+    if (!s.report.converged() || !s.status.ok()) break;
+    auto next = EnergyTurnStart(c, system, s.solution, psi_deg);
+    if (!next.ok()) {
+      s.status = next.status();
+      break;
+    }
+    const double change = *next - *altitude_ft;
+    if (std::abs(change) <= kStartRuleToleranceFt) {
+      c.last_energy_turn_altitude_ft = c.energy_turn_altitude0_ft + (*altitude_ft - c.h_star_ft());
+      if (want_phis && s.energy_rises) {
+        const TurningSolver::Problem problem =
+            MemberProblem(c.nominal, c.k, psi_deg * kRadPerDeg, *altitude_ft);
+        s.status = c.newton.ArcTransitions(problem, s.solution, &s.phis);
+        if (!s.status.ok()) s.energy_rises = false;
+      }
+      break;
+    }
+    if (it == kStartRuleIterations) {
+      s.status = absl::InternalError(absl::StrFormat(
+          "energy-turn start rule at heading-to-go %.4g deg: the start altitude still moved "
+          "by %.3g ft after %d solves (tolerance %.3g ft; last %.6g ft)",
+          psi_deg, change, it, kStartRuleToleranceFt, *next));
+      break;
+    }
+    *altitude_ft = *next;
+    const TurningSolution from = s.solution;
+    s = SolveAt(c, psi_deg, *altitude_ft, from, start_phis, false);
+    solves += s.solves;
+  }
+  s.solves = solves;
+  return s;
+}
+
+// psi_max in the bracket (lo, hi] [deg]: energy rises along the member at
+// lo (`lo_solution`, whose arc matrices are `lo_phis`) and not at hi. Bisected
+// to kPsiMaxResolutionDeg, each trial solved from the bracket's lower member
+// without the arc matrices of its own (a stale chord Jacobian serves). The
+// smallest dE/dt is no guide here: it stays near its psi = 0 value and drops
+// abruptly as psi crosses psi_max (0.59 ft/s at 28.05 deg, -7.8 ft/s at 29.50
+// deg on a 6-point F-4 grid's second energy), so regula falsi on it gained
+// nothing over bisection. Returns the largest heading found at which energy rises.
+double LocatePsiMax(Chain& c, const TurningSystem& system, double lo, double hi,
+                    double lo_altitude_ft, TurningSolution lo_solution,
+                    const std::vector<Mat8>& lo_phis, int* solves) {
+  while (hi - lo > kPsiMaxResolutionDeg) {
+    const double mid = 0.5 * (lo + hi);
+    double altitude_ft = lo_altitude_ft;
+    Step b = SolveMember(c, system, mid, lo_altitude_ft, lo_solution, lo_phis,
+                         /*want_phis=*/false, &altitude_ft);
+    *solves += b.solves;
+    if (b.report.converged() && b.status.ok() && b.energy_rises) {
+      lo = mid;
+      lo_solution = std::move(b.solution);
+      lo_altitude_ft = altitude_ft;
+    } else {
+      hi = mid;
+    }
+  }
+  return lo;
 }
 
 // lambda_chi's shooting scale as a fraction of V_d^2 / g (~1e5 ft/rad on the
@@ -189,6 +301,31 @@ std::vector<NeighborTask> PlanMemberTasks(const HeadingChainResult& chain) {
   return tasks;
 }
 
+namespace {
+
+// kEnergyTurn: the energy-turn altitude at heading 0 from the converged
+// psi = 0 member (its lambda_E; lambda_chi = 0), the local minimum nearest
+// h*(e).
+absl::Status StartEnergyTurnRule(Chain& c, const TurningSystem& system,
+                                 const TurningSolution& member0) {
+  const Vec8& y0 = member0.nodes[0];
+  auto et = EnergyTurnAltitude(system, c.nominal.grid_states[c.k][kEnergy], 0.0,
+                               y0[kTurnLambdaE], 0.0, c.h_star_ft());
+  if (!et.ok()) return et.status();
+  c.energy_turn_altitude0_ft = et->altitude_ft;
+  c.last_energy_turn_altitude_ft = et->altitude_ft;
+  return absl::OkStatus();
+}
+
+// Members above heading index j cannot be solved (neither converged nor
+// clipped: failed, with `why`).
+void FailAbove(size_t j, const std::string& why, HeadingChainResult* out) {
+  for (size_t i = j + 1; i < out->members.size(); ++i) out->members[i].note = why;
+  out->psi_max_reason = why;
+}
+
+}  // namespace
+
 absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
                                                      const ProblemOptions& options,
                                                      const NominalResult& nominal,
@@ -215,7 +352,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   chord_options.reuse_jacobian = true;
   auto chord_or = TurningSolver::Create(sys, chord_options);
   if (!chord_or.ok()) return chord_or.status();
-  ChainSolvers solvers{**solver_or, **chord_or};
+  Chain c{**solver_or, **chord_or, nominal, grid_index, options.start_rule};
   TurningSolver& solver = **solver_or;
   HeadingChainResult out;
   out.grid_index = grid_index;
@@ -229,6 +366,11 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   TurningSolution current = EmbeddedTail(nominal, grid_index);
   std::vector<Mat8> current_phis;  // empty until the first member
   double psi = 0.0;             // heading of `current` [deg] (solved once j = 0 is)
+  double altitude = c.h_star_ft();  // start altitude of `current` [ft]
+  // The heading and start altitude before `current` on the continuation
+  // path, for the secant predictor of the start altitude (energy_turn).
+  bool has_previous = false;
+  double previous_psi = 0.0, previous_altitude = altitude;
   double step = kHeadingFirstStepDeg;
   size_t j = 0;
   auto clip_from = [&](size_t first, const std::string& why) {
@@ -246,7 +388,12 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     Step last;
     while (!reached) {
       const double trial_psi = started ? std::min(target, psi + step) : target;
-      Step s = SolveAt(solvers, nominal, grid_index, trial_psi, current, current_phis);
+      double altitude_guess = altitude, trial_altitude = altitude;
+      if (has_previous) {
+        altitude_guess += (trial_psi - psi) / (psi - previous_psi) * (altitude - previous_altitude);
+      }
+      Step s = SolveMember(c, sys, trial_psi, altitude_guess, current, current_phis,
+                           /*want_phis=*/true, &trial_altitude);
       out.solves += s.solves;
       if (!s.report.converged() || !s.status.ok()) {
         if (!started || step * 0.5 < kHeadingMinStepDeg) {
@@ -257,28 +404,14 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         continue;
       }
       if (!s.energy_rises) {
-        // psi_max lies in (psi, trial_psi]: bisect it.
-        double lo = psi, hi = trial_psi;
-        TurningSolution lo_solution = current;
-        std::vector<Mat8> lo_phis = current_phis;
-        while (hi - lo > kPsiMaxResolutionDeg) {
-          const double mid = 0.5 * (lo + hi);
-          Step b = SolveAt(solvers, nominal, grid_index, mid, lo_solution, lo_phis);
-          out.solves += b.solves;
-          if (b.report.converged() && b.energy_rises) {
-            lo = mid;
-            lo_solution = std::move(b.solution);
-            lo_phis = std::move(b.phis);
-          } else {
-            hi = mid;
-          }
-        }
-        out.psi_max_deg = lo;
+        out.psi_max_deg = LocatePsiMax(c, sys, psi, trial_psi, altitude, current, current_phis,
+                                       &out.solves);
         clip_from(j, absl::StrFormat(
                          "energy stops rising along the member above heading-to-go %.4g deg "
                          "(at %.4g deg it falls by %.4g ft below its running maximum; "
                          "tolerance %.3g ft)",
-                         lo, trial_psi, s.checks.max_energy_fall_ft, kEnergyFallToleranceFt));
+                         out.psi_max_deg, trial_psi, s.checks.max_energy_fall_ft,
+                         kEnergyFallToleranceFt));
         out.wall_s = Seconds(start_time);
         return out;
       }
@@ -286,7 +419,19 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
       if (s.by_chord || s.report.iterations <= kHeadingEasyIterations) {
         step = std::min(kHeadingMaxStepDeg, step * kHeadingStepGrowth);
       }
+      if (psi != trial_psi) {
+        has_previous = true;
+        previous_psi = psi;
+        previous_altitude = altitude;
+      }
+      if (trial_psi == 0.0 && c.rule == StartRule::kEnergyTurn) {
+        if (absl::Status st = StartEnergyTurnRule(c, sys, s.solution); !st.ok()) {
+          FailAbove(0, absl::StrFormat("energy-turn start rule at heading-to-go 0: %s",
+                                       st.message()), &out);
+        }
+      }
       psi = trial_psi;
+      altitude = trial_altitude;
       current = std::move(s.solution);
       current_phis = std::move(s.phis);
       last = std::move(s);
@@ -306,11 +451,12 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
       return out;
     }
     m.solution = ToAnySolution(current);
+    m.start_altitude_ft = altitude;
     m.arc_transitions = current_phis;
     m.max_energy_fall_ft = last.checks.max_energy_fall_ft;
     m.hamiltonian_drift = last.checks.hamiltonian_drift;
     const TurningSolver::Problem problem =
-        MemberProblem(nominal, grid_index, target * kRadPerDeg);
+        MemberProblem(nominal, grid_index, target * kRadPerDeg, altitude);
     if (absl::Status st = MemberGains(solver, problem, current, &m); !st.ok()) {
       m.note = absl::StrFormat("exact gains: %s", st.message());
       out.psi_max_deg = psi;
@@ -321,6 +467,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     }
     m.converged = true;
     out.psi_max_deg = target;
+    if (j + 1 < headings.size() && !out.members[j + 1].note.empty()) break;  // FailAbove
   }
   out.wall_s = Seconds(start_time);
   return out;
@@ -388,7 +535,13 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
   so.reuse_jacobian = solve_options.chord;
   auto solver_or = TurningSolver::Create(sys, so);
   if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
-  const TurningSolver::Problem centre_problem = MemberProblem(nominal, k, psi_deg * kRadPerDeg);
+  // The centre's start: the member's (the start rule's altitude), the
+  // nominal's state at heading 0.
+  const double centre_altitude_ft = task.heading_index == 0 || !std::isfinite(centre->start_altitude_ft)
+                                        ? nominal.grid_states[k][kAltitude]
+                                        : centre->start_altitude_ft;
+  const TurningSolver::Problem centre_problem =
+      MemberProblem(nominal, k, psi_deg * kRadPerDeg, centre_altitude_ft);
   if (task.heading_index > 0 && static_cast<int>(tail_phis.size()) != tail.arcs()) {
     // A member from a document (its matrices are not written): integrated
     // here, the same matrices bit for bit as the chain's (the same nodes, a

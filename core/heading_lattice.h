@@ -6,10 +6,16 @@
 //   x(tau) = (E_d, h_d, 0, 0) with tau = t_f - t_i, the nominal's time to go,
 // range along the final heading maximized.
 //
-// Start rule: the symmetric nominal's state at e_i (the "symmetric-nominal
-// start"): h*, gamma* of a lattice point are the symmetric table's, at every
-// heading. (The report's energy-turn altitude is not implemented; see
-// docs/numerical-results.md.)
+// Start rule (options.start_rule, problem_options.h StartRule): gamma(0) is
+// the symmetric nominal's gamma*(e_i) at every heading; h(0) is
+//   symmetric_nominal: h*(e_i), the symmetric table's, at every heading;
+//   energy_turn: h*(e_i) + h_ET(e_i, psi_j) - h_ET(e_i, 0), the energy-turn
+//     model's altitude (energy_turn.h) at the member's own lambda_E(0),
+//     lambda_chi(0), shifted so that heading 0 is the symmetric table: a
+//     fixed point of the member's solve, iterated (each re-solve from the
+//     last) until h(0) moves by less than kStartRuleToleranceFt.
+// The comparison of the two rules in the closed loop is in
+// docs/numerical-results.md.
 //
 // Tasks, per grid point i:
 //   - the five symmetric tasks (neighbor_solve.h): the psi = 0 column is the
@@ -59,10 +65,16 @@ inline constexpr int kHeadingEasyIterations = 4;
 // first whose energy falls, and bisected to this width [deg].
 inline constexpr double kPsiMaxResolutionDeg = 0.1;
 // Energy "stops rising" along a member when E(t), inside the table's
-// energy-to-go range, falls below its running maximum by more than this [ft]: far above the integration noise of E
-// (rtol 1e-11 times E ~ 1e5 ft: 1e-6 ft), far below any fall that matters
-// to the table.
+// energy-to-go range, falls below its running maximum by more than this [ft]:
+// far above the integration noise of E (rtol 1e-11 times E ~ 1e5 ft: 1e-6
+// ft), far below any fall that matters to the table.
 inline constexpr double kEnergyFallToleranceFt = 1e-2;
+// The energy-turn start rule's fixed point: h(0) converged when a re-solve
+// moves it by at most this [ft] (far below the table's 5 ft tolerance in h*,
+// above the golden-section tolerance of h_ET, 1e-4 ft), within this many
+// solves per heading.
+inline constexpr double kStartRuleToleranceFt = 1e-3;
+inline constexpr int kStartRuleIterations = 12;
 
 // One member of the family: the centre of lattice point (grid_index,
 // heading_index).
@@ -76,6 +88,9 @@ struct HeadingMember {
   bool clipped = false;
   std::string note;
   SolveReport report;    // of the solve that reached this heading (or failed)
+  // h(0) [ft], the start rule's (gamma(0) = gamma*(e)); NaN in a member read
+  // from a document written before the start rules: h*(e).
+  double start_altitude_ft = 0.0;
   AnySolution solution;  // 8-vector nodes (TurningStateIndex), t = 0 at the start
   double u_v = 0.0;      // the lift vector at t = 0
   double u_h = 0.0;

@@ -97,6 +97,18 @@ std::string NominalProblemKey(const ProblemOptions& options) {
                          options.variable_mass ? 1 : 0);
 }
 
+const char* StartRuleName(StartRule rule) {
+  return rule == StartRule::kEnergyTurn ? "energy_turn" : "symmetric_nominal";
+}
+
+absl::StatusOr<StartRule> StartRuleFromName(const std::string& name) {
+  if (name == "symmetric_nominal") return StartRule::kSymmetricNominal;
+  if (name == "energy_turn") return StartRule::kEnergyTurn;
+  return absl::InvalidArgumentError(absl::StrFormat(
+      "start_rule \"%s\": use symmetric_nominal or energy_turn",
+      name.substr(0, 40)));
+}
+
 nlohmann::json ToJson(const ProblemOptions& o) {
   nlohmann::json j = {{"final_time_s", o.final_time_s},
           {"grid_points", o.grid_points},
@@ -110,7 +122,10 @@ nlohmann::json ToJson(const ProblemOptions& o) {
           {"variable_mass", o.variable_mass},
           {"reuse_nominal", o.reuse_nominal}};
   // Only a 3-D job has heading perturbations (symmetric documents unchanged).
-  if (o.heading_to_go_deg.size() > 1) j["delta_psi_rad"] = o.delta_psi_rad;
+  if (o.heading_to_go_deg.size() > 1) {
+    j["delta_psi_rad"] = o.delta_psi_rad;
+    j["start_rule"] = StartRuleName(o.start_rule);
+  }
   return j;
 }
 
@@ -130,6 +145,11 @@ absl::StatusOr<ProblemOptions> ProblemOptionsFromJson(const nlohmann::json& j) {
     o.integration_rtol = j.value("integration_rtol", o.integration_rtol);
     o.heading_to_go_deg = j.value("heading_to_go_deg", o.heading_to_go_deg);
     o.delta_psi_rad = j.value("delta_psi_rad", o.delta_psi_rad);
+    if (j.contains("start_rule")) {
+      auto rule = StartRuleFromName(j.at("start_rule").get<std::string>());
+      if (!rule.ok()) return rule.status();
+      o.start_rule = *rule;
+    }
     o.variable_mass = j.value("variable_mass", o.variable_mass);
     o.reuse_nominal = j.value("reuse_nominal", o.reuse_nominal);
     if (absl::Status st = ValidateOptions(o); !st.ok()) return st;

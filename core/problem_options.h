@@ -27,6 +27,18 @@ inline constexpr int kLegacyGridPoints = 40;
 inline constexpr double kMaxHeadingToGoDeg = 180.0;
 inline constexpr int kMaxLatticeHeadings = 64;
 
+// How a 3-D lattice member's start altitude is chosen (DESIGN-3D.md "The
+// family of reference paths"; heading_lattice.h):
+//   kSymmetricNominal: the symmetric nominal's h*(e) at every heading;
+//   kEnergyTurn: h*(e) shifted by the energy-turn model's altitude change
+//     h_ET(e, psi) - h_ET(e, 0) at the member's own lambda_E, lambda_chi
+//     (energy_turn.h), so that heading 0 stays the symmetric table.
+enum class StartRule { kSymmetricNominal, kEnergyTurn };
+// "symmetric_nominal", "energy_turn".
+const char* StartRuleName(StartRule rule);
+// INVALID_ARGUMENT naming the field for any other name.
+absl::StatusOr<StartRule> StartRuleFromName(const std::string& name);
+
 struct ProblemOptions {
   double final_time_s = 0.0;        // 0: chosen so that the final load factor is within 1% of 1
   // The energy grid. grid_points > 0: a fixed grid of that many points
@@ -50,6 +62,9 @@ struct ProblemOptions {
   // 1e-4 costs the one-sided quotients their 4 digits (53 %); 3e-6 gives 100 %
   // and 86 % (docs/numerical-results.md).
   double delta_psi_rad = 3e-6;
+  // The start altitude of a 3-D lattice member (heading_lattice.h; the path
+  // angle is the symmetric nominal's gamma*(e) under both rules).
+  StartRule start_rule = StartRule::kSymmetricNominal;
   // Weight as a state (report §2.11.1, mass_nominal.h): dW/dt = -T/Isp with
   // the aircraft's specific_impulse_s, lambda_W(t_f) = 0. Off: constant weight.
   bool variable_mass = false;

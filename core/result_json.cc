@@ -1,6 +1,7 @@
 #include "core/result_json.h"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -322,6 +323,7 @@ nlohmann::json ToJson(const HeadingMember& m) {
                       {"u_v", m.u_v},
                       {"u_h", m.u_h},
                       {"exact_lift_gains", gains},
+                      {"start_altitude_ft", m.start_altitude_ft},
                       {"max_energy_fall_ft", m.max_energy_fall_ft},
                       {"hamiltonian_drift", m.hamiltonian_drift}};
   // Only a converged member's path is needed (its neighbor tasks start from it).
@@ -344,6 +346,8 @@ absl::StatusOr<HeadingMember> HeadingMemberFromJson(const nlohmann::json& j) {
     for (int r = 0; r < 2; ++r) {
       for (int c = 0; c < 3; ++c) m.exact_lift_gains(r, c) = g.at(r).at(c).get<double>();
     }
+    // Absent (a document before the start rules): NaN, the nominal's h*(e).
+    m.start_altitude_ft = j.value("start_altitude_ft", std::numeric_limits<double>::quiet_NaN());
     m.max_energy_fall_ft = j.value("max_energy_fall_ft", 0.0);
     m.hamiltonian_drift = j.value("hamiltonian_drift", 0.0);
     if (m.converged) {

@@ -335,7 +335,12 @@ absl::StatusOr<GainTable> ReduceToLatticeTable(const Aircraft& aircraft,
       lp.energy_to_go_ft = g.energy_to_go_ft;
       lp.time_s = g.time_s;
       auto& v = lp.values;
-      v[kLatH] = g.h_ft;
+      // The member's start (the start rule's altitude; h*(e) under
+      // symmetric_nominal and at heading 0).
+      v[kLatH] = j > 0 && options.start_rule == StartRule::kEnergyTurn &&
+                         std::isfinite(m.start_altitude_ft)
+                     ? m.start_altitude_ft
+                     : g.h_ft;
       v[kLatGamma] = g.gamma_rad;
       const std::array<double, 2> pp = lift(Perturbation::kPlusPsi),
                                   mp = lift(Perturbation::kMinusPsi);
@@ -390,7 +395,7 @@ absl::StatusOr<GainTable> ReduceToLatticeTable(const Aircraft& aircraft,
   nlohmann::json meta = table->metadata();
   nlohmann::json lat = {
       {"headings_deg", options.heading_to_go_deg},
-      {"start_rule", "symmetric_nominal"},
+      {"start_rule", StartRuleName(options.start_rule)},
       {"delta_psi_rad", options.delta_psi_rad},
       {"psi_max_deg", psi_max},
       {"psi_max_reason", psi_max_reason},

@@ -24,6 +24,12 @@ core::ProblemOptions FromProto(const v1::ProblemOptions& options) {
   if (options.has_variable_mass()) o.variable_mass = options.variable_mass();
   if (options.has_reuse_nominal()) o.reuse_nominal = options.reuse_nominal();
   if (options.has_delta_psi_rad()) o.delta_psi_rad = options.delta_psi_rad();
+  if (options.has_start_rule()) {
+    // An unknown name leaves the default; the coordinator refuses it first
+    // (ValidateSubmitOptions).
+    auto rule = core::StartRuleFromName(options.start_rule());
+    if (rule.ok()) o.start_rule = *rule;
+  }
   if (options.has_max_grid_points()) o.max_grid_points = options.max_grid_points();
   if (options.has_table_tolerance()) {
     const v1::TableTolerance& t = options.table_tolerance();

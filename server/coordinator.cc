@@ -16,6 +16,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/log.h"
+#include "core/problem_options.h"
 #include "common/status_macros.h"
 #include "proto/conversion.h"
 
@@ -200,6 +201,11 @@ absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
       return absl::InvalidArgumentError(absl::StrCat("options.heading_to_go_deg[", i,
                                                      "]=", o.heading_to_go_deg(i),
                                                      ": not a finite number"));
+    }
+  }
+  if (o.has_start_rule()) {
+    if (absl::Status st = core::StartRuleFromName(o.start_rule()).status(); !st.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("options.", st.message()));
     }
   }
   return absl::OkStatus();
