@@ -82,6 +82,22 @@ TEST(HeadingLattice, OptionsRefuseBadHeadingLists) {
   EXPECT_EQ(ValidateOptions(o).code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST(HeadingLattice, StartRuleNamesRoundTripAndBadNamesAreRefused) {
+  ProblemOptions o;
+  o.heading_to_go_deg = {0.0, 15.0};
+  o.start_rule = StartRule::kEnergyTurn;
+  auto back = ProblemOptionsFromJson(ToJson(o));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->start_rule, StartRule::kEnergyTurn);
+  nlohmann::json j = ToJson(o);
+  j["start_rule"] = "energy-turn";
+  const absl::Status st = ProblemOptionsFromJson(j).status();
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("start_rule \"energy-turn\""), std::string::npos) << st;
+  // A symmetric job's options document has no start rule (unchanged bytes).
+  EXPECT_FALSE(ToJson(ProblemOptions()).contains("start_rule"));
+}
+
 TEST(HeadingLattice, HeadingZeroIsTheSymmetricTableBitForBit) {
   const Fixture& f = F4();
   ASSERT_NE(f.table.lattice(), nullptr);

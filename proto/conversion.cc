@@ -66,7 +66,10 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options) {
   o.set_max_grid_points(options.max_grid_points);
   *o.mutable_table_tolerance() = ToProto(options.table_tolerance);
   for (double h : options.heading_to_go_deg) o.add_heading_to_go_deg(h);
-  if (options.heading_to_go_deg.size() > 1) o.set_delta_psi_rad(options.delta_psi_rad);
+  if (options.heading_to_go_deg.size() > 1) {
+    o.set_delta_psi_rad(options.delta_psi_rad);
+    o.set_start_rule(core::StartRuleName(options.start_rule));
+  }
   return o;
 }
 

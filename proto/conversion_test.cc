@@ -16,6 +16,7 @@ TEST(Conversion, UnsetOptionsKeepCoreDefaults) {
   EXPECT_EQ(o.heading_to_go_deg, defaults.heading_to_go_deg);
   EXPECT_FALSE(o.variable_mass);
   EXPECT_TRUE(o.reuse_nominal);
+  EXPECT_EQ(o.start_rule, defaults.start_rule);
 }
 
 TEST(Conversion, OptionsRoundTrip) {
@@ -26,6 +27,7 @@ TEST(Conversion, OptionsRoundTrip) {
   o.delta_gamma_rad = 2e-7;
   o.integration_rtol = 1e-10;
   o.heading_to_go_deg = {0.0, 30.0};
+  o.start_rule = core::StartRule::kEnergyTurn;
   o.variable_mass = true;
   o.reuse_nominal = false;
   const core::ProblemOptions back = FromProto(ToProto(o));
@@ -37,6 +39,7 @@ TEST(Conversion, OptionsRoundTrip) {
   EXPECT_EQ(back.delta_gamma_rad, o.delta_gamma_rad);
   EXPECT_EQ(back.integration_rtol, o.integration_rtol);
   EXPECT_EQ(back.heading_to_go_deg, o.heading_to_go_deg);
+  EXPECT_EQ(back.start_rule, core::StartRule::kEnergyTurn);
 }
 
 TEST(Conversion, StatusCodesAndMessagesCrossUnchanged) {

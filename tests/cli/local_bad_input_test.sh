@@ -33,6 +33,7 @@ check() {  # description, expected text in the message, command...
 }
 
 check "missing aircraft file" "no-such" "$gtgen" local --aircraft "$tmp/no-such/aircraft.json"
+check "unknown start rule" "start-rule" "$gtgen" local --heading-to-go-deg 0,15 --start-rule energy-turn
 a=$(make_aircraft nan)
 sed -i '3s/0.013/nan/' "$tmp/nan/cd0.csv"
 check "NaN in a table" "cd0.csv" "$gtgen" local --aircraft "$a"
