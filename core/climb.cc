@@ -681,8 +681,9 @@ absl::StatusOr<ClimbResult> SolveMinTimeClimb(const Aircraft& aircraft, const Cl
   result.initial_y = nodes[0];
   if (s.converged) {
     const std::string& note = s.stages.back().note;
-    result.message = absl::StrFormat("converged in %d Newton iterations (%d stages)%s",
-                                     result.iterations, static_cast<int>(s.stages.size()),
+    const int stages = static_cast<int>(s.stages.size());
+    result.message = absl::StrFormat("converged in %d Newton iterations (%d stage%s)%s",
+                                     result.iterations, stages, stages == 1 ? "" : "s",
                                      note.empty() ? "" : absl::StrCat("; ", note));
   } else {
     const int w = result.worst_residual, base = kN * (arcs - 1);
