@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "client/commands.h"
 #include "client/table_file.h"
 #include "client/flags.h"
@@ -24,6 +25,7 @@
 #include "core/aircraft.h"
 #include "core/climb.h"
 #include "core/envelope.h"
+#include "core/grid_refinement.h"
 #include "core/nominal.h"
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
@@ -176,6 +178,25 @@ struct LocalFlags {
   bool json = false;
 };
 
+
+// A fixed grid (--grid N) records no interpolation error: checked here at
+// kFixedGridCheckPoints energies between its knots against its nominal (as
+// `gtgen check-table`, well under a second on the F-4), and said on stderr
+// when it misses the default tolerance.
+constexpr int kFixedGridCheckPoints = 200;
+void WarnIfFixedGridIsCoarse(const core::Aircraft& aircraft, const core::GainTable& table) {
+  auto error = core::CheckTableAgainstNominal(aircraft, table, kFixedGridCheckPoints, nullptr);
+  if (!error.ok()) return;  // the table itself is fine; check-table reports why
+  const double ratio = error->WorstRatio(core::TableTolerance());
+  if (ratio <= 1.0) return;
+  std::cerr << absl::StrFormat(
+      "gtgen: warning: this fixed %d-point grid misses the default interpolation tolerance "
+      "between its knots by %.3g x (h* %.3g ft, C_L* %.3g, dC_L/dh %.3g of the gain at %d check "
+      "energies; gtgen check-table for details); the default error-controlled grid meets it\n",
+      static_cast<int>(table.points().size()), ratio, error->h_ft, error->cl,
+      error->dcl_dh_fraction, kFixedGridCheckPoints);
+}
+
 int Local(const LocalFlags& flags) {
   auto options = OptionsFromFlags(flags.problem);
   if (!options.ok()) return Fail(options.status());
@@ -201,6 +222,7 @@ int Local(const LocalFlags& flags) {
                  "between the knots (see energy_grid.interpolation_error; allow more points with "
                  "--max-grid-points)\n";
   }
+  if (options->grid_points > 0) WarnIfFixedGridIsCoarse(*aircraft, *table);
   if (flags.json) {
     std::cout << SummaryJson(*table).dump(2) << "\n";
   } else {
