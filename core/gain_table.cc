@@ -57,7 +57,9 @@ GridPoint GridPointFromJsonOrThrow(const nlohmann::json& g) {
 namespace {
 
 nlohmann::json SplineToJson(const CubicSpline& s) {
-  return {{"values", s.y()}, {"second_derivatives", s.second_derivatives()}};
+  return {{"values", s.y()},
+          {"second_derivatives", s.second_derivatives()},
+          {"first_derivatives", s.first_derivatives()}};
 }
 
 }  // namespace

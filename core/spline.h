@@ -65,6 +65,10 @@ class CubicSpline {
   const std::vector<double>& y() const { return y_; }
   // Second derivatives at the knots (the spline's defining data).
   const std::vector<double>& second_derivatives() const { return m_; }
+  // First derivatives at the knots (with y and the second derivatives, the
+  // coefficients of every interval's cubic; the end ones are the slopes of
+  // the linear extrapolation).
+  const std::vector<double>& first_derivatives() const { return d_; }
   bool empty() const { return x_.empty(); }
 
  private:
