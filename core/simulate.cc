@@ -26,16 +26,20 @@ struct GuidedModel {
   const StateEulerSystem* sys;
   const GainTable* table;
   const Aircraft* aircraft;
+  const SimulationOptions* options;
 
+  double Law(const double* y) const {
+    return options->guidance_cl ? options->guidance_cl(y[0], y[1], y[2])
+                                : table->GuidanceCl(y[0], y[1], y[2]);
+  }
   double Cl(const double* y) const {
     const FlightPoint<double> p = sys->Flight(y[0], y[1]);
-    return std::clamp(table->GuidanceCl(y[0], y[1], y[2]), -p.cl_max, p.cl_max);
+    return std::clamp(Law(y), -p.cl_max, p.cl_max);
   }
   int Rhs(const double* y, double* ydot) const {
     if (!(y[0] - y[1] > 1.0) || !std::isfinite(y[0] + y[1] + y[2])) return 1;
     const FlightPoint<double> p = sys->Flight(y[0], y[1]);
-    const double cl =
-        std::clamp(table->GuidanceCl(y[0], y[1], y[2]), -p.cl_max, p.cl_max);
+    const double cl = std::clamp(Law(y), -p.cl_max, p.cl_max);
     const double w = aircraft->weight_lbf(), s = aircraft->wing_area_ft2();
     const double drag = p.qbar_psf * s * (p.cd0 + p.k * cl * cl);
     const double lift = p.qbar_psf * s * cl;
@@ -114,7 +118,7 @@ absl::StatusOr<SimulationResult> SimulateClosedLoop(const Aircraft& aircraft,
   out.start_gamma_rad = x_star[2] + dx[2];
 
   // Guided flight.
-  GuidedModel model{&sys, &table, &aircraft};
+  GuidedModel model{&sys, &table, &aircraft, &options};
   auto rhs = [&model](double, const double* y, double* ydot) { return model.Rhs(y, ydot); };
   auto jac = [&model](double, const double* y, double* j) -> int {
     return CentralDifferenceJacobian<kGuidedStates>(

@@ -11,6 +11,7 @@
 #ifndef GTGEN_CORE_SIMULATE_H_
 #define GTGEN_CORE_SIMULATE_H_
 
+#include <functional>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -25,6 +26,10 @@ struct SimulationOptions {
   double energy_ft = 0.0;        // 0: the lowest grid energy where the state is flyable
   double min_speed_over_stall = 1.3;  // "flyable": V >= this x the 1-g stall speed
   double sample_interval_s = 1.0;     // output trajectories
+  // The law flown instead of the table's GuidanceCl (issue 17: the exported
+  // C's gtgen_guided_cl), C_L of (energy_ft, h_ft, gamma_rad); empty: the
+  // table's. Clamped to +-C_Lmax(M) either way.
+  std::function<double(double energy_ft, double h_ft, double gamma_rad)> guidance_cl;
 };
 
 struct SimulationSample {
