@@ -16,6 +16,10 @@ absl::StatusOr<TableFile> ReadTableFile(const std::string& path) {
   if (doc.is_discarded()) {
     return absl::InvalidArgumentError(absl::StrCat("--table ", path, ": not valid JSON"));
   }
+  return TableFromDocument(doc, absl::StrCat("--table ", path));
+}
+
+absl::StatusOr<TableFile> TableFromDocument(const nlohmann::json& doc, const std::string& what) {
   auto table = core::GainTable::FromJson(doc);
   if (!table.ok()) return table.status();
   core::AircraftDocument ad;
@@ -23,7 +27,7 @@ absl::StatusOr<TableFile> ReadTableFile(const std::string& path) {
     ad.json = doc.at("aircraft").at("json").get<std::string>();
     ad.files = doc.at("aircraft").at("files").get<std::map<std::string, std::string>>();
   } catch (const std::exception& e) {
-    return absl::InvalidArgumentError(absl::StrCat("--table ", path, ": aircraft: ", e.what()));
+    return absl::InvalidArgumentError(absl::StrCat(what, ": aircraft: ", e.what()));
   }
   auto aircraft = core::Aircraft::FromDocument(ad);
   if (!aircraft.ok()) return aircraft.status();

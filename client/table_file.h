@@ -6,6 +6,8 @@
 
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "absl/status/statusor.h"
 #include "core/aircraft.h"
 #include "core/gain_table.h"
@@ -20,6 +22,8 @@ struct TableFile {
 // NOT_FOUND if the file cannot be opened; INVALID_ARGUMENT naming `--table
 // PATH` if it is not valid JSON, not a table, or its aircraft is unreadable.
 absl::StatusOr<TableFile> ReadTableFile(const std::string& path);
+// The same from a parsed document; errors name `what` ("--table PATH", "job 7").
+absl::StatusOr<TableFile> TableFromDocument(const nlohmann::json& doc, const std::string& what);
 
 }  // namespace gtgen::client
 
