@@ -33,6 +33,9 @@
 #include "client/commands.h"
 #include "client/flags.h"
 #include "client/problem_flags.h"
+#include "client/report.h"
+#include "client/table_export.h"
+#include "client/table_file.h"
 #include "core/aircraft.h"
 #include "proto/conversion.h"
 #include "proto/gtgen.grpc.pb.h"
@@ -156,6 +159,47 @@ v1::ProblemOptions WireOptions(const ProblemFlags& given) {
 void AddJobArgument(CLI::App* app, std::string* job_id) {
   app->add_option("JOB", *job_id, "the job id (gtgen submit prints it; gtgen jobs lists them)")
       ->type_name("ID")->required();
+}
+
+// The JOB argument or --table FILE (issue 17: query, export, report), one of them.
+void AddJobOrTable(CLI::App* app, std::string* job_id, std::string* table) {
+  app->add_option("JOB", *job_id, "the job id (gtgen submit prints it; gtgen jobs lists them)")
+      ->type_name("ID");
+  app->add_option("--table", *table, "a table file (gtgen local --out) instead of JOB: no coordinator")
+      ->type_name("FILE");
+}
+
+absl::Status CheckJobOrTable(const std::string& job_id, const std::string& table) {
+  if (job_id.empty() == table.empty()) {
+    return absl::InvalidArgumentError("JOB / --table: give a job id or --table FILE, one of them");
+  }
+  return absl::OkStatus();
+}
+
+// A DONE job's table document (ExportTable as JSON).
+absl::StatusOr<TableFile> FetchTable(const Context& ctx, const std::string& job_id) {
+  v1::ExportTableRequest request;
+  request.set_job_id(job_id);
+  request.set_format(v1::EXPORT_FORMAT_JSON);
+  v1::ExportTableResponse response;
+  const grpc::Status s = Call(
+      ctx, [&](grpc::ClientContext* c) { return ctx.stub->ExportTable(c, request, &response); });
+  if (!s.ok()) return proto::FromGrpcStatus(s);
+  const nlohmann::json doc = nlohmann::json::parse(response.content(), nullptr, false);
+  if (doc.is_discarded()) return absl::DataLossError("stored table is not valid JSON");
+  return TableFromDocument(doc, "job " + job_id);
+}
+
+// The table of JOB (from the coordinator) or of --table FILE.
+absl::StatusOr<TableFile> JobOrTableFile(const std::string& command, const ServiceFlags& service,
+                                         const std::string& job_id, const std::string& table,
+                                         Context* ctx) {
+  ctx->command = command;
+  ctx->coordinator = service.coordinator;
+  if (absl::Status st = CheckJobOrTable(job_id, table); !st.ok()) return st;
+  if (!table.empty()) return ReadTableFile(table);
+  if (absl::Status st = Connect(command, service, ctx); !st.ok()) return st;
+  return FetchTable(*ctx, job_id);
 }
 
 nlohmann::json StatusJson(const v1::JobStatus& s) {
@@ -488,22 +532,39 @@ int Watch(const JobFlags& flags) {
 struct QueryFlags {
   ServiceFlags service;
   std::string job_id;
+  std::string table;
   double energy_to_go_ft = 0;
   double heading_to_go_deg = 0;
+  bool clamp = false;
 };
 
 int Query(const QueryFlags& flags) {
   Context ctx;
-  if (absl::Status st = Connect("query", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
-  const std::string* job_id = &flags.job_id;
-  v1::QueryGainsRequest request;
-  request.set_job_id(flags.job_id);
-  request.set_energy_to_go_ft(flags.energy_to_go_ft);
-  request.set_heading_to_go_deg(flags.heading_to_go_deg);
   v1::GainPoint p;
-  const grpc::Status s =
-      Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->QueryGains(c, request, &p); });
-  if (!s.ok()) return Fail(ctx, s);
+  bool clamped = false;
+  if (!flags.table.empty() || flags.clamp) {
+    // Answered here from the table (a file, or the job's document).
+    auto file = JobOrTableFile("query", flags.service, flags.job_id, flags.table, &ctx);
+    if (!file.ok()) return Fail(ctx, file.status());
+    auto q = QueryTable(file->table, flags.energy_to_go_ft, flags.heading_to_go_deg, flags.clamp,
+                        &clamped);
+    if (!q.ok()) return Fail(ctx, q.status());
+    p = proto::ToProto(*q);
+  } else {
+    if (absl::Status st = CheckJobOrTable(flags.job_id, flags.table); !st.ok()) {
+      ctx.command = "query";
+      return Fail(ctx, st);
+    }
+    if (absl::Status st = Connect("query", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
+    v1::QueryGainsRequest request;
+    request.set_job_id(flags.job_id);
+    request.set_energy_to_go_ft(flags.energy_to_go_ft);
+    request.set_heading_to_go_deg(flags.heading_to_go_deg);
+    const grpc::Status s =
+        Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->QueryGains(c, request, &p); });
+    if (!s.ok()) return Fail(ctx, s);
+  }
+  const std::string source = flags.table.empty() ? "job " + flags.job_id : flags.table;
   // The keys of a `gains` entry of `gtgen local --json`.
   nlohmann::json j = {
       {"heading_to_go_deg", p.heading_to_go_deg()},
@@ -536,12 +597,22 @@ int Query(const QueryFlags& flags) {
                                     ? nlohmann::json()
                                     : nlohmann::json(p.agreement_digits_psi());
   }
-  if (ctx.json) {
+  if (flags.clamp) {
+    j["clamped"] = clamped;
+    j["requested_energy_to_go_ft"] = flags.energy_to_go_ft;
+    j["requested_heading_to_go_deg"] = flags.heading_to_go_deg;
+  }
+  if (flags.service.json) {
     std::cout << j.dump(2) << "\n";
     return 0;
   }
-  std::printf("job %s at energy-to-go %.6g ft, heading-to-go %g deg\n", job_id->c_str(),
+  std::printf("%s at energy-to-go %.6g ft, heading-to-go %g deg\n", source.c_str(),
               p.energy_to_go_ft(), p.heading_to_go_deg());
+  if (clamped) {
+    std::printf("  clamped: the request (energy-to-go %.6g ft, heading-to-go %g deg) is outside "
+                "the table; the values at the nearest end\n",
+                flags.energy_to_go_ft, flags.heading_to_go_deg);
+  }
   std::printf("  energy_ft            %18.10g\n", p.energy_ft());
   std::printf("  h_ft                 %18.10g\n", p.h_ft());
   std::printf("  gamma_rad            %18.10g\n", p.gamma_rad());
@@ -569,47 +640,72 @@ int Query(const QueryFlags& flags) {
 struct ExportFlags {
   ServiceFlags service;
   std::string job_id;
+  std::string table;
   std::string format = "json";
   std::string out = "-";
 };
 
+// Issue 17: every format written here from the table document (table_export.h).
 int Export(const ExportFlags& flags) {
   Context ctx;
-  if (absl::Status st = Connect("export", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
-  const std::string* job_id = &flags.job_id;
-  const std::string& format = flags.format;
-  v1::ExportTableRequest request;
-  request.set_job_id(flags.job_id);
-  request.set_format(format == "csv" ? v1::EXPORT_FORMAT_CSV : v1::EXPORT_FORMAT_JSON);
-  v1::ExportTableResponse response;
-  const grpc::Status s = Call(
-      ctx, [&](grpc::ClientContext* c) { return ctx.stub->ExportTable(c, request, &response); });
-  if (!s.ok()) return Fail(ctx, s);
-  std::string content = response.content();
-  if (format == "json") {
-    // The stored document, laid out as `gtgen local --out` writes it.
-    const nlohmann::json doc = nlohmann::json::parse(content, nullptr, false);
-    if (doc.is_discarded()) return Fail(ctx, absl::DataLossError("stored table is not valid JSON"));
-    content = doc.dump(1) + "\n";
-  }
-  const std::string& out = flags.out;
-  if (out == "-") {
-    std::cout << content;
-    return 0;
-  }
-  {
-    std::ofstream file(out, std::ios::binary);
-    file << content;
-    if (!file) return Fail(ctx, WriteError("--out", out));
-  }
-  if (ctx.json) {
-    std::cout << nlohmann::json{{"job_id", *job_id}, {"format", format}, {"out", out},
-                                {"bytes", content.size()}}
+  auto file = JobOrTableFile("export", flags.service, flags.job_id, flags.table, &ctx);
+  if (!file.ok()) return Fail(ctx, file.status());
+  auto written = WriteTableExport(*file, flags.format, flags.out, flags.job_id);
+  if (!written.ok()) return Fail(ctx, written.status());
+  if (flags.service.json && flags.out != "-") {
+    std::cout << nlohmann::json{{"job_id", flags.job_id}, {"table", flags.table},
+                                {"format", flags.format}, {"out", flags.out}}
                      .dump()
               << "\n";
-  } else {
-    std::cerr << "wrote " << out << " (" << format << ", " << content.size() << " bytes)\n";
+  } else if (!written->empty()) {
+    std::cerr << *written << "\n";
   }
+  return 0;
+}
+
+struct ReportFlags {
+  ServiceFlags service;
+  std::string job_id;
+  std::string table;
+  std::string out;
+  ReportOptions report;
+};
+
+// Issue 17: the HTML report of JOB (a failed one's failure too) or of --table FILE.
+int Report(const ReportFlags& flags) {
+  Context ctx;
+  ctx.command = "report";
+  if (absl::Status st = CheckJobOrTable(flags.job_id, flags.table); !st.ok()) return Fail(ctx, st);
+  ReportInput input;
+  absl::StatusOr<TableFile> file = absl::UnknownError("no table");
+  if (!flags.table.empty()) {
+    input.title = "gtgen report: table " + flags.table;
+    file = ReadTableFile(flags.table);
+    if (!file.ok()) return Fail(ctx, file.status());
+  } else {
+    input.title = "gtgen report: job " + flags.job_id;
+    if (absl::Status st = Connect("report", flags.service, &ctx); !st.ok()) return Fail(ctx, st);
+    v1::GetJobRequest request;
+    request.set_job_id(flags.job_id);
+    v1::JobStatus status;
+    const grpc::Status s =
+        Call(ctx, [&](grpc::ClientContext* c) { return ctx.stub->GetJob(c, request, &status); });
+    if (!s.ok()) return Fail(ctx, s);
+    input.job = StatusJson(status);
+    if (status.state() == v1::JOB_STATE_DONE) {
+      file = FetchTable(ctx, flags.job_id);
+      if (!file.ok()) return Fail(ctx, file.status());
+    } else {
+      input.failure = absl::StrCat("job ", flags.job_id, " is ", proto::JobStateName(status.state()),
+                                   status.reason().empty() ? "" : ": " + status.reason());
+    }
+  }
+  if (file.ok()) input.table = &*file;
+  if (absl::Status st = WriteReport(flags.out, RenderReport(input, flags.report)); !st.ok()) {
+    return Fail(ctx, st);
+  }
+  std::cerr << "wrote " << flags.out << "/index.html" << (input.table ? "" : " (no table: the failure)")
+            << "\n";
   return 0;
 }
 
@@ -664,25 +760,42 @@ std::vector<Command> ServiceCommands() {
       {"query", "a DONE job's gains at an energy-to-go (spline interpolation)",
        [](CLI::App* app) -> CommandMain {
          auto f = std::make_shared<QueryFlags>();
-         AddJobArgument(app, &f->job_id);
+         AddJobOrTable(app, &f->job_id, &f->table);
          app->add_option("--energy-to-go", f->energy_to_go_ft, "energy-to-go E_dash - E [ft]")
              ->type_name("FT")->check(cli::Number())->required();
          app->add_option("--heading-to-go-deg", f->heading_to_go_deg,
                          "heading-to-go [deg] (symmetric flight: 0)")
              ->type_name("DEG")->check(cli::Number())->capture_default_str();
+         app->add_flag("--clamp", f->clamp,
+                       "outside the table's range answer at the nearest end (said so in the "
+                       "output) instead of OUT_OF_RANGE");
          AddServiceFlags(app, &f->service, kRead);
          return [f] { return Query(*f); };
        }},
-      {"export", "a DONE job's table as JSON (the gtgen local --out document) or CSV",
+      {"export", "a DONE job's table (or --table FILE) as JSON, CSV or C99 (docs/formats.md)",
        [](CLI::App* app) -> CommandMain {
          auto f = std::make_shared<ExportFlags>();
-         AddJobArgument(app, &f->job_id);
-         app->add_option("--format", f->format, "json or csv")
-             ->type_name("FORMAT")->check(CLI::IsMember({"json", "csv"}))->capture_default_str();
-         app->add_option("--out", f->out, "write to FILE; -: stdout")
+         AddJobOrTable(app, &f->job_id, &f->table);
+         app->add_option("--format", f->format,
+                         "json, csv (with '#' metadata lines) or c (gtgen_table.h/.c in --out DIR)")
+             ->type_name("FORMAT")->check(CLI::IsMember({"json", "csv", "c"}))
+             ->capture_default_str();
+         app->add_option("--out", f->out, "write to FILE (a folder DIR for c); -: stdout")
              ->type_name("FILE")->capture_default_str();
          AddServiceFlags(app, &f->service, kWrite);
          return [f] { return Export(*f); };
+       }},
+      {"report", "an HTML report of a job (or --table FILE): plots, closed loop, statistics",
+       [](CLI::App* app) -> CommandMain {
+         auto f = std::make_shared<ReportFlags>();
+         AddJobOrTable(app, &f->job_id, &f->table);
+         app->add_option("--out", f->out, "write DIR/index.html (DIR created if missing)")
+             ->type_name("DIR")->required();
+         app->add_option("--altitude-offsets", f->report.altitude_offsets_ft,
+                         "closed-loop starts: altitude offsets from the nominal [ft]")
+             ->type_name("FT,...")->delimiter(',')->capture_default_str();
+         AddServiceFlags(app, &f->service, kRead);
+         return [f] { return Report(*f); };
        }},
   };
 }
