@@ -10,6 +10,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev
   libssl-dev openssl jq
+  chromium  # the report test renders gtgen report's page headless (issue 17)
 )
 missing=()
 for p in "${packages[@]}"; do

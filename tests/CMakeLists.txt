@@ -23,6 +23,9 @@ if(GTGEN_BUILD_SERVICE)
   add_test(NAME cli_install
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/install_test.sh ${CMAKE_BINARY_DIR})
   set_tests_properties(cli_install PROPERTIES LABELS unit TIMEOUT 600)
+  # Issue 17: gtgen report in headless Chromium, the export formats (C99).
+  add_subdirectory(report)
+  add_subdirectory(export)
 endif()
 
 # Command-line checks of `gtgen local` input validation.

@@ -11,7 +11,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -36,6 +38,7 @@ namespace gtgen::faults {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -509,6 +512,17 @@ TEST_F(BadInputServiceTest, UnconvergedNeighborFailsTheJobWithItsAttemptsInTheSt
   const std::string watch_out = ::testing::internal::GetCapturedStdout();
   EXPECT_EQ(watched, cli::kExitFailed) << watch_out;
   EXPECT_THAT(watch_out, HasSubstr("FAILED"));
+  // `gtgen report` of the FAILED job (issue 17): a page with its state and reason.
+  const std::string report_dir = dir_.Path("report");
+  EXPECT_EQ(client::RunServiceCommand("report", {submitted.job_id(), "--coordinator",
+                                                 server_->address(), "--out", report_dir}),
+            0);
+  std::ifstream page(report_dir + "/index.html");
+  const std::string html((std::istreambuf_iterator<char>(page)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(html, HasSubstr("<section id=\"failures\">"));
+  EXPECT_THAT(html, HasSubstr(absl::StrCat("job ", submitted.job_id(), " is FAILED: ")));
+  EXPECT_THAT(html, HasSubstr(absl::StrCat("after ", core::kMaxNeighborAttempts, " attempts")));
+  EXPECT_THAT(html, Not(HasSubstr("class=\"plot\"")));
   const auto counts = DbFingerprint(dir_.Path("gtgen.db"));
   EXPECT_EQ(counts.at("gain_points"), 0);
   EXPECT_EQ(counts.at("spline_tables"), 0);
