@@ -176,8 +176,8 @@ absl::Status CheckJobOrTable(const std::string& job_id, const std::string& table
   return absl::OkStatus();
 }
 
-// A DONE job's table document (ExportTable as JSON).
-absl::StatusOr<TableFile> FetchTable(const Context& ctx, const std::string& job_id) {
+// A DONE job's stored table document (ExportTable as JSON).
+absl::StatusOr<nlohmann::json> FetchDocument(const Context& ctx, const std::string& job_id) {
   v1::ExportTableRequest request;
   request.set_job_id(job_id);
   request.set_format(v1::EXPORT_FORMAT_JSON);
@@ -187,7 +187,13 @@ absl::StatusOr<TableFile> FetchTable(const Context& ctx, const std::string& job_
   if (!s.ok()) return proto::FromGrpcStatus(s);
   const nlohmann::json doc = nlohmann::json::parse(response.content(), nullptr, false);
   if (doc.is_discarded()) return absl::DataLossError("stored table is not valid JSON");
-  return TableFromDocument(doc, "job " + job_id);
+  return doc;
+}
+
+absl::StatusOr<TableFile> FetchTable(const Context& ctx, const std::string& job_id) {
+  auto doc = FetchDocument(ctx, job_id);
+  if (!doc.ok()) return doc.status();
+  return TableFromDocument(*doc, "job " + job_id);
 }
 
 // The table of JOB (from the coordinator) or of --table FILE.
@@ -646,11 +652,24 @@ struct ExportFlags {
 };
 
 // Issue 17: every format written here from the table document (table_export.h).
+// A job's JSON is the stored document as it is (laid out as `gtgen local
+// --out` writes it); the other formats and --table read the table first.
+absl::StatusOr<std::string> WriteExport(const ExportFlags& flags, Context* ctx) {
+  if (flags.format == "json" && !flags.job_id.empty() && flags.table.empty()) {
+    if (absl::Status st = Connect("export", flags.service, ctx); !st.ok()) return st;
+    auto doc = FetchDocument(*ctx, flags.job_id);
+    if (!doc.ok()) return doc.status();
+    return WriteExportText(doc->dump(1) + "\n", flags.format, flags.out);
+  }
+  auto file = JobOrTableFile("export", flags.service, flags.job_id, flags.table, ctx);
+  if (!file.ok()) return file.status();
+  return WriteTableExport(*file, flags.format, flags.out, flags.job_id);
+}
+
 int Export(const ExportFlags& flags) {
   Context ctx;
-  auto file = JobOrTableFile("export", flags.service, flags.job_id, flags.table, &ctx);
-  if (!file.ok()) return Fail(ctx, file.status());
-  auto written = WriteTableExport(*file, flags.format, flags.out, flags.job_id);
+  ctx.command = "export";
+  auto written = WriteExport(flags, &ctx);
   if (!written.ok()) return Fail(ctx, written.status());
   if (flags.service.json && flags.out != "-") {
     std::cout << nlohmann::json{{"job_id", flags.job_id}, {"table", flags.table},
@@ -704,8 +723,16 @@ int Report(const ReportFlags& flags) {
   if (absl::Status st = WriteReport(flags.out, RenderReport(input, flags.report)); !st.ok()) {
     return Fail(ctx, st);
   }
-  std::cerr << "wrote " << flags.out << "/index.html" << (input.table ? "" : " (no table: the failure)")
-            << "\n";
+  const std::string page = flags.out + "/index.html";
+  if (flags.service.json) {
+    std::cout << nlohmann::json{{"job_id", flags.job_id}, {"table", flags.table}, {"out", page},
+                                {"has_table", input.table != nullptr}}
+                     .dump()
+              << "\n";
+  } else {
+    std::cerr << "wrote " << page << (input.table ? "" : " (no table: the job's state and failure)")
+              << "\n";
+  }
   return 0;
 }
 

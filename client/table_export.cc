@@ -74,6 +74,11 @@ absl::StatusOr<std::string> WriteTableExport(const TableFile& file, const std::s
     return absl::InvalidArgumentError(
         absl::StrCat("--format ", format, ": give json, csv or c"));
   }
+  return WriteExportText(content, format, out);
+}
+
+absl::StatusOr<std::string> WriteExportText(const std::string& content, const std::string& format,
+                                            const std::string& out) {
   if (out == "-") {
     std::cout << content;
     return std::string();

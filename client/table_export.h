@@ -30,6 +30,11 @@ std::string CsvMetadata(const TableFile& file, const std::string& job_id);
 absl::StatusOr<std::string> WriteTableExport(const TableFile& file, const std::string& format,
                                              const std::string& out, const std::string& job_id);
 
+// Writes `content` (a json or csv export) to `out` ("-": stdout); the summary
+// line as WriteTableExport's (empty for stdout).
+absl::StatusOr<std::string> WriteExportText(const std::string& content, const std::string& format,
+                                            const std::string& out);
+
 // The table's answer at (energy-to-go, heading-to-go); with `clamp` a point
 // outside the table's range is moved to the nearest end (energy-to-go first,
 // then the heading-to-go covered there) and *clamped says so.
