@@ -4,7 +4,8 @@
 # -std=c99 -Wall -Wextra -Werror -pedantic`; gtgen_eval(E, psi) reproduces
 # `gtgen query --table T --heading-to-go-deg psi` to 1e-12 relative between
 # knots and lattice headings, at negative headings (mirror symmetry) and at
-# heading 0, and says GTGEN_HEADING_RANGE beyond the covered heading.
+# heading 0, and says GTGEN_HEADING_RANGE beyond the covered heading. The
+# same table's `gtgen report` has the lattice's gains per heading, with data.
 # Usage: c_export_3d_test.sh GTGEN SOURCE_DIR
 set -euo pipefail
 gtgen=$1
@@ -68,5 +69,24 @@ if rc != "4": fails.append(f"heading 40 deg: code {rc}, expected 4 (GTGEN_HEADIN
 if compared < 200: fails.append(f"only {compared} values compared (the lattice covers too little)")
 print(f"3-D: {len(points)} points, {compared} values compared, worst relative difference {worst:.3g}")
 for f in fails[:20]: print("FAIL:", f)
+sys.exit(1 if fails else 0)
+PY
+
+"$gtgen" report --table "$tmp/t3.json" --out "$tmp/report" --altitude-offsets 1000 2>"$tmp/err" ||
+  { echo "FAIL: gtgen report of the 3-D table: $(cat "$tmp/err")"; exit 1; }
+python3 - "$tmp/report/index.html" "$tmp/t3.json" <<'PY'
+import json, re, sys
+html, doc = open(sys.argv[1]).read(), json.load(open(sys.argv[2]))
+headings = doc["lattice"]["headings_deg"]
+fails = []
+for p in ["plot-lattice-gain-h", "plot-lattice-gain-gamma", "plot-lattice-gain-psi"]:
+    m = re.search(r'<svg[^>]*id="%s".*?</svg>' % p, html, re.S)
+    if not m: fails.append(f"{p} missing"); continue
+    lines = [len(x.split()) for x in re.findall(r'<polyline[^>]*points="([^"]*)"', m.group(0))]
+    curves = len(re.findall(r"psi = [-0-9.]+ deg", m.group(0)))
+    if curves < 2 or len([n for n in lines if n >= 50]) < 2 or m.group(0).count("<circle") < 6:
+        fails.append(f"{p}: {curves} curves in the legend, lines {lines}")
+print(f"3-D report: lattice plots checked ({len(headings)} headings in the table)")
+for f in fails: print("FAIL:", f)
 sys.exit(1 if fails else 0)
 PY
