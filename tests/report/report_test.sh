@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# `gtgen report --table` (issue 17) rendered in headless Chromium: every plot
+# `gtgen report --table` of the default F-4 table (issue 17) rendered in
+# headless Chromium: every plot
 # the issue lists is on the page with drawn data (points counted in the
 # rendered DOM, some against the table: one marker per grid point and kind),
 # the closed-loop table has its four starts with numbers, nothing is loaded
@@ -10,7 +11,6 @@ set -euo pipefail
 gtgen=$1
 src=$2
 artifacts=$3
-table="$src/tests/data/golden/f4_grid40.json"
 rm -rf "$artifacts"
 mkdir -p "$artifacts"
 tmp=$(mktemp -d)
@@ -18,6 +18,12 @@ trap 'rm -rf "$tmp"' EXIT
 browser=$(command -v chromium || command -v chromium-browser || true)
 [ -n "$browser" ] || { echo "FAIL: chromium is not installed (scripts/install-deps.sh installs it)"; exit 1; }
 
+# The default F-4 job's table (error-controlled grid), made here.
+start=$(date +%s)
+table="$artifacts/f4_default_table.json"
+timeout 300 "$gtgen" local --aircraft f4 --threads 2 --out "$table" >/dev/null 2>"$tmp/err" ||
+  { echo "FAIL: gtgen local (the default F-4 table): $(cat "$tmp/err")"; exit 1; }
+echo "gtgen local (default F-4): $(( $(date +%s) - start )) s"
 start=$(date +%s)
 "$gtgen" report --table "$table" --out "$artifacts/f4" 2>"$tmp/err" ||
   { echo "FAIL: gtgen report: $(cat "$tmp/err")"; exit 1; }
@@ -98,7 +104,8 @@ for r in rows:
         [float(c) for c in cells]
     except ValueError:
         fails.append(f"closed-loop row not numeric: {cells}")
-for part in ["Parameters, solve statistics, timings", "interpolation error", "grid_points"]:
+for part in ["Parameters, solve statistics, timings", "interpolation error", "grid_points",
+             "interpolation_error", "tolerance"]:
     if part not in dom:
         fails.append(f"the page lacks '{part}'")
 # The screenshot: a PNG of the page's size with more than a blank page's content.
