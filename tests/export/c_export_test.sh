@@ -5,7 +5,8 @@
 # energies of the golden F-4 grid-40 table (ln(energy-to-go) axis, natural
 # ends) and at 200 of the same points read as an error-controlled table
 # (log-linear axis, not-a-knot ends); outside the range its return codes and
-# values are those of `gtgen query --clamp`. Then gtgen_guided_cl flown
+# values are those of `gtgen query --clamp`. Then gtgen_guided_cl flown from
+# +5000, +15000 and -5000 ft
 # closed loop (c_closed_loop) gives `gtgen simulate`'s range to 1e-6 relative.
 # Usage: c_export_test.sh GTGEN C_CLOSED_LOOP SOURCE_DIR
 set -euo pipefail
@@ -110,7 +111,7 @@ check_table "$tmp/loglinear.json" loglinear_notaknot 200
 # Closed loop: the C law against gtgen simulate (the table's law), same start.
 cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -fPIC -shared -o "$tmp/libgtgen_table.so" \
   -I"$tmp/ln_natural" "$tmp/ln_natural/gtgen_table.c" -lm
-for offset in 5000; do
+for offset in 5000 15000 -5000; do
   "$gtgen" simulate --table "$golden" --altitude-offset "$offset" --json >"$tmp/sim.json"
   "$closed_loop" "$golden" "$tmp/libgtgen_table.so" "$offset" >"$tmp/c.json"
   python3 - "$tmp/sim.json" "$tmp/c.json" "$offset" <<'PY'
