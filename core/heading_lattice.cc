@@ -182,9 +182,12 @@ absl::StatusOr<double> EnergyTurnStart(const Chain& c, const TurningSystem& syst
 }
 
 // SolveAt under the start rule: for kEnergyTurn, the fixed point
-// h(0) = EnergyTurnStart(member(h(0))) by successive re-solves (each from the
-// last, only its first arc's start moved), from `altitude_guess_ft` to
-// kStartRuleToleranceFt in at most kStartRuleIterations solves.
+// h(0) = EnergyTurnStart(member(h(0))) by re-solves (each from the last, only
+// its first arc's start moved) from `altitude_guess_ft`: one substitution
+// step, then secant steps on the residual EnergyTurnStart(h) - h (plain
+// substitution took 4x the solves of the symmetric rule on the F-4), until
+// the residual is below kStartRuleToleranceFt, in at most
+// kStartRuleIterations solves.
 Step SolveMember(Chain& c, const TurningSystem& system, double psi_deg,
                  double altitude_guess_ft, const TurningSolution& start,
                  const std::vector<Mat8>& start_phis, bool want_phis, double* altitude_ft) {
@@ -195,6 +198,7 @@ Step SolveMember(Chain& c, const TurningSystem& system, double psi_deg,
   }
   Step s = SolveAt(c, psi_deg, *altitude_ft, start, start_phis, false);
   int solves = s.solves;
+  double previous_altitude = 0.0, previous_residual = 0.0;
   for (int it = 1;; ++it) {
     if (!s.report.converged() || !s.status.ok()) break;
     auto next = EnergyTurnStart(c, system, s.solution, psi_deg);
@@ -220,7 +224,13 @@ Step SolveMember(Chain& c, const TurningSystem& system, double psi_deg,
           psi_deg, change, it, kStartRuleToleranceFt, *next));
       break;
     }
-    *altitude_ft = *next;
+    double step = change;  // substitution
+    if (it > 1 && change != previous_residual) {
+      step = -change * (*altitude_ft - previous_altitude) / (change - previous_residual);
+    }
+    previous_altitude = *altitude_ft;
+    previous_residual = change;
+    *altitude_ft += step;
     const TurningSolution from = s.solution;
     s = SolveAt(c, psi_deg, *altitude_ft, from, start_phis, false);
     solves += s.solves;
