@@ -13,3 +13,5 @@ gtgen_add_test(NAME storage_store_test SOURCES store_test.cc LABELS unit
                DEPS gtgen::storage gtgen::testing nlohmann_json::nlohmann_json SQLite::SQLite3)
 gtgen_add_test(NAME storage_sqlite_test SOURCES sqlite_test.cc LABELS unit
                DEPS gtgen::storage)
+gtgen_add_test(NAME storage_store_release_test SOURCES store_release_test.cc LABELS unit
+               DEPS gtgen::storage)

@@ -856,7 +856,7 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
 
 absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id,
                                      std::string_view message, bool permanent, int max_attempts,
-                                     int64_t now_ms, int attempt) {
+                                     int64_t now_ms, int attempt, bool released) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
@@ -877,6 +877,16 @@ absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id
                                                       attempt, " is stale (current attempt ",
                                                       task.attempts, ")"));
   }
+  if (released) {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE tasks SET state = 'QUEUED', lease_owner = '', "
+                                        "lease_deadline_unix_ms = 0, attempts = MAX(0, attempts - 1), "
+                                        "error = ?, updated_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, message).Bind(2, now_ms).Bind(3, task_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+    GTGEN_RETURN_IF_ERROR(txn.Commit());
+    return true;
+  }
   const bool requeue = !permanent && task.attempts < max_attempts;
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
@@ -895,6 +905,14 @@ absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id
   }
   GTGEN_RETURN_IF_ERROR(txn.Commit());
   return requeue;
+}
+
+absl::StatusOr<int64_t> Store::CountLeasedTasks() {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("SELECT COUNT(*) FROM tasks WHERE state = 'LEASED'"));
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  return row ? st.ColumnInt(0) : 0;
 }
 
 absl::StatusOr<std::vector<ExpiredLease>> Store::ExpireLeases(int64_t now_ms, int max_attempts) {

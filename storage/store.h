@@ -279,9 +279,15 @@ class Store {
   // the queue if !permanent and attempts < max_attempts; otherwise the task
   // and its job FAIL (reason names the task and quotes `message`). Returns
   // true if requeued. Errors as CompleteTask.
+  // `released`: the worker gives the lease back unsolved (it is stopping):
+  // the task is requeued whatever `permanent` and its attempts say, and this
+  // lease is taken off its attempts (so attempts counts the leases that were
+  // not given back; the next lease gets the same attempt number).
   absl::StatusOr<bool> FailTask(std::string_view worker_id, int64_t task_id,
                                 std::string_view message, bool permanent, int max_attempts,
-                                int64_t now_ms, int attempt = 0);
+                                int64_t now_ms, int attempt = 0, bool released = false);
+  // Tasks LEASED now, over every job (a draining coordinator waits for 0).
+  absl::StatusOr<int64_t> CountLeasedTasks();
   // Leases with deadline < now_ms go back to the queue, or FAIL with their job
   // when attempts >= max_attempts. One transaction.
   absl::StatusOr<std::vector<ExpiredLease>> ExpireLeases(int64_t now_ms, int max_attempts);
