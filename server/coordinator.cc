@@ -261,6 +261,11 @@ void Coordinator::Start() {
   });
 }
 
+void Coordinator::BeginDrain() {
+  draining_.store(true);
+  NotifyChange();  // waiting long-polls return (nothing leased)
+}
+
 void Coordinator::Stop() {
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -602,6 +607,7 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
     {
       std::lock_guard<std::mutex> lock(mu_);
       if (stopping_) return absl::UnavailableError("coordinator shutting down");
+      if (draining_.load()) return absl::UnavailableError("coordinator draining: no new leases");
       seen = generation_;
     }
     const int max_tasks =
@@ -890,10 +896,15 @@ absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskReq
   GTGEN_ASSIGN_OR_RETURN(bool requeued,
                          store_->FailTask(request.worker_id(), request.task_id(), request.message(),
                                           request.permanent(), options_.max_attempts, Now(),
-                                          request.attempt()));
-  GTGEN_LOG(warn) << "task " << request.task_id() << " failed on "
-            << request.worker_id() << ": " << request.message()
-            << (requeued ? " (requeued)" : " (job failed)") << "\n";
+                                          request.attempt(), request.released()));
+  if (request.released()) {
+    GTGEN_LOG(info) << "task " << request.task_id() << " given back by " << request.worker_id()
+                    << ": " << request.message() << " (requeued)";
+  } else {
+    GTGEN_LOG(warn) << "task " << request.task_id() << " failed on "
+              << request.worker_id() << ": " << request.message()
+              << (requeued ? " (requeued)" : " (job failed)") << "\n";
+  }
   NotifyChange(/*job_may_have_ended=*/!requeued);
   v1::FailTaskResponse response;
   response.set_requeued(requeued);

@@ -93,6 +93,10 @@ class Coordinator {
   // Background lease reaper; Stop() joins it and wakes every waiting call.
   void Start();
   void Stop();
+  // Drain (a coordinator asked to stop): from now on LeaseTask (also a
+  // completion's lease_next) leases nothing and answers UNAVAILABLE, while
+  // results, failures, given-back leases and heartbeats are still taken.
+  void BeginDrain();
 
   // Client-facing.
   absl::StatusOr<v1::SubmitJobResponse> SubmitJob(const v1::SubmitJobRequest& request);
@@ -158,6 +162,7 @@ class Coordinator {
   // Bumped when a job may have ended (NotifyChange(true)).
   uint64_t ended_ ABSL_GUARDED_BY(mu_) = 0;
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  std::atomic<bool> draining_{false};  // BeginDrain()
   std::set<int64_t> reducing_ ABSL_GUARDED_BY(mu_);
   // Job contexts (with nominal results) and parsed tables, by job id.
   enum class CacheKind { kContext, kTable };

@@ -1,6 +1,7 @@
 // CoordinatorMain: flags, signals, and the production numerics (CoreJobNumerics).
 #include <signal.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -20,7 +21,39 @@ namespace {
 struct MainFlags {
   ServerConfig config;
   std::string port_file;
+  int drain_ms = 0;
 };
+
+// After the stop signal: leases nothing more and waits until no task is
+// leased (the workers stopping with it finish or give back theirs), or
+// `drain_ms` have passed, or SIGINT comes.
+void Drain(CoordinatorServer* server, int drain_ms, const sigset_t& stop_signals) {
+  server->coordinator()->BeginDrain();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(drain_ms);
+  int64_t leased = -1;
+  while (std::chrono::steady_clock::now() < deadline) {
+    absl::StatusOr<int64_t> n = server->store()->CountLeasedTasks();
+    if (!n.ok()) {
+      GTGEN_LOG(warn) << "drain: " << n.status();
+      break;
+    }
+    leased = *n;
+    if (leased == 0) break;
+    timespec poll = {0, 50 * 1000 * 1000};
+    // SIGINT (a second Ctrl-C) ends the drain; a repeated SIGTERM does not
+    // (Slurm may send more than one).
+    if (sigtimedwait(&stop_signals, nullptr, &poll) == SIGINT) {
+      GTGEN_LOG(info) << "SIGINT: not waiting for the " << leased << " leased tasks";
+      return;
+    }
+  }
+  if (leased == 0) {
+    GTGEN_LOG(info) << "drained: no task leased";
+  } else {
+    GTGEN_LOG(warn) << "drain: " << leased << " tasks still leased after " << drain_ms
+                    << " ms (they go back to the queue when their leases expire)";
+  }
+}
 
 }  // namespace
 
@@ -60,6 +93,10 @@ int CoordinatorMain(int argc, char** argv) {
   app->add_option("--tls-client-ca", flags.config.transport.tls_client_ca,
                   "TLS: require client certificates signed by this CA")
       ->type_name("FILE")->group(security);
+  app->add_option("--drain-ms", flags.drain_ms,
+                  "on SIGTERM/SIGINT lease nothing more and wait up to MS for the leased tasks "
+                  "to be completed or given back before stopping [ms]; 0: stop at once")
+      ->type_name("MS")->check(cli::Integer(0, 3600000))->capture_default_str();
   size_t cache_mib = kDefaultCacheBudgetBytes >> 20;
   app->add_option("--cache-mib", cache_mib,
                   "byte budget of the in-memory caches of job contexts and tables [MiB]")
@@ -111,6 +148,7 @@ int CoordinatorMain(int argc, char** argv) {
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
   GTGEN_LOG(info) << "signal " << signal_number << ", shutting down";
+  if (flags.drain_ms > 0) Drain(server->get(), flags.drain_ms, stop_signals);
   (*server)->Shutdown();
   return 0;
 }

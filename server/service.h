@@ -131,7 +131,7 @@ class CoordinatorServer {
 
 // gtgen-coordinator --db FILE [--listen HOST:PORT] [--port-file FILE]
 //   [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N] [--token-file FILE]
-//   [--worker-token-file FILE] [--cache-mib N]
+//   [--worker-token-file FILE] [--cache-mib N] [--drain-ms MS]
 //   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]
 // Serves until SIGINT/SIGTERM. Returns the process exit code.
 int CoordinatorMain(int argc, char** argv);

@@ -23,6 +23,8 @@ constexpr size_t kMaxCachedContexts = 8;
 // A batch's solved results are sent when the batch is done, or before the
 // next solve once the first of them has waited this long (slow solves).
 constexpr int kMaxResultHoldMs = 1000;
+// Deadline of the one attempt to give a lease back (Release).
+constexpr std::chrono::seconds kReleaseTimeout{5};
 
 bool PermanentSolveError(absl::StatusCode code) {
   return !(code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kResourceExhausted ||
@@ -170,6 +172,7 @@ absl::Status Worker::Run() {
     }
     return s;
   }
+  last_work_.store(std::chrono::steady_clock::now());
   std::vector<std::thread> threads;
   for (int i = 0; i < options_.threads; ++i) threads.emplace_back([this, i] { SolveLoop(i); });
   std::thread heartbeat([this] { HeartbeatLoop(); });
@@ -218,12 +221,14 @@ void Worker::SolveLoop(int thread_index) {
   // New leases join the queue; a context they carry is cached at once (the
   // batch's first task carries it for the others).
   auto take = [this, &queue](std::vector<v1::Task> tasks) {
+    if (!tasks.empty()) last_work_.store(std::chrono::steady_clock::now());
     for (const v1::Task& t : tasks) {
       if (t.has_context()) CacheContext(t.context());
     }
     std::lock_guard<std::mutex> lock(mu_);
     for (v1::Task& t : tasks) {
-      active_.insert(t.task_id());
+      active_[t.task_id()] = t.attempt();
+      waiting_[t.task_id()] = t.attempt();
       queue.push_back(std::move(t));
     }
   };
@@ -279,7 +284,17 @@ void Worker::SolveLoop(int thread_index) {
         std::lock_guard<std::mutex> lock(mu_);
         if (worker_id_ == request.worker_id()) identity_confirmed_ = true;
       }
-      if (!response.has_task()) continue;
+      if (!response.has_task()) {
+        if (options_.idle_exit_ms > 0 &&
+            std::chrono::steady_clock::now() - last_work_.load() >
+                std::chrono::milliseconds(options_.idle_exit_ms)) {
+          GTGEN_LOG(info) << "worker " << worker_id() << ": no task for "
+                          << options_.idle_exit_ms << " ms; stopping";
+          Stop();
+          return;
+        }
+        continue;
+      }
       std::vector<v1::Task> leased;
       leased.push_back(std::move(*response.mutable_task()));
       for (v1::Task& t : *response.mutable_more_tasks()) leased.push_back(std::move(t));
@@ -289,7 +304,10 @@ void Worker::SolveLoop(int thread_index) {
     queue.pop_front();
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (lost_.erase(task.task_id()) > 0) {
+      waiting_.erase(task.task_id());
+      if (given_back_.erase(task.task_id()) > 0) {
+        task.clear_task_id();  // the heartbeat thread gave it back (Stop())
+      } else if (lost_.erase(task.task_id()) > 0) {
         // Cancelled or expired while it waited in this batch.
         active_.erase(task.task_id());
         GTGEN_LOG(info) << "worker " << worker_id_ << ": " << Describe(task)
@@ -297,6 +315,12 @@ void Worker::SolveLoop(int thread_index) {
                      "requeued); skipped";
         task.clear_task_id();
       }
+    }
+    if (task.task_id() != 0 && options_.release_on_stop && Stopping()) {
+      // Stopping: a task not started yet goes back to the queue now, not
+      // after the solves ahead of it (nor when its lease expires).
+      Release(task, "not started before the worker stopped");
+      task.clear_task_id();
     }
     if (task.task_id() != 0) {
       v1::JobContext context;
@@ -437,7 +461,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
       // The coordinator could not read the result: report it as a failure.
       {
         std::lock_guard<std::mutex> lock(mu_);
-        active_.insert(f.task.task_id());
+        active_[f.task.task_id()] = f.task.attempt();
       }
       Report(f.task, absl::InternalError(absl::StrCat("result refused: ", o.error_message())),
              f.wall_s, false);
@@ -537,18 +561,88 @@ std::vector<v1::Task> Worker::ReportFailure(const v1::Task& task, const absl::St
   return {};
 }
 
+bool Worker::Release(const v1::Task& task, const std::string& why) {
+  std::string worker_id;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    active_.erase(task.task_id());
+    if (lost_.erase(task.task_id()) > 0) return false;  // not ours any more
+    worker_id = worker_id_;
+  }
+  v1::FailTaskRequest request;
+  request.set_worker_id(worker_id);
+  request.set_worker_secret(WorkerSecret());
+  request.set_task_id(task.task_id());
+  request.set_attempt(task.attempt());
+  request.set_message(absl::StrCat("lease given back unsolved: ", why));
+  request.set_released(true);
+  // One attempt, failing fast: a stopping worker does not wait for an
+  // unreachable coordinator (the lease then expires as before).
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + kReleaseTimeout);
+  v1::FailTaskResponse response;
+  const grpc::Status s = stub_->FailTask(&ctx, request, &response);
+  const std::string what = absl::StrCat("task ", task.task_id(), " (attempt ", task.attempt(), ")");
+  if (s.ok()) {
+    GTGEN_LOG(info) << "worker " << worker_id << ": " << what << ": given back (" << why << ")";
+    return true;
+  }
+  GTGEN_LOG(warn) << "worker " << worker_id << ": " << what << ": not given back: " << CodeName(s) << ": " << s.error_message()
+                  << " (it returns to the queue when its lease expires)";
+  return false;
+}
+
+int Worker::ReleaseActive(const std::string& why) {
+  std::vector<v1::Task> held;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& [id, attempt] : active_) {
+      v1::Task t;
+      t.set_task_id(id);
+      t.set_attempt(attempt);
+      held.push_back(std::move(t));
+    }
+  }
+  int given_back = 0;
+  for (const v1::Task& t : held) given_back += Release(t, why) ? 1 : 0;
+  return given_back;
+}
+
 void Worker::HeartbeatLoop() {
+  bool stop_seen = false;  // woken by Stop() once; then beats at the interval again
   while (true) {
     v1::HeartbeatRequest request;
     int interval_ms;
+    std::vector<v1::Task> give_back;
     {
       std::unique_lock<std::mutex> lock(mu_);
       interval_ms = heartbeat_interval_ms_;
-      stop_cv_.wait_for(lock, std::chrono::milliseconds(interval_ms), [this] { return stopping_; });
-      if (stopping_ && active_.empty()) return;
-      request.set_worker_id(worker_id_);
-      request.set_worker_secret(worker_secret_);
-      for (int64_t id : active_) request.add_task_ids(id);
+      stop_cv_.wait_for(lock, std::chrono::milliseconds(interval_ms), [&] {
+        return stopping_ && (!stop_seen || active_.empty());
+      });
+      if (stopping_) stop_seen = true;
+      if (stopping_ && options_.release_on_stop) {
+        // The tasks waiting behind running solves go back now (the solve
+        // loops skip them).
+        for (const auto& [id, attempt] : waiting_) {
+          v1::Task t;
+          t.set_task_id(id);
+          t.set_attempt(attempt);
+          give_back.push_back(std::move(t));
+          given_back_.insert(id);
+        }
+        waiting_.clear();
+      }
+      if (give_back.empty()) {
+        if (stopping_ && active_.empty()) return;
+        request.set_worker_id(worker_id_);
+        request.set_worker_secret(worker_secret_);
+        for (const auto& [id, attempt] : active_) request.add_task_ids(id);
+      }
+    }
+    if (!give_back.empty()) {
+      for (const v1::Task& t : give_back) Release(t, "not started before the worker stopped");
+      continue;
     }
     if (request.task_ids_size() == 0) continue;
     // One attempt, failing fast: the next beat retries; the lease has slack.

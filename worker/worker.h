@@ -55,6 +55,15 @@ struct WorkerOptions {
   // results sent together (CompleteTasks) when the batch is solved; the
   // coordinator gives fewer near the end of a job's queue. 1: one at a time.
   int max_tasks_per_lease = 16;
+  // Once Stop() is called, tasks leased but not started are given back to
+  // the queue at once by the heartbeat thread (FailTaskRequest.released: not
+  // counted as an attempt) instead of being solved first; running solves are
+  // finished and reported. gtgen-worker sets it.
+  bool release_on_stop = false;
+  // > 0: the worker stops by itself (Run() returns OK) once a lease has found
+  // no task and none was leased for this long [ms] (a Slurm job array's
+  // workers end when the queue is empty). 0: never.
+  int idle_exit_ms = 0;
 };
 
 class Worker {
@@ -69,9 +78,16 @@ class Worker {
   absl::Status Run();
   // Asks Run() to return: stops leasing and cancels pending long-polls; the
   // tasks already leased (one batch at most per thread) are solved and
-  // reported first, each report with the attempt in flight only (up to 30 s
+  // reported first (with release_on_stop only the running ones; the others
+  // are given back), each report with the attempt in flight only (up to 30 s
   // against an unreachable coordinator; no retry starts after Stop()).
   void Stop();
+  // Gives back every task leased and not yet reported (FailTask with
+  // released: requeued at once, not counted as an attempt), one attempt each
+  // of at most 5 s; returns how many the coordinator took back. For a
+  // stopping process whose grace period ran out while solves were still
+  // running (their results would be refused afterwards: lease lost).
+  int ReleaseActive(const std::string& why);
 
   std::string worker_id() const;
   int tasks_completed() const { return tasks_completed_.load(); }
@@ -81,6 +97,9 @@ class Worker {
   absl::Status Register();
   void SolveLoop(int thread_index);
   void HeartbeatLoop();
+  // FailTask(released) of `task` (its id and attempt), one attempt; false if
+  // the coordinator did not take it (or it was lost already).
+  bool Release(const v1::Task& task, const std::string& why);
   bool Stopping() const;
   std::string WorkerSecret() const;
   // A call's refusal of this worker's credentials: UNAUTHENTICATED stops the
@@ -139,7 +158,15 @@ class Worker {
   bool identity_confirmed_ ABSL_GUARDED_BY(mu_) = false;
   absl::Status failure_ ABSL_GUARDED_BY(mu_);  // what stopped the worker, returned by Run()
   int heartbeat_interval_ms_ ABSL_GUARDED_BY(mu_) = 3000;
-  std::set<int64_t> active_ ABSL_GUARDED_BY(mu_);  // tasks leased and not yet reported
+  // Tasks leased and not yet reported: id -> attempt.
+  std::map<int64_t, int32_t> active_ ABSL_GUARDED_BY(mu_);
+  // Of active_, those not started yet (in a solve loop's queue): id -> attempt.
+  std::map<int64_t, int32_t> waiting_ ABSL_GUARDED_BY(mu_);
+  // Taken out of a queue to be given back (release_on_stop); the solve loop
+  // skips them.
+  std::set<int64_t> given_back_ ABSL_GUARDED_BY(mu_);
+  // When a task was last leased (or Run() began), for idle_exit_ms.
+  std::atomic<std::chrono::steady_clock::time_point> last_work_{};
   std::set<int64_t> lost_ ABSL_GUARDED_BY(mu_);    // of those, lost per the coordinator
   // Job id -> context with nominal, at most kMaxCachedContexts, oldest first
   // in context_order_.

@@ -2,9 +2,11 @@
 #include <signal.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
+#include <mutex>
 #include <string>
 #include <thread>
 
@@ -25,6 +27,9 @@ int WorkerMain(int argc, char** argv) {
       std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, 64);
   proto::ClientTransportOptions transport;
   bool separate_lease = false;
+  int stop_grace_s = 20;
+  int idle_exit_s = 0;
+  options.release_on_stop = true;
   auto app = cli::NewApp("gtgen-worker",
                          "a gtgen worker: leases tasks from the coordinator and solves them",
                          /*with_version=*/true);
@@ -42,6 +47,13 @@ int WorkerMain(int argc, char** argv) {
   app->add_flag("--separate-lease", separate_lease,
                 "lease each task by its own call, not with the previous task's completion")
       ->disable_flag_override();
+  app->add_option("--stop-grace-s", stop_grace_s,
+                  "on SIGTERM/SIGINT: tasks not started are given back at once; running solves "
+                  "get this long to finish and be reported, then are given back too [s]")
+      ->type_name("S")->check(cli::Integer(0, 3600))->capture_default_str();
+  app->add_option("--idle-exit-s", idle_exit_s,
+                  "stop (exit 0) after this long without a task [s]; 0: never")
+      ->type_name("S")->check(cli::Integer(0, 86400))->capture_default_str();
   app->add_option("--hostname", options.hostname,
                   "the name reported to the coordinator (default: this machine's)")
       ->type_name("NAME");
@@ -71,6 +83,7 @@ int WorkerMain(int argc, char** argv) {
     return cli::kExitUsage;
   }
   if (separate_lease) options.lease_with_completion = false;
+  options.idle_exit_ms = idle_exit_s * 1000;
 
   sigset_t stop_signals;
   sigemptyset(&stop_signals);
@@ -89,18 +102,39 @@ int WorkerMain(int argc, char** argv) {
   GTGEN_LOG(info) << "coordinator " << coordinator << ", nominal tasks on " << nominal_threads
                   << " thread" << (nominal_threads == 1 ? "" : "s") << ", " << cli::Version();
 
+  // Static: the detached signal thread may outlive this frame. exit_mu keeps
+  // main from returning (destroying `worker`) while that thread gives back
+  // leases; it ends the process itself then.
+  static std::atomic<bool> run_returned{false};
+  static std::mutex exit_mu;
   std::thread signals([&] {
     int signal_number = 0;
     sigwait(&stop_signals, &signal_number);
-    GTGEN_LOG(info) << "signal " << signal_number << ", stopping";
+    GTGEN_LOG(info) << "signal " << signal_number << ", stopping: giving back the tasks not "
+                    << "started, up to " << stop_grace_s << " s for the running solves";
     worker.Stop();
-    // Solves cannot be interrupted; do not hold the process for them. The
-    // coordinator re-queues their leases when they expire.
-    std::this_thread::sleep_for(std::chrono::seconds(2));
+    // Solves cannot be interrupted: wait for them up to the grace period (a
+    // SIGINT ends it, as a second Ctrl-C; a repeated SIGTERM does not: Slurm
+    // may send one through srun and one itself), then give their leases
+    // back and exit.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(stop_grace_s);
+    while (!run_returned.load() && std::chrono::steady_clock::now() < deadline) {
+      timespec poll = {0, 50 * 1000 * 1000};
+      if (sigtimedwait(&stop_signals, nullptr, &poll) == SIGINT) break;
+    }
+    std::lock_guard<std::mutex> lock(exit_mu);
+    if (run_returned.load()) return;  // main() returns
+    const int given_back = worker.ReleaseActive("the worker's stop grace period ran out");
+    GTGEN_LOG(warn) << "stopping with solves still running; " << given_back
+                    << " leases given back";
     std::_Exit(0);
   });
   signals.detach();
   const absl::Status s = worker.Run();
+  {
+    std::lock_guard<std::mutex> lock(exit_mu);
+    run_returned.store(true);
+  }
   if (!s.ok()) {
     GTGEN_LOG(err) << absl::StatusCodeToString(s.code()) << ": " << s.message();
     return cli::ExitCodeFor(s.code());

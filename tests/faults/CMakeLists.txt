@@ -23,3 +23,9 @@ add_dependencies(faults_crash_test gtgen-coordinator gtgen-worker gtgen)
 # tests so the script finds it at $BUILD/tests/faults/gtgen-load-driver.
 add_executable(gtgen-load-driver load_driver.cc)
 target_link_libraries(gtgen-load-driver PRIVATE gtgen::proto)
+
+# Stopping workers and a draining coordinator (issue 18): leases given back.
+gtgen_add_test(NAME faults_shutdown_test
+               SOURCES shutdown_test.cc
+               LABELS faults TIMEOUT 120
+               DEPS gtgen::server gtgen::worker gtgen::testing SQLite::SQLite3)
