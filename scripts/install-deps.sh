@@ -10,6 +10,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev
   libssl-dev openssl jq
+  # The `slurm` test (tests/slurm): a real single-node Slurm; bc for its timings.
+  slurm-wlm munge bc
 )
 missing=()
 for p in "${packages[@]}"; do
