@@ -6,6 +6,7 @@ if(GTGEN_BUILD_SERVICE)
   add_subdirectory(integration)
   add_subdirectory(cluster)
   add_subdirectory(faults)
+  add_subdirectory(capacity)
   add_subdirectory(slurm)
   # gtgen-worker's flag validation (exit status 2, the flag named).
   add_test(NAME cli_worker_flags
