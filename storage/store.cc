@@ -1,5 +1,6 @@
 #include "storage/store.h"
 
+#include <set>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -627,19 +628,22 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
     int64_t queued = 0, live = 1;
     {
       GTGEN_ASSIGN_OR_RETURN(Statement st,
-                             db_->Prepare("SELECT COUNT(*) FROM tasks WHERE job_id = ? AND "
-                                          "state = 'QUEUED' AND kind = 'neighbor'"));
-      st.Bind(1, job_id);
-      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-      if (row) queued = st.ColumnInt(0);
-    }
-    {
-      GTGEN_ASSIGN_OR_RETURN(Statement st,
                              db_->Prepare("SELECT COUNT(*) FROM workers WHERE id != ? AND "
                                           "last_seen_unix_ms >= ?"));
       st.Bind(1, worker_id).Bind(2, now_ms - lease_ms);
       GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
       if (row) live += st.ColumnInt(0);
+    }
+    {
+      // Counted only up to what the share can use (max_tasks * 2 * live):
+      // a full count made each lease O(queued tasks of the job).
+      GTGEN_ASSIGN_OR_RETURN(
+          Statement st,
+          db_->Prepare("SELECT COUNT(*) FROM (SELECT 1 FROM tasks WHERE job_id = ? AND "
+                       "state = 'QUEUED' AND kind = 'neighbor' LIMIT ?)"));
+      st.Bind(1, job_id).Bind(2, static_cast<int64_t>(max_tasks) * 2 * live);
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (row) queued = st.ColumnInt(0);
     }
     const int64_t share = std::min<int64_t>(max_tasks, std::max<int64_t>(1, queued / (2 * live)));
     if (share > 1) {
@@ -751,11 +755,14 @@ absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteTasks
   outcomes.reserve(completions.size());
   bool any_written = false;
   const CompletionEffects none;
+  std::set<int64_t> jobs;  // of the completions written: their rows updated once
   for (const TaskCompletion& c : completions) {
     bool wrote = false;
     absl::StatusOr<CompleteResult> r = CompleteTaskLocked(worker_id, c.task_id, c.solution, none,
-                                                          now_ms, c.attempt, &wrote);
+                                                          now_ms, c.attempt, &wrote,
+                                                          /*touch_job=*/false);
     any_written |= wrote;
+    if (wrote && r.ok()) jobs.insert(r->job_id);
     // The checks fail before anything is written; any other error is the
     // store's, and the whole batch rolls back.
     if (!r.ok() && (wrote || (r.status().code() != absl::StatusCode::kNotFound &&
@@ -763,6 +770,12 @@ absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteTasks
       return r.status();
     }
     outcomes.push_back(std::move(r));
+  }
+  for (int64_t job_id : jobs) {
+    GTGEN_ASSIGN_OR_RETURN(Statement st,
+                           db_->Prepare("UPDATE jobs SET updated_unix_ms = ? WHERE id = ?"));
+    st.Bind(1, now_ms).Bind(2, job_id);
+    GTGEN_RETURN_IF_ERROR(st.Run());
   }
   if (any_written) GTGEN_RETURN_IF_ERROR(txn.Commit());
   return outcomes;
@@ -773,10 +786,11 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
                                                          const SolutionRecord& solution,
                                                          const CompletionEffects& effects,
                                                          int64_t now_ms, int attempt,
-                                                         bool* wrote) {
+                                                         bool* wrote, bool touch_job) {
   *wrote = false;
   GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
   CompleteResult result;
+  result.job_id = task.job_id;
   if (task.state == TaskState::kDone) {
     result.outcome = CompleteOutcome::kDuplicate;
     return result;
@@ -830,7 +844,7 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
   for (const NewTask& t : effects.new_tasks) {
     GTGEN_RETURN_IF_ERROR(InsertTask(db_.get(), task.job_id, t, now_ms));
   }
-  {
+  if (touch_job || !effects.new_tasks.empty() || !effects.grid_json.empty()) {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare("UPDATE jobs SET updated_unix_ms = ?, grid_json = CASE WHEN ? = '' THEN "
@@ -845,8 +859,13 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   {
-    GTGEN_ASSIGN_OR_RETURN(Statement st,
-                           db_->Prepare("SELECT COUNT(*) FROM tasks WHERE job_id = ? AND state != 'DONE'"));
+    // Whether any task of the job is not DONE: an index probe per state
+    // (tasks_by_job), not a count of the job's tasks (that made each
+    // completion O(tasks of the job)).
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
+                     "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
     st.Bind(1, task.job_id);
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;

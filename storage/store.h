@@ -157,6 +157,7 @@ enum class CompleteOutcome { kAccepted, kDuplicate };
 struct CompleteResult {
   CompleteOutcome outcome = CompleteOutcome::kAccepted;
   bool job_ready_to_reduce = false;  // every task of the job is DONE now
+  int64_t job_id = 0;                // the task's job
 };
 
 struct GainPointRecord {
@@ -324,10 +325,13 @@ class Store {
   absl::StatusOr<JobState> JobStateLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // CompleteTask's checks and writes inside the caller's transaction; *wrote is
   // false when it returns before writing (a duplicate, or a failed check).
+  // `touch_job` false: the job row is not updated (a batch updates it once:
+  // the row holds the grid document, tens of KB rewritten on every update).
   absl::StatusOr<CompleteResult> CompleteTaskLocked(std::string_view worker_id, int64_t task_id,
                                                     const SolutionRecord& solution,
                                                     const CompletionEffects& effects,
-                                                    int64_t now_ms, int attempt, bool* wrote)
+                                                    int64_t now_ms, int attempt, bool* wrote,
+                                                    bool touch_job = true)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
