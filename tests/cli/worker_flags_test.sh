@@ -28,6 +28,8 @@ check "--batch: '4x': expected an integer in [1, 64]" --batch=4x
 check "--batch: 1 required N missing" --batch
 check "--threads: '0': expected an integer in [1, 256]" --threads 0
 check "--nominal-threads: '65': expected an integer in [1, 64]" --nominal-threads 65
+check "--stop-grace-s: '3601': expected an integer in [0, 3600]" --stop-grace-s 3601
+check "--idle-exit-s: 'x': expected an integer in [0, 86400]" --idle-exit-s x
 check "separate-lease was given a disallowed flag override" --separate-lease=yes
 check "unknown flag --batches" --batches 4
 check "unexpected argument 'extra'" extra
