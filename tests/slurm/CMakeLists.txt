@@ -4,5 +4,6 @@
 add_test(NAME slurm_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_test.sh ${CMAKE_BINARY_DIR}
                  ${PROJECT_SOURCE_DIR})
-# RUN_SERIAL: it brings up Slurm daemons on fixed ports (6817, 6818).
-set_tests_properties(slurm_test PROPERTIES LABELS slurm TIMEOUT 600 RUN_SERIAL TRUE)
+# Its Slurm daemons listen on 6817 and 6818 (below the ephemeral ports the
+# other tests' OS-chosen ports come from), so it may run beside them.
+set_tests_properties(slurm_test PROPERTIES LABELS slurm TIMEOUT 600)
