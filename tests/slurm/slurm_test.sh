@@ -8,6 +8,10 @@
 # 1. gtgen-job.sbatch with two worker tasks makes an F-4 table (--grid 8):
 #    the Slurm job COMPLETES with exit 0, both workers solved tasks, and the
 #    exported table equals `gtgen local` with the same options.
+#    The same script on a --grid GTGEN_SLURM_TEST_GRID job, scancelled once a
+#    third of its tasks are done, leaves no task leased and its coordinator
+#    drained; submitted again with no options it resumes that job and
+#    finishes it (every task attempts 1, table equal to `gtgen local`).
 # 2. gtgen-coordinator.sbatch serves a database; an F-4 job (--grid
 #    GTGEN_SLURM_TEST_GRID, default 300) is worked on by an array of two
 #    gtgen-workers.sbatch elements, scancelled once a third of its tasks are
@@ -80,9 +84,11 @@ ln -s "$BUILD/client/gtgen" "$BUILD/server/gtgen-coordinator" "$BUILD/worker/gtg
 GTGEN=$T/bin/gtgen
 export GTGEN_BIN=$T/bin
 
-# The reference tables, made while Slurm comes up and the first job runs.
+# The reference tables, made while Slurm comes up and the first jobs run.
 "$GTGEN" local --aircraft f4 --grid 8 --threads 1 --out "$T/local8.json" >/dev/null 2>"$T/local8.err" &
 LOCAL8=$!
+"$GTGEN" local --aircraft f4 --grid "$GRID2" --threads 1 --out "$T/local2.json" >/dev/null 2>"$T/local2.err" &
+LOCAL2=$!
 
 bash "$SRC/tests/slurm/single_node_slurm.sh" start "$SLURM_DIR" >"$T/slurm-start.log" 2>&1 ||
   { cat "$T/slurm-start.log" >&2; fail "single-node Slurm did not come up"; }
@@ -108,10 +114,11 @@ status_field() { "$GTGEN" status "$1" --json | jq -r ".$2"; }
 
 # Compares two table documents: the same keys, strings and booleans, and
 # every number to REL_TOL (relative to the larger magnitude, absolute below
-# 1e-300), wall-clock fields (wall_s, *_wall_s) and the worker count aside.
+# 1e-300), wall-clock fields (wall_s, *_wall_s), the worker count and the
+# service's reuse_nominal option (not a `gtgen local` option) aside.
 compare_tables() {
   jq -n --slurpfile a "$1" --slurpfile b "$2" --argjson tol "$REL_TOL" '
-    def skip($p): any($p[]; type == "string" and (test("wall_s$") or . == "threads"));
+    def skip($p): any($p[]; type == "string" and (test("wall_s$") or . == "threads" or . == "reuse_nominal"));
     def leaves($d): [$d | paths(scalars) as $p | select(skip($p) | not) | [$p, ($d | getpath($p))]];
     (leaves($a[0])) as $la | (leaves($b[0])) as $lb |
     if ($la | map(.[0])) != ($lb | map(.[0])) then
@@ -148,9 +155,47 @@ pgrep -f "$T/one/f4.db" >/dev/null && fail "job 1: its coordinator is still runn
 say "job 1 COMPLETED: $tasks1 tasks on 2 workers; table equals gtgen local --grid 8"
 
 # --- 2. Coordinator service, worker arrays, scancel half-way ---------------
+# --- 1b. The same script cancelled half-way and submitted again: it resumes --
+# A second job in job 1's database (its nominal solved again: a reused one
+# would mark the table as reused, unlike `gtgen local`'s).
+q1() { sqlite3 "$T/one/f4.db" "$1"; }
+JOB1B=$(cd "$T/one" && GTGEN_DB=$T/one/f4.db GTGEN_LOG_DIR=$T/one/logs-b GTGEN_OUT=$T/one/table-b.json \
+  sbatch --parsable --ntasks=2 --output="$T/one/batch-b.out" \
+  "$SRC/deploy/slurm/gtgen-job.sbatch" --aircraft f4 --grid "$GRID2" --no-reuse-nominal)
+total_b=$((1 + 5 * GRID2))
+done_b=0
+for ((i = 0; i < JOB_TIMEOUT_S * 20; i++)); do
+  done_b=$(q1 "SELECT COUNT(*) FROM tasks WHERE job_id = 2 AND state = 'DONE'" 2>/dev/null || echo 0)
+  ((done_b * 3 >= total_b)) && break
+  sleep 0.05
+done
+((done_b * 3 >= total_b)) || fail "gtgen-job.sbatch (Slurm job $JOB1B): $done_b of $total_b tasks done after ${JOB_TIMEOUT_S}s"
+scancel "$JOB1B"
+wait_slurm_job "$JOB1B"
+[[ $(job_states "$JOB1B") == CANCELLED ]] || fail "Slurm job $JOB1B: $(job_states "$JOB1B"), expected CANCELLED"
+leased_b=$(q1 "SELECT COUNT(*) FROM tasks WHERE state = 'LEASED'")
+done_b=$(q1 "SELECT COUNT(*) FROM tasks WHERE job_id = 2 AND state = 'DONE'")
+((leased_b == 0)) || fail "after scancel of gtgen-job.sbatch: $leased_b tasks still leased (not given back)"
+((done_b < total_b)) || fail "job 2 of $T/one/f4.db finished before the scancel took effect (raise GTGEN_SLURM_TEST_GRID)"
+grep -q "drained: no task leased" "$T/one/logs-b/coordinator.log" ||
+  fail "gtgen-job.sbatch's coordinator did not drain on scancel"
+say "gtgen-job.sbatch (--grid $GRID2) scancelled at $done_b/$total_b tasks: none leased, coordinator drained"
+JOB1C=$(cd "$T/one" && GTGEN_DB=$T/one/f4.db GTGEN_LOG_DIR=$T/one/logs-c GTGEN_OUT=$T/one/table-b.json \
+  sbatch --parsable --ntasks=2 --output="$T/one/batch-c.out" "$SRC/deploy/slurm/gtgen-job.sbatch")
+wait_slurm_job "$JOB1C"
+[[ $(job_states "$JOB1C") == COMPLETED ]] || fail "resubmitted gtgen-job.sbatch (Slurm job $JOB1C): $(job_states "$JOB1C")"
+grep -q "resuming job 2" "$T/one/batch-c.out" || fail "the resubmitted script did not resume job 2: $(head -3 "$T/one/batch-c.out")"
+n_b=$(q1 "SELECT COUNT(*) FROM tasks WHERE job_id = 2 AND state = 'DONE' AND attempts = 1")
+s_b=$(q1 "SELECT COUNT(*) FROM solutions WHERE job_id = 2")
+((n_b == total_b && s_b == total_b)) ||
+  fail "resumed job 2: $n_b of $total_b tasks DONE with attempts 1, $s_b solutions"
+wait "$LOCAL2" || { cat "$T/local2.err" >&2; fail "gtgen local --grid $GRID2 failed"; }
+LOCAL2=
+verdict=$(compare_tables "$T/one/table-b.json" "$T/local2.json")
+[[ $verdict == equal ]] || fail "resumed job 2's table vs gtgen local --grid $GRID2: $verdict"
+say "resubmitted gtgen-job.sbatch resumed job 2: $total_b tasks DONE, attempts 1 each; table equals gtgen local"
+
 mkdir -p "$T/two"
-"$GTGEN" local --aircraft f4 --grid "$GRID2" --threads 1 --out "$T/local2.json" >/dev/null 2>"$T/local2.err" &
-LOCAL2=$!
 export GTGEN_DB=$T/two/service.db GTGEN_PORT=0 GTGEN_COORDINATOR_FLAGS="--lease-ms 120000"
 COORD=$(sbatch --parsable --output="$T/two/coordinator.out" "$SRC/deploy/slurm/gtgen-coordinator.sbatch")
 unset GTGEN_DB GTGEN_PORT GTGEN_COORDINATOR_FLAGS
@@ -214,7 +259,6 @@ wait_slurm_job "$ARRAY2"  # the workers stop by themselves (--idle-exit-s 2)
 states=$(job_states "$ARRAY2" | sort -u | tr '\n' ' ')
 [[ $states == "COMPLETED " ]] || fail "array $ARRAY2 ended '$states', expected COMPLETED (idle exit)"
 
-wait "$LOCAL2" || { cat "$T/local2.err" >&2; fail "gtgen local --grid $GRID2 failed"; }
 verdict=$(compare_tables "$T/two/table.json" "$T/local2.json")
 [[ $verdict == equal ]] || fail "job $JOB2's table vs gtgen local --grid $GRID2: $verdict"
 
