@@ -11,6 +11,8 @@ packages=(
   libcli11-dev libspdlog-dev
   libssl-dev openssl jq
   chromium  # the report test renders gtgen report's page headless (issue 17)
+  # The `slurm` test (tests/slurm): a real single-node Slurm; bc for its timings.
+  slurm-wlm munge bc
 )
 missing=()
 for p in "${packages[@]}"; do

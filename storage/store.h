@@ -157,6 +157,7 @@ enum class CompleteOutcome { kAccepted, kDuplicate };
 struct CompleteResult {
   CompleteOutcome outcome = CompleteOutcome::kAccepted;
   bool job_ready_to_reduce = false;  // every task of the job is DONE now
+  int64_t job_id = 0;                // the task's job
 };
 
 struct GainPointRecord {
@@ -279,9 +280,15 @@ class Store {
   // the queue if !permanent and attempts < max_attempts; otherwise the task
   // and its job FAIL (reason names the task and quotes `message`). Returns
   // true if requeued. Errors as CompleteTask.
+  // `released`: the worker gives the lease back unsolved (it is stopping):
+  // the task is requeued whatever `permanent` and its attempts say, and this
+  // lease is taken off its attempts (so attempts counts the leases that were
+  // not given back; the next lease gets the same attempt number).
   absl::StatusOr<bool> FailTask(std::string_view worker_id, int64_t task_id,
                                 std::string_view message, bool permanent, int max_attempts,
-                                int64_t now_ms, int attempt = 0);
+                                int64_t now_ms, int attempt = 0, bool released = false);
+  // Tasks LEASED now, over every job (a draining coordinator waits for 0).
+  absl::StatusOr<int64_t> CountLeasedTasks();
   // Leases with deadline < now_ms go back to the queue, or FAIL with their job
   // when attempts >= max_attempts. One transaction.
   absl::StatusOr<std::vector<ExpiredLease>> ExpireLeases(int64_t now_ms, int max_attempts);
@@ -318,10 +325,13 @@ class Store {
   absl::StatusOr<JobState> JobStateLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // CompleteTask's checks and writes inside the caller's transaction; *wrote is
   // false when it returns before writing (a duplicate, or a failed check).
+  // `touch_job` false: the job row is not updated (a batch updates it once:
+  // the row holds the grid document, tens of KB rewritten on every update).
   absl::StatusOr<CompleteResult> CompleteTaskLocked(std::string_view worker_id, int64_t task_id,
                                                     const SolutionRecord& solution,
                                                     const CompletionEffects& effects,
-                                                    int64_t now_ms, int attempt, bool* wrote)
+                                                    int64_t now_ms, int attempt, bool* wrote,
+                                                    bool touch_job = true)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
