@@ -63,6 +63,8 @@ namespace {
 
 int RhsCallback(realtype t, N_Vector y, N_Vector ydot, void* user_data) {
   auto* impl = static_cast<OdeIntegrator::Impl*>(user_data);
+  // Cancelled: stop the integration (CVODES returns CV_RHSFUNC_FAIL).
+  if (IsCancelled(impl->options.cancel)) return -1;
   return impl->rhs(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
 }
 
@@ -138,6 +140,7 @@ absl::StatusOr<std::unique_ptr<OdeIntegrator>> OdeIntegrator::Create(int n, RhsF
   impl->rhs = std::move(rhs);
   impl->jacobian = std::move(jacobian);
   impl->options = options;
+  if (impl->options.cancel == nullptr) impl->options.cancel = CurrentCancellation();
   impl->cache_y.assign(n, 0.0);
   impl->cache_jac.assign(static_cast<size_t>(n) * n, 0.0);
   if (SUNContext_Create(nullptr, &impl->ctx) != 0) {
@@ -178,6 +181,7 @@ absl::Status OdeIntegrator::Integrate(double t0, const Eigen::VectorXd& y0, doub
                                       std::vector<std::pair<double, Eigen::VectorXd>>* samples) {
   Impl* impl = impl_.get();
   const int n = n_;
+  if (IsCancelled(impl->options.cancel)) return CancelledError("integrator");
   if (y0.size() != n) return absl::InvalidArgumentError("integrator: y0 has the wrong size");
   if (!y0.allFinite()) {
     return absl::InvalidArgumentError(absl::StrFormat("integrator: y0 not finite at t = %.9g", t0));
@@ -243,6 +247,7 @@ absl::Status OdeIntegrator::Integrate(double t0, const Eigen::VectorXd& y0, doub
         stats_.steps += steps;
         stats_.rhs_evaluations += nfe;
         stats_.jacobian_evaluations = impl->jacobian_evaluations;
+        if (IsCancelled(impl->options.cancel)) return CancelledError("integrator");
         return Check(flag, "CVode", impl, t);
       }
       if (samples) {

@@ -17,6 +17,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/cancellation.h"
 
 namespace gtgen::core {
 
@@ -30,6 +31,11 @@ struct IntegratorOptions {
   // follow the state alone (2-3x cheaper; Newton needs only a good Jacobian);
   // on for derivatives that are results (the implicit-function gains).
   bool sensitivity_error_control = true;
+  // Checked before each Integrate call and at each right-hand-side call in
+  // it (core/cancellation.h); once set, Integrate returns CANCELLED. Null:
+  // the flag in scope on the thread calling Create (CurrentCancellation()),
+  // possibly none. Must outlive the integrator.
+  const Cancellation* cancel = nullptr;
 };
 
 struct IntegratorStats {
@@ -58,7 +64,8 @@ class OdeIntegrator {
   // Integrates from (t0, y0) to t1 exactly (stop time). With sensitivities,
   // s0 (n x ns) is the initial sensitivity matrix and *s1 receives the final
   // one. If `samples` is given, every internal step (t, y) is appended (t0
-  // included). Errors: INTERNAL naming the CVODES call, its flag name and t.
+  // included). Errors: INTERNAL naming the CVODES call, its flag name and t;
+  // CANCELLED once IntegratorOptions::cancel is set.
   absl::Status Integrate(double t0, const Eigen::VectorXd& y0, double t1, Eigen::VectorXd* y1,
                          const Eigen::MatrixXd* s0 = nullptr, Eigen::MatrixXd* s1 = nullptr,
                          std::vector<std::pair<double, Eigen::VectorXd>>* samples = nullptr);

@@ -49,7 +49,7 @@ std::vector<Eigen::MatrixXd> MatricesFromJson(const nlohmann::json& j, int n, in
 }
 
 Termination TerminationFromName(const std::string& name) {
-  for (int t = 0; t <= static_cast<int>(Termination::kLineSearchFailed); ++t) {
+  for (int t = 0; t <= static_cast<int>(Termination::kCancelled); ++t) {
     if (name == TerminationName(static_cast<Termination>(t))) return static_cast<Termination>(t);
   }
   return Termination::kMaxIterations;

@@ -36,6 +36,7 @@ const char* TerminationName(Termination t) {
     case Termination::kNanDetected: return "nan_detected";
     case Termination::kInfeasible: return "infeasible";
     case Termination::kLineSearchFailed: return "line_search_failed";
+    case Termination::kCancelled: return "cancelled";
   }
   return "unknown";
 }
@@ -56,10 +57,12 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
   }
   std::unique_ptr<ShootingSolverT> solver(new ShootingSolverT());
   solver->system_ = &system;
+  if (options.cancel == nullptr) options.cancel = CurrentCancellation();
   solver->options_ = options;
   // With arc parameters the integrated vector is (y, p_arc), dp_arc/dt = 0.
   constexpr int kSize = N + A;
   IntegratorOptions io;
+  io.cancel = options.cancel;
   io.rtol = options.rtol;
   io.atol.resize(kSize);
   for (int i = 0; i < N; ++i) io.atol[i] = options.rtol * options.scale[i];
@@ -607,6 +610,9 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     return absl::OkStatus();
   };
   for (int it = 0; it < options_.max_iterations; ++it) {
+    if (IsCancelled(options_.cancel)) {
+      return finish(Termination::kCancelled, absl::StrFormat("cancelled before iteration %d", it));
+    }
     if (!std::isfinite(norm)) {
       return finish(Termination::kNanDetected, "residual is not finite");
     }

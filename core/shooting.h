@@ -60,6 +60,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/autodiff.h"
+#include "core/cancellation.h"
 #include "core/dynamics.h"
 #include "core/integrator.h"
 
@@ -72,6 +73,7 @@ enum class Termination {
   kNanDetected,
   kInfeasible,        // lambda_E >= 0 (not a minimum of H), or singular Jacobian
   kLineSearchFailed,
+  kCancelled,         // the options' Cancellation was set (core/cancellation.h)
 };
 const char* TerminationName(Termination t);
 
@@ -179,6 +181,11 @@ struct ShootingOptionsT {
   // on one thread, so results are bit-identical for any count. For long
   // multiple-shooting solves (the nominal path); short ones keep 1.
   int threads = 1;
+  // Checked before each Newton iteration (Termination::kCancelled) and by
+  // every integration (IntegratorOptions::cancel). Null: the flag in scope on
+  // the thread calling Create (core/cancellation.h), possibly none. Must
+  // outlive the solver. Never changes a result that is not cancelled.
+  const Cancellation* cancel = nullptr;
 };
 using ShootingOptions = ShootingOptionsT<6>;
 using ShootingOptions8 = ShootingOptionsT<8>;
