@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/log.h"
 #include "common/status_macros.h"
+#include "core/cancellation.h"
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
 #include "core/result_json.h"
@@ -93,6 +94,17 @@ absl::StatusOr<core::NominalResult> CoreSolver::ReuseStoredNominal(
 }
 
 absl::StatusOr<std::string> CoreSolver::Solve(const v1::Task& task, const v1::JobContext& context) {
+  absl::StatusOr<std::string> result = SolveTask(task, context);
+  // A solve stopped by its flag (core/cancellation.h) ends in whatever error
+  // or unconverged result the numerics met first: report it as what it is.
+  if (core::IsCancelled(core::CurrentCancellation())) {
+    return core::CancelledError(absl::StrCat("job ", task.job_id(), " task ", task.task_id()).c_str());
+  }
+  return result;
+}
+
+absl::StatusOr<std::string> CoreSolver::SolveTask(const v1::Task& task,
+                                                  const v1::JobContext& context) {
   const bool neighbor = task.kind() == v1::TASK_KIND_NEIGHBOR;
   if (!neighbor && task.kind() != v1::TASK_KIND_NOMINAL) {
     return absl::InvalidArgumentError(absl::StrCat("task ", task.task_id(), ": kind=",

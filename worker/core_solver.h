@@ -25,9 +25,12 @@ namespace gtgen::worker {
 class CoreSolver : public TaskSolver {
  public:
   explicit CoreSolver(int nominal_threads = 1) : nominal_threads_(nominal_threads) {}
+  // CANCELLED if the flag in scope (core::ScopedCancellation, set by the
+  // worker for a lost task) stopped the solve.
   absl::StatusOr<std::string> Solve(const v1::Task& task, const v1::JobContext& context) override;
 
  private:
+  absl::StatusOr<std::string> SolveTask(const v1::Task& task, const v1::JobContext& context);
   struct JobModel {
     core::Aircraft aircraft;
     core::ProblemOptions options;

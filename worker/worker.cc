@@ -23,6 +23,22 @@ constexpr size_t kMaxCachedContexts = 8;
 // A batch's solved results are sent when the batch is done, or before the
 // next solve once the first of them has waited this long (slow solves).
 constexpr int kMaxResultHoldMs = 1000;
+// The coordinator's limits (server/request_limits.h): a longer failure
+// message is cut here rather than refused there.
+constexpr size_t kMaxFailMessageBytes = 4096;
+constexpr size_t kMaxHostnameBytes = 255;
+
+// `text` cut to `limit` bytes (with a note of its length), NUL bytes as
+// spaces: a FailTask message the coordinator accepts.
+std::string FailMessage(std::string text) {
+  for (char& c : text) {
+    if (c == '\0') c = ' ';
+  }
+  if (text.size() <= kMaxFailMessageBytes) return text;
+  const std::string note = absl::StrCat("... (", text.size(), " bytes)");
+  text.resize(kMaxFailMessageBytes - note.size());
+  return text + note;
+}
 
 bool PermanentSolveError(absl::StatusCode code) {
   return !(code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kResourceExhausted ||
@@ -53,6 +69,7 @@ Worker::Worker(std::shared_ptr<grpc::Channel> channel, TaskSolver* solver, Worke
       options_(std::move(options)) {
   if (options_.threads < 1) options_.threads = 1;
   if (options_.hostname.empty()) options_.hostname = Hostname();
+  if (options_.hostname.size() > kMaxHostnameBytes) options_.hostname.resize(kMaxHostnameBytes);
 }
 
 Worker::~Worker() { Stop(); }
@@ -60,6 +77,16 @@ Worker::~Worker() { Stop(); }
 std::string Worker::worker_id() const {
   std::lock_guard<std::mutex> lock(mu_);
   return worker_id_;
+}
+
+proto::CallPolicy Worker::ReportPolicy() const {
+  proto::CallPolicy policy = proto::kWorkerReportPolicy;
+  std::lock_guard<std::mutex> lock(mu_);
+  // Through an outage of at least twice the lease: the coordinator renews
+  // the leases it finds at its restart (Coordinator::Recover), so a result
+  // is worth sending for that long.
+  policy.retry_for = std::max(policy.retry_for, std::chrono::milliseconds(2 * lease_duration_ms_));
+  return policy;
 }
 
 std::string Worker::WorkerSecret() const {
@@ -153,6 +180,7 @@ absl::Status Worker::Register() {
   worker_secret_ = response.worker_secret();
   identity_confirmed_ = false;
   heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
+  lease_duration_ms_ = std::max(0, response.lease_duration_ms());
   GTGEN_LOG(info) << "registered as " << worker_id_ << " (" << options_.threads
             << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
   return absl::OkStatus();
@@ -309,7 +337,15 @@ void Worker::SolveLoop(int thread_index) {
       }
       const auto start = std::chrono::steady_clock::now();
       absl::StatusOr<std::string> result;
+      core::Cancellation cancel;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        solving_[task.task_id()] = &cancel;
+        // Lost between the check above and now: stop at once.
+        if (lost_.count(task.task_id())) cancel.Cancel();
+      }
       try {
+        core::ScopedCancellation scope(&cancel);
         if (context.job_id().empty()) {
           result = absl::InternalError(absl::StrCat("no context for job ", task.job_id()));
         } else {
@@ -318,9 +354,27 @@ void Worker::SolveLoop(int thread_index) {
       } catch (const std::exception& e) {
         result = absl::ResourceExhaustedError(absl::StrCat("exception in solve: ", e.what()));
       }
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        solving_.erase(task.task_id());
+      }
       const double wall_s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (batching() && result.ok() && task.kind() == v1::TASK_KIND_NEIGHBOR) {
+      if (cancel.cancelled()) {
+        // Lost while solving: the solve stopped; nothing to report (the
+        // coordinator has cancelled the job or requeued the task).
+        ++tasks_cancelled_;
+        std::lock_guard<std::mutex> lock(mu_);
+        lost_.erase(task.task_id());
+        active_.erase(task.task_id());
+        GTGEN_LOG(info) << "worker " << worker_id_ << ": " << Describe(task)
+                        << ": cancelled after " << wall_s
+                        << " s (job cancelled, or lease expired and requeued); solve stopped";
+        task.clear_task_id();
+      }
+      if (task.task_id() == 0) {
+        // Cancelled above.
+      } else if (batching() && result.ok() && task.kind() == v1::TASK_KIND_NEIGHBOR) {
         if (finished.empty()) finished_since = std::chrono::steady_clock::now();
         finished.push_back(Finished{std::move(task), std::move(*result), wall_s});
       } else {
@@ -351,7 +405,7 @@ grpc::Status Worker::SendCompletion(
     FillLeaseRequest(request->mutable_lease_next());
   }
   const grpc::Status s = proto::CallWithRetry(
-      proto::kWorkerReportPolicy,
+      ReportPolicy(),
       [&](grpc::ClientContext* ctx) {
         if (Stopping()) request->clear_lease_next();  // no new work once stopping
         response->Clear();
@@ -511,13 +565,13 @@ std::vector<v1::Task> Worker::ReportFailure(const v1::Task& task, const absl::St
   request.set_worker_secret(WorkerSecret());
   request.set_task_id(task.task_id());
   request.set_attempt(task.attempt());
-  request.set_message(std::string(error.message()));
+  request.set_message(FailMessage(std::string(error.message())));
   request.set_diagnostics_json(absl::StrCat("{\"code\": \"", absl::StatusCodeToString(error.code()),
                                             "\", \"wall_s\": ", wall_s, "}"));
   request.set_permanent(PermanentSolveError(error.code()));
   v1::FailTaskResponse response;
   const grpc::Status s = proto::CallWithRetry(
-      proto::kWorkerReportPolicy,
+      ReportPolicy(),
       [&](grpc::ClientContext* ctx) {
         response.Clear();
         return stub_->FailTask(ctx, request, &response);
@@ -567,6 +621,7 @@ void Worker::HeartbeatLoop() {
       std::lock_guard<std::mutex> lock(mu_);
       for (int64_t id : response.lost_task_ids()) {
         if (active_.count(id)) lost_.insert(id);
+        if (auto it = solving_.find(id); it != solving_.end()) it->second->Cancel();
       }
     }
   }

@@ -5,11 +5,14 @@
 // (CompleteTask), a failure at once (FailTask). One heartbeat thread renews
 // the leases of the tasks held and drops those the coordinator says are lost
 // (cancelled job, expired lease): a lost task still waiting in its batch is
-// skipped. Calls follow proto/transport.h's policies: registration and
+// skipped, and one being solved is cancelled (its core::Cancellation is set;
+// the numerics stop at their next check, within a second) and logged as
+// cancelled, not as a failure. Calls follow proto/transport.h's policies: registration and
 // leases are retried (backoff 0.1 s .. 3 s) until they succeed or Stop();
 // a finished result is reported through a coordinator outage of at least 60 s
-// (kWorkerReportPolicy: wait-for-ready, UNAVAILABLE, ABORTED and
-// DEADLINE_EXCEEDED retried); NOT_FOUND for the worker id (a coordinator with
+// and at least twice the lease (kWorkerReportPolicy: wait-for-ready,
+// UNAVAILABLE, ABORTED and DEADLINE_EXCEEDED retried; the coordinator renews
+// the leases it finds when it restarts, so the outage costs no attempt); NOT_FOUND for the worker id (a coordinator with
 // a new database) re-registers, and so does PERMISSION_DENIED for its secret
 // (a new database where another worker has this id), once: refused again
 // before any call succeeded, the worker stops. Refused credentials stop it:
@@ -37,6 +40,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
+#include "core/cancellation.h"
 #include "proto/gtgen.grpc.pb.h"
 #include "proto/transport.h"
 #include "worker/solver.h"
@@ -76,6 +80,8 @@ class Worker {
   std::string worker_id() const;
   int tasks_completed() const { return tasks_completed_.load(); }
   int tasks_failed() const { return tasks_failed_.load(); }
+  // Solves stopped because their task was lost (job cancelled, lease gone).
+  int tasks_cancelled() const { return tasks_cancelled_.load(); }
 
  private:
   absl::Status Register();
@@ -83,6 +89,8 @@ class Worker {
   void HeartbeatLoop();
   bool Stopping() const;
   std::string WorkerSecret() const;
+  // kWorkerReportPolicy, retried for at least twice the coordinator's lease.
+  proto::CallPolicy ReportPolicy() const;
   // A call's refusal of this worker's credentials: UNAUTHENTICATED stops the
   // worker (Run() returns it); PERMISSION_DENIED (the secret) asks for a new
   // registration once (true: register again), and stops it when it comes
@@ -139,8 +147,15 @@ class Worker {
   bool identity_confirmed_ ABSL_GUARDED_BY(mu_) = false;
   absl::Status failure_ ABSL_GUARDED_BY(mu_);  // what stopped the worker, returned by Run()
   int heartbeat_interval_ms_ ABSL_GUARDED_BY(mu_) = 3000;
+  int64_t lease_duration_ms_ ABSL_GUARDED_BY(mu_) = 0;  // RegisterWorkerResponse.lease_duration_ms
   std::set<int64_t> active_ ABSL_GUARDED_BY(mu_);  // tasks leased and not yet reported
   std::set<int64_t> lost_ ABSL_GUARDED_BY(mu_);    // of those, lost per the coordinator
+  // The cancellation flags of the tasks being solved now (one per solving
+  // thread, in scope around TaskSolver::Solve): the heartbeat sets a task's
+  // flag when the coordinator says it is lost, and the solve stops at its
+  // next check (core/cancellation.h).
+  std::map<int64_t, core::Cancellation*> solving_ ABSL_GUARDED_BY(mu_);
+  std::atomic<int> tasks_cancelled_{0};
   // Job id -> context with nominal, at most kMaxCachedContexts, oldest first
   // in context_order_.
   std::map<std::string, v1::JobContext> contexts_ ABSL_GUARDED_BY(mu_);
