@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
+#include "core/final_time_bound.h"
+#include "core/perturbation_checks.h"
 
 namespace gtgen::core {
 
@@ -77,6 +79,8 @@ absl::Status ValidateOptions(const ProblemOptions& o) {
 
 absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options) {
   if (absl::Status st = ValidateOptions(options); !st.ok()) return st;
+  if (absl::Status st = ValidateFinalTimeFor(aircraft, options); !st.ok()) return st;
+  if (absl::Status st = ValidatePerturbationsFor(aircraft, options); !st.ok()) return st;
   if (options.variable_mass && !(aircraft.specific_impulse_s() > 0.0)) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "variable_mass: aircraft '%s' has no specific_impulse_s (needed for dW/dt = -T/Isp)",

@@ -76,7 +76,11 @@ std::string NominalProblemKey(const ProblemOptions& options);
 // kMaxLatticeHeadings), delta_psi_rad not finite or outside (0, 0.1], a 3-D
 // lattice with variable_mass (the 3-D system has constant weight).
 absl::Status ValidateOptions(const ProblemOptions& options);
-// ValidateOptions, and for variable_mass an aircraft with specific_impulse_s.
+// ValidateOptions; final_time_s within what the aircraft can fly
+// (ValidateFinalTimeFor, core/final_time_bound.h); the perturbations above
+// the solves' noise floor (ValidatePerturbationsFor,
+// core/perturbation_checks.h); for variable_mass an
+// aircraft with specific_impulse_s.
 absl::Status ValidateOptionsFor(const Aircraft& aircraft, const ProblemOptions& options);
 
 nlohmann::json ToJson(const ProblemOptions& options);

@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/neighbor_solve.h"
+#include "core/perturbation_checks.h"
 #include "core/result_json.h"
 
 namespace gtgen::core {
@@ -139,6 +140,8 @@ absl::StatusOr<GainTable> ReduceToGainTable(const Aircraft& aircraft, const Prob
                     {"newton_iterations_median", Median(iterations)},
                     {"wall_s", wall},
                     {"neighbor_tasks", static_cast<int>(results.size())}};
+  // Points whose one-sided quotients agree to < 2 digits (issue 19; absent: none).
+  if (nlohmann::json low = LowAgreementPoints(points); !low.is_null()) meta["low_agreement"] = low;
   return GainTable::Create(nominal.dash, std::move(points), std::move(meta));
 }
 
@@ -404,6 +407,7 @@ absl::StatusOr<GainTable> ReduceToLatticeTable(const Aircraft& aircraft,
       {"max_hamiltonian_drift", max_drift},
       {"chains", {{"solves", chain_solves}, {"wall_s", chain_wall}}},
       {"neighbor_solves", {{"count", lattice_solves}, {"wall_s", lattice_wall}}}};
+  if (nlohmann::json low = LowAgreementPoints(points); !low.is_null()) lat["low_agreement"] = low;
   meta["lattice"] = lat;
   meta["solves"]["wall_s"] = meta["solves"]["wall_s"].get<double>() + chain_wall + lattice_wall;
   meta["solves"]["lattice_tasks"] = lattice_solves + static_cast<int>(chains.size());
