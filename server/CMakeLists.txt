@@ -1,7 +1,8 @@
 # gtgen::server — the coordinator: job/task state machine, gRPC services.
 find_package(OpenSSL REQUIRED)  # SHA-256 of the worker secrets
 add_library(gtgen_server
-  coordinator.cc core_job_numerics.cc gain_points.cc service.cc coordinator_cli.cc)
+  coordinator.cc core_job_numerics.cc gain_points.cc service.cc coordinator_cli.cc
+  request_limits.cc service_guards.cc)
 add_library(gtgen::server ALIAS gtgen_server)
 target_compile_features(gtgen_server PUBLIC cxx_std_17)
 target_include_directories(gtgen_server PUBLIC ${PROJECT_SOURCE_DIR})

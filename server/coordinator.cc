@@ -18,6 +18,7 @@
 #include "common/log.h"
 #include "common/status_macros.h"
 #include "proto/conversion.h"
+#include "server/request_limits.h"
 
 namespace gtgen::server {
 namespace {
@@ -59,8 +60,6 @@ constexpr int kMaxAircraftFiles = 32;
 constexpr int kMaxHeadings = 360;
 // Stored nominals of the same aircraft examined for a new job's nominal task.
 constexpr int kReuseCandidates = 16;
-// Characters of a caller's worker id quoted in an error.
-constexpr size_t kMaxQuotedIdChars = 64;
 
 std::string Hex(const unsigned char* bytes, size_t n) {
   static const char kDigits[] = "0123456789abcdef";
@@ -115,6 +114,17 @@ absl::Status CheckAttempt(const storage::TaskRecord& task, int attempt, const ch
   return absl::OkStatus();
 }
 
+// A result's result_json within the limit of its task's kind.
+absl::Status CheckResultSize(const storage::TaskRecord& task, const std::string& result_json) {
+  const bool nominal = task.kind == storage::TaskKind::kNominal;
+  const size_t limit = nominal ? kMaxNominalResultBytes : kMaxNeighborResultBytes;
+  if (result_json.size() <= limit) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrCat(
+      "job ", task.job_id, ", task ", task.id, ": result_json: ", result_json.size(),
+      " bytes exceeds the limit of ", limit, " bytes for a ", nominal ? "nominal" : "neighbor",
+      " result"));
+}
+
 // References to aircraft files: the string values of aircraft_json's "tables"
 // object. nullopt if the JSON is not an object with such an object (the
 // numerics report what is wrong with it).
@@ -162,12 +172,12 @@ absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
       if (name.empty() || name.size() > 255 || name.find('/') != std::string::npos ||
           name.find('\0') != std::string::npos || name == "." || name == "..") {
         return absl::InvalidArgumentError(absl::StrCat(
-            "aircraft.document.files: name '", name.substr(0, 64),
+            "aircraft.document.files: name '", Quote(name),
             "' must be a plain file name of 1 to 255 characters"));
       }
       if (text.size() > kMaxAircraftFileBytes) {
         return absl::InvalidArgumentError(
-            absl::StrCat("aircraft.document.files[", name, "]: ", text.size(),
+            absl::StrCat("aircraft.document.files[", Quote(name), "]: ", text.size(),
                          " bytes exceeds the limit of ", kMaxAircraftFileBytes, " bytes"));
       }
     }
@@ -177,7 +187,7 @@ absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
       for (const auto& [name, text] : d.files()) {
         if (!referenced->count(name)) {
           return absl::InvalidArgumentError(absl::StrCat(
-              "aircraft.document.files[", name.substr(0, 64),
+              "aircraft.document.files[", Quote(name),
               "]: not referenced by aircraft_json (its \"tables\" name ", referenced->size(),
               " files); remove it"));
         }
@@ -208,12 +218,7 @@ absl::Status CheckSubmission(const v1::SubmitJobRequest& request) {
 }  // namespace
 
 absl::StatusOr<int64_t> ParseJobId(const std::string& job_id) {
-  char* end = nullptr;
-  const long long id = std::strtoll(job_id.c_str(), &end, 10);
-  if (job_id.empty() || *end != '\0' || id <= 0) {
-    return absl::NotFoundError(absl::StrCat("job '", job_id, "' not found"));
-  }
-  return static_cast<int64_t>(id);
+  return ParseStrictJobId(job_id);
 }
 
 Coordinator::Coordinator(storage::Store* store, JobNumerics* numerics, CoordinatorOptions options)
@@ -248,11 +253,28 @@ void Coordinator::Start() {
   stopping_ = false;
   reaper_ = std::thread([this] {
     std::unique_lock<std::mutex> lock(mu_);
+    auto last_pass = std::chrono::steady_clock::now();
     while (!stopping_) {
       changed_.wait_for(lock, std::chrono::milliseconds(options_.reaper_interval_ms),
                         [this] { return stopping_; });
       if (stopping_) break;
       lock.unlock();
+      // A pass much later than planned: this process was stopped or starved
+      // (SIGSTOP, swapping) and the workers' heartbeats went unanswered.
+      // That outage is the coordinator's: leases get one period from now
+      // instead of expiring (and counting toward max_attempts).
+      const auto now = std::chrono::steady_clock::now();
+      const auto gap = std::chrono::duration_cast<std::chrono::milliseconds>(now - last_pass);
+      last_pass = now;
+      if (gap.count() > options_.reaper_interval_ms + options_.heartbeat_interval_ms) {
+        if (auto extended = store_->ExtendLeases(Now() + options_.lease_ms); !extended.ok()) {
+          GTGEN_LOG(err) << "lease reaper: " << extended.status();
+        } else if (*extended > 0) {
+          GTGEN_LOG(warn) << "lease reaper: no pass for " << gap.count() << " ms (coordinator "
+                          << "stopped or starved); " << *extended << " leases renewed for "
+                          << options_.lease_ms << " ms";
+        }
+      }
       if (absl::Status s = ExpireLeases(); !s.ok()) {
         GTGEN_LOG(err) << "lease reaper: " << s << "\n";
       }
@@ -271,6 +293,16 @@ void Coordinator::Stop() {
 }
 
 absl::Status Coordinator::Recover() {
+  // The leases held when the previous process stopped get one lease period
+  // from now: the outage was the coordinator's, not the workers' (their
+  // finished results are still coming), so it neither expires them nor
+  // counts toward max_attempts. A worker that died meanwhile loses its lease
+  // one period after this start.
+  GTGEN_ASSIGN_OR_RETURN(int64_t extended, store_->ExtendLeases(Now() + options_.lease_ms));
+  if (extended > 0) {
+    GTGEN_LOG(info) << extended << " leases of the previous run renewed for " << options_.lease_ms
+                    << " ms (a coordinator outage does not expire them)";
+  }
   GTGEN_RETURN_IF_ERROR(ExpireLeases());
   GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> jobs, store_->JobsAwaitingReduce());
   for (int64_t job_id : jobs) GTGEN_RETURN_IF_ERROR(ReduceJob(job_id));
@@ -292,7 +324,7 @@ absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& jo
   v1::JobStatus s;
   s.set_job_id(std::to_string(job.id));
   s.set_state(ToProtoState(job.state));
-  s.set_reason(job.reason);
+  s.set_reason(ShownReason(job.reason));
   s.set_aircraft_name(job.aircraft_name);
   if (auto options = numerics_->ParseOptions(job.options_json); options.ok()) {
     *s.mutable_options() = proto::ToProto(*options);
@@ -323,7 +355,7 @@ absl::StatusOr<v1::JobStatus> Coordinator::ToStatus(const storage::JobRecord& jo
   for (const auto& w : job.workers) {
     v1::WorkerShare* share = s.add_workers();
     share->set_worker_id(w.worker_id);
-    share->set_hostname(w.hostname);
+    share->set_hostname(w.hostname.size() <= kMaxHostnameBytes ? w.hostname : Quote(w.hostname));
     share->set_tasks_done(w.tasks_done);
   }
   return s;
@@ -494,6 +526,8 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
   if (request.threads() < 0) {
     return absl::InvalidArgumentError(absl::StrCat("threads=", request.threads(), ": must be >= 0"));
   }
+  GTGEN_RETURN_IF_ERROR(CheckPrintableField("hostname", request.hostname(), kMaxHostnameBytes));
+  GTGEN_RETURN_IF_ERROR(CheckPrintableField("version", request.version(), kMaxVersionBytes));
   GTGEN_ASSIGN_OR_RETURN(std::string secret, NewWorkerSecret());
   GTGEN_ASSIGN_OR_RETURN(std::string id,
                          store_->RegisterWorker(request.hostname(), request.pid(),
@@ -509,8 +543,10 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
 }
 
 absl::Status Coordinator::CheckWorker(const std::string& worker_id, const std::string& secret) {
+  GTGEN_RETURN_IF_ERROR(CheckFieldSize("worker_id", worker_id, kMaxWorkerIdBytes));
+  GTGEN_RETURN_IF_ERROR(CheckFieldSize("worker_secret", secret, kMaxWorkerSecretBytes));
   GTGEN_ASSIGN_OR_RETURN(std::optional<std::string> stored, store_->WorkerSecretSha256(worker_id));
-  const std::string quoted = worker_id.substr(0, kMaxQuotedIdChars);
+  const std::string quoted = Quote(worker_id);
   if (!stored) {
     return absl::NotFoundError(
         absl::StrCat("worker '", quoted, "' not registered (call RegisterWorker)"));
@@ -595,6 +631,13 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
     return absl::InvalidArgumentError(
         absl::StrCat("max_tasks=", request.max_tasks(), ": must be >= 0 (0 or 1: one task)"));
   }
+  if (request.cached_job_ids_size() > kMaxCachedJobIds) {
+    return absl::InvalidArgumentError(absl::StrCat("cached_job_ids: ", request.cached_job_ids_size(),
+                                                   " ids exceeds the limit of ", kMaxCachedJobIds));
+  }
+  for (const std::string& id : request.cached_job_ids()) {
+    GTGEN_RETURN_IF_ERROR(CheckFieldSize("cached_job_ids[]", id, kMaxJobIdBytes));
+  }
   const int wait_ms = std::min(request.wait_ms(), options_.max_lease_wait_ms);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
   while (true) {
@@ -641,6 +684,10 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
 
 absl::StatusOr<v1::HeartbeatResponse> Coordinator::Heartbeat(const v1::HeartbeatRequest& request) {
   GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
+  if (request.task_ids_size() > kMaxHeartbeatTasks) {
+    return absl::InvalidArgumentError(absl::StrCat("task_ids: ", request.task_ids_size(),
+                                                   " ids exceeds the limit of ", kMaxHeartbeatTasks));
+  }
   const int64_t now = Now();
   std::vector<int64_t> ids(request.task_ids().begin(), request.task_ids().end());
   GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> lost,
@@ -661,6 +708,7 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
     return response;
   }
   GTGEN_RETURN_IF_ERROR(CheckAttempt(task, request.attempt(), "result"));
+  GTGEN_RETURN_IF_ERROR(CheckResultSize(task, request.result_json()));
   // Also checks that the result is of this task (grid index, perturbation).
   auto summary = numerics_->Summarize(task, request.result_json());
   if (!summary.ok()) {
@@ -795,6 +843,10 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
       fail(a);
       continue;
     }
+    if (absl::Status a = CheckResultSize(*task, r.result_json()); !a.ok()) {
+      fail(a);
+      continue;
+    }
     auto summary = numerics_->Summarize(*task, r.result_json());
     if (!summary.ok()) {
       fail(absl::InvalidArgumentError(absl::StrCat("job ", task->job_id, ", task ", task->id,
@@ -869,6 +921,11 @@ absl::Status Coordinator::ReduceJob(int64_t job_id) {
     GTGEN_LOG(info) << "job " << job_id << ": DONE: reduced " << inputs.neighbor_tasks.size()
               << " neighbor results into " << table->points.size() << " grid points in "
               << reduce_s << " s\n";
+    if (table->low_agreement_points > 0) {
+      GTGEN_LOG(warn) << "job " << job_id << ": " << table->low_agreement_points
+                      << " gain points whose one-sided quotients agree to fewer than 2 digits "
+                         "(the table's low_agreement; a larger perturbation may help)";
+    }
   } else {
     GTGEN_LOG(err) << "job " << job_id << ": FAILED: reduction failed: " << table.status()
               << "\n";
@@ -883,6 +940,12 @@ absl::StatusOr<v1::FailTaskResponse> Coordinator::FailTask(const v1::FailTaskReq
   if (request.message().empty()) {
     return absl::InvalidArgumentError("message: empty (say what failed)");
   }
+  GTGEN_RETURN_IF_ERROR(CheckFieldSize("message", request.message(), kMaxFailMessageBytes));
+  if (request.message().find('\0') != std::string::npos) {
+    return absl::InvalidArgumentError("message: contains a NUL byte (one line of text)");
+  }
+  GTGEN_RETURN_IF_ERROR(
+      CheckFieldSize("diagnostics_json", request.diagnostics_json(), kMaxDiagnosticsJsonBytes));
   {
     GTGEN_ASSIGN_OR_RETURN(storage::TaskRecord task, store_->GetTask(request.task_id()));
     GTGEN_RETURN_IF_ERROR(CheckAttempt(task, request.attempt(), "failure"));

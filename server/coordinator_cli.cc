@@ -64,6 +64,12 @@ int CoordinatorMain(int argc, char** argv) {
   app->add_option("--cache-mib", cache_mib,
                   "byte budget of the in-memory caches of job contexts and tables [MiB]")
       ->type_name("N")->check(cli::Integer(1, 65536))->capture_default_str();
+  app->add_option("--max-watches", flags.config.max_watch_streams,
+                  "WatchJob streams open at once (each holds a thread); more are refused")
+      ->type_name("N")->check(cli::Integer(1, 10000))->capture_default_str();
+  app->add_flag("--reflection", flags.config.reflection,
+                "serve gRPC server reflection (answers without the token; default off)")
+      ->group(security);
   std::string log_level = "info";
   app->add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
       ->type_name("LEVEL")->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))

@@ -296,6 +296,15 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
               : core::ReduceToGainTable(*aircraft, options, nominal, results));
   ReducedTable out;
   out.table_json = table.ToJson().dump();
+  // Points flagged by the reduction (core/perturbation_checks.h).
+  const nlohmann::json& meta = table.metadata();
+  for (const nlohmann::json* low :
+       {meta.contains("low_agreement") ? &meta.at("low_agreement") : nullptr,
+        meta.contains("lattice") && meta.at("lattice").contains("low_agreement")
+            ? &meta.at("lattice").at("low_agreement")
+            : nullptr}) {
+    if (low != nullptr) out.low_agreement_points += low->value("count", 0);
+  }
   for (const core::GridPoint& p : table.points()) {
     out.points.push_back(ToGainPointRecord(p, /*heading_index=*/0, 0.0));
   }

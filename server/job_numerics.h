@@ -39,6 +39,9 @@ struct PlannedNeighbors {
 struct ReducedTable {
   std::string table_json;  // core::GainTable::ToJson().dump()
   std::vector<storage::GainPointRecord> points;
+  // Gain points whose one-sided quotients agree to < 2 digits (the table's
+  // "low_agreement" records); logged by the coordinator.
+  int low_agreement_points = 0;
 };
 
 // A parsed gain table. Thread-safe: immutable.

@@ -12,11 +12,19 @@
 #include <grpcpp/health_check_service_interface.h>
 
 #include "absl/strings/str_cat.h"
+#include "common/log.h"
 #include "proto/conversion.h"
 #include "proto/transport.h"
+#include "server/request_limits.h"
+#include "server/service_guards.h"
 
 namespace gtgen::server {
 namespace {
+
+// The method's request-size limit (request_limits.h) as a gRPC status.
+grpc::Status Limit(const google::protobuf::Message& request, size_t limit, const char* method) {
+  return proto::ToGrpcStatus(CheckRequestSize(request, limit, method));
+}
 
 // Runs `fn` (returning absl::StatusOr<Response>), copies the response and
 // turns a stray exception into INTERNAL (STYLE.md §5).
@@ -72,12 +80,14 @@ grpc::Status GainTableServiceImpl::SubmitJob(grpc::ServerContext* ctx,
                                              const v1::SubmitJobRequest* req,
                                              v1::SubmitJobResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSubmitRequestBytes, "SubmitJob"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->SubmitJob(*req); });
 }
 
 grpc::Status GainTableServiceImpl::GetJob(grpc::ServerContext* ctx, const v1::GetJobRequest* req,
                                           v1::JobStatus* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "GetJob"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->GetJob(req->job_id()); });
 }
 
@@ -85,6 +95,18 @@ grpc::Status GainTableServiceImpl::WatchJob(grpc::ServerContext* ctx,
                                             const v1::WatchJobRequest* req,
                                             grpc::ServerWriter<v1::JobStatus>* writer) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "WatchJob"); !l.ok()) return l;
+  // Each stream holds a server thread: at most max_watch_streams_ at once.
+  struct Slot {
+    std::atomic<int>* open;
+    ~Slot() { open->fetch_sub(1); }
+  } slot{&watch_streams_};
+  if (const int open = watch_streams_.fetch_add(1) + 1; open > max_watch_streams_) {
+    return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                        absl::StrCat("WatchJob: ", max_watch_streams_,
+                                     " streams are open, the coordinator's limit (--max-watches); "
+                                     "retry later or poll GetJob (gtgen status)"));
+  }
   try {
     return proto::ToGrpcStatus(coordinator_->WatchJob(
         req->job_id(), [&](const v1::JobStatus& s) { return writer->Write(s); },
@@ -98,6 +120,7 @@ grpc::Status GainTableServiceImpl::CancelJob(grpc::ServerContext* ctx,
                                              const v1::CancelJobRequest* req,
                                              v1::JobStatus* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "CancelJob"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->CancelJob(req->job_id()); });
 }
 
@@ -105,6 +128,7 @@ grpc::Status GainTableServiceImpl::ListJobs(grpc::ServerContext* ctx,
                                             const v1::ListJobsRequest* req,
                                             v1::ListJobsResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "ListJobs"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->ListJobs(*req); });
 }
 
@@ -112,6 +136,7 @@ grpc::Status GainTableServiceImpl::QueryGains(grpc::ServerContext* ctx,
                                               const v1::QueryGainsRequest* req,
                                               v1::GainPoint* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "QueryGains"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->QueryGains(*req); });
 }
 
@@ -119,6 +144,7 @@ grpc::Status GainTableServiceImpl::ExportTable(grpc::ServerContext* ctx,
                                                const v1::ExportTableRequest* req,
                                                v1::ExportTableResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "ExportTable"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->ExportTable(*req); });
 }
 
@@ -126,6 +152,7 @@ grpc::Status WorkerServiceImpl::RegisterWorker(grpc::ServerContext* ctx,
                                                const v1::RegisterWorkerRequest* req,
                                                v1::RegisterWorkerResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "RegisterWorker"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->RegisterWorker(*req); });
 }
 
@@ -133,12 +160,14 @@ grpc::Status WorkerServiceImpl::LeaseTask(grpc::ServerContext* ctx,
                                           const v1::LeaseTaskRequest* req,
                                           v1::LeaseTaskResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "LeaseTask"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->LeaseTask(*req, [ctx] { return ctx->IsCancelled(); }); });
 }
 
 grpc::Status WorkerServiceImpl::Heartbeat(grpc::ServerContext* ctx, const v1::HeartbeatRequest* req,
                                           v1::HeartbeatResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxSmallRequestBytes, "Heartbeat"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->Heartbeat(*req); });
 }
 
@@ -146,6 +175,7 @@ grpc::Status WorkerServiceImpl::CompleteTask(grpc::ServerContext* ctx,
                                              const v1::CompleteTaskRequest* req,
                                              v1::CompleteTaskResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxCompleteTaskBytes, "CompleteTask"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->CompleteTask(*req); });
 }
 
@@ -153,12 +183,14 @@ grpc::Status WorkerServiceImpl::CompleteTasks(grpc::ServerContext* ctx,
                                               const v1::CompleteTasksRequest* req,
                                               v1::CompleteTasksResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxCompleteTasksBytes, "CompleteTasks"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->CompleteTasks(*req); });
 }
 
 grpc::Status WorkerServiceImpl::FailTask(grpc::ServerContext* ctx, const v1::FailTaskRequest* req,
                                          v1::FailTaskResponse* resp) {
   if (grpc::Status a = Authorize(auth_, ctx); !a.ok()) return a;
+  if (grpc::Status l = Limit(*req, kMaxFailTaskBytes, "FailTask"); !l.ok()) return l;
   return Handle(resp, [&] { return coordinator_->FailTask(*req); });
 }
 
@@ -211,19 +243,34 @@ absl::StatusOr<std::unique_ptr<CoordinatorServer>> CoordinatorServer::Start(
   if (absl::Status r = s->coordinator_->Recover(); !r.ok()) return r;
   s->auth_ = std::make_unique<TokenCheck>(std::move(token), "token-file");
   s->worker_auth_ = std::make_unique<TokenCheck>(std::move(worker_token), worker_flag);
-  s->client_service_ =
-      std::make_unique<GainTableServiceImpl>(s->coordinator_.get(), s->auth_.get());
+  s->client_service_ = std::make_unique<GainTableServiceImpl>(
+      s->coordinator_.get(), s->auth_.get(), config.max_watch_streams);
   s->worker_service_ =
       std::make_unique<WorkerServiceImpl>(s->coordinator_.get(), s->worker_auth_.get());
 
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  // Reflection answers without the token: only when asked for.
+  if (config.reflection) {
+    grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+    if (s->auth_->enabled()) {
+      GTGEN_LOG(warn) << "--reflection: server reflection answers without the token (it "
+                         "describes the services to anyone who can connect)";
+    }
+  }
   grpc::ServerBuilder builder;
   // gRPC sets SO_REUSEPORT by default: a second coordinator on the same port
   // would bind too and the kernel would split the clients between the two.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  if (!config.reflection) builder.SetOption(NewWithoutReflectionOption());
   builder.AddListeningPort(config.listen, *credentials, &s->port_);
-  builder.SetMaxReceiveMessageSize(proto::kMaxMessageBytes);
+  // The largest request of any method (request_limits.h); each method checks
+  // its own, smaller limit.
+  builder.SetMaxReceiveMessageSize(kMaxReceiveBytes);
+  {
+    std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> guards;
+    guards.push_back(NewBadRequestInterceptorFactory());
+    builder.experimental().SetInterceptorCreators(std::move(guards));
+  }
   builder.SetMaxSendMessageSize(proto::kMaxMessageBytes);
   builder.RegisterService(s->client_service_.get());
   builder.RegisterService(s->worker_service_.get());

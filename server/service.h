@@ -1,9 +1,14 @@
 // The coordinator process: gRPC services (thin wrappers over Coordinator),
-// the standard health service and server reflection, and the runner used by
-// gtgen-coordinator and by the integration tests.
+// the standard health service and (with ServerConfig::reflection) server
+// reflection, and the runner used by gtgen-coordinator and by the
+// integration tests. Each method refuses a request above its size limit
+// (request_limits.h) before it is looked at, and gRPC's receive limit is the
+// largest of them (kMaxReceiveBytes, 64 MiB); a request that does not parse
+// is INVALID_ARGUMENT (service_guards.h).
 #ifndef GTGEN_SERVER_SERVICE_H_
 #define GTGEN_SERVER_SERVICE_H_
 
+#include <atomic>
 #include <memory>
 #include <string>
 
@@ -36,11 +41,17 @@ class TokenCheck {
   std::string flag_;
 };
 
-// Client-facing service. `coordinator` must outlive it.
+// WatchJob streams open at once by default (each holds a server thread);
+// one more is refused with RESOURCE_EXHAUSTED.
+inline constexpr int kDefaultMaxWatchStreams = 128;
+
+// Client-facing service. `coordinator` must outlive it. At most
+// `max_watch_streams` WatchJob streams at once.
 class GainTableServiceImpl final : public v1::GainTableService::Service {
  public:
-  explicit GainTableServiceImpl(Coordinator* coordinator, const TokenCheck* auth = nullptr)
-      : coordinator_(coordinator), auth_(auth) {}
+  explicit GainTableServiceImpl(Coordinator* coordinator, const TokenCheck* auth = nullptr,
+                                int max_watch_streams = kDefaultMaxWatchStreams)
+      : coordinator_(coordinator), auth_(auth), max_watch_streams_(max_watch_streams) {}
   grpc::Status SubmitJob(grpc::ServerContext*, const v1::SubmitJobRequest*,
                          v1::SubmitJobResponse*) override;
   grpc::Status GetJob(grpc::ServerContext*, const v1::GetJobRequest*, v1::JobStatus*) override;
@@ -58,6 +69,8 @@ class GainTableServiceImpl final : public v1::GainTableService::Service {
  private:
   Coordinator* coordinator_;
   const TokenCheck* auth_;  // may be null: no check
+  const int max_watch_streams_;
+  std::atomic<int> watch_streams_{0};
 };
 
 // Worker-facing service. `coordinator` must outlive it.
@@ -90,6 +103,11 @@ struct ServerConfig {
   // --token-file, --worker-token-file, --tls-cert, --tls-key, --tls-client-ca
   // (empty = off).
   proto::ServerTransportOptions transport;
+  // WatchJob streams open at once (--max-watches).
+  int max_watch_streams = kDefaultMaxWatchStreams;
+  // gRPC server reflection (--reflection): off by default, since it answers
+  // without the token (the services' descriptors to anyone who connects).
+  bool reflection = false;
 };
 
 // A running coordinator: store, coordinator, gRPC server. Thread-safe.
@@ -131,7 +149,7 @@ class CoordinatorServer {
 
 // gtgen-coordinator --db FILE [--listen HOST:PORT] [--port-file FILE]
 //   [--lease-ms MS] [--heartbeat-ms MS] [--max-attempts N] [--token-file FILE]
-//   [--worker-token-file FILE] [--cache-mib N]
+//   [--worker-token-file FILE] [--cache-mib N] [--max-watches N] [--reflection]
 //   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]
 // Serves until SIGINT/SIGTERM. Returns the process exit code.
 int CoordinatorMain(int argc, char** argv);

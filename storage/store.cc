@@ -897,6 +897,16 @@ absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id
   return requeue;
 }
 
+absl::StatusOr<int64_t> Store::ExtendLeases(int64_t deadline_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("UPDATE tasks SET lease_deadline_unix_ms = ? "
+                                      "WHERE state = 'LEASED' AND lease_deadline_unix_ms < ?"));
+  st.Bind(1, deadline_ms).Bind(2, deadline_ms);
+  GTGEN_RETURN_IF_ERROR(st.Run());
+  return static_cast<int64_t>(db_->Changes());
+}
+
 absl::StatusOr<std::vector<ExpiredLease>> Store::ExpireLeases(int64_t now_ms, int max_attempts) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());

@@ -285,6 +285,10 @@ class Store {
   // Leases with deadline < now_ms go back to the queue, or FAIL with their job
   // when attempts >= max_attempts. One transaction.
   absl::StatusOr<std::vector<ExpiredLease>> ExpireLeases(int64_t now_ms, int max_attempts);
+  // Moves every lease deadline earlier than `deadline_ms` to it (a
+  // coordinator outage: the workers could not renew); returns the leases
+  // moved. The attempts are unchanged.
+  absl::StatusOr<int64_t> ExtendLeases(int64_t deadline_ms);
 
   // RUNNING jobs whose tasks are all DONE but have no table (after a crash
   // between the last completion and the reduction).
