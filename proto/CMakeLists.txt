@@ -45,7 +45,8 @@ target_compile_features(gtgen_proto PUBLIC cxx_std_17)
 target_include_directories(gtgen_proto PUBLIC ${PROJECT_SOURCE_DIR} ${GTGEN_PROTO_OUT})
 target_link_libraries(gtgen_proto
   PUBLIC gRPC::grpc++ protobuf::libprotobuf absl::status absl::statusor absl::strings
-         nlohmann_json::nlohmann_json gtgen::core)
+         nlohmann_json::nlohmann_json gtgen::core
+  PRIVATE gtgen::log)
 # The generated sources are not ours to warn about.
 set_source_files_properties(${GTGEN_PROTO_GENERATED} PROPERTIES COMPILE_OPTIONS "-w")
 

@@ -1,6 +1,7 @@
 #include "proto/transport.h"
 
 #include <grpcpp/support/client_interceptor.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <fstream>
@@ -11,6 +12,9 @@
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/match.h"
+#include "common/log.h"
 
 namespace gtgen::proto {
 namespace {
@@ -131,9 +135,45 @@ absl::StatusOr<std::string> ReadFileText(const std::string& flag, const std::str
   return text.str();
 }
 
+std::string TokenFileWarning(const std::string& flag, const std::string& path) {
+  struct stat st;
+  if (stat(path.c_str(), &st) != 0 || (st.st_mode & S_IROTH) == 0) return "";
+  return absl::StrFormat(
+      "--%s '%s' is readable by every user (mode %04o): anyone on this machine can use the "
+      "token; chmod 600 it",
+      flag, path, st.st_mode & 07777);
+}
+
+bool IsLoopbackTarget(const std::string& target) {
+  std::string t = target;
+  if (absl::StartsWith(t, "unix:") || absl::StartsWith(t, "unix-abstract:")) return true;
+  if (absl::StartsWith(t, "dns:///")) t = t.substr(7);
+  if (absl::StartsWith(t, "ipv4:") || absl::StartsWith(t, "ipv6:")) t = t.substr(5);
+  std::string host;
+  if (!t.empty() && t[0] == '[') {
+    host = t.substr(1, t.find(']') == std::string::npos ? std::string::npos : t.find(']') - 1);
+  } else {
+    host = t.substr(0, t.rfind(':'));
+  }
+  return host == "localhost" || host == "::1" || absl::StartsWith(host, "127.");
+}
+
+std::string PlaintextTokenWarning(const std::string& target,
+                                  const ClientTransportOptions& options) {
+  if (options.token_file.empty() || !options.tls_ca.empty() || IsLoopbackTarget(target)) {
+    return "";
+  }
+  return absl::StrCat("the token of --token-file goes in plaintext to ", target,
+                      " (not this machine): anyone on the path can read it; give --tls-ca (the "
+                      "coordinator's --tls-cert) for TLS");
+}
+
 absl::StatusOr<std::string> ReadTokenFile(const std::string& flag, const std::string& path) {
   absl::StatusOr<std::string> text = ReadFileText(flag, path);
   if (!text.ok()) return text.status();
+  if (const std::string warning = TokenFileWarning(flag, path); !warning.empty()) {
+    GTGEN_LOG(warn) << warning;
+  }
   const std::string token(absl::StripAsciiWhitespace(*text));
   if (token.empty()) {
     return absl::InvalidArgumentError(
@@ -176,6 +216,9 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeClientChannel(
     credentials = grpc::InsecureChannelCredentials();
   }
   if (options.token_file.empty()) return grpc::CreateCustomChannel(target, credentials, args);
+  if (const std::string warning = PlaintextTokenWarning(target, options); !warning.empty()) {
+    GTGEN_LOG(warn) << warning;
+  }
   absl::StatusOr<std::string> token = ReadTokenFile("token-file", options.token_file);
   if (!token.ok()) return token.status();
   std::vector<std::unique_ptr<grpc::experimental::ClientInterceptorFactoryInterface>> factories;

@@ -37,8 +37,13 @@ inline constexpr char kBearerPrefix[] = "Bearer ";
 // The whole text of `path`; NOT_FOUND naming `flag` and the path if it cannot be read.
 absl::StatusOr<std::string> ReadFileText(const std::string& flag, const std::string& path);
 // The token in `path`, surrounding white space removed; INVALID_ARGUMENT if
-// empty or if it holds characters not allowed in a metadata value.
+// empty or if it holds characters not allowed in a metadata value. Logs
+// TokenFileWarning's warning, if any.
 absl::StatusOr<std::string> ReadTokenFile(const std::string& flag, const std::string& path);
+// "--<flag> '<path>' is readable by every user (mode 0644): ..." if the file
+// grants read permission to others; empty otherwise (or if it cannot be
+// examined: reading it reports that).
+std::string TokenFileWarning(const std::string& flag, const std::string& path);
 
 // Client and worker side: which files to use (empty = not used).
 struct ClientTransportOptions {
@@ -47,6 +52,13 @@ struct ClientTransportOptions {
   std::string tls_cert;    // --tls-cert: PEM client certificate chain (mutual TLS)
   std::string tls_key;     // --tls-key: PEM private key of tls_cert
 };
+
+// True for targets on this machine: localhost, 127.0.0.0/8, ::1, unix: sockets.
+bool IsLoopbackTarget(const std::string& target);
+// A warning if `options` send a token without TLS to a target that is not on
+// this machine (anyone on the path can read it); empty otherwise.
+// MakeClientChannel logs it.
+std::string PlaintextTokenWarning(const std::string& target, const ClientTransportOptions& options);
 
 // The channel of a worker or the client to the coordinator at `target`, the
 // one place its policy is set:
