@@ -5,7 +5,7 @@
 find_package(SQLite3 REQUIRED)
 gtgen_add_test(NAME faults_test
                SOURCES auth_test.cc tls_test.cc bad_input_test.cc single_coordinator_test.cc
-                       identity_test.cc memory_test.cc
+                       identity_test.cc memory_test.cc hardening_test.cc
                LABELS faults TIMEOUT 300
                DEPS gtgen::server gtgen::worker gtgen::client gtgen::testing SQLite::SQLite3)
 
