@@ -34,10 +34,11 @@ inline constexpr size_t kMaxDiagnosticsJsonBytes = 64 << 10;  // FailTaskRequest
 // ones stored before these limits are cut there, so that `gtgen jobs` stays
 // small whatever the database holds).
 inline constexpr size_t kMaxShownReasonBytes = 4096;
-// result_json of a neighbor result and of a nominal result. The largest seen:
-// a default F-4 nominal about 0.6 MB, a neighbor result about 10 kB
-// (docs/reliability.md).
-inline constexpr size_t kMaxNeighborResultBytes = 1 << 20;
+// result_json of a neighbor-kind result (a neighbor solve, or a 3-D heading
+// chain with its members) and of a nominal result. The largest seen in the
+// default F-4 job: a nominal 104 kB, a neighbor result 8.6 kB
+// (docs/reliability.md); the limits only guard against nonsense.
+inline constexpr size_t kMaxNeighborResultBytes = 16 << 20;
 inline constexpr size_t kMaxNominalResultBytes = 32 << 20;
 inline constexpr int kMaxCachedJobIds = 64;   // LeaseTaskRequest.cached_job_ids
 inline constexpr int kMaxHeartbeatTasks = 4096;  // HeartbeatRequest.task_ids
@@ -47,7 +48,10 @@ inline constexpr int kMaxHeartbeatTasks = 4096;  // HeartbeatRequest.task_ids
 // its method's limit is refused before it is looked at.
 inline constexpr size_t kMaxSmallRequestBytes = 64 << 10;  // GetJob .. QueryGains, Register, Lease, Heartbeat
 inline constexpr size_t kMaxFailTaskBytes = 128 << 10;
-inline constexpr size_t kMaxSubmitRequestBytes = 16 << 20;  // = coordinator.cc kMaxSubmitBytes
+// SubmitJob: above coordinator.cc's kMaxSubmitBytes (16 MiB), which is
+// checked first with a message naming the fields; this one only bounds what
+// is read.
+inline constexpr size_t kMaxSubmitRequestBytes = 24 << 20;
 inline constexpr size_t kMaxCompleteTaskBytes = kMaxNominalResultBytes + (64 << 10);
 // A batch: at most kMaxResultsPerCall neighbor results, or one nominal.
 inline constexpr size_t kMaxCompleteTasksBytes = 64 << 20;
