@@ -18,8 +18,9 @@
 namespace gtgen::core {
 
 // final_time_s may be at most this multiple of the energy-climb time [-]. On
-// the F-4 the energy-climb time is about 250 s and the chosen (auto) final
-// time 497 s: the bound leaves room for any horizon a table is wanted for.
+// the F-4 the energy-climb time is 274.2 s (bound 2193 s) and the chosen
+// (auto) final time 497.2 s: the bound leaves room for any horizon a table is
+// wanted for.
 inline constexpr double kMaxFinalTimePerEnergyClimbTime = 8.0;
 
 // The energy-climb time [s] of `aircraft` (see the file comment);

@@ -16,7 +16,7 @@
 // 1e4 ft) for h, 1 rad for gamma and psi). The floor is where that error
 // reaches 10^-kMinAgreementDigits:
 //   floor_x = 10^kMinAgreementDigits x kChordRtol x scale_x.
-// On the F-4 (dash altitude 3.6e4 ft): delta_h_ft >= 3.6e-9 ft,
+// On the F-4 (altitude scale 2.35e4 ft): delta_h_ft >= 2.3e-9 ft,
 // delta_gamma_rad and delta_psi_rad >= 1e-13 rad. The 5e-324 ft and
 // 1e-12 ft (its quotients off by 100x, as the model predicts) are refused;
 // the defaults (0.05 ft, 1e-7 rad, 3e-6 rad) are 7 orders above.

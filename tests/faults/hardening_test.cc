@@ -554,6 +554,7 @@ TEST(WatchStreams, StreamsBeyondTheCapAreRefusedWithResourceExhausted) {
   auto open = [&](Watch* w) {
     v1::WatchJobRequest r;
     r.set_job_id(job);
+    SetDeadline(&w->ctx, 10000);  // a stream the cap should have refused ends anyway
     w->reader = service.client()->WatchJob(&w->ctx, r);
     v1::JobStatus first;
     return w->reader->Read(&first);
