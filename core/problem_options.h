@@ -33,6 +33,9 @@ inline constexpr int kMaxLatticeHeadings = 64;
 //   kEnergyTurn: h*(e) shifted by the energy-turn model's altitude change
 //     h_ET(e, psi) - h_ET(e, 0) at the member's own lambda_E, lambda_chi
 //     (energy_turn.h), so that heading 0 stays the symmetric table.
+// The default is kSymmetricNominal: in the closed loop kEnergyTurn was no
+// better (worse from two of seven starts), failed 12 of the default lattice's
+// points and cost 4.6x the CPU (docs/numerical-results.md).
 enum class StartRule { kSymmetricNominal, kEnergyTurn };
 // "symmetric_nominal", "energy_turn".
 const char* StartRuleName(StartRule rule);
