@@ -391,6 +391,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     out.psi_max_reason = why;
   };
   bool started = false;
+  bool rule_failed = false;  // the energy-turn rule has no start at heading 0
   for (; j < headings.size(); ++j) {
     HeadingMember& m = out.members[j];
     const double target = headings[j];
@@ -438,6 +439,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         if (absl::Status st = StartEnergyTurnRule(c, sys, s.solution); !st.ok()) {
           FailAbove(0, absl::StrFormat("energy-turn start rule at heading-to-go 0: %s",
                                        st.message()), &out);
+          rule_failed = true;
         }
       }
       psi = trial_psi;
@@ -477,7 +479,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     }
     m.converged = true;
     out.psi_max_deg = target;
-    if (j + 1 < headings.size() && !out.members[j + 1].note.empty()) break;  // FailAbove
+    if (rule_failed) break;  // the members above failed (FailAbove)
   }
   out.wall_s = Seconds(start_time);
   return out;
