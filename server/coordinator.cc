@@ -19,6 +19,7 @@
 #include "core/problem_options.h"
 #include "common/status_macros.h"
 #include "proto/conversion.h"
+#include "proto/transport.h"
 #include "server/request_limits.h"
 
 namespace gtgen::server {
@@ -303,16 +304,28 @@ void Coordinator::Stop() {
   if (reaper_.joinable()) reaper_.join();
 }
 
+namespace {
+// After a coordinator restart a worker's channel, broken by the outage,
+// reconnects on gRPC's backoff: attempts at most proto::kMaxReconnectBackoffMs
+// apart, jittered by up to 20 %. Its finished result can therefore arrive that
+// long after the restart plus the report's own retry backoff; twice the cap
+// (6 s) covers both. Without it, a lease shorter than the reconnect gap
+// expired before the result came (seen with a 1.5 s lease under load).
+constexpr int64_t kReconnectAllowanceMs = 2 * proto::kMaxReconnectBackoffMs;
+}  // namespace
+
 absl::Status Coordinator::Recover() {
   // The leases held when the previous process stopped get one lease period
-  // from now: the outage was the coordinator's, not the workers' (their
-  // finished results are still coming), so it neither expires them nor
-  // counts toward max_attempts. A worker that died meanwhile loses its lease
-  // one period after this start.
-  GTGEN_ASSIGN_OR_RETURN(int64_t extended, store_->ExtendLeases(Now() + options_.lease_ms));
+  // (plus the workers' reconnect allowance) from now: the outage was the
+  // coordinator's, not the workers' (their finished results are still
+  // coming), so it neither expires them nor counts toward max_attempts. A
+  // worker that died meanwhile loses its lease that long after this start.
+  const int64_t renewal_ms = options_.lease_ms + kReconnectAllowanceMs;
+  GTGEN_ASSIGN_OR_RETURN(int64_t extended, store_->ExtendLeases(Now() + renewal_ms));
   if (extended > 0) {
-    GTGEN_LOG(info) << extended << " leases of the previous run renewed for " << options_.lease_ms
-                    << " ms (a coordinator outage does not expire them)";
+    GTGEN_LOG(info) << extended << " leases of the previous run renewed for " << renewal_ms
+                    << " ms (the lease and the workers' reconnect allowance; a coordinator "
+                    << "outage does not expire them)";
   }
   GTGEN_RETURN_IF_ERROR(ExpireLeases());
   GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> jobs, store_->JobsAwaitingReduce());
