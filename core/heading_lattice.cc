@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <utility>
@@ -485,10 +486,77 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   return out;
 }
 
+bool MemberTransitionCache::Matches(const Entry& e, const HeadingMember& member,
+                                    int grid_index) {
+  // Exact comparisons: a hit must be the same member, bit for bit (NaN start
+  // altitudes, of members read from old documents, compare by their bits).
+  if (e.grid_index != grid_index || e.heading_index != member.heading_index ||
+      std::memcmp(&e.start_altitude_ft, &member.start_altitude_ft, sizeof(double)) != 0 ||
+      e.solution.node_times_s != member.solution.node_times_s ||
+      e.solution.nodes.size() != member.solution.nodes.size()) {
+    return false;
+  }
+  for (size_t i = 0; i < e.solution.nodes.size(); ++i) {
+    const Eigen::VectorXd& a = e.solution.nodes[i];
+    const Eigen::VectorXd& b = member.solution.nodes[i];
+    if (a.size() != b.size() || std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) != 0) {
+      return false;
+    }
+  }
+  return true;
+}
+
+bool MemberTransitionCache::Find(const HeadingMember& member, int grid_index,
+                                 std::vector<Mat8>* phis) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++clock_;
+  for (Entry& e : entries_) {
+    if (Matches(e, member, grid_index)) {
+      e.last_used = clock_;
+      *phis = e.phis;
+      ++hits_;
+      return true;
+    }
+  }
+  ++misses_;
+  return false;
+}
+
+void MemberTransitionCache::Insert(const HeadingMember& member, int grid_index,
+                                   const std::vector<Mat8>& phis) {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const Entry& e : entries_) {
+    if (Matches(e, member, grid_index)) return;  // another thread was first
+  }
+  if (capacity_ == 0) return;
+  Entry entry{grid_index, member.heading_index, member.start_altitude_ft, member.solution, phis,
+              clock_};
+  if (entries_.size() < capacity_) {
+    entries_.push_back(std::move(entry));
+    return;
+  }
+  auto oldest = std::min_element(entries_.begin(), entries_.end(), [](const Entry& a,
+                                                                      const Entry& b) {
+    return a.last_used < b.last_used;
+  });
+  *oldest = std::move(entry);
+}
+
+long MemberTransitionCache::hits() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return hits_;
+}
+
+long MemberTransitionCache::misses() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return misses_;
+}
+
 NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
                                     const NominalResult& nominal, const HeadingMember* centre,
                                     const NeighborTask& task,
-                                    const NeighborSolveOptions& solve_options) {
+                                    const NeighborSolveOptions& solve_options,
+                                    MemberTransitionCache* cache) {
   const auto start_time = std::chrono::steady_clock::now();
   NeighborResult out;
   out.task = task;
@@ -554,7 +622,8 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
                                         : centre->start_altitude_ft;
   const TurningSolver::Problem centre_problem =
       MemberProblem(nominal, k, psi_deg * kRadPerDeg, centre_altitude_ft);
-  if (task.heading_index > 0 && static_cast<int>(tail_phis.size()) != tail.arcs()) {
+  if (task.heading_index > 0 && static_cast<int>(tail_phis.size()) != tail.arcs() &&
+      (cache == nullptr || !cache->Find(*centre, k, &tail_phis))) {
     // A member from a document (its matrices are not written): integrated
     // here, the same matrices bit for bit as the chain's (the same nodes, a
     // deterministic integrator), so a worker's result equals `gtgen local`'s.
@@ -562,6 +631,7 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
         !st.ok()) {
       return fail(absl::StrFormat("the centre's arc transition matrices: %s", st.message()));
     }
+    if (cache != nullptr) cache->Insert(*centre, k, tail_phis);
   }
   // The first arc starts at the perturbed state: its matrix is left unknown
   // (integrated), the others are the converged centre's.

@@ -37,6 +37,8 @@
 #ifndef GTGEN_CORE_HEADING_LATTICE_H_
 #define GTGEN_CORE_HEADING_LATTICE_H_
 
+#include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -131,14 +133,61 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
                                                      const NominalResult& nominal,
                                                      int grid_index);
 
+// Members kept by a MemberTransitionCache: the lattice points whose neighbor
+// tasks a worker may have in hand at once (a lease of up to 16 tasks, six per
+// point, on a few threads), with room to spare. About 25 KB each (50 arcs of
+// 8x8 doubles).
+inline constexpr size_t kMemberTransitionCacheMembers = 32;
+
+// The arc transition matrices of lattice members that arrive without them (a
+// member read from a task document: the documents do not carry them), kept
+// for the other neighbor tasks of the same lattice point, so that its six
+// tasks integrate them once instead of six times. The matrices are a
+// deterministic function of the member (its grid point, heading, start
+// altitude, node times and nodes), so a hit returns the very matrices a
+// fresh integration gives, bit for bit. One cache serves one job (one
+// aircraft, options and nominal): the key is the member alone, compared
+// exactly. Thread-safe; holds at most `capacity` members, evicting the least
+// recently used.
+class MemberTransitionCache {
+ public:
+  explicit MemberTransitionCache(size_t capacity = kMemberTransitionCacheMembers)
+      : capacity_(capacity) {}
+  // True and `phis` set if the matrices of `member` at `grid_index` are kept.
+  bool Find(const HeadingMember& member, int grid_index, std::vector<Mat8>* phis);
+  void Insert(const HeadingMember& member, int grid_index, const std::vector<Mat8>& phis);
+  long hits() const;
+  long misses() const;
+
+ private:
+  struct Entry {
+    int grid_index = 0;
+    int heading_index = 0;
+    double start_altitude_ft = 0.0;
+    AnySolution solution;
+    std::vector<Mat8> phis;
+    uint64_t last_used = 0;
+  };
+  static bool Matches(const Entry& e, const HeadingMember& member, int grid_index);
+  const size_t capacity_;
+  mutable std::mutex mu_;
+  std::vector<Entry> entries_;  // guarded by mu_
+  uint64_t clock_ = 0;          // guarded by mu_: lookups so far
+  long hits_ = 0, misses_ = 0;  // guarded by mu_
+};
+
 // Solves a +-h, +-gamma or +-psi task of the lattice point (task.grid_index,
 // task.heading_index) from its member `centre` (for heading_index 0: from the
 // nominal's tail embedded, `centre` unused and may be null). The result's
-// system is kTurning, with u_v0, u_h0 and cl0 = |u| at its start.
+// system is kTurning, with u_v0, u_h0 and cl0 = |u| at its start. `cache`
+// (optional, of this job): where a centre without its arc matrices finds
+// them, or leaves them once integrated; the result is the same with or
+// without it.
 NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
                                     const NominalResult& nominal, const HeadingMember* centre,
                                     const NeighborTask& task,
-                                    const NeighborSolveOptions& solve_options = {});
+                                    const NeighborSolveOptions& solve_options = {},
+                                    MemberTransitionCache* cache = nullptr);
 
 // Shooting scales of the 3-D solves: the nominal's, chi 1 rad and lambda_chi
 // V_d^2 / g [ft/rad] (TurningSystem::Scale).

@@ -19,6 +19,7 @@
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
 #include "core/run_local.h"
+#include "core/task_documents.h"
 #include "core/table_reduction.h"
 
 namespace gtgen::core {
@@ -310,6 +311,75 @@ TEST(HeadingLattice, TheTableDocumentRoundTrips) {
                         "agreement_digits_psi", "agreement_digits_h", "agreement_digits_gamma"}) {
     EXPECT_TRUE(g.contains(k)) << k;
   }
+}
+
+// A result document without its timings (which differ run to run).
+nlohmann::json WithoutTimes(nlohmann::json j) {
+  if (j.is_object()) {
+    j.erase("wall_s");
+    for (auto& [key, value] : j.items()) value = WithoutTimes(value);
+  } else if (j.is_array()) {
+    for (auto& value : j) value = WithoutTimes(value);
+  }
+  return j;
+}
+
+// The chain of grid point 1 (members at 5 and 10 deg).
+const HeadingChainResult& Chain1() {
+  static const HeadingChainResult* chain = [] {
+    const Fixture& f = F4();
+    auto c = SolveHeadingChain(f.aircraft, f.options, f.nominal, 1);
+    EXPECT_TRUE(c.ok()) << c.status();
+    return new HeadingChainResult(c.ok() ? *c : HeadingChainResult{});
+  }();
+  return *chain;
+}
+
+// The worker's path: each neighbor task's payload carries its member without
+// the arc matrices. With the cache, a lattice point's six tasks integrate them
+// once (one miss, five hits) and every result is the same as without it.
+TEST(HeadingLattice, TheMemberCacheIntegratesEachMemberOnceAndChangesNoResult) {
+  const Fixture& f = F4();
+  const HeadingChainResult* chain = &Chain1();
+  const auto payloads = PayloadsAfterChain(*chain);
+  ASSERT_GE(payloads.size(), 6u) << "grid point 1 should have a member above heading 0";
+  MemberTransitionCache cache;
+  for (const auto& [task, payload] : payloads) {
+    auto plain = SolveTaskPayload(f.aircraft, f.options, f.nominal, payload);
+    auto cached = SolveTaskPayload(f.aircraft, f.options, f.nominal, payload, &cache);
+    ASSERT_TRUE(plain.ok() && cached.ok());
+    EXPECT_EQ(WithoutTimes(*plain).dump(), WithoutTimes(*cached).dump())
+        << PerturbationName(task.perturbation) << " at heading index " << task.heading_index;
+  }
+  const long members = static_cast<long>(payloads.size() / 6);
+  EXPECT_EQ(cache.misses(), members);
+  EXPECT_EQ(cache.hits(), 5 * members);
+  // A member one ulp away at one node is another member: not found.
+  HeadingMember moved = chain->members[1];
+  std::vector<Mat8> phis;
+  ASSERT_TRUE(cache.Find(moved, 1, &phis));
+  EXPECT_EQ(static_cast<int>(phis.size()), moved.solution.arcs());
+  moved.solution.nodes[2][kTurnAltitude] =
+      std::nextafter(moved.solution.nodes[2][kTurnAltitude], 1e30);
+  EXPECT_FALSE(cache.Find(moved, 1, &phis));
+  EXPECT_FALSE(cache.Find(chain->members[1], 2, &phis)) << "another grid point";
+}
+
+// The least recently used member goes first when the cache is full.
+TEST(HeadingLattice, TheMemberCacheEvictsTheLeastRecentlyUsed) {
+  const HeadingChainResult* chain = &Chain1();
+  ASSERT_GE(chain->members.size(), 2u);
+  MemberTransitionCache cache(2);
+  const HeadingMember& m = chain->members[1];
+  const std::vector<Mat8> phis(m.solution.arcs(), Mat8::Identity());
+  std::vector<Mat8> found;
+  cache.Insert(m, 0, phis);
+  cache.Insert(m, 1, phis);
+  ASSERT_TRUE(cache.Find(m, 0, &found));  // grid 0 used last: grid 1 is evicted next
+  cache.Insert(m, 2, phis);
+  EXPECT_TRUE(cache.Find(m, 0, &found));
+  EXPECT_FALSE(cache.Find(m, 1, &found));
+  EXPECT_TRUE(cache.Find(m, 2, &found));
 }
 
 }  // namespace

@@ -37,7 +37,8 @@ bool IsLatticeNeighbor(const ProblemOptions& options, const NeighborTask& task) 
 absl::StatusOr<nlohmann::json> SolveTaskPayload(const Aircraft& aircraft,
                                                 const ProblemOptions& options,
                                                 const NominalResult& nominal,
-                                                const nlohmann::json& payload) {
+                                                const nlohmann::json& payload,
+                                                MemberTransitionCache* transitions) {
   auto task = NeighborTaskFromJson(payload);
   if (!task.ok()) return task.status();
   const bool lattice_task = task->perturbation == Perturbation::kHeadingChain ||
@@ -69,7 +70,8 @@ absl::StatusOr<nlohmann::json> SolveTaskPayload(const Aircraft& aircraft,
     centre = *std::move(m);
   }
   return ToJson(SolveLatticeNeighbor(aircraft, options, nominal,
-                                     task->heading_index > 0 ? &centre : nullptr, *task));
+                                     task->heading_index > 0 ? &centre : nullptr, *task, {},
+                                     transitions));
 }
 
 }  // namespace gtgen::core

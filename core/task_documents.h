@@ -31,11 +31,14 @@ std::vector<std::pair<NeighborTask, nlohmann::json>> PayloadsAfterChain(
     const HeadingChainResult& chain);
 // Solves the task of `payload` and returns its result document.
 // INVALID_ARGUMENT for a payload that is not a task of this job;
-// non-convergence is in the result.
+// non-convergence is in the result. `transitions` (optional, this job's):
+// the lattice neighbor tasks' cache of their centres' arc matrices
+// (SolveLatticeNeighbor); the result is the same without it.
 absl::StatusOr<nlohmann::json> SolveTaskPayload(const Aircraft& aircraft,
                                                 const ProblemOptions& options,
                                                 const NominalResult& nominal,
-                                                const nlohmann::json& payload);
+                                                const nlohmann::json& payload,
+                                                MemberTransitionCache* transitions = nullptr);
 // True if the task is solved in the 3-D system (SolveLatticeNeighbor).
 bool IsLatticeNeighbor(const ProblemOptions& options, const NeighborTask& task);
 

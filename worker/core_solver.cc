@@ -129,7 +129,7 @@ absl::StatusOr<std::string> CoreSolver::SolveTask(const v1::Task& task,
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json pj, ParseJson(task.payload_json(), "payload_json"));
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json result,
                          core::SolveTaskPayload(model->aircraft, model->options, *model->nominal,
-                                                pj));
+                                                pj, model->transitions.get()));
   return result.dump();
 }
 

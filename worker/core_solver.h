@@ -16,6 +16,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "core/aircraft.h"
+#include "core/heading_lattice.h"
 #include "core/problem_options.h"
 #include "core/task_results.h"
 #include "worker/solver.h"
@@ -35,6 +36,11 @@ class CoreSolver : public TaskSolver {
     core::Aircraft aircraft;
     core::ProblemOptions options;
     std::shared_ptr<const core::NominalResult> nominal;  // null until known
+    // The arc matrices of this job's lattice members, for the six neighbor
+    // tasks of each lattice point (integrated once, not six times).
+    // (Shared by the copies of the model, which are of the same job.)
+    std::shared_ptr<core::MemberTransitionCache> transitions =
+        std::make_shared<core::MemberTransitionCache>();
   };
   // core::ReuseNominal on the context's reusable nominal.
   absl::StatusOr<core::NominalResult> ReuseStoredNominal(const JobModel& model,
