@@ -240,32 +240,97 @@ Step SolveMember(Chain& c, const TurningSystem& system, double psi_deg,
   return s;
 }
 
+// The search for psi_max follows G(psi) = fall^(2/3) - tol^(2/3) (fall the
+// member's largest energy fall [ft], tol kEnergyFallToleranceFt): past the
+// heading psi_0 where a local minimum of E(t) first appears, the fall grows as
+// (psi - psi_0)^(3/2) (fitted exponents 1.5 near psi_0 to 1.9 ten degrees
+// past it: 0.0195 ft 0.09 deg past, 0.97 ft at 1.2 deg, 60 ft at 10.6 deg on
+// the default F-4 grid's index 20), so G is nearly linear above psi_0. Below
+// psi_0 the fall is 0 and G says nothing (a hinge): a member there gives no
+// slope. (The smallest dE/dt, tried before, is no guide at all: it stays
+// near its psi = 0 value and drops abruptly as psi crosses psi_max.)
+double FallIndicator(double fall_ft) {
+  return std::cbrt(fall_ft * fall_ft) -
+         std::cbrt(kEnergyFallToleranceFt * kEnergyFallToleranceFt);
+}
+
+// An interpolated trial is moved by this fraction of kPsiMaxResolutionDeg past
+// its estimate, away from the bracket end the last trial moved: when the
+// estimate is good, the trial lands on the other side of psi_max and the
+// bracket closes to under the resolution.
+constexpr double kPsiMaxNudge = 0.4;
+// An interpolated trial is kept this far inside the bracket: a twentieth of
+// it, but at most a fifth of the resolution (a secant estimate from above in
+// a wide bracket is good to a few hundredths of a degree; a wider margin
+// would throw it away).
+constexpr double kPsiMaxInterior = 0.05;
+constexpr double kPsiMaxInteriorMaxDeg = 0.2 * kPsiMaxResolutionDeg;
+// Trials by interpolation before the search falls back to bisection alone
+// (bisection of a 15 deg bracket to 0.1 deg takes 8).
+constexpr int kPsiMaxInterpolatedTrials = 6;
+
+// A heading of the search and its indicator (NaN: no fall known).
+struct PsiSample {
+  double psi_deg = 0.0;
+  double g = std::numeric_limits<double>::quiet_NaN();
+};
+
+// The next trial of the search in (lo, hi): the zero of G by regula falsi
+// when lo's member has a fall (G known there), else by the secant through
+// the two nearest members above psi_max (`hi`, `above`); NaN when neither is
+// known (bisect).
+double InterpolatedTrial(const PsiSample& lo, const PsiSample& hi, const PsiSample& above,
+                         bool lo_moved_last) {
+  double estimate = std::numeric_limits<double>::quiet_NaN();
+  if (std::isfinite(lo.g) && lo.g > FallIndicator(0.0) && hi.g > lo.g) {
+    estimate = hi.psi_deg - hi.g * (hi.psi_deg - lo.psi_deg) / (hi.g - lo.g);
+  } else if (std::isfinite(hi.g) && std::isfinite(above.g) && above.g > hi.g) {
+    estimate = hi.psi_deg - hi.g * (above.psi_deg - hi.psi_deg) / (above.g - hi.g);
+  }
+  if (!std::isfinite(estimate)) return estimate;
+  const double width = hi.psi_deg - lo.psi_deg;
+  const double nudged =
+      estimate + (lo_moved_last ? 1.0 : -1.0) * kPsiMaxNudge * kPsiMaxResolutionDeg;
+  const double margin = std::min(kPsiMaxInterior * width, kPsiMaxInteriorMaxDeg);
+  return std::clamp(nudged, lo.psi_deg + margin, hi.psi_deg - margin);
+}
+
 // psi_max in the bracket (lo, hi] [deg]: energy rises along the member at
-// lo (`lo_solution`, whose arc matrices are `lo_phis`) and not at hi. Bisected
-// to kPsiMaxResolutionDeg, each trial solved from the bracket's lower member
-// without the arc matrices of its own (a stale chord Jacobian serves). The
-// smallest dE/dt is no guide here: it stays near its psi = 0 value and drops
-// abruptly as psi crosses psi_max (0.59 ft/s at 28.05 deg, -7.8 ft/s at 29.50
-// deg on a 6-point F-4 grid's second energy), so regula falsi on it gained
-// nothing over bisection. Returns the largest heading found at which energy rises.
-double LocatePsiMax(Chain& c, const TurningSystem& system, double lo, double hi,
-                    double lo_altitude_ft, TurningSolution lo_solution,
-                    const std::vector<Mat8>& lo_phis, int* solves) {
-  while (hi - lo > kPsiMaxResolutionDeg) {
-    const double mid = 0.5 * (lo + hi);
+// lo (`lo_solution`, whose arc matrices are `lo_phis`; its fall `lo_fall_ft`)
+// and not at hi (its fall `hi_fall_ft`). Narrowed to kPsiMaxResolutionDeg by
+// InterpolatedTrial, safeguarded by bisection; each trial solved from the
+// bracket's lower member without the arc matrices of its own (a stale chord
+// Jacobian serves). Returns the largest heading found at which energy rises.
+double LocatePsiMax(Chain& c, const TurningSystem& system, double lo_deg, double hi_deg,
+                    double lo_fall_ft, double hi_fall_ft, double lo_altitude_ft,
+                    TurningSolution lo_solution, const std::vector<Mat8>& lo_phis, int* solves) {
+  PsiSample lo{lo_deg, FallIndicator(lo_fall_ft)}, hi{hi_deg, FallIndicator(hi_fall_ft)};
+  PsiSample above;  // the member above psi_max next above hi
+  bool lo_moved_last = false;
+  for (int trials = 0; hi.psi_deg - lo.psi_deg > kPsiMaxResolutionDeg; ++trials) {
+    double trial = trials < kPsiMaxInterpolatedTrials
+                       ? InterpolatedTrial(lo, hi, above, lo_moved_last)
+                       : std::numeric_limits<double>::quiet_NaN();
+    if (!std::isfinite(trial)) trial = 0.5 * (lo.psi_deg + hi.psi_deg);
     double altitude_ft = lo_altitude_ft;
-    Step b = SolveMember(c, system, mid, lo_altitude_ft, lo_solution, lo_phis,
+    Step b = SolveMember(c, system, trial, lo_altitude_ft, lo_solution, lo_phis,
                          /*want_phis=*/false, &altitude_ft);
     *solves += b.solves;
-    if (b.report.converged() && b.status.ok() && b.energy_rises) {
-      lo = mid;
+    const bool solved = b.report.converged() && b.status.ok();
+    const double g = solved ? FallIndicator(b.checks.max_energy_fall_ft)
+                            : std::numeric_limits<double>::quiet_NaN();
+    if (solved && b.energy_rises) {
+      lo = {trial, g};
       lo_solution = std::move(b.solution);
       lo_altitude_ft = altitude_ft;
+      lo_moved_last = true;
     } else {
-      hi = mid;
+      above = hi;
+      hi = {trial, g};
+      lo_moved_last = false;
     }
   }
-  return lo;
+  return lo.psi_deg;
 }
 
 // lambda_chi's shooting scale as a fraction of V_d^2 / g (~1e5 ft/rad on the
@@ -378,6 +443,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   std::vector<Mat8> current_phis;  // empty until the first member
   double psi = 0.0;             // heading of `current` [deg] (solved once j = 0 is)
   double altitude = c.h_star_ft();  // start altitude of `current` [ft]
+  double current_fall_ft = 0.0;     // the largest energy fall along `current` [ft]
   // The heading and start altitude before `current` on the continuation
   // path, for the secant predictor of the start altitude (energy_turn).
   bool has_previous = false;
@@ -416,8 +482,9 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         continue;
       }
       if (!s.energy_rises) {
-        out.psi_max_deg = LocatePsiMax(c, sys, psi, trial_psi, altitude, current, current_phis,
-                                       &out.solves);
+        out.psi_max_deg =
+            LocatePsiMax(c, sys, psi, trial_psi, current_fall_ft, s.checks.max_energy_fall_ft,
+                         altitude, current, current_phis, &out.solves);
         clip_from(j, absl::StrFormat(
                          "energy stops rising along the member above heading-to-go %.4g deg "
                          "(at %.4g deg it falls by %.4g ft below its running maximum; "
@@ -447,6 +514,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
       altitude = trial_altitude;
       current = std::move(s.solution);
       current_phis = std::move(s.phis);
+      current_fall_ft = s.checks.max_energy_fall_ft;
       last = std::move(s);
       reached = psi >= target;
     }

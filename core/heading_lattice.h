@@ -64,7 +64,8 @@ inline constexpr double kHeadingMaxStepDeg = 15.0;
 inline constexpr double kHeadingMinStepDeg = 1.0 / 16.0;
 inline constexpr int kHeadingEasyIterations = 4;
 // psi_max(e) is bracketed between the last member whose energy rises and the
-// first whose energy falls, and bisected to this width [deg].
+// first whose energy falls, and narrowed to this width [deg] (interpolating
+// the members' energy falls, safeguarded by bisection: heading_lattice.cc).
 inline constexpr double kPsiMaxResolutionDeg = 0.1;
 // Energy "stops rising" along a member when E(t), inside the table's
 // energy-to-go range, falls below its running maximum by more than this [ft]:
@@ -110,7 +111,7 @@ struct HeadingChainResult {
   int grid_index = 0;
   std::vector<HeadingMember> members;  // one per lattice heading, in order
   // The largest heading-to-go [deg] at which energy rises along the member
-  // (bisected), or the last lattice heading when none is clipped.
+  // (to kPsiMaxResolutionDeg), or the last lattice heading when none is clipped.
   double psi_max_deg = 0.0;
   std::string psi_max_reason;  // empty when nothing is clipped
   int solves = 0;              // shooting solves of the chain (bisection included)

@@ -197,6 +197,28 @@ TEST(HeadingLattice, TheLatticeIsClippedWhereEnergyStopsRisingAndSaysSo) {
   EXPECT_NE(q.status().message().find("heading_to_go_deg"), std::string::npos);
 }
 
+// The recorded psi_max is the lower end of a bracket of at most
+// kPsiMaxResolutionDeg: energy rises along the member at psi_max and does not
+// at psi_max + kPsiMaxResolutionDeg (chains solved anew to those headings).
+TEST(HeadingLattice, PsiMaxIsBracketedToItsResolution) {
+  const Fixture& f = F4();
+  const auto psi_max =
+      f.table.metadata().at("lattice").at("psi_max_deg").get<std::vector<double>>();
+  const int k = kGridPoints - 1;
+  ASSERT_LT(psi_max[k], kHeadings.back());  // clipped there
+  ASSERT_GT(psi_max[k], 0.0);
+  for (const auto& [heading, rises] :
+       {std::pair{psi_max[k], true}, std::pair{psi_max[k] + kPsiMaxResolutionDeg, false}}) {
+    ProblemOptions o = f.options;
+    o.heading_to_go_deg = {0.0, heading};
+    auto chain = SolveHeadingChain(f.aircraft, o, f.nominal, k);
+    ASSERT_TRUE(chain.ok()) << chain.status();
+    ASSERT_EQ(chain->members.size(), 2u);
+    EXPECT_EQ(chain->members[1].converged, rises) << heading << " deg: " << chain->members[1].note;
+    EXPECT_EQ(chain->members[1].clipped, !rises) << heading << " deg: " << chain->members[1].note;
+  }
+}
+
 TEST(HeadingLattice, QuotientsAgreeWithTheExactGains) {
   const Fixture& f = F4();
   const nlohmann::json& agreement = f.table.metadata().at("lattice").at("agreement");
