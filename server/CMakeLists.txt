@@ -2,7 +2,7 @@
 find_package(OpenSSL REQUIRED)  # SHA-256 of the worker secrets
 add_library(gtgen_server
   coordinator.cc core_job_numerics.cc gain_points.cc service.cc coordinator_cli.cc
-  request_limits.cc service_guards.cc)
+  request_limits.cc service_guards.cc task_loss.cc)
 add_library(gtgen::server ALIAS gtgen_server)
 target_compile_features(gtgen_server PUBLIC cxx_std_17)
 target_include_directories(gtgen_server PUBLIC ${PROJECT_SOURCE_DIR})

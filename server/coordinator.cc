@@ -21,6 +21,7 @@
 #include "proto/conversion.h"
 #include "proto/transport.h"
 #include "server/request_limits.h"
+#include "server/task_loss.h"
 
 namespace gtgen::server {
 namespace {
@@ -718,7 +719,12 @@ absl::StatusOr<v1::HeartbeatResponse> Coordinator::Heartbeat(const v1::Heartbeat
   GTGEN_ASSIGN_OR_RETURN(std::vector<int64_t> lost,
                          store_->RenewLeases(request.worker_id(), ids, now, options_.lease_ms));
   v1::HeartbeatResponse response;
-  for (int64_t id : lost) response.add_lost_task_ids(id);
+  for (int64_t id : lost) {
+    response.add_lost_task_ids(id);
+    v1::LostTask* why = response.add_lost_tasks();  // for the worker's log
+    why->set_task_id(id);
+    why->set_reason(TaskLossReasonOf(store_, id));
+  }
   response.set_lease_deadline_unix_ms(now + options_.lease_ms);
   return response;
 }
@@ -824,6 +830,13 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
                                                    " in one call, at most ", kMaxResultsPerCall));
   }
   v1::CompleteTasksResponse response;
+  // A result refused because the task is no longer this worker's: why (the
+  // worker's log).
+  auto explain = [this](v1::TaskResultOutcome* outcome) {
+    if (outcome->error_code() == static_cast<int32_t>(absl::StatusCode::kFailedPrecondition)) {
+      outcome->set_loss_reason(TaskLossReasonOf(store_, outcome->task_id()));
+    }
+  };
   // Neighbor results go to the store in one transaction; a nominal result
   // (it plans the job's tasks) goes through CompleteTask on its own.
   std::vector<storage::TaskCompletion> batch;
@@ -832,10 +845,11 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   for (const v1::TaskResult& r : request.results()) {
     v1::TaskResultOutcome* outcome = response.add_outcomes();
     outcome->set_task_id(r.task_id());
-    auto fail = [outcome](const absl::Status& s) {
+    auto fail = [outcome, &explain](const absl::Status& s) {
       outcome->set_accepted(false);
       outcome->set_error_code(static_cast<int32_t>(s.code()));
       outcome->set_error_message(std::string(s.message()));
+      explain(outcome);
     };
     absl::StatusOr<storage::TaskRecord> task = store_->GetTask(r.task_id());
     if (!task.ok()) {
@@ -899,6 +913,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
         outcome->set_accepted(false);
         outcome->set_error_code(static_cast<int32_t>(results[i].status().code()));
         outcome->set_error_message(std::string(results[i].status().message()));
+        explain(outcome);
         continue;
       }
       outcome->set_accepted(results[i]->outcome == storage::CompleteOutcome::kAccepted);

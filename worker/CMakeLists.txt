@@ -5,7 +5,7 @@ target_compile_features(gtgen_worker PUBLIC cxx_std_17)
 target_include_directories(gtgen_worker PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gtgen_worker
   PUBLIC gtgen::proto gtgen::core gRPC::grpc++ absl::core_headers
-  PRIVATE gtgen::common gtgen::cli gtgen::log absl::strings nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE gtgen::common gtgen::cli gtgen::log absl::strings absl::str_format nlohmann_json::nlohmann_json Threads::Threads)
 
 add_executable(gtgen-worker worker_main.cc)
 target_link_libraries(gtgen-worker PRIVATE gtgen::worker)

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/log.h"
 #include "proto/conversion.h"
 #include "proto/transport.h"
@@ -56,6 +57,35 @@ std::string Describe(const v1::Task& t) {
   return absl::StrCat("job ", t.job_id(), " task ", t.task_id(), " (",
                       t.kind() == v1::TASK_KIND_NOMINAL ? "nominal" : "neighbor", ", attempt ",
                       t.attempt(), ")");
+}
+
+// Why the coordinator took `task` back, as the worker's log says it.
+std::string LossText(v1::TaskLossReason why, const v1::Task& task) {
+  switch (why) {
+    case v1::TASK_LOSS_REASON_JOB_CANCELLED:
+      return absl::StrCat("job ", task.job_id(), " cancelled");
+    case v1::TASK_LOSS_REASON_JOB_FAILED:
+      return absl::StrCat("job ", task.job_id(), " FAILED");
+    case v1::TASK_LOSS_REASON_LEASE_EXPIRED:
+      return "lease expired, task requeued";
+    default:  // a coordinator that does not say why
+      return "no longer leased to this worker (job cancelled, or lease expired and requeued)";
+  }
+}
+
+// One log line for a task the coordinator took back: "worker-1: job 3 task 12
+// (neighbor, attempt 1): solve stopped after 0.4 s: job 3 cancelled". A
+// cancelled or failed job is no fault of this worker's (info); a lease that
+// expired while the worker held it is one (warn: heartbeats did not arrive).
+void LogLoss(v1::TaskLossReason why, const std::string& worker_id, const v1::Task& task,
+             const std::string& what) {
+  const std::string line =
+      absl::StrCat("worker ", worker_id, ": ", Describe(task), ": ", what, ": ", LossText(why, task));
+  if (why == v1::TASK_LOSS_REASON_LEASE_EXPIRED) {
+    GTGEN_LOG(warn) << line;
+  } else {
+    GTGEN_LOG(info) << line;
+  }
 }
 
 std::string Hostname() {
@@ -336,12 +366,10 @@ void Worker::SolveLoop(int thread_index) {
       waiting_.erase(task.task_id());
       if (given_back_.erase(task.task_id()) > 0) {
         task.clear_task_id();  // the heartbeat thread gave it back (Stop())
-      } else if (lost_.erase(task.task_id()) > 0) {
+      } else if (std::optional<v1::TaskLossReason> why = TakeLostLocked(task.task_id())) {
         // Cancelled or expired while it waited in this batch.
         active_.erase(task.task_id());
-        GTGEN_LOG(info) << "worker " << worker_id_ << ": " << Describe(task)
-                  << ": no longer leased to this worker (job cancelled, or lease expired and "
-                     "requeued); skipped";
+        LogLoss(*why, worker_id_, task, "skipped, not solved");
         task.clear_task_id();
       }
     }
@@ -390,11 +418,10 @@ void Worker::SolveLoop(int thread_index) {
         // coordinator has cancelled the job or requeued the task).
         ++tasks_cancelled_;
         std::lock_guard<std::mutex> lock(mu_);
-        lost_.erase(task.task_id());
+        const v1::TaskLossReason why =
+            TakeLostLocked(task.task_id()).value_or(v1::TASK_LOSS_REASON_UNSPECIFIED);
         active_.erase(task.task_id());
-        GTGEN_LOG(info) << "worker " << worker_id_ << ": " << Describe(task)
-                        << ": cancelled after " << wall_s
-                        << " s (job cancelled, or lease expired and requeued); solve stopped";
+        LogLoss(why, worker_id_, task, absl::StrFormat("solve stopped after %.2f s", wall_s));
         task.clear_task_id();
       }
       if (task.task_id() == 0) {
@@ -448,11 +475,9 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     worker_id = worker_id_;
     std::vector<Finished> kept;
     for (Finished& f : finished) {
-      if (lost_.erase(f.task.task_id()) > 0) {
+      if (std::optional<v1::TaskLossReason> why = TakeLostLocked(f.task.task_id())) {
         active_.erase(f.task.task_id());
-        GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(f.task)
-                  << ": no longer leased to this worker (job cancelled, or lease expired and "
-                     "requeued); result discarded";
+        LogLoss(*why, worker_id, f.task, "result discarded");
       } else {
         kept.push_back(std::move(f));
       }
@@ -520,6 +545,9 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
       }
       Report(f.task, absl::InternalError(absl::StrCat("result refused: ", o.error_message())),
              f.wall_s, false);
+    } else if (o.loss_reason() != v1::TASK_LOSS_REASON_UNSPECIFIED) {
+      // Taken back after the last heartbeat: the coordinator says why.
+      LogLoss(o.loss_reason(), worker_id, f.task, "result discarded");
     } else {
       GTGEN_LOG(warn) << "worker " << worker_id << ": " << Describe(f.task)
                 << ": report refused: "
@@ -533,18 +561,16 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
 std::vector<v1::Task> Worker::Report(const v1::Task& task,
                                      const absl::StatusOr<std::string>& result, double wall_s,
                                      bool lease_next) {
-  bool lost;
+  std::optional<v1::TaskLossReason> lost;
   std::string worker_id;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    lost = lost_.erase(task.task_id()) > 0;
+    lost = TakeLostLocked(task.task_id());
     active_.erase(task.task_id());
     worker_id = worker_id_;
   }
   if (lost) {
-    GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(task)
-              << ": no longer leased to this worker (job cancelled, or lease expired and "
-                     "requeued); result discarded";
+    LogLoss(*lost, worker_id, task, "result discarded");
     return {};
   }
   if (!result.ok()) return ReportFailure(task, result.status(), wall_s, worker_id);
@@ -577,6 +603,13 @@ std::vector<v1::Task> Worker::Report(const v1::Task& task,
     // The coordinator could not read the result: report it as a failure.
     return ReportFailure(task, absl::InternalError(absl::StrCat("result refused: ", s.error_message())),
                          wall_s, worker_id);
+  }
+  if (s.error_code() == grpc::StatusCode::FAILED_PRECONDITION) {
+    // Taken back since the last heartbeat; the coordinator's message says why
+    // ("job 3 is CANCELLED: ...", "... lease lost"): no fault of this worker's.
+    GTGEN_LOG(info) << "worker " << worker_id << ": " << Describe(task)
+                    << ": result discarded: " << s.error_message();
+    return {};
   }
   GTGEN_LOG(warn) << "worker " << worker_id << ": " << Describe(task)
             << ": report refused: " << CodeName(s) << ": " << s.error_message() << "\n";
@@ -713,13 +746,24 @@ void Worker::HeartbeatLoop() {
     }
     if (!s.ok()) continue;
     if (response.lost_task_ids_size() > 0) {
+      // Why each was lost (UNSPECIFIED from a coordinator that does not say).
+      std::map<int64_t, v1::TaskLossReason> why;
+      for (const v1::LostTask& t : response.lost_tasks()) why[t.task_id()] = t.reason();
       std::lock_guard<std::mutex> lock(mu_);
       for (int64_t id : response.lost_task_ids()) {
-        if (active_.count(id)) lost_.insert(id);
+        if (active_.count(id)) lost_[id] = why.count(id) ? why[id] : v1::TASK_LOSS_REASON_UNSPECIFIED;
         if (auto it = solving_.find(id); it != solving_.end()) it->second->Cancel();
       }
     }
   }
+}
+
+std::optional<v1::TaskLossReason> Worker::TakeLostLocked(int64_t task_id) {
+  auto it = lost_.find(task_id);
+  if (it == lost_.end()) return std::nullopt;
+  const v1::TaskLossReason why = it->second;
+  lost_.erase(it);
+  return why;
 }
 
 }  // namespace gtgen::worker

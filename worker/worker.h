@@ -6,8 +6,9 @@
 // the leases of the tasks held and drops those the coordinator says are lost
 // (cancelled job, expired lease): a lost task still waiting in its batch is
 // skipped, and one being solved is cancelled (its core::Cancellation is set;
-// the numerics stop at their next check, within a second) and logged as
-// cancelled, not as a failure. Calls follow proto/transport.h's policies: registration and
+// the numerics stop at their next check, within a second) and logged with
+// the coordinator's reason (job cancelled, job FAILED, lease expired:
+// HeartbeatResponse.lost_tasks), not as a failure. Calls follow proto/transport.h's policies: registration and
 // leases are retried (backoff 0.1 s .. 3 s) until they succeed or Stop();
 // a finished result is reported through a coordinator outage of at least 60 s
 // and at least twice the lease (kWorkerReportPolicy: wait-for-ready,
@@ -150,6 +151,8 @@ class Worker {
   // LeaseTaskRequest fields for this worker (cached contexts, max_tasks).
   void FillLeaseRequest(v1::LeaseTaskRequest* request);
   std::vector<std::string> CachedJobIds();
+  // Takes `task_id` out of lost_: why it was lost, or nullopt if it was not.
+  std::optional<v1::TaskLossReason> TakeLostLocked(int64_t task_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CacheContext(const v1::JobContext& context);
 
   std::unique_ptr<v1::WorkerService::Stub> stub_;
@@ -176,7 +179,8 @@ class Worker {
   std::set<int64_t> given_back_ ABSL_GUARDED_BY(mu_);
   // When a task was last leased (or Run() began), for idle_exit_ms.
   std::atomic<std::chrono::steady_clock::time_point> last_work_{};
-  std::set<int64_t> lost_ ABSL_GUARDED_BY(mu_);    // of those, lost per the coordinator
+  // Of those, lost per the coordinator, with why (HeartbeatResponse.lost_tasks).
+  std::map<int64_t, v1::TaskLossReason> lost_ ABSL_GUARDED_BY(mu_);
   // The cancellation flags of the tasks being solved now (one per solving
   // thread, in scope around TaskSolver::Solve): the heartbeat sets a task's
   // flag when the coordinator says it is lost, and the solve stops at its

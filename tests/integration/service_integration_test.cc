@@ -30,6 +30,7 @@ namespace gtgen {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 constexpr auto kJobTimeout = std::chrono::seconds(60);
 
@@ -448,6 +449,128 @@ TEST_F(ServiceTest, CancelledTasksWaitingInABatchAreSkipped) {
       << "solves after the cancel: the batch's lost tasks were solved, not skipped";
   EXPECT_EQ(Get(job).state(), v1::JOB_STATE_CANCELLED);
   EXPECT_EQ(Get(job).tasks_running(), 0);
+}
+
+// Issue 20: a task the coordinator takes back is logged by the worker with
+// the coordinator's reason (HeartbeatResponse.lost_tasks,
+// TaskResultOutcome.loss_reason): a cancelled job, a failed job and an
+// expired lease each read as such, and none as the generic "no longer leased
+// to this worker". Saying why stores nothing: what the store holds afterwards
+// is what it held when the task was lost.
+class TaskLossLogTest : public ServiceTest {
+ protected:
+  static constexpr int64_t kLeaseMs = 400;  // heartbeats every 100 ms
+  static constexpr auto kHoldSolve = std::chrono::milliseconds(600);  // 6 heartbeats
+
+  // One worker, leasing 4 neighbor tasks at a time, whose first two neighbor
+  // solves take kHoldSolve each (the rest none), the first failing for good
+  // at once instead if fail_first_.
+  void StartHoldingWorker() {
+    solvers_.push_back(std::make_unique<FakeSolver>(0));
+    solvers_.back()->hook = [this](const v1::Task&) -> std::optional<absl::StatusOr<std::string>> {
+      const int n = ++neighbor_solves_;
+      if (fail_first_ && n == 1) {
+        return absl::InvalidArgumentError("injected: a permanent solve failure");
+      }
+      if (n <= 2) std::this_thread::sleep_for(kHoldSolve);
+      return std::nullopt;
+    };
+    StartWorkerWithSolver(solvers_.back().get(), /*max_tasks_per_lease=*/4);
+  }
+
+  // Waits (at most kJobTimeout) until `done` holds.
+  static bool WaitFor(const std::function<bool()>& done) {
+    const auto until = std::chrono::steady_clock::now() + kJobTimeout;
+    while (!done() && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return done();
+  }
+
+  // The job's stored solutions (one per completed task).
+  size_t StoredSolutions(const std::string& job) {
+    auto rows = server_->store()->GetSolutions(std::stoll(job));
+    EXPECT_TRUE(rows.ok()) << rows.status();
+    return rows.ok() ? rows->size() : 0;
+  }
+
+  std::atomic<int> neighbor_solves_{0};
+  bool fail_first_ = false;  // the first neighbor solve fails for good (the job FAILS)
+};
+
+TEST_F(TaskLossLogTest, AJobCancelledWhileItsTaskIsSolvedIsLoggedAsCancelled) {
+  StartServer("127.0.0.1:0", kLeaseMs);
+  ::testing::internal::CaptureStderr();
+  StartHoldingWorker();
+  const std::string job = Submit(4);
+  ASSERT_TRUE(WaitFor([&] { return neighbor_solves_ >= 1; }));
+  v1::CancelJobRequest request;
+  request.set_job_id(job);
+  v1::JobStatus at_cancel;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(stub_->CancelJob(&ctx, request, &at_cancel).ok());
+  ASSERT_TRUE(WaitFor([&] { return workers_[0]->tasks_cancelled() >= 1; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the batch's waiting tasks
+  const std::string log = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(log, HasSubstr("s: job " + job + " cancelled"));  // "solve stopped after S s: ..."
+  EXPECT_THAT(log, HasSubstr("skipped, not solved: job " + job + " cancelled"));
+  EXPECT_THAT(log, Not(HasSubstr(": lease expired, task requeued")));
+  EXPECT_THAT(log, Not(HasSubstr("no longer leased")));
+  const v1::JobStatus after = Get(job);
+  EXPECT_EQ(after.state(), v1::JOB_STATE_CANCELLED);
+  EXPECT_EQ(after.reason(), at_cancel.reason());
+  EXPECT_EQ(after.tasks_done(), at_cancel.tasks_done());
+  EXPECT_EQ(StoredSolutions(job), static_cast<size_t>(at_cancel.tasks_done()));
+}
+
+TEST_F(TaskLossLogTest, ATaskOfAJobThatFailedIsLoggedAsTheJobsFailure) {
+  StartServer("127.0.0.1:0", kLeaseMs);
+  fail_first_ = true;
+  ::testing::internal::CaptureStderr();
+  StartHoldingWorker();
+  const std::string job = Submit(4);
+  const v1::JobStatus failed = WatchToEnd(job);
+  ASSERT_EQ(failed.state(), v1::JOB_STATE_FAILED);
+  // The batch's next task is being solved when the job fails: stopped.
+  ASSERT_TRUE(WaitFor([&] { return workers_[0]->tasks_cancelled() >= 1; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const std::string log = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(log, HasSubstr("injected: a permanent solve failure"));
+  EXPECT_THAT(log, HasSubstr("s: job " + job + " FAILED"));
+  EXPECT_THAT(log, Not(HasSubstr(": job " + job + " cancelled")));
+  EXPECT_THAT(log, Not(HasSubstr(": lease expired, task requeued")));
+  EXPECT_THAT(log, Not(HasSubstr("no longer leased")));
+  const v1::JobStatus after = Get(job);
+  EXPECT_EQ(after.state(), v1::JOB_STATE_FAILED);
+  EXPECT_EQ(after.reason(), failed.reason());
+  EXPECT_EQ(after.tasks_done(), failed.tasks_done());
+  EXPECT_EQ(StoredSolutions(job), static_cast<size_t>(failed.tasks_done()));
+}
+
+TEST_F(TaskLossLogTest, ALeaseThatExpiredWhileItsTaskIsSolvedIsLoggedAsExpired) {
+  StartServer("127.0.0.1:0", kLeaseMs);
+  ::testing::internal::CaptureStderr();
+  StartHoldingWorker();
+  const std::string job = Submit(4);
+  ASSERT_TRUE(WaitFor([&] { return neighbor_solves_ >= 1; }));
+  // The leases expire as if their heartbeats had not arrived for an hour.
+  const int64_t hour_later_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(
+          (std::chrono::system_clock::now() + std::chrono::hours(1)).time_since_epoch())
+          .count();
+  auto expired = server_->store()->ExpireLeases(hour_later_ms, /*max_attempts=*/3);
+  ASSERT_TRUE(expired.ok()) << expired.status();
+  ASSERT_FALSE(expired->empty());
+  // The requeued tasks are leased again and solved: the job ends as any other.
+  const v1::JobStatus done = WatchToEnd(job);
+  const std::string log = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(log, HasSubstr("s: lease expired, task requeued"));  // the solve held
+  EXPECT_THAT(log, HasSubstr("skipped, not solved: lease expired, task requeued"));
+  EXPECT_THAT(log, Not(HasSubstr(": job " + job + " cancelled")));
+  EXPECT_THAT(log, Not(HasSubstr("no longer leased")));
+  EXPECT_EQ(done.state(), v1::JOB_STATE_DONE) << done.reason();
+  EXPECT_EQ(done.tasks_done(), 21);
+  EXPECT_EQ(StoredSolutions(job), 21u);  // each task once: no result of a lost lease
 }
 
 // Results solved early in a batch of slow solves are stored within about a
