@@ -49,3 +49,26 @@ else()
   install(TARGETS gtgen RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 install(FILES README.md LICENSE docs/cli.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+# Man pages gtgen(1) (every command), gtgen-coordinator(1), gtgen-worker(1),
+# made at build time from the programs' own --help by cmake/man_page.sh, so
+# they cannot drift from the programs; installed into share/man/man1
+# (tests/cli/man_page_test.sh renders them).
+set(GTGEN_MAN_PROGRAMS gtgen)
+if(GTGEN_BUILD_SERVICE)
+  list(APPEND GTGEN_MAN_PROGRAMS gtgen-coordinator gtgen-worker)
+endif()
+set(GTGEN_MAN_PAGES "")
+foreach(program ${GTGEN_MAN_PROGRAMS})
+  set(page ${CMAKE_BINARY_DIR}/man/${program}.1)
+  add_custom_command(OUTPUT ${page}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/man
+    COMMAND bash ${PROJECT_SOURCE_DIR}/cmake/man_page.sh $<TARGET_FILE:${program}> ${program}
+            ${page}
+    DEPENDS ${program} ${PROJECT_SOURCE_DIR}/cmake/man_page.sh
+    COMMENT "man page ${program}(1) from ${program} --help"
+    VERBATIM)
+  list(APPEND GTGEN_MAN_PAGES ${page})
+endforeach()
+add_custom_target(gtgen_man_pages ALL DEPENDS ${GTGEN_MAN_PAGES})
+install(FILES ${GTGEN_MAN_PAGES} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)

@@ -10,6 +10,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev
   libssl-dev openssl jq
+  man-db  # the man-page test renders the generated pages with man -l (groff)
   chromium  # the report test renders gtgen report's page headless (issue 17)
   # The `slurm` test (tests/slurm): a real single-node Slurm; bc for its timings.
   slurm-wlm munge bc

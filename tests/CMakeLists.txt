@@ -25,6 +25,11 @@ if(GTGEN_BUILD_SERVICE)
   add_test(NAME cli_install
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/install_test.sh ${CMAKE_BINARY_DIR})
   set_tests_properties(cli_install PROPERTIES LABELS unit TIMEOUT 600)
+  # The man pages made from the programs' --help (cmake/man_page.sh): installed
+  # into share/man/man1, rendered by man -l, every command and flag named.
+  add_test(NAME cli_man_pages
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/man_page_test.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(cli_man_pages PROPERTIES LABELS unit TIMEOUT 120)
   # Issue 17: gtgen report in headless Chromium, the export formats (C99).
   add_subdirectory(report)
   add_subdirectory(export)
