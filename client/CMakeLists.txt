@@ -1,5 +1,7 @@
 set(GTGEN_CLIENT_SOURCES commands.cc local_commands.cc flags.cc problem_flags.cc table_file.cc)
 list(APPEND GTGEN_CLIENT_SOURCES accuracy_command.cc climb_command.cc table_check_command.cc)
+# Issue 20: the warning of a large closed-loop range deficit (simulate, report).
+list(APPEND GTGEN_CLIENT_SOURCES closed_loop_warning.cc)
 # Issue 17: the HTML report, its SVG plots, the export formats (C99, CSV metadata).
 list(APPEND GTGEN_CLIENT_SOURCES report.cc svg_plot.cc c_export.cc table_export.cc)
 if(GTGEN_BUILD_SERVICE)

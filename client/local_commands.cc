@@ -16,6 +16,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/closed_loop_warning.h"
 #include "client/commands.h"
 #include "client/table_file.h"
 #include "client/flags.h"
@@ -265,6 +266,19 @@ int Local(const LocalFlags& flags) {
   return 0;
 }
 
+// A closed-loop run from `start` whose range deficit is large
+// (client/closed_loop_warning.h): a warning on stderr, whatever the output
+// format; the check's fields go into `out` (the --json document) either way.
+void WarnIfDeficitIsLarge(const core::GainTable& table, const std::string& start,
+                          double range_deficit_ft, double optimal_range_ft, nlohmann::json* out) {
+  const RangeDeficitCheck check = CheckRangeDeficit(table, range_deficit_ft, optimal_range_ft);
+  AddRangeDeficitFields(check, out);
+  if (check.large) {
+    std::cerr << RangeDeficitWarning("gtgen", start, check, range_deficit_ft, optimal_range_ft)
+              << "\n";
+  }
+}
+
 // `gtgen simulate` on a 3-D table (core/simulate_turning.h).
 int RunTurningSimulation(const core::Aircraft& aircraft, const core::GainTable& table,
                          const core::SimulationOptions& base, double heading_offset_deg,
@@ -283,7 +297,7 @@ int RunTurningSimulation(const core::Aircraft& aircraft, const core::GainTable& 
     }
     return a;
   };
-  const nlohmann::json out = {
+  nlohmann::json out = {
       {"start", {{"energy_ft", r->start_energy_ft},
                  {"h_ft", r->start_h_ft},
                  {"gamma_rad", r->start_gamma_rad},
@@ -305,6 +319,12 @@ int RunTurningSimulation(const core::Aircraft& aircraft, const core::GainTable& 
       {"homotopy_steps", r->homotopy_steps},
       {"guided", samples(r->guided)},
       {"optimal", samples(r->optimal)}};
+  WarnIfDeficitIsLarge(table,
+                       absl::StrFormat("%+.0f ft, %+.3g rad, %+.4g deg off the nominal at E = "
+                                       "%.1f ft",
+                                       base.altitude_offset_ft, base.gamma_offset_rad,
+                                       heading_offset_deg, r->start_energy_ft),
+                       r->range_deficit_ft, r->optimal_range_ft, &out);
   if (json) {
     std::cout << out.dump(2) << "\n";
     return 0;
@@ -366,6 +386,11 @@ int Simulate(const SimulateFlags& flags) {
                         {"homotopy_steps", r->homotopy_steps},
                         {"guided", samples(r->guided)},
                         {"optimal", samples(r->optimal)}};
+  WarnIfDeficitIsLarge(*table,
+                       absl::StrFormat("%+.0f ft, %+.3g rad off the nominal at E = %.1f ft",
+                                       o.altitude_offset_ft, o.gamma_offset_rad,
+                                       r->start_energy_ft),
+                       r->range_deficit_ft, r->optimal_range_ft, &out);
   if (flags.json) {
     std::cout << out.dump(2) << "\n";
   } else {

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "absl/strings/str_format.h"
+#include "client/closed_loop_warning.h"
 #include "client/flags.h"
 #include "client/svg_plot.h"
 #include "core/dynamics.h"
@@ -281,8 +282,26 @@ ClosedLoopRun FlyFrom(const TableFile& f, double offset_ft) {
   return run;
 }
 
-std::string ClosedLoopSection(const TableFile& f, const Curves& c, const ReportOptions& o) {
-  std::string figures, rows;
+// Issue 20: the page's warning of run `r` if its range deficit is large
+// (client/closed_loop_warning.h), also added to *findings (if not null); ""
+// otherwise.
+std::string LargeDeficitWarning(const TableFile& f, const ClosedLoopRun& r,
+                                ReportFindings* findings) {
+  const RangeDeficitCheck check = CheckRangeDeficit(f.table, r.deficit_ft, r.optimal_range_ft);
+  if (!check.large) return "";
+  const std::string warning = RangeDeficitWarning(
+      "gtgen report",
+      absl::StrFormat("%+.0f ft off the nominal at E = %.1f ft", r.offset_ft, r.start_energy_ft),
+      check, r.deficit_ft, r.optimal_range_ft);
+  if (findings != nullptr) {
+    findings->large_range_deficits.push_back({r.offset_ft, check.deficit_fraction, warning});
+  }
+  return "<p class=\"failure\">" + EscapeXml(warning) + "</p>\n";
+}
+
+std::string ClosedLoopSection(const TableFile& f, const Curves& c, const ReportOptions& o,
+                              ReportFindings* findings) {
+  std::string figures, rows, warnings;
   for (double offset : o.altitude_offsets_ft) {
     const ClosedLoopRun r = FlyFrom(f, offset);
     if (!r.ok) {
@@ -295,6 +314,7 @@ std::string ClosedLoopSection(const TableFile& f, const Curves& c, const ReportO
         "<td>%.3g</td><td>%.1f</td><td>%.1f</td></tr>\n",
         offset, r.start_energy_ft, r.start_h_ft, r.guided_range_ft, r.optimal_range_ft,
         r.deficit_ft, r.deficit_ft / r.optimal_range_ft, r.max_dh_ft, r.seconds);
+    warnings += LargeDeficitWarning(f, r, findings);
     Plot p{absl::StrFormat("plot-closed-loop-%s%.0f", offset < 0 ? "m" : "p", std::abs(offset)),
            absl::StrFormat("Closed loop from %+.0f ft off the nominal", offset), "energy E [ft]",
            "altitude h [ft]"};
@@ -311,7 +331,7 @@ std::string ClosedLoopSection(const TableFile& f, const Curves& c, const ReportO
       "<th>guided range [ft]</th><th>optimal range [ft]</th><th>range deficit [ft]</th>"
       "<th>deficit / optimal [1]</th><th>max |h - h_opt| [ft]</th><th>wall time [s]</th></tr>\n" +
       rows + "</table>\n";
-  return Section("closed-loop", "Closed-loop checks (gtgen simulate)", table + figures);
+  return Section("closed-loop", "Closed-loop checks (gtgen simulate)", table + warnings + figures);
 }
 
 // 3-D table: each gain per heading-to-go column, the spline at that heading.
@@ -443,7 +463,7 @@ constexpr const char* kStyle =
 
 }  // namespace
 
-std::string RenderReport(const ReportInput& in, const ReportOptions& o) {
+std::string RenderReport(const ReportInput& in, const ReportOptions& o, ReportFindings* findings) {
   std::string body = "<h1>" + EscapeXml(in.title) + "</h1>\n";
   body += FailureSection(in);
   if (in.table != nullptr) {
@@ -453,7 +473,7 @@ std::string RenderReport(const ReportInput& in, const ReportOptions& o) {
                     StatePlots(*in.table, c));
     body += Section("gains", "Feedback gains", GainPlots(in.table->table, c));
     if (in.table->table.lattice() != nullptr) body += LatticeSection(in.table->table, o);
-    body += ClosedLoopSection(*in.table, c, o);
+    body += ClosedLoopSection(*in.table, c, o, findings);
   } else {
     body += "<p class=\"failure\">No gain table: nothing to plot.</p>\n";
   }

@@ -41,9 +41,23 @@ struct ReportOptions {
   int curve_samples = 240;    // spline evaluations per curve
 };
 
+// What the page found that its caller says besides (gtgen report: on stderr
+// and in its --json output).
+struct ReportFindings {
+  struct LargeDeficit {
+    double altitude_offset_ft = 0.0;  // [ft] the closed-loop run's start
+    double deficit_fraction = 0.0;    // of the optimal range
+    std::string warning;              // client/closed_loop_warning.h's line
+  };
+  // Closed-loop runs whose range deficit exceeds core::kLargeRangeDeficitFraction.
+  std::vector<LargeDeficit> large_range_deficits;
+};
+
 // The page. Closed-loop runs that fail are listed with their error (the page
-// is still written); an unreadable table is the caller's error.
-std::string RenderReport(const ReportInput& input, const ReportOptions& options);
+// is still written); an unreadable table is the caller's error. A run with a
+// large range deficit gets a warning on the page and in *findings (if not null).
+std::string RenderReport(const ReportInput& input, const ReportOptions& options,
+                         ReportFindings* findings = nullptr);
 
 // Creates `dir` (and parents) and writes dir/index.html. NOT_FOUND /
 // PERMISSION_DENIED naming --out on failure.

@@ -37,6 +37,7 @@
 #include "client/table_export.h"
 #include "client/table_file.h"
 #include "core/aircraft.h"
+#include "core/closed_loop.h"
 #include "proto/conversion.h"
 #include "proto/gtgen.grpc.pb.h"
 #include "proto/transport.h"
@@ -691,6 +692,18 @@ struct ReportFlags {
   ReportOptions report;
 };
 
+// Issue 20: the report's closed-loop runs with a large range deficit, each
+// warned about on stderr (whatever the output format); their --json entries.
+nlohmann::json WarnLargeDeficits(const ReportFindings& findings) {
+  nlohmann::json large = nlohmann::json::array();
+  for (const ReportFindings::LargeDeficit& d : findings.large_range_deficits) {
+    std::cerr << d.warning << "\n";
+    large.push_back({{"altitude_offset_ft", d.altitude_offset_ft},
+                     {"range_deficit_fraction", d.deficit_fraction}});
+  }
+  return large;
+}
+
 // Issue 17: the HTML report of JOB (a failed one's failure too) or of --table FILE.
 int Report(const ReportFlags& flags) {
   Context ctx;
@@ -721,13 +734,21 @@ int Report(const ReportFlags& flags) {
     }
   }
   if (file.ok()) input.table = &*file;
-  if (absl::Status st = WriteReport(flags.out, RenderReport(input, flags.report)); !st.ok()) {
+  ReportFindings findings;
+  if (absl::Status st = WriteReport(flags.out, RenderReport(input, flags.report, &findings));
+      !st.ok()) {
     return Fail(ctx, st);
   }
+  const nlohmann::json large = WarnLargeDeficits(findings);
   const std::string page = flags.out + "/index.html";
   if (flags.service.json) {
-    std::cout << nlohmann::json{{"job_id", flags.job_id}, {"table", flags.table}, {"out", page},
-                                {"has_table", input.table != nullptr}}
+    std::cout << nlohmann::json{{"job_id", flags.job_id},
+                                {"table", flags.table},
+                                {"out", page},
+                                {"has_table", input.table != nullptr},
+                                {"large_range_deficits", large},
+                                {"range_deficit_threshold_fraction",
+                                 core::kLargeRangeDeficitFraction}}
                      .dump()
               << "\n";
   } else {

@@ -9,6 +9,21 @@
 
 namespace gtgen::core {
 
+// A closed-loop run whose range deficit (optimal minus guided range, from the
+// same start) exceeds this fraction of the optimal range is worth a warning
+// (gtgen simulate, gtgen report: client/closed_loop_warning.h). 0.5 %: the
+// default F-4 table (error-controlled grid, 60 points) stays well inside it
+// from the starts of docs/numerical-results.md (measured: 0.00015 % from 0,
+// +1 000 ft; 0.075 % from +15 000 ft; at most 0.086 %, 624 ft of 722 430 ft,
+// from -10 000 ft; the 3-D table 1.4e-5 from a 30 deg heading error), while
+// a coarse fixed grid does not (--grid 8: 4.35 % from zero offset): the
+// threshold is 6 times the worst default-table run and a ninth of the coarse
+// one. The seed-interceptor's default table, whose grid reached its point cap
+// before meeting its tolerance, loses 0.70 % from +15 000 ft and is warned
+// about. A start far off the nominal can exceed the threshold with a fine
+// table too (the linear law's own limit): the warning says so.
+inline constexpr double kLargeRangeDeficitFraction = 5e-3;
+
 // h [ft] at time t of samples in time order (fields time_s, h_ft), linear
 // between samples, held at the ends.
 template <class Sample>

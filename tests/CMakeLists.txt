@@ -30,6 +30,12 @@ if(GTGEN_BUILD_SERVICE)
   add_test(NAME cli_man_pages
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/man_page_test.sh ${CMAKE_BINARY_DIR})
   set_tests_properties(cli_man_pages PROPERTIES LABELS unit TIMEOUT 120)
+  # Issue 20: a coarse table's large closed-loop range deficit is warned
+  # about by gtgen simulate and gtgen report.
+  add_test(NAME cli_closed_loop_warning
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/closed_loop_warning_test.sh
+                   $<TARGET_FILE:gtgen>)
+  set_tests_properties(cli_closed_loop_warning PROPERTIES LABELS unit TIMEOUT 300)
   # Issue 17: gtgen report in headless Chromium, the export formats (C99).
   add_subdirectory(report)
   add_subdirectory(export)

@@ -4,7 +4,8 @@
 # decrease (a grid energy off its target once put two knots out of order and
 # failed the default job), and `gtgen check-table` at 200 energies between the
 # knots finds every spline within the tolerance; it gives no warning, and a
-# coarse fixed grid (--grid 6) does (issue 20).
+# coarse fixed grid (--grid 6) does (issue 20); its closed loop from zero
+# offset stays within the range-deficit threshold (no warning).
 # Usage: default_grid_test.sh GTGEN_BINARY
 set -u
 gtgen=$1
@@ -24,8 +25,16 @@ timeout 300 "$gtgen" check-table --table "$tmp/t.json" --points 200 --json >"$tm
 jq -e '.within_tolerance == true' "$tmp/check.json" >/dev/null ||
   fail "check-table: not within tolerance: $(head -c 400 "$tmp/check.json")"
 [ -s "$tmp/err_local" ] && fail "the default table warned: $(cat "$tmp/err_local")"
+# Its closed loop from zero offset is well within the range-deficit threshold
+# (no warning; closed_loop_warning_test.sh: a --grid 8 table is warned about).
+timeout 300 "$gtgen" simulate --table "$tmp/t.json" --json >"$tmp/sim.json" 2>"$tmp/err_sim" ||
+  fail "gtgen simulate of the default table exited non-zero: $(cat "$tmp/err_sim")"
+jq -e '.range_deficit_large == false and .range_deficit_fraction < 0.005' "$tmp/sim.json" >/dev/null ||
+  fail "the default table's closed loop: $(jq -c '{range_deficit_fraction, range_deficit_large}' "$tmp/sim.json")"
+[ -s "$tmp/err_sim" ] && fail "simulate of the default table warned: $(cat "$tmp/err_sim")"
+deficit=$(jq '.range_deficit_fraction' "$tmp/sim.json")
 timeout 300 "$gtgen" local --aircraft f4 --grid 6 --threads 2 --out "$tmp/g6.json" >/dev/null 2>"$tmp/err6" ||
   fail "gtgen local --grid 6 exited non-zero: $(cat "$tmp/err6")"
 grep -q "warning: this fixed 6-point grid misses the default interpolation tolerance" "$tmp/err6" ||
   fail "no warning for a coarse fixed grid: $(cat "$tmp/err6")"
-echo "default F-4 grid: $points points, check-table within tolerance; --grid 6 warned"
+echo "default F-4 grid: $points points, check-table within tolerance, closed-loop deficit $deficit of the range; --grid 6 warned"
