@@ -6,7 +6,8 @@
 #  - an unknown flag or a stray argument: exit 2, one line on stderr naming it;
 #  - `gtgen submit` with no arguments: exit 2, no job;
 #  - the exit codes of the convention: 2 bad input, 3 not found, 4 coordinator
-#    unreachable (within 5 s, with a hint), and 1;
+#    unreachable (within 5 s, with a hint), 1 (a coordinator that cannot
+#    start: its address taken) and 5 (a call without the required token);
 #  - `gtgen jobs` against a port with nothing listening: exit 4 in < 5 s.
 #  - docs/cli.md documents every flag the programs' --help shows, and
 #    README.md names every sub-command.
@@ -143,6 +144,32 @@ else
 fi
 expect 4 "UNAVAILABLE" "$gtgen" status 1 --coordinator 127.0.0.1:1
 expect 4 "UNAVAILABLE" "$gtgen" submit --aircraft f4 --grid 4 --coordinator 127.0.0.1:1
+
+# 1 and 5 against a running coordinator that requires a token: a second
+# coordinator on its address cannot start (1); a call without the token is
+# refused (5).
+printf 'conventions-test-token\n' >"$tmp/token"
+chmod 600 "$tmp/token"
+"$coordinator" --db "$tmp/a.db" --listen 127.0.0.1:0 --port-file "$tmp/port" \
+  --token-file "$tmp/token" 2>"$tmp/coordinator.log" &
+coordinator_pid=$!
+for _ in $(seq 100); do
+  [ -s "$tmp/port" ] && break
+  sleep 0.1
+done
+port=$(cat "$tmp/port" 2>/dev/null)
+if [ -z "$port" ]; then
+  bad "the coordinator did not start: $(cat "$tmp/coordinator.log")"
+else
+  timeout 30 "$coordinator" --db "$tmp/b.db" --listen "127.0.0.1:$port" >/dev/null 2>"$tmp/err"
+  rc=$?
+  if [ "$rc" -eq 1 ]; then ok; else
+    bad "a second coordinator on 127.0.0.1:$port: exit $rc, expected 1: $(head -n 3 "$tmp/err")"
+  fi
+  expect 5 "UNAUTHENTICATED" "$gtgen" jobs --coordinator "127.0.0.1:$port"
+fi
+kill "$coordinator_pid" 2>/dev/null
+wait "$coordinator_pid" 2>/dev/null
 
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]
