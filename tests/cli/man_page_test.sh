@@ -20,13 +20,14 @@ fi
 man1="$prefix/share/man/man1"
 gtgen="$prefix/bin/gtgen"
 
-# The page as text, wide enough that no flag is hyphenated or wrapped.
+# The page as text, wide enough that no flag is wrapped (man -l writes plain
+# text into a pipe; nroff's bold and underline overstrikes are removed).
 render() {
   if command -v man >/dev/null; then
     MANWIDTH=200 man -l -P cat "$1" 2>"$prefix/man.err"
   else
-    nroff -man -rLL=200n "$1" 2>"$prefix/man.err"
-  fi | col -b
+    nroff -man -rLL=200n "$1" 2>"$prefix/man.err" | sed 's/.\x08//g'
+  fi
 }
 # The flags a --help text shows ("--name" words at the start of its entries).
 flags_of() { grep -oE '^  (-h,)?--[a-z0-9-]+' | sed 's/^ *\(-h,\)\?//' | sort -u; }
