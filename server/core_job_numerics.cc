@@ -305,17 +305,9 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
             : nullptr}) {
     if (low != nullptr) out.low_agreement_points += low->value("count", 0);
   }
-  for (const core::GridPoint& p : table.points()) {
-    out.points.push_back(ToGainPointRecord(p, /*heading_index=*/0, 0.0));
-  }
-  if (lattice) {
-    // Every further lattice point, its C_L gains in the symmetric fields.
-    for (const core::LatticePoint& lp : table.lattice()->points()) {
-      if (lp.heading_index == 0) continue;
-      out.points.push_back(ToGainPointRecord(core::SymmetricView(lp), lp.heading_index,
-                                             lp.heading_to_go_deg));
-    }
-  }
+  // As the table's `gains` entries: a 3-D job's lattice points with their
+  // lattice fields.
+  out.points = GainPointRecords(table);
   return out;
 }
 

@@ -1,5 +1,8 @@
 #include "storage/store.h"
 
+#include <cmath>
+#include <iterator>
+#include <limits>
 #include <set>
 #include <utility>
 
@@ -124,6 +127,65 @@ ALTER TABLE jobs ADD COLUMN waits_for_nominal INTEGER NOT NULL DEFAULT 0;
     R"sql(
 ALTER TABLE workers ADD COLUMN secret_sha256 TEXT NOT NULL DEFAULT '';  -- hex
 )sql",
+    // 3 -> 4: a 3-D (heading-to-go lattice) job's points carry their lattice
+    // fields, as their `gains` entries do (core::LatticePointToJson): NULL for
+    // a symmetric job's points and where a value does not apply, as are the
+    // agreement digits now (agreement_digits_psi at heading 0; _h and _gamma
+    // were NOT NULL, so the table is rebuilt). The symmetric columns of a
+    // lattice point hold its C_L and C_L gains (heading 0: the symmetric table's).
+    R"sql(
+CREATE TABLE gain_points_v4 (
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,
+  heading_to_go_deg REAL NOT NULL,
+  energy_ft REAL NOT NULL,
+  energy_to_go_ft REAL NOT NULL,
+  time_s REAL NOT NULL,
+  h_ft REAL NOT NULL,
+  gamma_rad REAL NOT NULL,
+  cl REAL NOT NULL,
+  dcl_dh_per_ft REAL NOT NULL,
+  dcl_dgamma_per_rad REAL NOT NULL,
+  agreement_digits_h REAL,              -- NULL: not applicable
+  agreement_digits_gamma REAL,          -- NULL: not applicable
+  exact_dcl_dh_per_ft REAL NOT NULL,
+  exact_dcl_dgamma_per_rad REAL NOT NULL,
+  u_v REAL,                             -- [1] lift vector C_L cos(mu); 3-D jobs only
+  u_h REAL,                             -- [1] C_L sin(mu)
+  mu_rad REAL,                          -- [rad] bank angle, positive right
+  du_v_dh_per_ft REAL,                  -- [1/ft] central difference quotients
+  du_v_dgamma_per_rad REAL,             -- [1/rad]
+  du_v_dpsi_per_rad REAL,               -- [1/rad] psi: heading-to-go
+  du_h_dh_per_ft REAL,                  -- [1/ft]
+  du_h_dgamma_per_rad REAL,             -- [1/rad]
+  du_h_dpsi_per_rad REAL,               -- [1/rad]
+  exact_du_v_dh_per_ft REAL,            -- [1/ft] implicit-function theorem
+  exact_du_v_dgamma_per_rad REAL,       -- [1/rad]
+  exact_du_v_dpsi_per_rad REAL,         -- [1/rad]
+  exact_du_h_dh_per_ft REAL,            -- [1/ft]
+  exact_du_h_dgamma_per_rad REAL,       -- [1/rad]
+  exact_du_h_dpsi_per_rad REAL,         -- [1/rad]
+  dcl_dpsi_per_rad REAL,                -- [1/rad]
+  dmu_dh_rad_per_ft REAL,               -- [rad/ft]
+  dmu_dgamma_rad_per_rad REAL,          -- [rad/rad]
+  dmu_dpsi_rad_per_rad REAL,            -- [rad/rad]
+  exact_dcl_dpsi_per_rad REAL,          -- [1/rad]
+  exact_dmu_dh_rad_per_ft REAL,         -- [rad/ft]
+  exact_dmu_dgamma_rad_per_rad REAL,    -- [rad/rad]
+  exact_dmu_dpsi_rad_per_rad REAL,      -- [rad/rad]
+  agreement_digits_psi REAL,            -- NULL: not applicable (heading 0)
+  PRIMARY KEY (job_id, heading_index, grid_index)
+);
+INSERT INTO gain_points_v4 (job_id, heading_index, grid_index, heading_to_go_deg, energy_ft,
+  energy_to_go_ft, time_s, h_ft, gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad,
+  agreement_digits_h, agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad)
+SELECT job_id, heading_index, grid_index, heading_to_go_deg, energy_ft, energy_to_go_ft, time_s,
+  h_ft, gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h,
+  agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad FROM gain_points;
+DROP TABLE gain_points;
+ALTER TABLE gain_points_v4 RENAME TO gain_points;
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -164,50 +226,119 @@ constexpr const char* kTaskColumns =
     "id, job_id, kind, heading_index, grid_index, perturbation, payload_json, state, attempts, "
     "lease_owner, lease_deadline_unix_ms, error";
 
-// The columns of a gain_points row other than job_id, in the order of
-// BindGainPoint and ReadGainPoint: the one list of them besides the schema.
-constexpr const char* kGainPointColumns =
-    "heading_index, grid_index, heading_to_go_deg, energy_ft, energy_to_go_ft, time_s, h_ft, "
-    "gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h, "
-    "agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad";
+// The columns of a gain_points row other than job_id, in the schema's order:
+// heading_index and grid_index, then these (the one list of them besides the
+// schema; binding, reading and GainPointColumnValues use it).
+constexpr int kGainPointIndexColumns = 2;
+struct SymmetricColumn {
+  const char* name;
+  double GainPointRecord::*field;
+};
+constexpr SymmetricColumn kSymmetricColumns[] = {
+    {"heading_to_go_deg", &GainPointRecord::heading_to_go_deg},
+    {"energy_ft", &GainPointRecord::energy_ft},
+    {"energy_to_go_ft", &GainPointRecord::energy_to_go_ft},
+    {"time_s", &GainPointRecord::time_s},
+    {"h_ft", &GainPointRecord::h_ft},
+    {"gamma_rad", &GainPointRecord::gamma_rad},
+    {"cl", &GainPointRecord::cl},
+    {"dcl_dh_per_ft", &GainPointRecord::dcl_dh_per_ft},
+    {"dcl_dgamma_per_rad", &GainPointRecord::dcl_dgamma_per_rad},
+    {"agreement_digits_h", &GainPointRecord::agreement_digits_h},
+    {"agreement_digits_gamma", &GainPointRecord::agreement_digits_gamma},
+    {"exact_dcl_dh_per_ft", &GainPointRecord::exact_dcl_dh_per_ft},
+    {"exact_dcl_dgamma_per_rad", &GainPointRecord::exact_dcl_dgamma_per_rad},
+};
+// Schema 4: NULL for a symmetric job's points.
+struct LatticeColumn {
+  const char* name;
+  double LatticeGainFields::*field;
+};
+constexpr LatticeColumn kLatticeColumns[] = {
+    {"u_v", &LatticeGainFields::u_v},
+    {"u_h", &LatticeGainFields::u_h},
+    {"mu_rad", &LatticeGainFields::mu_rad},
+    {"du_v_dh_per_ft", &LatticeGainFields::du_v_dh_per_ft},
+    {"du_v_dgamma_per_rad", &LatticeGainFields::du_v_dgamma_per_rad},
+    {"du_v_dpsi_per_rad", &LatticeGainFields::du_v_dpsi_per_rad},
+    {"du_h_dh_per_ft", &LatticeGainFields::du_h_dh_per_ft},
+    {"du_h_dgamma_per_rad", &LatticeGainFields::du_h_dgamma_per_rad},
+    {"du_h_dpsi_per_rad", &LatticeGainFields::du_h_dpsi_per_rad},
+    {"exact_du_v_dh_per_ft", &LatticeGainFields::exact_du_v_dh_per_ft},
+    {"exact_du_v_dgamma_per_rad", &LatticeGainFields::exact_du_v_dgamma_per_rad},
+    {"exact_du_v_dpsi_per_rad", &LatticeGainFields::exact_du_v_dpsi_per_rad},
+    {"exact_du_h_dh_per_ft", &LatticeGainFields::exact_du_h_dh_per_ft},
+    {"exact_du_h_dgamma_per_rad", &LatticeGainFields::exact_du_h_dgamma_per_rad},
+    {"exact_du_h_dpsi_per_rad", &LatticeGainFields::exact_du_h_dpsi_per_rad},
+    {"dcl_dpsi_per_rad", &LatticeGainFields::dcl_dpsi_per_rad},
+    {"dmu_dh_rad_per_ft", &LatticeGainFields::dmu_dh_rad_per_ft},
+    {"dmu_dgamma_rad_per_rad", &LatticeGainFields::dmu_dgamma_rad_per_rad},
+    {"dmu_dpsi_rad_per_rad", &LatticeGainFields::dmu_dpsi_rad_per_rad},
+    {"exact_dcl_dpsi_per_rad", &LatticeGainFields::exact_dcl_dpsi_per_rad},
+    {"exact_dmu_dh_rad_per_ft", &LatticeGainFields::exact_dmu_dh_rad_per_ft},
+    {"exact_dmu_dgamma_rad_per_rad", &LatticeGainFields::exact_dmu_dgamma_rad_per_rad},
+    {"exact_dmu_dpsi_rad_per_rad", &LatticeGainFields::exact_dmu_dpsi_rad_per_rad},
+    {"agreement_digits_psi", &LatticeGainFields::agreement_digits_psi},
+};
+constexpr int kGainPointColumnCount = kGainPointIndexColumns +
+                                      static_cast<int>(std::size(kSymmetricColumns)) +
+                                      static_cast<int>(std::size(kLatticeColumns));
 
-// Binds `p` to parameters first, first + 1, ... in kGainPointColumns order.
-void BindGainPoint(const GainPointRecord& p, int first, Statement* st) {
-  st->Bind(first, p.heading_index)
-      .Bind(first + 1, p.grid_index)
-      .Bind(first + 2, p.heading_to_go_deg)
-      .Bind(first + 3, p.energy_ft)
-      .Bind(first + 4, p.energy_to_go_ft)
-      .Bind(first + 5, p.time_s)
-      .Bind(first + 6, p.h_ft)
-      .Bind(first + 7, p.gamma_rad)
-      .Bind(first + 8, p.cl)
-      .Bind(first + 9, p.dcl_dh_per_ft)
-      .Bind(first + 10, p.dcl_dgamma_per_rad)
-      .Bind(first + 11, p.agreement_digits_h)
-      .Bind(first + 12, p.agreement_digits_gamma)
-      .Bind(first + 13, p.exact_dcl_dh_per_ft)
-      .Bind(first + 14, p.exact_dcl_dgamma_per_rad);
+// "heading_index, grid_index, heading_to_go_deg, ..., agreement_digits_psi".
+const std::string& GainPointColumnList() {
+  static const std::string* const list = [] {
+    auto* s = new std::string("heading_index, grid_index");
+    for (const SymmetricColumn& c : kSymmetricColumns) absl::StrAppend(s, ", ", c.name);
+    for (const LatticeColumn& c : kLatticeColumns) absl::StrAppend(s, ", ", c.name);
+    return s;
+  }();
+  return *list;
 }
 
-// A row selected as kGainPointColumns.
+// Binds `p` to parameters first, first + 1, ... in GainPointColumnList order;
+// NULL for the lattice columns of a symmetric point and for NaN (does not apply).
+// `value` at parameter i; NULL for NaN (does not apply).
+void BindOrNull(int i, double value, Statement* st) {
+  if (std::isnan(value)) {
+    st->BindNull(i);
+  } else {
+    st->Bind(i, value);
+  }
+}
+
+// Column i as a double; NaN for NULL.
+double ColumnOrNan(const Statement& st, int i) {
+  return st.ColumnIsNull(i) ? std::numeric_limits<double>::quiet_NaN() : st.ColumnDouble(i);
+}
+
+void BindGainPoint(const GainPointRecord& p, int first, Statement* st) {
+  st->Bind(first, p.heading_index).Bind(first + 1, p.grid_index);
+  int i = first + kGainPointIndexColumns;
+  for (const SymmetricColumn& c : kSymmetricColumns) BindOrNull(i++, p.*c.field, st);
+  for (const LatticeColumn& c : kLatticeColumns) {
+    if (p.lattice) {
+      BindOrNull(i++, *p.lattice.*c.field, st);
+    } else {
+      st->BindNull(i++);
+    }
+  }
+}
+
+// A row selected as GainPointColumnList: lattice fields if any of their
+// columns is not NULL; a NULL column is NaN (does not apply).
 GainPointRecord ReadGainPoint(const Statement& st) {
   GainPointRecord p;
   p.heading_index = static_cast<int>(st.ColumnInt(0));
   p.grid_index = static_cast<int>(st.ColumnInt(1));
-  p.heading_to_go_deg = st.ColumnDouble(2);
-  p.energy_ft = st.ColumnDouble(3);
-  p.energy_to_go_ft = st.ColumnDouble(4);
-  p.time_s = st.ColumnDouble(5);
-  p.h_ft = st.ColumnDouble(6);
-  p.gamma_rad = st.ColumnDouble(7);
-  p.cl = st.ColumnDouble(8);
-  p.dcl_dh_per_ft = st.ColumnDouble(9);
-  p.dcl_dgamma_per_rad = st.ColumnDouble(10);
-  p.agreement_digits_h = st.ColumnDouble(11);
-  p.agreement_digits_gamma = st.ColumnDouble(12);
-  p.exact_dcl_dh_per_ft = st.ColumnDouble(13);
-  p.exact_dcl_dgamma_per_rad = st.ColumnDouble(14);
+  int i = kGainPointIndexColumns;
+  for (const SymmetricColumn& c : kSymmetricColumns) p.*c.field = ColumnOrNan(st, i++);
+  LatticeGainFields lattice;
+  bool any = false;
+  for (const LatticeColumn& c : kLatticeColumns) {
+    any |= !st.ColumnIsNull(i);
+    lattice.*c.field = ColumnOrNan(st, i++);
+  }
+  if (any) p.lattice = lattice;
   return p;
 }
 
@@ -245,6 +376,25 @@ absl::Status InsertTask(Database* db, int64_t job_id, const NewTask& task, int64
 }
 
 }  // namespace
+
+std::vector<std::pair<std::string, std::optional<double>>> GainPointColumnValues(
+    const GainPointRecord& p) {
+  std::vector<std::pair<std::string, std::optional<double>>> out;
+  out.reserve(kGainPointColumnCount);
+  out.emplace_back("heading_index", p.heading_index);
+  out.emplace_back("grid_index", p.grid_index);
+  for (const SymmetricColumn& c : kSymmetricColumns) {
+    std::optional<double> v;
+    if (!std::isnan(p.*c.field)) v = p.*c.field;
+    out.emplace_back(c.name, v);
+  }
+  for (const LatticeColumn& c : kLatticeColumns) {
+    std::optional<double> v;
+    if (p.lattice && !std::isnan(*p.lattice.*c.field)) v = *p.lattice.*c.field;
+    out.emplace_back(c.name, v);
+  }
+  return out;
+}
 
 const char* JobStateName(JobState s) {
   switch (s) {
@@ -295,9 +445,14 @@ absl::Status Store::Migrate() {
   while (true) {
     Transaction txn(db_.get());
     GTGEN_RETURN_IF_ERROR(txn.status());
-    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    const int version = row ? static_cast<int>(st.ColumnInt(0)) : 0;
+    int version = 0;
+    {
+      // Reset before the migration runs: a statement still reading would
+      // lock the tables a migration drops.
+      GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (row) version = static_cast<int>(st.ColumnInt(0));
+    }
     if (version > kSchemaVersion) {
       return absl::FailedPreconditionError(
           absl::StrCat("database schema version ", version, " is newer than this program's ",
@@ -1100,9 +1255,11 @@ absl::Status Store::FinishJob(int64_t job_id, std::string_view table_json,
     st.Bind(1, job_id).Bind(2, table_json).Bind(3, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
-  const std::string insert_point =
-      absl::StrCat("INSERT INTO gain_points (job_id, ", kGainPointColumns,
-                   ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  std::string placeholders = "?";  // job_id
+  for (int c = 0; c < kGainPointColumnCount; ++c) placeholders += ", ?";
+  const std::string insert_point = absl::StrCat("INSERT INTO gain_points (job_id, ",
+                                                GainPointColumnList(), ") VALUES (", placeholders,
+                                                ")");
   for (const GainPointRecord& p : points) {
     GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare(insert_point));
     st.Bind(1, job_id);
@@ -1133,7 +1290,7 @@ absl::StatusOr<std::vector<GainPointRecord>> Store::GetGainPoints(int64_t job_id
   std::lock_guard<std::mutex> lock(mu_);
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
-      db_->Prepare(absl::StrCat("SELECT ", kGainPointColumns,
+      db_->Prepare(absl::StrCat("SELECT ", GainPointColumnList(),
                                 " FROM gain_points WHERE job_id = ? "
                                 "ORDER BY heading_index, grid_index")));
   st.Bind(1, job_id);

@@ -10,7 +10,8 @@
 //   solutions     every completed solve: node times and node vectors,
 //                 termination, iterations, residual norm, wall time, and the
 //                 full result JSON (enough to warm-start or audit it later)
-//   gain_points   the reduced grid points (gains, agreement digits, exact gains)
+//   gain_points   the reduced grid points (gains, agreement digits, exact gains;
+//                 a 3-D job's lattice points with their lift-vector fields)
 //   spline_tables the gain-table document (core::GainTable::ToJson)
 //
 // Every method that changes state is one transaction, so a process killed at
@@ -33,6 +34,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
@@ -44,7 +46,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -160,6 +162,40 @@ struct CompleteResult {
   int64_t job_id = 0;                // the task's job
 };
 
+// The fields a 3-D (heading-to-go lattice) job's gain point has beyond the
+// symmetric ones, as in its `gains` entry (core::LatticePointToJson,
+// core/gain_lattice.h): the lift vector u = (u_v, u_h) = C_L (cos mu, sin mu)
+// and its six gains (central quotients and exact), the bank angle mu and the
+// C_L and mu gains derived from them. The frame: mu positive right, psi the
+// heading-to-go. NaN where a value does not apply (stored as NULL):
+// agreement_digits_psi at heading 0, where every psi gain is zero by symmetry.
+struct LatticeGainFields {
+  double u_v = 0.0;                           // [1]
+  double u_h = 0.0;                           // [1]
+  double mu_rad = 0.0;                        // [rad]
+  double du_v_dh_per_ft = 0.0;                // [1/ft] central quotient
+  double du_v_dgamma_per_rad = 0.0;           // [1/rad]
+  double du_v_dpsi_per_rad = 0.0;             // [1/rad]
+  double du_h_dh_per_ft = 0.0;                // [1/ft]
+  double du_h_dgamma_per_rad = 0.0;           // [1/rad]
+  double du_h_dpsi_per_rad = 0.0;             // [1/rad]
+  double exact_du_v_dh_per_ft = 0.0;          // [1/ft] implicit-function theorem
+  double exact_du_v_dgamma_per_rad = 0.0;     // [1/rad]
+  double exact_du_v_dpsi_per_rad = 0.0;       // [1/rad]
+  double exact_du_h_dh_per_ft = 0.0;          // [1/ft]
+  double exact_du_h_dgamma_per_rad = 0.0;     // [1/rad]
+  double exact_du_h_dpsi_per_rad = 0.0;       // [1/rad]
+  double dcl_dpsi_per_rad = 0.0;              // [1/rad]
+  double dmu_dh_rad_per_ft = 0.0;             // [rad/ft]
+  double dmu_dgamma_rad_per_rad = 0.0;        // [rad/rad]
+  double dmu_dpsi_rad_per_rad = 0.0;          // [rad/rad]
+  double exact_dcl_dpsi_per_rad = 0.0;        // [1/rad]
+  double exact_dmu_dh_rad_per_ft = 0.0;       // [rad/ft]
+  double exact_dmu_dgamma_rad_per_rad = 0.0;  // [rad/rad]
+  double exact_dmu_dpsi_rad_per_rad = 0.0;    // [rad/rad]
+  double agreement_digits_psi = 0.0;          // [1] NaN: not applicable
+};
+
 struct GainPointRecord {
   int heading_index = 0;
   int grid_index = 0;
@@ -172,11 +208,21 @@ struct GainPointRecord {
   double cl = 0.0;
   double dcl_dh_per_ft = 0.0;
   double dcl_dgamma_per_rad = 0.0;
-  double agreement_digits_h = 0.0;
-  double agreement_digits_gamma = 0.0;
+  double agreement_digits_h = 0.0;      // NaN: not applicable (stored as NULL)
+  double agreement_digits_gamma = 0.0;  // NaN: not applicable (stored as NULL)
   double exact_dcl_dh_per_ft = 0.0;
   double exact_dcl_dgamma_per_rad = 0.0;
+  // A 3-D job's point (every heading, 0 included); nullopt for a symmetric
+  // job (the columns are NULL).
+  std::optional<LatticeGainFields> lattice;
 };
+
+// The gain_points columns of `p` other than job_id, by column name, in the
+// schema's order (the names are those of the point's `gains` entry, grid_index
+// for its `index`); nullopt for a NULL (a 3-D column of a symmetric job, or a
+// value that does not apply). Thread-safe: pure function.
+std::vector<std::pair<std::string, std::optional<double>>> GainPointColumnValues(
+    const GainPointRecord& p);
 
 // All a reduction needs, read in one transaction.
 struct JobInputs {

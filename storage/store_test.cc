@@ -3,9 +3,13 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -111,6 +115,203 @@ TEST_F(StoreFile, ReopeningKeepsJobsAndUsesWal) {
   EXPECT_TRUE(std::filesystem::exists(Path("gtgen.db-wal")));
 }
 
+// The gain_points table as schema versions 1 to 3 had it.
+constexpr const char* kVersionThreeGainPoints = R"sql(
+CREATE TABLE gain_points_v3 (
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,
+  heading_to_go_deg REAL NOT NULL,
+  energy_ft REAL NOT NULL,
+  energy_to_go_ft REAL NOT NULL,
+  time_s REAL NOT NULL,
+  h_ft REAL NOT NULL,
+  gamma_rad REAL NOT NULL,
+  cl REAL NOT NULL,
+  dcl_dh_per_ft REAL NOT NULL,
+  dcl_dgamma_per_rad REAL NOT NULL,
+  agreement_digits_h REAL NOT NULL,
+  agreement_digits_gamma REAL NOT NULL,
+  exact_dcl_dh_per_ft REAL NOT NULL,
+  exact_dcl_dgamma_per_rad REAL NOT NULL,
+  PRIMARY KEY (job_id, heading_index, grid_index)
+);
+INSERT INTO gain_points_v3 SELECT job_id, heading_index, grid_index, heading_to_go_deg,
+  energy_ft, energy_to_go_ft, time_s, h_ft, gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad,
+  agreement_digits_h, agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad
+  FROM gain_points;
+DROP TABLE gain_points;
+ALTER TABLE gain_points_v3 RENAME TO gain_points;
+)sql";
+
+// Runs each statement of `sql` on the file `path`, outside the Store.
+void ExecOnFile(const std::string& path, const std::vector<std::string>& sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  for (const std::string& statement : sql) {
+    char* error = nullptr;
+    const int rc = sqlite3_exec(db, statement.c_str(), nullptr, nullptr, &error);
+    EXPECT_EQ(rc, SQLITE_OK) << statement << ": " << (error ? error : "");
+    sqlite3_free(error);
+  }
+  sqlite3_close(db);
+}
+
+// The number `sql` selects from the file `path` (outside the Store).
+int64_t CountOnFile(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr), SQLITE_OK) << sql;
+  int64_t n = -1;
+  if (sqlite3_step(st) == SQLITE_ROW) n = sqlite3_column_int64(st, 0);
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return n;
+}
+
+// A job RUNNING (its nominal task leased) in `store`.
+int64_t CreateRunningJob(Store* store) {
+  const int64_t job_id = CreateTestJob(store);
+  auto w = store->RegisterWorker("host", 1, 1, 1000);
+  EXPECT_TRUE(w.ok()) << w.status();
+  EXPECT_TRUE(store->LeaseTask(*w, 1100, kLeaseMs).ok());
+  return job_id;
+}
+
+// A symmetric point, each field its own value.
+GainPointRecord SymmetricPoint(int grid_index) {
+  GainPointRecord p;
+  p.heading_index = 0;
+  p.grid_index = grid_index;
+  double next = 100.0 * (grid_index + 1);
+  for (auto& [name, value] : std::vector<std::pair<std::string, double*>>{
+           {"heading_to_go_deg", &p.heading_to_go_deg}, {"energy_ft", &p.energy_ft},
+           {"energy_to_go_ft", &p.energy_to_go_ft}, {"time_s", &p.time_s}, {"h_ft", &p.h_ft},
+           {"gamma_rad", &p.gamma_rad}, {"cl", &p.cl}, {"dcl_dh_per_ft", &p.dcl_dh_per_ft},
+           {"dcl_dgamma_per_rad", &p.dcl_dgamma_per_rad},
+           {"agreement_digits_h", &p.agreement_digits_h},
+           {"agreement_digits_gamma", &p.agreement_digits_gamma},
+           {"exact_dcl_dh_per_ft", &p.exact_dcl_dh_per_ft},
+           {"exact_dcl_dgamma_per_rad", &p.exact_dcl_dgamma_per_rad}}) {
+    *value = (next += 0.5);
+  }
+  return p;
+}
+
+// A lattice point at heading index 1, each field its own value; no psi
+// digits where `psi_applies` is false.
+GainPointRecord LatticePoint(int grid_index, bool psi_applies) {
+  GainPointRecord p = SymmetricPoint(grid_index);
+  p.heading_index = 1;
+  p.heading_to_go_deg = 15.0;
+  LatticeGainFields f;
+  double next = -7.0 * (grid_index + 1);
+  for (double* v : {&f.u_v, &f.u_h, &f.mu_rad, &f.du_v_dh_per_ft, &f.du_v_dgamma_per_rad,
+                    &f.du_v_dpsi_per_rad, &f.du_h_dh_per_ft, &f.du_h_dgamma_per_rad,
+                    &f.du_h_dpsi_per_rad, &f.exact_du_v_dh_per_ft,
+                    &f.exact_du_v_dgamma_per_rad, &f.exact_du_v_dpsi_per_rad,
+                    &f.exact_du_h_dh_per_ft, &f.exact_du_h_dgamma_per_rad,
+                    &f.exact_du_h_dpsi_per_rad, &f.dcl_dpsi_per_rad, &f.dmu_dh_rad_per_ft,
+                    &f.dmu_dgamma_rad_per_rad, &f.dmu_dpsi_rad_per_rad,
+                    &f.exact_dcl_dpsi_per_rad, &f.exact_dmu_dh_rad_per_ft,
+                    &f.exact_dmu_dgamma_rad_per_rad, &f.exact_dmu_dpsi_rad_per_rad,
+                    &f.agreement_digits_psi}) {
+    *v = (next -= 0.25);
+  }
+  if (!psi_applies) f.agreement_digits_psi = std::numeric_limits<double>::quiet_NaN();
+  p.lattice = f;
+  return p;
+}
+
+// `got` has every column of `want`, the same value or both NULL.
+void ExpectSameColumns(const GainPointRecord& got, const GainPointRecord& want) {
+  const auto g = GainPointColumnValues(got), w = GainPointColumnValues(want);
+  ASSERT_EQ(g.size(), w.size());
+  for (size_t c = 0; c < g.size(); ++c) {
+    EXPECT_EQ(g[c].first, w[c].first);
+    EXPECT_EQ(g[c].second, w[c].second) << "point (" << want.heading_index << ", "
+                                        << want.grid_index << "): " << w[c].first;
+  }
+  EXPECT_EQ(got.lattice.has_value(), want.lattice.has_value());
+}
+
+// Schema 4: a 3-D point's lattice fields and a symmetric point's NULLs are
+// stored and read back, field by field; a field that does not apply is NULL.
+TEST_F(StoreFile, GainPointsRoundTripWithTheirLatticeFieldsOrNull) {
+  const std::string path = Path("points.db");
+  int64_t job_id = 0;
+  const GainPointRecord symmetric = SymmetricPoint(0);
+  const GainPointRecord lattice = LatticePoint(1, /*psi_applies=*/true);
+  GainPointRecord heading_zero = LatticePoint(2, /*psi_applies=*/false);
+  heading_zero.heading_index = 0;
+  heading_zero.agreement_digits_gamma = std::numeric_limits<double>::quiet_NaN();
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateRunningJob(store->get());
+    ASSERT_TRUE((*store)->FinishJob(job_id, "{}", {symmetric, lattice, heading_zero}, 2000).ok());
+  }
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  auto points = (*store)->GetGainPoints(job_id);
+  ASSERT_TRUE(points.ok()) << points.status();
+  ASSERT_EQ(points->size(), 3u);  // ordered by heading, then grid index
+  ExpectSameColumns((*points)[0], symmetric);
+  ExpectSameColumns((*points)[1], heading_zero);
+  ExpectSameColumns((*points)[2], lattice);
+  EXPECT_FALSE((*points)[0].lattice.has_value());
+  ASSERT_TRUE((*points)[2].lattice.has_value());
+  EXPECT_EQ((*points)[2].lattice->u_v, lattice.lattice->u_v);
+  EXPECT_EQ((*points)[2].lattice->agreement_digits_psi, lattice.lattice->agreement_digits_psi);
+  EXPECT_TRUE(std::isnan((*points)[1].lattice->agreement_digits_psi));
+  EXPECT_TRUE(std::isnan((*points)[1].agreement_digits_gamma));
+  store->reset();
+  // NULL in the file, not a zero: every lattice column of the symmetric
+  // point, the two digits that do not apply, nothing else.
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM gain_points WHERE grid_index = 0 AND "
+                              "u_v IS NULL AND mu_rad IS NULL AND agreement_digits_psi IS NULL "
+                              "AND exact_dmu_dpsi_rad_per_rad IS NULL"),
+            1);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM gain_points WHERE grid_index = 2 AND "
+                              "agreement_digits_psi IS NULL AND agreement_digits_gamma IS NULL "
+                              "AND u_v IS NOT NULL AND agreement_digits_h IS NOT NULL"),
+            1);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM gain_points WHERE grid_index = 1 AND "
+                              "agreement_digits_psi IS NOT NULL"),
+            1);
+}
+
+// A database of schema version 3 (gain points without lattice fields, their
+// digits NOT NULL) is migrated when opened: its points are kept as they were,
+// with NULL lattice fields, and a 3-D job's points can be stored beside them.
+TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
+  const std::string path = Path("v3.db");
+  int64_t old_job = 0;
+  const std::vector<GainPointRecord> old_points = {SymmetricPoint(0), SymmetricPoint(1)};
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    old_job = CreateRunningJob(store->get());
+    ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
+  }
+  ExecOnFile(path, {kVersionThreeGainPoints, "PRAGMA user_version = 3"});
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('gain_points')"), 16);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto points = (*store)->GetGainPoints(old_job);
+  ASSERT_TRUE(points.ok()) << points.status();
+  ASSERT_EQ(points->size(), old_points.size());
+  for (size_t k = 0; k < old_points.size(); ++k) ExpectSameColumns((*points)[k], old_points[k]);
+  const int64_t new_job = CreateRunningJob(store->get());
+  const GainPointRecord lattice = LatticePoint(0, /*psi_applies=*/true);
+  ASSERT_TRUE((*store)->FinishJob(new_job, "{}", {lattice}, 3000).ok());
+  auto stored = (*store)->GetGainPoints(new_job);
+  ASSERT_TRUE(stored.ok() && stored->size() == 1u) << stored.status();
+  ExpectSameColumns((*stored)[0], lattice);
+}
+
 // A database of schema version 1 (before jobs had a nominal key) is migrated
 // when opened: its jobs keep their tasks and never wait for another nominal.
 TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
@@ -121,16 +322,12 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
     old_job = CreateTestJob(store->get());
   }
   {
-    // Back to version 1: without the columns versions 2 and 3 added.
-    sqlite3* db = nullptr;
-    ASSERT_EQ(sqlite3_open(Path("v1.db").c_str(), &db), SQLITE_OK);
-    for (const char* sql : {"ALTER TABLE jobs DROP COLUMN nominal_key",
-                            "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
-                            "ALTER TABLE workers DROP COLUMN secret_sha256",
-                            "PRAGMA user_version = 1"}) {
-      ASSERT_EQ(sqlite3_exec(db, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sql;
-    }
-    sqlite3_close(db);
+    // Back to version 1: without what versions 2 to 4 added.
+    ExecOnFile(Path("v1.db"), {kVersionThreeGainPoints,
+                               "ALTER TABLE jobs DROP COLUMN nominal_key",
+                               "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
+                               "ALTER TABLE workers DROP COLUMN secret_sha256",
+                               "PRAGMA user_version = 1"});
   }
   auto store = Store::Open(Path("v1.db"));
   ASSERT_TRUE(store.ok()) << store.status();

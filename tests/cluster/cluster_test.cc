@@ -3,6 +3,7 @@
 // DONE; both workers solved tasks; `gtgen query` at several energies-to-go
 // equals core::RunLocal with the same options to 1e-9 relative; `gtgen export
 // --format json` is the same table.
+#include <sqlite3.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,8 +13,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -49,6 +53,68 @@ void ExpectRelativelyNear(double actual, double expected, const std::string& wha
   const double scale = std::max(std::abs(expected), std::abs(actual));
   EXPECT_LE(std::abs(actual - expected), kRelativeTolerance * scale + 1e-300)
       << what << ": cluster " << actual << " vs local " << expected;
+}
+
+// A gain_points row: column name -> value (nullopt: NULL).
+using StoredRow = std::map<std::string, std::optional<double>>;
+
+// The gain_points rows of `job_id` in the database file `path` (read-only,
+// beside the running coordinator; WAL readers do not block it).
+std::vector<StoredRow> GainPointRows(const std::string& path, const std::string& job_id) {
+  std::vector<StoredRow> rows;
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK) << path;
+  sqlite3_stmt* st = nullptr;
+  const std::string sql = "SELECT * FROM gain_points WHERE job_id = " + job_id;
+  EXPECT_EQ(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+  while (st != nullptr && sqlite3_step(st) == SQLITE_ROW) {
+    StoredRow row;
+    for (int c = 0; c < sqlite3_column_count(st); ++c) {
+      const std::string name = sqlite3_column_name(st, c);
+      if (name == "job_id") continue;
+      row[name] = sqlite3_column_type(st, c) == SQLITE_NULL
+                      ? std::nullopt
+                      : std::optional<double>(sqlite3_column_double(st, c));
+    }
+    rows.push_back(std::move(row));
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return rows;
+}
+
+// Issue 16: each `gains` entry of the document is one stored row, field by
+// field by name (the entry's `index` is the row's grid_index; a null field a
+// NULL column), and each column of the row is a field of the entry.
+void ExpectRowsAreTheGainsEntries(const std::vector<StoredRow>& rows, const nlohmann::json& gains) {
+  ASSERT_EQ(rows.size(), gains.size());
+  for (const nlohmann::json& entry : gains) {
+    const double grid = entry.at("grid_index").get<double>();
+    const double heading = entry.at("heading_index").get<double>();
+    const std::string where = "grid point " + entry.at("grid_index").dump() + ", heading index " +
+                              entry.at("heading_index").dump();
+    const StoredRow* row = nullptr;
+    for (const StoredRow& r : rows) {
+      if (r.at("grid_index") == grid && r.at("heading_index") == heading) row = &r;
+    }
+    ASSERT_NE(row, nullptr) << where << ": no row";
+    for (const auto& [key, field] : entry.items()) {
+      const std::string column = key == "index" ? "grid_index" : key;
+      ASSERT_EQ(row->count(column), 1u) << where << ": field " << key << " has no column";
+      const std::optional<double>& value = row->at(column);
+      if (field.is_null()) {
+        EXPECT_FALSE(value.has_value()) << where << ": " << key << " is null, the column "
+                                        << value.value_or(0.0);
+      } else {
+        ASSERT_TRUE(value.has_value()) << where << ": " << key << " = " << field << ", NULL stored";
+        EXPECT_EQ(*value, field.get<double>()) << where << ": " << key;
+      }
+    }
+    for (const auto& [column, value] : *row) {
+      EXPECT_TRUE(entry.contains(column) || (column == "grid_index" && entry.contains("index")))
+          << where << ": column " << column << " is not a field of the entry";
+    }
+  }
 }
 
 class ClusterTest : public ::testing::Test {
@@ -288,6 +354,10 @@ TEST_F(ClusterTest, SmallF4LatticeJobMatchesLocalRun) {
   ASSERT_NE(table->lattice(), nullptr);
   EXPECT_EQ(table->lattice()->points().size(), local->lattice()->points().size());
   EXPECT_EQ(table->metadata()["lattice"]["points"], local->metadata()["lattice"]["points"]);
+  // The database carries the same fields as the document's `gains`.
+  std::ifstream again(out);
+  const nlohmann::json document = nlohmann::json::parse(again);
+  ExpectRowsAreTheGainsEntries(GainPointRows(dir_ + "/gtgen.db", job), document.at("gains"));
 }
 
 }  // namespace
