@@ -1,6 +1,10 @@
 #include "proto/conversion.h"
 
+#include <nlohmann/json.hpp>
+
 #include "absl/strings/str_cat.h"
+#include "core/neighbor_solve.h"
+#include "core/result_json.h"
 
 namespace gtgen::proto {
 
@@ -12,6 +16,29 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
 absl::Status FromGrpcStatus(const grpc::Status& status) {
   if (status.ok()) return absl::OkStatus();
   return absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message());
+}
+
+v1::ResultSummary ToResultSummary(const core::NeighborResult& result) {
+  v1::ResultSummary s;
+  s.set_grid_index(result.task.grid_index);
+  s.set_heading_index(result.task.heading_index);
+  s.set_perturbation(core::PerturbationName(result.task.perturbation));
+  s.set_converged(result.report.converged());
+  s.set_termination(core::TerminationName(result.report.termination));
+  s.set_iterations(result.report.iterations);
+  s.set_residual_norm(result.report.residual_norm);
+  s.set_solve_wall_s(core::NeighborWallSeconds(result));
+  return s;
+}
+
+std::optional<v1::ResultSummary> ResultSummaryOfDocument(const std::string& result_json) {
+  const nlohmann::json j = nlohmann::json::parse(result_json, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object() || !j.contains("system") || core::IsHeadingChainResult(j)) {
+    return std::nullopt;
+  }
+  auto result = core::NeighborResultFromJson(j, std::nullopt);
+  if (!result.ok()) return std::nullopt;
+  return ToResultSummary(*result);
 }
 
 core::ProblemOptions FromProto(const v1::ProblemOptions& options) {

@@ -4,6 +4,7 @@
 #ifndef GTGEN_PROTO_CONVERSION_H_
 #define GTGEN_PROTO_CONVERSION_H_
 
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -13,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "core/gain_table.h"
 #include "core/problem_options.h"
+#include "core/task_results.h"
 #include "proto/gtgen.pb.h"
 
 namespace gtgen::proto {
@@ -31,6 +33,15 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options);
 // A query answer of the table (core::GainTable::Query) -> the wire's
 // GainPoint, field for field (same names, units and values).
 v1::GainPoint ToProto(const core::GainQuery& query);
+
+// What a neighbor result says of itself (TaskResult.summary): its task's
+// labels, termination, iterations, residual and wall time of all attempts.
+v1::ResultSummary ToResultSummary(const core::NeighborResult& result);
+// The summary of a result document (core::ToJson of a NeighborResult that
+// states its system): parsed, then ToResultSummary. nullopt for anything else
+// (a nominal result, a heading chain, an unreadable document): such results
+// are sent without a summary, and the coordinator reads them whole.
+std::optional<v1::ResultSummary> ResultSummaryOfDocument(const std::string& result_json);
 
 core::AircraftDocument FromProto(const v1::AircraftDocument& document);
 v1::AircraftDocument ToProto(const core::AircraftDocument& document);

@@ -2,8 +2,44 @@
 
 #include <gtest/gtest.h>
 
+#include "core/result_json.h"
+
 namespace gtgen::proto {
 namespace {
+
+// A neighbor result's summary is what its document says (the coordinator
+// stores it as the solution row without reading the document).
+TEST(Conversion, ANeighborResultsSummaryIsReadFromItsDocument) {
+  core::NeighborResult result;
+  result.task.grid_index = 17;
+  result.task.heading_index = 2;
+  result.task.perturbation = core::Perturbation::kPlusGamma;
+  result.system = core::SystemKind::kTurning;
+  result.report.termination = core::Termination::kMaxIterations;
+  result.report.iterations = 9;
+  result.report.residual_norm = 3.5e-7;
+  result.wall_s = 0.0125;
+  result.solution.node_times_s = {0.0, 1.0};
+  result.solution.nodes.push_back(Eigen::VectorXd::Zero(
+      core::SystemDimension(core::SystemKind::kTurning)));
+  const v1::ResultSummary direct = ToResultSummary(result);
+  EXPECT_EQ(direct.grid_index(), 17);
+  EXPECT_EQ(direct.heading_index(), 2);
+  EXPECT_EQ(direct.perturbation(), "plus_gamma");
+  EXPECT_FALSE(direct.converged());
+  EXPECT_EQ(direct.termination(), core::TerminationName(core::Termination::kMaxIterations));
+  EXPECT_EQ(direct.iterations(), 9);
+  EXPECT_EQ(direct.residual_norm(), 3.5e-7);
+  EXPECT_EQ(direct.solve_wall_s(), 0.0125);
+  const std::optional<v1::ResultSummary> read = ResultSummaryOfDocument(core::ToJson(result).dump());
+  ASSERT_TRUE(read.has_value());
+  EXPECT_EQ(read->SerializeAsString(), direct.SerializeAsString());
+  // Not a neighbor result: none.
+  EXPECT_FALSE(ResultSummaryOfDocument("not json").has_value());
+  EXPECT_FALSE(ResultSummaryOfDocument(R"({"grid_points": 2})").has_value());
+  core::HeadingChainResult chain;
+  EXPECT_FALSE(ResultSummaryOfDocument(core::ToJson(chain).dump()).has_value());
+}
 
 TEST(Conversion, UnsetOptionsKeepCoreDefaults) {
   const core::ProblemOptions defaults;

@@ -556,6 +556,10 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
   GTGEN_ASSIGN_OR_RETURN(std::string id,
                          store_->RegisterWorker(request.hostname(), request.pid(),
                                                 request.threads(), Now(), Sha256Hex(secret)));
+  {
+    std::lock_guard<std::mutex> lock(secrets_mu_);
+    secret_sha256_[id] = Sha256Hex(secret);
+  }
   GTGEN_LOG(info) << "registered " << id << " (" << request.hostname() << ", pid "
             << request.pid() << ", " << request.threads() << " threads)\n";
   v1::RegisterWorkerResponse response;
@@ -569,7 +573,7 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
 absl::Status Coordinator::CheckWorker(const std::string& worker_id, const std::string& secret) {
   GTGEN_RETURN_IF_ERROR(CheckFieldSize("worker_id", worker_id, kMaxWorkerIdBytes));
   GTGEN_RETURN_IF_ERROR(CheckFieldSize("worker_secret", secret, kMaxWorkerSecretBytes));
-  GTGEN_ASSIGN_OR_RETURN(std::optional<std::string> stored, store_->WorkerSecretSha256(worker_id));
+  GTGEN_ASSIGN_OR_RETURN(std::optional<std::string> stored, WorkerSecretSha256(worker_id));
   const std::string quoted = Quote(worker_id);
   if (!stored) {
     return absl::NotFoundError(
@@ -591,6 +595,22 @@ absl::Status Coordinator::CheckWorker(const std::string& worker_id, const std::s
         "' (a worker speaks only for itself, with the secret RegisterWorker returned to it)"));
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::optional<std::string>> Coordinator::WorkerSecretSha256(
+    const std::string& worker_id) {
+  {
+    std::lock_guard<std::mutex> lock(secrets_mu_);
+    auto it = secret_sha256_.find(worker_id);
+    if (it != secret_sha256_.end()) return std::optional<std::string>(it->second);
+  }
+  GTGEN_ASSIGN_OR_RETURN(std::optional<std::string> stored, store_->WorkerSecretSha256(worker_id));
+  // An unknown id is not kept: it may be registered later.
+  if (stored) {
+    std::lock_guard<std::mutex> lock(secrets_mu_);
+    secret_sha256_.emplace(worker_id, *stored);
+  }
+  return stored;
 }
 
 absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_nominal) {
@@ -828,7 +848,6 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   // (it plans the job's tasks) goes through CompleteTask on its own.
   std::vector<storage::TaskCompletion> batch;
   std::vector<int> batch_index;      // outcome slot of each batch entry
-  std::vector<int64_t> batch_job;    // job of each batch entry
   for (const v1::TaskResult& r : request.results()) {
     v1::TaskResultOutcome* outcome = response.add_outcomes();
     outcome->set_task_id(r.task_id());
@@ -837,6 +856,19 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
       outcome->set_error_code(static_cast<int32_t>(s.code()));
       outcome->set_error_message(std::string(s.message()));
     };
+    if (r.has_summary()) {
+      // Checked and stored in the store's transaction, reading the task once;
+      // result_json is not parsed here.
+      storage::TaskCompletion c;
+      c.task_id = r.task_id();
+      c.attempt = r.attempt();
+      c.check = [this, &r](const storage::TaskRecord& task, storage::SolutionRecord* solution) {
+        return CheckSummarizedResult(task, r, solution);
+      };
+      batch.push_back(std::move(c));
+      batch_index.push_back(response.outcomes_size() - 1);
+      continue;
+    }
     absl::StatusOr<storage::TaskRecord> task = store_->GetTask(r.task_id());
     if (!task.ok()) {
       if (task.status().code() != absl::StatusCode::kNotFound) return task.status();
@@ -887,12 +919,11 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     if (c.solution.wall_s <= 0.0) c.solution.wall_s = r.wall_s();
     batch.push_back(std::move(c));
     batch_index.push_back(response.outcomes_size() - 1);
-    batch_job.push_back(task->job_id);
   }
   std::set<int64_t> ready;  // jobs whose every task is done now
   if (!batch.empty()) {
     GTGEN_ASSIGN_OR_RETURN(std::vector<absl::StatusOr<storage::CompleteResult>> results,
-                           store_->CompleteTasks(request.worker_id(), batch, Now()));
+                           store_->CompleteTasks(request.worker_id(), std::move(batch), Now()));
     for (size_t i = 0; i < results.size(); ++i) {
       v1::TaskResultOutcome* outcome = response.mutable_outcomes(batch_index[i]);
       if (!results[i].ok()) {
@@ -902,7 +933,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
         continue;
       }
       outcome->set_accepted(results[i]->outcome == storage::CompleteOutcome::kAccepted);
-      if (outcome->accepted() && results[i]->job_ready_to_reduce) ready.insert(batch_job[i]);
+      if (outcome->accepted() && results[i]->job_ready_to_reduce) ready.insert(results[i]->job_id);
     }
   }
   if (!ready.empty()) NotifyChange();
@@ -918,6 +949,51 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     }
   }
   return response;
+}
+
+absl::Status Coordinator::CheckSummarizedResult(const storage::TaskRecord& task,
+                                                const v1::TaskResult& result,
+                                                storage::SolutionRecord* solution) const {
+  const std::string where = absl::StrCat("job ", task.job_id, ", task ", task.id, ": ");
+  if (task.kind == storage::TaskKind::kNominal || numerics_->PlansAfter(task)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        where, "summary: given for a ",
+        task.kind == storage::TaskKind::kNominal ? "nominal" : task.perturbation,
+        " task, whose result plans tasks and is sent without one"));
+  }
+  GTGEN_RETURN_IF_ERROR(CheckAttempt(task, result.attempt(), "result"));
+  GTGEN_RETURN_IF_ERROR(CheckResultSize(task, result.result_json()));
+  const v1::ResultSummary& summary = result.summary();
+  if (summary.grid_index() != task.grid_index) {
+    return absl::InvalidArgumentError(absl::StrCat(where, "summary.grid_index=",
+                                                   summary.grid_index(), ", but the task is grid point ",
+                                                   task.grid_index));
+  }
+  if (summary.heading_index() != task.heading_index) {
+    return absl::InvalidArgumentError(absl::StrCat(where, "summary.heading_index=",
+                                                   summary.heading_index(),
+                                                   ", but the task is heading index ",
+                                                   task.heading_index));
+  }
+  if (summary.perturbation() != task.perturbation) {
+    return absl::InvalidArgumentError(absl::StrCat(where, "summary.perturbation='",
+                                                   Quote(summary.perturbation()),
+                                                   "', but the task is '", task.perturbation, "'"));
+  }
+  GTGEN_RETURN_IF_ERROR(
+      CheckPrintableField("summary.termination", summary.termination(), kMaxTerminationBytes));
+  if (!std::isfinite(summary.residual_norm()) || !std::isfinite(summary.solve_wall_s())) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        where, "summary.residual_norm=", summary.residual_norm(), ", summary.solve_wall_s=",
+        summary.solve_wall_s(), " s: not finite numbers"));
+  }
+  solution->converged = summary.converged();
+  solution->termination = summary.termination();
+  solution->iterations = summary.iterations();
+  solution->residual_norm = summary.residual_norm();
+  solution->wall_s = summary.solve_wall_s() > 0.0 ? summary.solve_wall_s() : result.wall_s();
+  solution->result_json = result.result_json();
+  return absl::OkStatus();
 }
 
 absl::Status Coordinator::ReduceJob(int64_t job_id) {

@@ -13,14 +13,19 @@
 //   LeaseTask with max_tasks  several neighbor tasks of one job in one lease
 //               (at most the lease's share of the queue; see Store::LeaseTasks)
 //   CompleteTasks  a batch of results (neighbor results in one transaction,
-//               each with its own outcome), optionally leasing the next batch
+//               shared with other workers' batches arriving meanwhile: the
+//               store's group commit; each with its own outcome), optionally
+//               leasing the next batch. A neighbor result sent with its
+//               summary (TaskResult.summary) is stored without parsing
+//               result_json; the reduction checks that it fits its task.
 //   FailTask / lease expiry -> back to the queue, or the job FAILS after
 //               max_attempts
 // Duplicate completions are ignored (accepted=false); results of tasks whose
 // lease was lost are refused with FAILED_PRECONDITION, results that do not fit
 // the leased task (attempt, grid index, perturbation) with INVALID_ARGUMENT.
 // Worker identity: RegisterWorker issues a random secret (the store keeps its
-// SHA-256); every other worker call must carry worker_id and that secret
+// SHA-256, and the coordinator a copy in memory: a worker's row never
+// changes); every other worker call must carry worker_id and that secret
 // (PERMISSION_DENIED otherwise, NOT_FOUND for an unknown id).
 // Memory: job contexts and parsed tables are cached in one LRU cache of at
 // most CoordinatorOptions::cache_budget_bytes (kDefaultCacheBudgetBytes).
@@ -35,6 +40,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -142,6 +148,18 @@ class Coordinator {
   // NOT_FOUND for an unknown worker, PERMISSION_DENIED unless `secret` is the
   // one issued to it.
   absl::Status CheckWorker(const std::string& worker_id, const std::string& secret);
+  // The SHA-256 (hex) of the secret issued to `worker_id` ("" for a worker
+  // registered without one), from memory or, the first time, the store;
+  // nullopt for an unknown worker.
+  absl::StatusOr<std::optional<std::string>> WorkerSecretSha256(const std::string& worker_id);
+  // The checks of a neighbor result sent with its summary, made inside the
+  // store's transaction on the task as stored (CompleteTasks' check): it must
+  // be a plain neighbor task (not one that plans tasks), with the attempt of
+  // a lease, a result within its size limit and the summary's labels; fills
+  // `solution` from the summary and result_json as received. Calls no Store
+  // method.
+  absl::Status CheckSummarizedResult(const storage::TaskRecord& task, const v1::TaskResult& result,
+                                     storage::SolutionRecord* solution) const;
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
   // LeaseTask without waiting for `worker_id` (a completion's lease_next); a
   // failure is logged, naming `with`, and leases nothing.
@@ -164,6 +182,10 @@ class Coordinator {
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::atomic<bool> draining_{false};  // BeginDrain()
   std::set<int64_t> reducing_ ABSL_GUARDED_BY(mu_);
+  // Worker id -> SHA-256 of its secret, as stored (the store's rows never
+  // change once registered; one coordinator per database).
+  std::mutex secrets_mu_;
+  std::map<std::string, std::string> secret_sha256_ ABSL_GUARDED_BY(secrets_mu_);
   // Job contexts (with nominal results) and parsed tables, by job id.
   enum class CacheKind { kContext, kTable };
   using CacheValue =

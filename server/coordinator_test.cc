@@ -725,6 +725,134 @@ TEST_F(CoordinatorTest, BatchedLeasesAndCompletionsRunAJob) {
   EXPECT_EQ(status->tasks_done(), 21);
 }
 
+// Results sent with their summaries are stored as received, without being
+// parsed (not JSON at all here), the solution row taken from the summary; a
+// summary that does not fit its task, or one sent for a nominal task, is
+// refused alone naming the field; the job runs to its end this way.
+TEST_F(CoordinatorTest, SummarizedResultsAreStoredAsReceivedAndCheckedAgainstTheirTask) {
+  const std::string job = Submit(2);  // the nominal and 2 x 5 neighbor tasks
+  const std::string w = Register("a");
+  auto nominal = Lease(w);
+  ASSERT_TRUE(nominal.ok() && nominal->has_task());
+  const auto summarized = [&](const v1::Task& t, const std::string& document) {
+    const nlohmann::json payload = nlohmann::json::parse(t.payload_json());
+    v1::TaskResult r;
+    r.set_task_id(t.task_id());
+    r.set_attempt(t.attempt());
+    r.set_result_json(document);
+    r.set_wall_s(0.75);
+    v1::ResultSummary* s = r.mutable_summary();
+    s->set_grid_index(payload.value("grid_index", -1));
+    s->set_heading_index(payload.value("heading_index", 0));
+    s->set_perturbation(payload.value("perturbation", std::string()));
+    s->set_converged(true);
+    s->set_termination("converged");
+    s->set_iterations(4);
+    s->set_residual_norm(2.5e-13);
+    s->set_solve_wall_s(0.5);
+    return r;
+  };
+  const auto send = [&](const std::vector<v1::TaskResult>& results) {
+    v1::CompleteTasksRequest request;
+    request.set_worker_id(w);
+    request.set_worker_secret(Secret(w));
+    for (const v1::TaskResult& r : results) *request.add_results() = r;
+    request.mutable_lease_next()->set_max_tasks(16);
+    return coordinator_->CompleteTasks(request);
+  };
+  // The nominal plans tasks: a summary for it is refused.
+  auto refused = send({summarized(nominal->task(), NominalResult(2))});
+  ASSERT_TRUE(refused.ok()) << refused.status();
+  EXPECT_EQ(refused->outcomes(0).error_code(), static_cast<int>(absl::StatusCode::kInvalidArgument));
+  EXPECT_THAT(refused->outcomes(0).error_message(), HasSubstr("summary: given for a nominal task"));
+  ASSERT_TRUE(Complete(w, nominal->task(), NominalResult(2))->accepted());
+
+  v1::LeaseTaskRequest lease;
+  lease.set_worker_id(w);
+  lease.set_worker_secret(Secret(w));
+  lease.set_max_tasks(16);
+  auto leased = coordinator_->LeaseTask(lease, nullptr);
+  ASSERT_TRUE(leased.ok() && leased->has_task()) << leased.status();
+  std::vector<v1::Task> tasks = {leased->task()};
+  for (const v1::Task& t : leased->more_tasks()) tasks.push_back(t);
+  ASSERT_EQ(tasks.size(), 5u);  // the share of one worker: 10 / 2
+  const auto before = store_->GetJob(std::stoll(job));
+  // Labels that are not the task's, one field at a time.
+  std::vector<v1::TaskResult> wrong(3, summarized(tasks[0], "not json: never read"));
+  wrong[0].mutable_summary()->set_grid_index(tasks[0].task_id() + 100);
+  wrong[1].mutable_summary()->set_heading_index(3);
+  wrong[2].mutable_summary()->set_perturbation("plus_psi");
+  auto out = send(wrong);
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->outcomes_size(), 3);
+  const char* fields[] = {"summary.grid_index=", "summary.heading_index=3",
+                          "summary.perturbation='plus_psi'"};
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(out->outcomes(i).error_code(), static_cast<int>(absl::StatusCode::kInvalidArgument));
+    EXPECT_THAT(out->outcomes(i).error_message(), HasSubstr(fields[i]));
+    EXPECT_THAT(out->outcomes(i).error_message(),
+                HasSubstr(absl::StrCat("task ", tasks[0].task_id())));
+  }
+  EXPECT_EQ(store_->GetJob(std::stoll(job))->tasks_done, before->tasks_done);
+  EXPECT_EQ(store_->GetTask(tasks[0].task_id())->state, storage::TaskState::kLeased);
+  std::vector<v1::Task> held(out->next_tasks().begin(), out->next_tasks().end());
+
+  // The right ones: stored byte for byte, the row from the summary; the rest
+  // of the job so, batch after batch.
+  int completed = 1;  // the nominal
+  for (int round = 0; round < 20 && !tasks.empty(); ++round) {
+    std::vector<v1::TaskResult> right;
+    for (const v1::Task& t : tasks) {
+      right.push_back(summarized(t, "{\"opaque\": " + std::to_string(t.task_id()) + "}"));
+    }
+    out = send(right);
+    ASSERT_TRUE(out.ok()) << out.status();
+    for (const auto& o : out->outcomes()) {
+      EXPECT_TRUE(o.accepted()) << o.error_message();
+      completed += o.accepted() ? 1 : 0;
+    }
+    tasks = held;
+    tasks.insert(tasks.end(), out->next_tasks().begin(), out->next_tasks().end());
+    held.clear();
+  }
+  EXPECT_EQ(completed, 11);
+  auto status = coordinator_->GetJob(job);
+  EXPECT_EQ(status->state(), v1::JOB_STATE_DONE) << status->reason();
+  auto solutions = store_->GetSolutions(std::stoll(job));
+  ASSERT_TRUE(solutions.ok());
+  ASSERT_EQ(solutions->size(), 11u);
+  for (const auto& row : *solutions) {
+    if (row.task_id == nominal->task().task_id()) continue;
+    EXPECT_EQ(row.solution.result_json, "{\"opaque\": " + std::to_string(row.task_id) + "}");
+    EXPECT_EQ(row.solution.iterations, 4);
+    EXPECT_EQ(row.solution.residual_norm, 2.5e-13);
+    EXPECT_EQ(row.solution.wall_s, 0.5);
+    EXPECT_EQ(row.solution.termination, "converged");
+  }
+}
+
+// The secret check reads the worker's row once; later calls use the copy in
+// memory (the store's row never changes).
+TEST_F(CoordinatorTest, WorkerSecretsAreReadFromTheStoreOnce) {
+  const std::string w = Register("a");
+  // A coordinator of the same store that has not seen the registration.
+  Coordinator other(store_.get(), &numerics_, options_);
+  v1::HeartbeatRequest beat;
+  beat.set_worker_id(w);
+  beat.set_worker_secret(Secret(w));
+  ASSERT_TRUE(other.Heartbeat(beat).ok());
+  int reads = 0;
+  store_->SetFaultInjector([&](std::string_view sql) {
+    if (sql.find("secret_sha256 FROM workers") != std::string_view::npos) ++reads;
+    return absl::OkStatus();
+  });
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(other.Heartbeat(beat).ok());
+  beat.set_worker_secret(std::string(64, '0'));
+  EXPECT_EQ(other.Heartbeat(beat).status().code(), absl::StatusCode::kPermissionDenied);
+  store_->SetFaultInjector(nullptr);
+  EXPECT_EQ(reads, 0);
+}
+
 // While a job runs, its changes within watch_min_interval_ms reach a watcher
 // as one status; its end is sent at once, not after the interval.
 TEST_F(CoordinatorTest, WatchCoalescesProgressButSendsTheEndAtOnce) {

@@ -21,13 +21,37 @@ absl::StatusOr<nlohmann::json> ParseJson(const std::string& text, const char* wh
   return j;
 }
 
-void CopyNodes(const core::AnySolution& s, storage::SolutionRecord* out) {
-  out->node_times_s = s.node_times_s;
-  out->nodes.clear();
-  for (const auto& node : s.nodes) {
-    out->nodes.emplace_back(node.data(), node.data() + node.size());
+}  // namespace
+
+absl::Status CheckStoredNeighborResult(const storage::TaskRecord& task, bool stored_converged,
+                               const core::NeighborResult& result) {
+  const std::string where = absl::StrCat("job ", task.job_id, ", task ", task.id, ": result_json: ");
+  if (result.task.grid_index != task.grid_index) {
+    return absl::InvalidArgumentError(absl::StrCat(where, "task.grid_index=",
+                                                   result.task.grid_index,
+                                                   ", but the task is grid point ", task.grid_index));
   }
+  if (result.task.heading_index != task.heading_index) {
+    return absl::InvalidArgumentError(absl::StrCat(where, "task.heading_index=",
+                                                   result.task.heading_index,
+                                                   ", but the task is heading index ",
+                                                   task.heading_index));
+  }
+  const std::string perturbation = core::PerturbationName(result.task.perturbation);
+  if (perturbation != task.perturbation) {
+    return absl::InvalidArgumentError(absl::StrCat(where, "task.perturbation='", perturbation,
+                                                   "', but the task is '", task.perturbation, "'"));
+  }
+  if (result.report.converged() != stored_converged) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        where, "report.termination='", core::TerminationName(result.report.termination),
+        "', but it was stored as ", stored_converged ? "converged" : "not converged",
+        " (its summary)"));
+  }
+  return absl::OkStatus();
 }
+
+namespace {
 
 absl::Status Prefixed(const absl::Status& s, std::string_view prefix) {
   return absl::Status(s.code(), absl::StrCat(std::string(prefix), std::string(s.message())));
@@ -154,7 +178,6 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(const storage
                                      nominal.statistics.newton_iterations.end(), 0);
     out.residual_norm = 0.0;  // not reported by the continuation; see result_json
     out.wall_s = nominal.statistics.wall_s;
-    CopyNodes(nominal.solution, &out);
   } else if (core::IsHeadingChainResult(j)) {
     GTGEN_ASSIGN_OR_RETURN(core::HeadingChainResult chain, core::HeadingChainResultFromJson(j));
     if (!PlansAfter(task) || chain.grid_index != task.grid_index) {
@@ -173,7 +196,6 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(const storage
     for (const core::HeadingMember& m : chain.members) {
       if (!m.converged) continue;
       out.residual_norm = m.report.residual_norm;
-      CopyNodes(m.solution, &out);
     }
     out.wall_s = chain.wall_s;
   } else {
@@ -204,7 +226,6 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(const storage
     out.iterations = result.report.iterations;
     out.residual_norm = result.report.residual_norm;
     out.wall_s = core::NeighborWallSeconds(result);  // of all attempts
-    CopyNodes(result.solution, &out);
   }
   return out;
 }
@@ -287,6 +308,10 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
     }
     GTGEN_ASSIGN_OR_RETURN(core::NeighborResult r,
                            core::NeighborResultFromJson(rj, core::SystemOf(options)));
+    if (i < inputs.neighbor_tasks.size() && i < inputs.neighbor_converged.size()) {
+      GTGEN_RETURN_IF_ERROR(
+          CheckStoredNeighborResult(inputs.neighbor_tasks[i], inputs.neighbor_converged[i], r));
+    }
     results.push_back(std::move(r));
   }
   const bool lattice = core::IsLatticeJob(options);

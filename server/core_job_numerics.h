@@ -3,9 +3,18 @@
 #ifndef GTGEN_SERVER_CORE_JOB_NUMERICS_H_
 #define GTGEN_SERVER_CORE_JOB_NUMERICS_H_
 
+#include "core/task_results.h"
 #include "server/job_numerics.h"
 
 namespace gtgen::server {
+
+// A stored neighbor result must be of its task (grid point, heading,
+// perturbation) and agree with the `converged` it was stored with: a result
+// sent with its summary (TaskResult.summary) is stored without being read,
+// so BuildTable checks each one so. INVALID_ARGUMENT "job J, task T:
+// result_json: <field>=..., but the task is ..." otherwise.
+absl::Status CheckStoredNeighborResult(const storage::TaskRecord& task, bool stored_converged,
+                                       const core::NeighborResult& result);
 
 class CoreJobNumerics : public JobNumerics {
  public:

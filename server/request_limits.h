@@ -40,6 +40,8 @@ inline constexpr size_t kMaxShownReasonBytes = 4096;
 // (docs/reliability.md); the limits only guard against nonsense.
 inline constexpr size_t kMaxNeighborResultBytes = 16 << 20;
 inline constexpr size_t kMaxNominalResultBytes = 32 << 20;
+// TaskResult.summary.termination (core::TerminationName: at most 20).
+inline constexpr size_t kMaxTerminationBytes = 64;
 inline constexpr int kMaxCachedJobIds = 64;   // LeaseTaskRequest.cached_job_ids
 inline constexpr int kMaxHeartbeatTasks = 4096;  // HeartbeatRequest.task_ids
 

@@ -45,7 +45,8 @@ Database::~Database() {
 }
 
 absl::Status Database::Exec(std::string_view sql) {
-  if (fault_injector_ && sql != "ROLLBACK") {
+  // ROLLBACK and ROLLBACK TO a savepoint undo; they are not faults' targets.
+  if (fault_injector_ && sql.substr(0, 8) != "ROLLBACK") {
     if (absl::Status s = fault_injector_(sql); !s.ok()) return s;
   }
   char* error = nullptr;

@@ -186,6 +186,12 @@ SELECT job_id, heading_index, grid_index, heading_to_go_deg, energy_ft, energy_t
 DROP TABLE gain_points;
 ALTER TABLE gain_points_v4 RENAME TO gain_points;
 )sql",
+    // 4 -> 5: a solution's node times and nodes are not stored beside its
+    // result_json, which has them (each completion wrote about 7 KB twice).
+    R"sql(
+ALTER TABLE solutions DROP COLUMN node_times_s_json;
+ALTER TABLE solutions DROP COLUMN nodes_json;
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -814,13 +820,20 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
       }
     }
   }
+  // Each task leased and read in one statement (its row as leased).
+  std::vector<TaskRecord> tasks;
+  tasks.reserve(task_ids.size());
   for (int64_t task_id : task_ids) {
-    GTGEN_ASSIGN_OR_RETURN(Statement st,
-                           db_->Prepare("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
-                                        "lease_owner = ?, lease_deadline_unix_ms = ?, "
-                                        "updated_unix_ms = ? WHERE id = ?"));
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare(absl::StrCat("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
+                                  "lease_owner = ?, lease_deadline_unix_ms = ?, "
+                                  "updated_unix_ms = ? WHERE id = ? RETURNING ",
+                                  kTaskColumns)));
     st.Bind(1, worker_id).Bind(2, now_ms + lease_ms).Bind(3, now_ms).Bind(4, task_id);
-    GTGEN_RETURN_IF_ERROR(st.Run());
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return absl::InternalError(absl::StrCat("task ", task_id, " vanished while leased"));
+    tasks.push_back(ReadTask(st));
   }
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
@@ -834,12 +847,6 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
                            db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
     st.Bind(1, now_ms).Bind(2, worker_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
-  }
-  std::vector<TaskRecord> tasks;
-  tasks.reserve(task_ids.size());
-  for (int64_t task_id : task_ids) {
-    GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
-    tasks.push_back(std::move(task));
   }
   GTGEN_RETURN_IF_ERROR(txn.Commit());
   return tasks;
@@ -902,37 +909,136 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
 }
 
 absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteTasks(
-    std::string_view worker_id, const std::vector<TaskCompletion>& completions, int64_t now_ms) {
+    std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms) {
+  PendingBatch batch;
+  batch.worker_id = worker_id;
+  batch.completions = &completions;
+  batch.now_ms = now_ms;
+  std::unique_lock<std::mutex> lock(group_mu_);
+  group_queue_.push_back(&batch);
+  while (!batch.done) {
+    if (group_committing_) {
+      group_cv_.wait(lock);
+      continue;
+    }
+    // Commit every batch queued now, this one included, in one transaction.
+    group_committing_ = true;
+    std::vector<PendingBatch*> group;
+    group.swap(group_queue_);
+    lock.unlock();
+    CommitGroup(group);
+    lock.lock();
+    group_committing_ = false;
+    ++group_stats_.groups;
+    group_stats_.batches += static_cast<int64_t>(group.size());
+    for (PendingBatch* b : group) b->done = true;
+    group_cv_.notify_all();
+  }
+  return std::move(batch.outcome);
+}
+
+Store::GroupCommitStats Store::group_commit_stats() {
+  std::lock_guard<std::mutex> lock(group_mu_);
+  return group_stats_;
+}
+
+void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
-  GTGEN_RETURN_IF_ERROR(txn.status());
+  if (!txn.status().ok()) {
+    for (PendingBatch* b : group) b->outcome = txn.status();
+    return;
+  }
+  std::map<int64_t, JobState> job_states;  // read once per group (completions keep them)
+  std::set<int64_t> jobs;                   // of the completions stored
+  for (PendingBatch* b : group) {
+    absl::Status sp = db_->Exec("SAVEPOINT batch");
+    if (sp.ok()) {
+      b->outcome = CompleteBatchLocked(b, &job_states);
+      // A batch that failed leaves nothing of it, and the group goes on.
+      if (!b->outcome.ok()) sp = db_->Exec("ROLLBACK TO batch");
+      if (sp.ok()) sp = db_->Exec("RELEASE batch");
+    }
+    if (!sp.ok()) {
+      // The transaction is in an unknown state: none of the group is stored.
+      for (PendingBatch* g : group) g->outcome = sp;
+      return;
+    }
+    if (b->outcome.ok()) jobs.insert(b->jobs_written.begin(), b->jobs_written.end());
+  }
+  // Per job, once per group: its row's time (the row holds the grid
+  // document, tens of KB rewritten on every update) and whether any task of
+  // it is not DONE (an index probe per state, tasks_by_job).
+  std::set<int64_t> ready;
+  for (int64_t job_id : jobs) {
+    absl::Status s = [&]() -> absl::Status {
+      GTGEN_ASSIGN_OR_RETURN(Statement st,
+                             db_->Prepare("UPDATE jobs SET updated_unix_ms = ? WHERE id = ?"));
+      st.Bind(1, group.back()->now_ms).Bind(2, job_id);
+      GTGEN_RETURN_IF_ERROR(st.Run());
+      GTGEN_ASSIGN_OR_RETURN(
+          Statement open,
+          db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
+                       "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
+      open.Bind(1, job_id);
+      GTGEN_ASSIGN_OR_RETURN(bool row, open.Step());
+      if (row && open.ColumnInt(0) == 0) ready.insert(job_id);
+      return absl::OkStatus();
+    }();
+    if (!s.ok()) {
+      for (PendingBatch* g : group) g->outcome = s;
+      return;
+    }
+  }
+  if (!jobs.empty()) {
+    if (absl::Status s = txn.Commit(); !s.ok()) {
+      // Not committed: no caller may take its results as stored.
+      for (PendingBatch* g : group) g->outcome = s;
+      return;
+    }
+  }
+  for (PendingBatch* b : group) {
+    if (!b->outcome.ok()) continue;
+    for (absl::StatusOr<CompleteResult>& r : *b->outcome) {
+      if (r.ok() && r->outcome == CompleteOutcome::kAccepted && ready.count(r->job_id)) {
+        r->job_ready_to_reduce = true;
+      }
+    }
+  }
+}
+
+absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteBatchLocked(
+    PendingBatch* batch, std::map<int64_t, JobState>* job_states) {
   std::vector<absl::StatusOr<CompleteResult>> outcomes;
-  outcomes.reserve(completions.size());
-  bool any_written = false;
+  outcomes.reserve(batch->completions->size());
   const CompletionEffects none;
-  std::set<int64_t> jobs;  // of the completions written: their rows updated once
-  for (const TaskCompletion& c : completions) {
+  for (TaskCompletion& c : *batch->completions) {
     bool wrote = false;
-    absl::StatusOr<CompleteResult> r = CompleteTaskLocked(worker_id, c.task_id, c.solution, none,
-                                                          now_ms, c.attempt, &wrote,
-                                                          /*touch_job=*/false);
-    any_written |= wrote;
-    if (wrote && r.ok()) jobs.insert(r->job_id);
+    absl::StatusOr<CompleteResult> r = [&]() -> absl::StatusOr<CompleteResult> {
+      GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(c.task_id));
+      CompleteResult duplicate;
+      duplicate.job_id = task.job_id;
+      duplicate.outcome = CompleteOutcome::kDuplicate;
+      if (task.state == TaskState::kDone) return duplicate;
+      if (c.check) GTGEN_RETURN_IF_ERROR(c.check(task, &c.solution));
+      auto state = job_states->find(task.job_id);
+      if (state == job_states->end()) {
+        GTGEN_ASSIGN_OR_RETURN(JobState s, JobStateLocked(task.job_id));
+        state = job_states->emplace(task.job_id, s).first;
+      }
+      return CompleteReadTaskLocked(batch->worker_id, task, state->second, c.solution, none,
+                                    batch->now_ms, c.attempt, &wrote, /*touch_job=*/false);
+    }();
+    if (wrote && r.ok()) batch->jobs_written.insert(r->job_id);
     // The checks fail before anything is written; any other error is the
     // store's, and the whole batch rolls back.
     if (!r.ok() && (wrote || (r.status().code() != absl::StatusCode::kNotFound &&
-                              r.status().code() != absl::StatusCode::kFailedPrecondition))) {
+                              r.status().code() != absl::StatusCode::kFailedPrecondition &&
+                              r.status().code() != absl::StatusCode::kInvalidArgument))) {
       return r.status();
     }
     outcomes.push_back(std::move(r));
   }
-  for (int64_t job_id : jobs) {
-    GTGEN_ASSIGN_OR_RETURN(Statement st,
-                           db_->Prepare("UPDATE jobs SET updated_unix_ms = ? WHERE id = ?"));
-    st.Bind(1, now_ms).Bind(2, job_id);
-    GTGEN_RETURN_IF_ERROR(st.Run());
-  }
-  if (any_written) GTGEN_RETURN_IF_ERROR(txn.Commit());
   return outcomes;
 }
 
@@ -944,13 +1050,38 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
                                                          bool* wrote, bool touch_job) {
   *wrote = false;
   GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
-  CompleteResult result;
-  result.job_id = task.job_id;
   if (task.state == TaskState::kDone) {
+    CompleteResult result;
+    result.job_id = task.job_id;
     result.outcome = CompleteOutcome::kDuplicate;
     return result;
   }
   GTGEN_ASSIGN_OR_RETURN(JobState job_state, JobStateLocked(task.job_id));
+  GTGEN_ASSIGN_OR_RETURN(CompleteResult result,
+                         CompleteReadTaskLocked(worker_id, task, job_state, solution, effects,
+                                                now_ms, attempt, wrote, touch_job));
+  {
+    // Whether any task of the job is not DONE: an index probe per state
+    // (tasks_by_job), not a count of the job's tasks (that made each
+    // completion O(tasks of the job)).
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
+                     "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
+    st.Bind(1, task.job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;
+  }
+  return result;
+}
+
+absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
+    std::string_view worker_id, const TaskRecord& task, JobState job_state,
+    const SolutionRecord& solution, const CompletionEffects& effects, int64_t now_ms, int attempt,
+    bool* wrote, bool touch_job) {
+  const int64_t task_id = task.id;
+  CompleteResult result;
+  result.job_id = task.job_id;
   if (job_state != JobState::kRunning) {
     return absl::FailedPreconditionError(absl::StrCat("job ", task.job_id, " is ",
                                                       JobStateName(job_state), ": result of ",
@@ -975,13 +1106,12 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   {
-    nlohmann::json nodes = nlohmann::json::array();
-    for (const auto& node : solution.nodes) nodes.push_back(node);
+    // The result document as received; its nodes are not stored twice.
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare("INSERT INTO solutions (task_id, job_id, worker_id, converged, termination, "
-                     "iterations, residual_norm, wall_s, node_times_s_json, nodes_json, "
-                     "result_json, created_unix_ms) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+                     "iterations, residual_norm, wall_s, result_json, created_unix_ms) "
+                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
     st.Bind(1, task_id)
         .Bind(2, task.job_id)
         .Bind(3, worker_id)
@@ -990,10 +1120,8 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
         .Bind(6, solution.iterations)
         .Bind(7, solution.residual_norm)
         .Bind(8, solution.wall_s)
-        .Bind(9, nlohmann::json(solution.node_times_s).dump())
-        .Bind(10, nodes.dump())
-        .Bind(11, solution.result_json)
-        .Bind(12, now_ms);
+        .Bind(9, solution.result_json)
+        .Bind(10, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   for (const NewTask& t : effects.new_tasks) {
@@ -1012,18 +1140,6 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
         .Bind(5, task.job_id)
         .Bind(6, task.job_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
-  }
-  {
-    // Whether any task of the job is not DONE: an index probe per state
-    // (tasks_by_job), not a count of the job's tasks (that made each
-    // completion O(tasks of the job)).
-    GTGEN_ASSIGN_OR_RETURN(
-        Statement st,
-        db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
-                     "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
-    st.Bind(1, task.job_id);
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;
   }
   return result;
 }
@@ -1226,7 +1342,8 @@ absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
       Statement st,
       db_->Prepare("SELECT t.id, t.job_id, t.kind, t.heading_index, t.grid_index, t.perturbation, "
                    "t.payload_json, t.state, t.attempts, t.lease_owner, t.lease_deadline_unix_ms, "
-                   "t.error, COALESCE(s.result_json, '') FROM tasks t LEFT JOIN solutions s ON "
+                   "t.error, COALESCE(s.result_json, ''), COALESCE(s.converged, 0) FROM tasks t "
+                   "LEFT JOIN solutions s ON "
                    "s.task_id = t.id WHERE t.job_id = ? AND t.kind = 'neighbor' ORDER BY t.id"));
   st.Bind(1, job_id);
   while (true) {
@@ -1234,6 +1351,7 @@ absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
     if (!row) break;
     in.neighbor_tasks.push_back(ReadTask(st));
     in.neighbor_result_json.push_back(st.ColumnText(12));
+    in.neighbor_converged.push_back(st.ColumnInt(13) != 0);
   }
   return in;
 }
@@ -1308,8 +1426,7 @@ absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
       db_->Prepare("SELECT task_id, worker_id, converged, termination, iterations, residual_norm, "
-                   "wall_s, node_times_s_json, nodes_json, result_json FROM solutions WHERE "
-                   "job_id = ? ORDER BY task_id"));
+                   "wall_s, result_json FROM solutions WHERE job_id = ? ORDER BY task_id"));
   st.Bind(1, job_id);
   std::vector<SolutionRow> rows;
   while (true) {
@@ -1323,14 +1440,7 @@ absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
     r.solution.iterations = static_cast<int>(st.ColumnInt(4));
     r.solution.residual_norm = st.ColumnDouble(5);
     r.solution.wall_s = st.ColumnDouble(6);
-    const nlohmann::json times = nlohmann::json::parse(st.ColumnText(7), nullptr, false);
-    const nlohmann::json nodes = nlohmann::json::parse(st.ColumnText(8), nullptr, false);
-    if (!times.is_array() || !nodes.is_array()) {
-      return absl::DataLossError(absl::StrCat("solution of task ", r.task_id, ": node data is not JSON"));
-    }
-    r.solution.node_times_s = times.get<std::vector<double>>();
-    r.solution.nodes = nodes.get<std::vector<std::vector<double>>>();
-    r.solution.result_json = st.ColumnText(9);
+    r.solution.result_json = st.ColumnText(7);
     rows.push_back(std::move(r));
   }
   return rows;

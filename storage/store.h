@@ -7,16 +7,18 @@
 //   tasks         one row per task: kind, grid point, payload JSON, state,
 //                 attempts, lease owner and lease deadline
 //   workers       registered workers
-//   solutions     every completed solve: node times and node vectors,
-//                 termination, iterations, residual norm, wall time, and the
-//                 full result JSON (enough to warm-start or audit it later)
+//   solutions     every completed solve: termination, iterations, residual
+//                 norm, wall time, and the full result JSON (with its node
+//                 times and nodes: enough to warm-start or audit it later)
 //   gain_points   the reduced grid points (gains, agreement digits, exact gains;
 //                 a 3-D job's lattice points with their lift-vector fields)
 //   spline_tables the gain-table document (core::GainTable::ToJson)
 //
-// Every method that changes state is one transaction, so a process killed at
-// any instant leaves the file at a state boundary; a coordinator that opens it
-// again carries on (expired leases go back to the queue).
+// Every method that changes state is one transaction (CompleteTasks: one
+// savepoint in a transaction shared with other callers' batches, committed
+// before any of them returns), so a process killed at any instant leaves the
+// file at a state boundary; a coordinator that opens it again carries on
+// (expired leases go back to the queue).
 // Job and task state machines:
 //   job:  QUEUED -> RUNNING -> DONE | FAILED | CANCELLED (QUEUED -> CANCELLED too)
 //   task: QUEUED -> LEASED -> DONE, LEASED -> QUEUED (lease expired / retryable
@@ -26,12 +28,14 @@
 #ifndef GTGEN_STORAGE_STORE_H_
 #define GTGEN_STORAGE_STORE_H_
 
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -46,7 +50,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 4;
+inline constexpr int kSchemaVersion = 5;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -125,9 +129,7 @@ struct SolutionRecord {
   int iterations = 0;                       // Newton iterations (nominal: summed)
   double residual_norm = 0.0;               // scaled max-norm at the end
   double wall_s = 0.0;                      // [s]
-  std::vector<double> node_times_s;         // [s]
-  std::vector<std::vector<double>> nodes;   // 6-vectors (E ft, h ft, gamma rad, lambdas)
-  std::string result_json;                  // the core's result document
+  std::string result_json;                  // the core's result document, as received
 };
 
 // Side effects of a completion decided by the caller (the planner).
@@ -152,6 +154,12 @@ struct TaskCompletion {
   int64_t task_id = 0;
   int attempt = 0;  // > 0: must equal the task's current attempt
   SolutionRecord solution;
+  // Set: called inside the transaction with the task as stored (not DONE),
+  // before its lease is checked, so that the task is read once; a non-OK
+  // status refuses this completion (nothing stored, the status is its
+  // outcome), and it may complete `solution`. Runs with the store's lock held:
+  // it must not call the Store.
+  std::function<absl::Status(const TaskRecord& task, SolutionRecord* solution)> check;
 };
 
 enum class CompleteOutcome { kAccepted, kDuplicate };
@@ -232,6 +240,7 @@ struct JobInputs {
   std::vector<std::string> nominal_result_json;   // by heading index
   std::vector<TaskRecord> neighbor_tasks;         // in task-id order
   std::vector<std::string> neighbor_result_json;  // same order
+  std::vector<bool> neighbor_converged;           // same order: as stored with the result
 };
 
 // A nominal result stored by an earlier job (StoredNominalsLike).
@@ -315,13 +324,26 @@ class Store {
                                               const SolutionRecord& solution,
                                               const CompletionEffects& effects, int64_t now_ms,
                                               int attempt = 0);
-  // Several completions without effects (neighbor tasks) in one transaction.
-  // Each gets what CompleteTask would return for it alone: kDuplicate,
-  // NOT_FOUND or FAILED_PRECONDITION leave that one unstored and the others
-  // go on; any other error (the store's) rolls the whole batch back and is
-  // returned.
+  // Several completions without effects (neighbor tasks) at once. Each gets
+  // what CompleteTask would return for it alone: kDuplicate, NOT_FOUND,
+  // FAILED_PRECONDITION or its check's error leave that one unstored and the
+  // others go on; any other error (the store's) rolls the whole batch back and
+  // is returned. job_ready_to_reduce: the job has no task left that is not
+  // DONE after this batch.
+  // Group commit: batches of concurrent callers are written in one
+  // transaction, each in its own savepoint (a batch that fails rolls back
+  // alone), and every caller returns only after that transaction committed; a
+  // failed commit is every caller's error (nothing of theirs is stored). A
+  // caller arriving while a group commits waits for it and goes in the next.
   absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> CompleteTasks(
-      std::string_view worker_id, const std::vector<TaskCompletion>& completions, int64_t now_ms);
+      std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms);
+
+  // Transactions CompleteTasks has committed, and the batches in them.
+  struct GroupCommitStats {
+    int64_t groups = 0;
+    int64_t batches = 0;
+  };
+  GroupCommitStats group_commit_stats();
   // A failure reported by the worker holding the lease. The task goes back to
   // the queue if !permanent and attempts < max_attempts; otherwise the task
   // and its job FAIL (reason names the task and quotes `message`). Returns
@@ -383,10 +405,43 @@ class Store {
                                                     int64_t now_ms, int attempt, bool* wrote,
                                                     bool touch_job = true)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // CompleteTaskLocked of a task read already (not DONE), its job in state
+  // `job_state`.
+  absl::StatusOr<CompleteResult> CompleteReadTaskLocked(std::string_view worker_id,
+                                                        const TaskRecord& task,
+                                                        JobState job_state,
+                                                        const SolutionRecord& solution,
+                                                        const CompletionEffects& effects,
+                                                        int64_t now_ms, int attempt, bool* wrote,
+                                                        bool touch_job)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // A CompleteTasks call waiting for its group's commit.
+  struct PendingBatch {
+    std::string_view worker_id;
+    std::vector<TaskCompletion>* completions = nullptr;
+    int64_t now_ms = 0;
+    bool done = false;  // guarded by group_mu_
+    absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> outcome;
+    std::set<int64_t> jobs_written;  // jobs of the completions stored
+  };
+  // One batch in the group's transaction (the caller holds the savepoint).
+  absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> CompleteBatchLocked(
+      PendingBatch* batch, std::map<int64_t, JobState>* job_states)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Writes `group` in one transaction and sets each batch's outcome.
+  void CommitGroup(const std::vector<PendingBatch*>& group);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  // Group commit of CompleteTasks: the queue of waiting batches, and whether
+  // a caller is committing a group now (it takes the queue when it starts).
+  std::mutex group_mu_;
+  std::condition_variable group_cv_;
+  std::vector<PendingBatch*> group_queue_ ABSL_GUARDED_BY(group_mu_);
+  bool group_committing_ ABSL_GUARDED_BY(group_mu_) = false;
+  GroupCommitStats group_stats_ ABSL_GUARDED_BY(group_mu_);
 
   std::mutex mu_;
   // Set once by the constructor; every use of the connection holds mu_

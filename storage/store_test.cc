@@ -3,11 +3,15 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <filesystem>
 #include <limits>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -46,8 +50,6 @@ SolutionRecord FakeSolution(const std::string& result_json, bool converged = tru
   s.iterations = 3;
   s.residual_norm = 1e-12;
   s.wall_s = 0.25;
-  s.node_times_s = {0.0, 1.5, 3.0};
-  s.nodes = {{1, 2, 3, 4, 5, 6}, {7, 8, 9, 10, 11, 12}};
   s.result_json = result_json;
   return s;
 }
@@ -143,6 +145,12 @@ INSERT INTO gain_points_v3 SELECT job_id, heading_index, grid_index, heading_to_
 DROP TABLE gain_points;
 ALTER TABLE gain_points_v3 RENAME TO gain_points;
 )sql";
+
+// The solutions columns schema 5 dropped, as versions 1 to 4 had them (the
+// node data of each stored solution, here a fixed stand-in).
+const std::vector<std::string> kVersionFourSolutions = {
+    "ALTER TABLE solutions ADD COLUMN node_times_s_json TEXT NOT NULL DEFAULT '[0, 1]'",
+    "ALTER TABLE solutions ADD COLUMN nodes_json TEXT NOT NULL DEFAULT '[[1, 2, 3, 4, 5, 6]]'"};
 
 // Runs each statement of `sql` on the file `path`, outside the Store.
 void ExecOnFile(const std::string& path, const std::vector<std::string>& sql) {
@@ -295,8 +303,14 @@ TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
     old_job = CreateRunningJob(store->get());
     ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
   }
-  ExecOnFile(path, {kVersionThreeGainPoints, "PRAGMA user_version = 3"});
+  std::vector<std::string> downgrade = kVersionFourSolutions;
+  downgrade.push_back(kVersionThreeGainPoints);
+  downgrade.push_back("PRAGMA user_version = 3");
+  ExecOnFile(path, downgrade);
   ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('gain_points')"), 16);
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('solutions') WHERE "
+                              "name IN ('nodes_json', 'node_times_s_json')"),
+            2);
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.status();
   EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
@@ -310,6 +324,45 @@ TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
   auto stored = (*store)->GetGainPoints(new_job);
   ASSERT_TRUE(stored.ok() && stored->size() == 1u) << stored.status();
   ExpectSameColumns((*stored)[0], lattice);
+  store->reset();
+  // Schema 5: the node columns are gone (the nodes are in result_json).
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('solutions') WHERE "
+                              "name IN ('nodes_json', 'node_times_s_json')"),
+            0);
+}
+
+// A database of schema version 4 (solutions with their node data beside
+// result_json) is migrated: the node columns are dropped, and every solution
+// keeps its result document and summary.
+TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
+  const std::string path = Path("v4.db");
+  int64_t job_id = 0;
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+    auto w = (*store)->RegisterWorker("host", 1, 1, 1000);
+    auto nominal = (*store)->LeaseTask(*w, 1100, kLeaseMs);
+    ASSERT_TRUE(nominal.ok() && nominal->has_value());
+    ASSERT_TRUE((*store)->CompleteTask(*w, (*nominal)->id, FakeSolution(R"({"kept": 1})"), {}, 1200)
+                    .ok());
+  }
+  std::vector<std::string> downgrade = kVersionFourSolutions;
+  downgrade.push_back("PRAGMA user_version = 4");
+  ExecOnFile(path, downgrade);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto solutions = (*store)->GetSolutions(job_id);
+  ASSERT_TRUE(solutions.ok()) << solutions.status();
+  ASSERT_EQ(solutions->size(), 1u);
+  EXPECT_EQ((*solutions)[0].solution.result_json, R"({"kept": 1})");
+  EXPECT_EQ((*solutions)[0].solution.termination, "converged");
+  EXPECT_EQ((*solutions)[0].solution.iterations, 3);
+  store->reset();
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('solutions') WHERE "
+                              "name IN ('nodes_json', 'node_times_s_json')"),
+            0);
 }
 
 // A database of schema version 1 (before jobs had a nominal key) is migrated
@@ -322,12 +375,15 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
     old_job = CreateTestJob(store->get());
   }
   {
-    // Back to version 1: without what versions 2 to 4 added.
-    ExecOnFile(Path("v1.db"), {kVersionThreeGainPoints,
-                               "ALTER TABLE jobs DROP COLUMN nominal_key",
-                               "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
-                               "ALTER TABLE workers DROP COLUMN secret_sha256",
-                               "PRAGMA user_version = 1"});
+    // Back to version 1: without what versions 2 to 5 changed.
+    std::vector<std::string> downgrade = kVersionFourSolutions;
+    for (const char* sql : {kVersionThreeGainPoints, "ALTER TABLE jobs DROP COLUMN nominal_key",
+                            "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
+                            "ALTER TABLE workers DROP COLUMN secret_sha256",
+                            "PRAGMA user_version = 1"}) {
+      downgrade.push_back(sql);
+    }
+    ExecOnFile(Path("v1.db"), downgrade);
   }
   auto store = Store::Open(Path("v1.db"));
   ASSERT_TRUE(store.ok()) << store.status();
@@ -465,9 +521,9 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   auto solutions = store->GetSolutions(job_id);
   ASSERT_TRUE(solutions.ok()) << solutions.status();
   ASSERT_EQ(solutions->size(), 11u);
-  EXPECT_EQ((*solutions)[0].solution.node_times_s, (std::vector<double>{0.0, 1.5, 3.0}));
-  EXPECT_EQ((*solutions)[0].solution.nodes[1][5], 12.0);
+  EXPECT_EQ((*solutions)[0].solution.result_json, R"({"nominal": true})");
   EXPECT_EQ((*solutions)[0].solution.iterations, 3);
+  EXPECT_EQ((*solutions)[0].solution.residual_norm, 1e-12);
 
   // Every field a value of its own, to see each one stored and read back.
   GainPointRecord p;
@@ -852,6 +908,162 @@ TEST(Store, CompleteTasksRollsBackTheWholeBatchOnAStoreError) {
     EXPECT_FALSE(r->job_ready_to_reduce);
   }
   EXPECT_EQ(store->GetJob(job_id)->tasks_done, 6);
+}
+
+// Completions of the neighbor tasks `tasks` leased to `worker`.
+std::vector<TaskCompletion> CompletionsOf(const std::vector<TaskRecord>& tasks) {
+  std::vector<TaskCompletion> batch;
+  for (const TaskRecord& t : tasks) {
+    TaskCompletion c;
+    c.task_id = t.id;
+    c.attempt = t.attempts;
+    c.solution = FakeSolution("{\"task\": " + std::to_string(t.id) + "}");
+    batch.push_back(c);
+  }
+  return batch;
+}
+
+// Several workers' CompleteTasks, arriving while a group commits, are written
+// in the next transaction together; each returns its own outcomes, and only
+// after the commit. kWorkers batches, the first held in its commit until the
+// others are queued.
+TEST(Store, ConcurrentBatchesAreCommittedTogetherEachWithItsOwnOutcomes) {
+  constexpr int kWorkers = 6;
+  constexpr auto kHold = std::chrono::milliseconds(300);
+  auto store = OpenMemory();
+  std::vector<std::string> workers;
+  for (int i = 0; i < kWorkers; ++i) workers.push_back(*store->RegisterWorker("h", i, 1, 1000));
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), workers[0], 24);  // 120 tasks
+  std::vector<std::vector<TaskRecord>> leased;
+  for (const std::string& w : workers) leased.push_back(*store->LeaseTasks(w, 1100, kLeaseMs, 4));
+  // Tasks of a worker that sends nothing: each batch also has one of them.
+  const std::string bystander = *store->RegisterWorker("h", 99, 1, 1000);
+  const std::vector<TaskRecord> theirs = *store->LeaseTasks(bystander, 1100, kLeaseMs, 4);
+  ASSERT_EQ(theirs.size(), 4u);
+  std::atomic<int> commits{0};
+  std::atomic<int> started{0};
+  store->SetFaultInjector([&](std::string_view sql) {
+    if (sql == "COMMIT" && commits.fetch_add(1) == 0) {
+      // The first group (one batch): the others arrive meanwhile.
+      while (started.load() < kWorkers) std::this_thread::yield();
+      std::this_thread::sleep_for(kHold);
+    }
+    return absl::OkStatus();
+  });
+  std::vector<std::thread> threads;
+  std::vector<absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>>> out(kWorkers);
+  threads.emplace_back([&] {
+    started.fetch_add(1);
+    out[0] = store->CompleteTasks(workers[0], CompletionsOf(leased[0]), 1200);
+  });
+  while (store->group_commit_stats().groups == 0 && commits.load() == 0) {
+    std::this_thread::yield();
+  }
+  for (int i = 1; i < kWorkers; ++i) {
+    threads.emplace_back([&, i] {
+      started.fetch_add(1);
+      // One result of another worker's task: refused alone.
+      std::vector<TaskCompletion> batch = CompletionsOf(leased[i]);
+      batch.push_back(CompletionsOf({theirs[i % theirs.size()]})[0]);
+      out[i] = store->CompleteTasks(workers[i], batch, 1200 + i);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  store->SetFaultInjector(nullptr);
+  const Store::GroupCommitStats stats = store->group_commit_stats();
+  EXPECT_EQ(stats.batches, kWorkers);
+  EXPECT_EQ(stats.groups, 2) << "the five batches queued behind the first commit share one";
+  for (int i = 0; i < kWorkers; ++i) {
+    ASSERT_TRUE(out[i].ok()) << out[i].status();
+    ASSERT_EQ(out[i]->size(), leased[i].size() + (i > 0 ? 1 : 0));
+    for (size_t k = 0; k < leased[i].size(); ++k) {
+      ASSERT_TRUE((*out[i])[k].ok()) << (*out[i])[k].status();
+      EXPECT_EQ((*out[i])[k]->outcome, CompleteOutcome::kAccepted);
+    }
+    if (i > 0) {
+      EXPECT_EQ(out[i]->back().status().code(), absl::StatusCode::kFailedPrecondition);
+    }
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1 + 4 * kWorkers);
+  for (const auto& mine : leased) {
+    for (const TaskRecord& t : mine) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kDone);
+  }
+}
+
+// A group whose commit fails acknowledges none of its batches: every caller
+// gets the error and nothing of any of them is stored; a batch whose own
+// writes fail rolls back alone and the others of its group are stored.
+TEST(Store, AFailedGroupCommitIsEveryCallersErrorAndAFailedBatchRollsBackAlone) {
+  constexpr int kWorkers = 3;
+  auto store = OpenMemory();
+  std::vector<std::string> workers;
+  for (int i = 0; i < kWorkers; ++i) workers.push_back(*store->RegisterWorker("h", i, 1, 1000));
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), workers[0], 12);  // 60 tasks
+  std::vector<std::vector<TaskRecord>> leased;
+  for (const std::string& w : workers) leased.push_back(*store->LeaseTasks(w, 1100, kLeaseMs, 4));
+  // Every batch on its own thread; the first COMMIT (the first group's) is
+  // held until all are queued, the second one fails.
+  const auto run_all = [&](const std::function<absl::Status(std::string_view)>& fault) {
+    std::atomic<int> started{0};
+    std::atomic<int> commits{0};
+    store->SetFaultInjector([&](std::string_view sql) {
+      if (sql == "COMMIT" && commits.fetch_add(1) == 0) {
+        while (started.load() < kWorkers) std::this_thread::yield();
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        return absl::OkStatus();
+      }
+      return fault(sql);
+    });
+    std::vector<absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>>> out(kWorkers);
+    std::vector<std::thread> threads;
+    for (int i = 0; i < kWorkers; ++i) {
+      threads.emplace_back([&, i] {
+        started.fetch_add(1);
+        out[i] = store->CompleteTasks(workers[i], CompletionsOf(leased[i]), 1200);
+      });
+      if (i == 0) {
+        while (commits.load() == 0) std::this_thread::yield();
+      }
+    }
+    for (std::thread& t : threads) t.join();
+    store->SetFaultInjector(nullptr);
+    return out;
+  };
+  // The second group's commit fails: its two callers get the error.
+  auto out = run_all([](std::string_view sql) {
+    return sql == "COMMIT" ? absl::UnavailableError("injected: commit failed") : absl::OkStatus();
+  });
+  ASSERT_TRUE(out[0].ok()) << out[0].status();
+  for (int i = 1; i < kWorkers; ++i) {
+    EXPECT_EQ(out[i].status().code(), absl::StatusCode::kUnavailable) << out[i].status();
+    for (const TaskRecord& t : leased[i]) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1 + 4);
+  EXPECT_EQ(store->GetSolutions(job_id)->size(), 5u);
+  // New leases for everyone; the first batch of the second group fails in
+  // its second insert (the group's sixth, after the first group's four):
+  // that batch alone is its caller's error, the other one is stored.
+  for (int i = 0; i < kWorkers; ++i) leased[i] = *store->LeaseTasks(workers[i], 1300, kLeaseMs, 4);
+  int inserts = 0;
+  out = run_all([&](std::string_view sql) {
+    if (sql.find("INSERT INTO solutions") != std::string_view::npos && ++inserts == 6) {
+      return absl::UnavailableError("injected: disk busy");
+    }
+    return absl::OkStatus();
+  });
+  ASSERT_TRUE(out[0].ok()) << out[0].status();
+  int failed = 0;
+  for (int i = 1; i < kWorkers; ++i) {
+    if (!out[i].ok()) {
+      ++failed;
+      EXPECT_EQ(out[i].status().code(), absl::StatusCode::kUnavailable);
+      for (const TaskRecord& t : leased[i]) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+    } else {
+      for (const TaskRecord& t : leased[i]) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kDone);
+    }
+  }
+  EXPECT_EQ(failed, 1);
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1 + 4 + 4 + 4);
 }
 
 TEST(Store, NominalTaskWaitsWhileTheSameProblemsNominalIsBeingSolved) {

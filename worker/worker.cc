@@ -473,6 +473,7 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     r->set_attempt(f.task.attempt());
     r->set_result_json(f.result_json);
     r->set_wall_s(f.wall_s);
+    if (auto summary = solver_->Summarize(f.task, f.result_json)) *r->mutable_summary() = *summary;
   }
   v1::CompleteTasksResponse response;
   const grpc::Status s =

@@ -34,6 +34,7 @@
 #include <iostream>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -44,6 +45,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/log.h"
+#include "proto/conversion.h"
 #include "proto/gtgen.grpc.pb.h"
 #include "worker/core_solver.h"
 #include "worker/solver.h"
@@ -174,6 +176,26 @@ class SleepingSolver : public gtgen::worker::TaskSolver {
     return result.dump();
   }
 
+  // The template's summary with the task's own labels (the document is the
+  // template relabelled): what the real worker reads from its result, without
+  // parsing each relabelled copy on the driver's cores.
+  std::optional<gtgen::v1::ResultSummary> Summarize(const gtgen::v1::Task& task,
+                                                    const std::string& result_json) override {
+    if (task.kind() != gtgen::v1::TASK_KIND_NEIGHBOR) return std::nullopt;
+    std::optional<gtgen::v1::ResultSummary> summary;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!template_summary_) template_summary_ = gtgen::proto::ResultSummaryOfDocument(result_json);
+      summary = template_summary_;
+    }
+    if (!summary) return std::nullopt;
+    const nlohmann::json t = nlohmann::json::parse(task.payload_json());
+    summary->set_grid_index(t.at("grid_index").get<int>());
+    summary->set_heading_index(t.value("heading_index", 0));
+    summary->set_perturbation(t.at("perturbation").get<std::string>());
+    return summary;
+  }
+
   int64_t neighbor_results() const { return neighbor_results_.load(); }
 
  private:
@@ -183,6 +205,7 @@ class SleepingSolver : public gtgen::worker::TaskSolver {
   std::mutex mu_;
   std::string nominal_;
   nlohmann::json template_;
+  std::optional<gtgen::v1::ResultSummary> template_summary_;  // of the first relabelled copy
   std::atomic<int64_t> neighbor_results_{0};
 };
 

@@ -322,22 +322,26 @@ TEST_F(IdentityTest, AResultThatDoesNotFitItsLeasedTaskIsRefusedNamingTheField) 
   struct Case {
     std::string name;
     int attempt;
-    std::string result;
-    std::string field;
+    int result_grid;  // the labels of the result (and of its summary)
+    std::string result_perturbation;
+    std::string field;          // named in the error
+    std::string summary_field;  // named in the error when sent with a summary
   };
   const std::vector<Case> cases = {
-      {"other perturbation", task.attempt(), NeighborResult(grid, other), "task.perturbation"},
-      {"other grid point", task.attempt(), NeighborResult(grid + 1, perturbation),
-       "task.grid_index"},
-      {"attempt 0", 0, NeighborResult(grid, perturbation), "attempt=0"},
-      {"negative attempt", -3, NeighborResult(grid, perturbation), "attempt=-3"},
-      {"a later attempt", task.attempt() + 1, NeighborResult(grid, perturbation), "attempt=2"},
+      {"other perturbation", task.attempt(), grid, other, "task.perturbation",
+       "summary.perturbation"},
+      {"other grid point", task.attempt(), grid + 1, perturbation, "task.grid_index",
+       "summary.grid_index"},
+      {"attempt 0", 0, grid, perturbation, "attempt=0", "attempt=0"},
+      {"negative attempt", -3, grid, perturbation, "attempt=-3", "attempt=-3"},
+      {"a later attempt", task.attempt() + 1, grid, perturbation, "attempt=2", "attempt=2"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
+    const std::string result = NeighborResult(c.result_grid, c.result_perturbation);
     v1::CompleteTaskResponse out;
     const grpc::Status s = Complete(stub.get(), w.worker_id(), w.worker_secret(), task.task_id(),
-                                    c.attempt, c.result, &out);
+                                    c.attempt, result, &out);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
     EXPECT_THAT(s.error_message(), HasSubstr(c.field));
     EXPECT_THAT(s.error_message(), HasSubstr(absl::StrCat("task ", task.task_id())));
@@ -348,17 +352,31 @@ TEST_F(IdentityTest, AResultThatDoesNotFitItsLeasedTaskIsRefusedNamingTheField) 
     v1::TaskResult* r = batch.add_results();
     r->set_task_id(task.task_id());
     r->set_attempt(c.attempt);
-    r->set_result_json(c.result);
-    v1::CompleteTasksResponse batch_out;
-    grpc::ClientContext ctx;
-    SetDeadline(&ctx);
-    ASSERT_TRUE(stub->CompleteTasks(&ctx, batch, &batch_out).ok());
-    ASSERT_EQ(batch_out.outcomes_size(), 1);
-    EXPECT_FALSE(batch_out.outcomes(0).accepted());
-    EXPECT_EQ(batch_out.outcomes(0).error_code(),
-              static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
-    EXPECT_THAT(batch_out.outcomes(0).error_message(), HasSubstr(c.field));
-    EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")), before);
+    r->set_result_json(result);
+    for (const bool summarized : {false, true}) {
+      SCOPED_TRACE(summarized ? "with its summary" : "without a summary");
+      if (summarized) {
+        // The summary of the result's own labels: checked without the
+        // result being read.
+        r->mutable_summary()->set_grid_index(c.result_grid);
+        r->mutable_summary()->set_perturbation(c.result_perturbation);
+        r->mutable_summary()->set_converged(true);
+        r->mutable_summary()->set_termination("converged");
+      }
+      v1::CompleteTasksResponse batch_out;
+      grpc::ClientContext ctx;
+      SetDeadline(&ctx);
+      ASSERT_TRUE(stub->CompleteTasks(&ctx, batch, &batch_out).ok());
+      ASSERT_EQ(batch_out.outcomes_size(), 1);
+      EXPECT_FALSE(batch_out.outcomes(0).accepted());
+      EXPECT_EQ(batch_out.outcomes(0).error_code(),
+                static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
+      EXPECT_THAT(batch_out.outcomes(0).error_message(),
+                  HasSubstr(summarized ? c.summary_field : c.field));
+      EXPECT_THAT(batch_out.outcomes(0).error_message(),
+                  HasSubstr(absl::StrCat("task ", task.task_id())));
+      EXPECT_EQ(DbFingerprint(dir_.Path("gtgen.db")), before);
+    }
   }
   {
     // A failure report of attempt 0 is refused as well.
@@ -422,6 +440,44 @@ TEST(IdentityNumericsTest, CoreResultsOfAnotherTaskAreRefusedNamingTheField) {
   other = numerics.Summarize(task, json);
   EXPECT_EQ(other.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(other.status().message()), HasSubstr("task.grid_index=3"));
+}
+
+// A result stored with a summary that was not its own (the coordinator does
+// not read a summarized result when it is stored): the reduction finds it and
+// names the field.
+TEST(IdentityNumericsTest, AStoredResultThatIsNotOfItsTaskIsFoundByTheReduction) {
+  core::NeighborResult result;
+  result.task.grid_index = 3;
+  result.task.perturbation = core::Perturbation::kMinusH;
+  result.report.termination = core::Termination::kConverged;
+  storage::TaskRecord task;
+  task.id = 7;
+  task.job_id = 2;
+  task.kind = storage::TaskKind::kNeighbor;
+  task.grid_index = 3;
+  task.perturbation = "minus_h";
+  EXPECT_TRUE(server::CheckStoredNeighborResult(task, /*stored_converged=*/true, result).ok());
+  struct Case {
+    std::string name;
+    storage::TaskRecord task;
+    bool stored_converged;
+    std::string field;
+  };
+  storage::TaskRecord other_grid = task, other_heading = task, other_perturbation = task;
+  other_grid.grid_index = 4;
+  other_heading.heading_index = 1;
+  other_perturbation.perturbation = "plus_h";
+  for (const Case& c : std::vector<Case>{
+           {"grid point", other_grid, true, "task.grid_index=3"},
+           {"heading", other_heading, true, "task.heading_index=0"},
+           {"perturbation", other_perturbation, true, "task.perturbation='minus_h'"},
+           {"convergence", task, false, "report.termination='converged'"}}) {
+    SCOPED_TRACE(c.name);
+    const absl::Status s = server::CheckStoredNeighborResult(c.task, c.stored_converged, result);
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+    EXPECT_THAT(std::string(s.message()), HasSubstr(c.field));
+    EXPECT_THAT(std::string(s.message()), HasSubstr("job 2, task 7: result_json"));
+  }
 }
 
 // The token is rotated while a worker runs (the coordinator restarts with

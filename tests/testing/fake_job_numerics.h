@@ -96,8 +96,6 @@ class FakeJobNumerics : public JobNumerics {
     s.termination = s.converged ? "converged" : "max_iterations";
     s.iterations = 3;
     s.wall_s = 0.5;
-    s.node_times_s = {0.0, 1.0};
-    s.nodes = {{1, 2, 3, 4, 5, 6}};
     return s;
   }
   absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& task,
