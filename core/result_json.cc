@@ -250,8 +250,110 @@ nlohmann::json ToJson(const NeighborResult& r) {
   return j;
 }
 
+namespace {
+
+constexpr size_t kNotFound = std::string_view::npos;
+
+bool IsJsonSpace(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; }
+
+size_t SkipSpace(std::string_view s, size_t i) {
+  while (i < s.size() && IsJsonSpace(s[i])) ++i;
+  return i;
+}
+
+// s[i] == '"': the index after the closing quote; kNotFound if unterminated.
+size_t SkipString(std::string_view s, size_t i) {
+  for (++i; i < s.size(); ++i) {
+    if (s[i] == '\\') {
+      ++i;  // the escaped character
+    } else if (s[i] == '"') {
+      return i + 1;
+    }
+  }
+  return kNotFound;
+}
+
+// The index after the value starting at s[i]; kNotFound if it does not end.
+size_t SkipValue(std::string_view s, size_t i) {
+  if (i >= s.size()) return kNotFound;
+  if (s[i] == '"') return SkipString(s, i);
+  if (s[i] != '{' && s[i] != '[') {
+    while (i < s.size() && s[i] != ',' && s[i] != '}' && s[i] != ']' && !IsJsonSpace(s[i])) ++i;
+    return i;
+  }
+  int depth = 0;
+  while (i < s.size()) {
+    const char c = s[i];
+    if (c == '"') {
+      i = SkipString(s, i);
+      if (i == kNotFound) return kNotFound;
+      continue;
+    }
+    if (c == '{' || c == '[') ++depth;
+    if (c == '}' || c == ']') --depth;
+    ++i;
+    if (depth == 0) return i;
+  }
+  return kNotFound;
+}
+
+absl::StatusOr<NeighborResult> NeighborResultFromJsonImpl(
+    const nlohmann::json& j, std::optional<SystemKind> system_if_unstated, bool read_solution);
+
+}  // namespace
+
+std::optional<std::string> WithoutTopLevelMember(std::string_view text, std::string_view key) {
+  size_t i = SkipSpace(text, 0);
+  if (i >= text.size() || text[i] != '{') return std::nullopt;
+  size_t previous_comma = kNotFound;  // before the current member
+  i = SkipSpace(text, i + 1);
+  while (i < text.size() && text[i] == '"') {
+    const size_t key_start = i;
+    const size_t key_end = SkipString(text, i);
+    if (key_end == kNotFound) return std::nullopt;
+    i = SkipSpace(text, key_end);
+    if (i >= text.size() || text[i] != ':') return std::nullopt;
+    const size_t value_end = SkipValue(text, SkipSpace(text, i + 1));
+    if (value_end == kNotFound) return std::nullopt;
+    i = SkipSpace(text, value_end);
+    const bool last = i >= text.size() || text[i] != ',';
+    if (text.substr(key_start + 1, key_end - key_start - 2) == key) {
+      // The member and one comma beside it: its following one, or for the
+      // last member its preceding one.
+      size_t from = key_start, to = last ? value_end : i + 1;
+      if (last && previous_comma != kNotFound) from = previous_comma;
+      std::string out(text.substr(0, from));
+      out.append(text.substr(to));
+      return out;
+    }
+    if (last) return std::nullopt;
+    previous_comma = i;
+    i = SkipSpace(text, i + 1);
+  }
+  return std::nullopt;
+}
+
+absl::StatusOr<NeighborResult> NeighborResultForReduction(
+    std::string_view text, std::optional<SystemKind> system_if_unstated) {
+  const std::optional<std::string> rest = WithoutTopLevelMember(text, "solution");
+  if (!rest) {
+    return absl::InvalidArgumentError(
+        "neighbor result: not a JSON object with a top-level 'solution'");
+  }
+  const nlohmann::json j = nlohmann::json::parse(*rest, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return absl::InvalidArgumentError("neighbor result: not valid JSON");
+  return NeighborResultFromJsonImpl(j, system_if_unstated, /*read_solution=*/false);
+}
+
 absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
                                                       std::optional<SystemKind> system_if_unstated) {
+  return NeighborResultFromJsonImpl(j, system_if_unstated, /*read_solution=*/true);
+}
+
+namespace {
+
+absl::StatusOr<NeighborResult> NeighborResultFromJsonImpl(
+    const nlohmann::json& j, std::optional<SystemKind> system_if_unstated, bool read_solution) {
   try {
     NeighborResult r;
     auto t = NeighborTaskFromJson(j.at("task"));
@@ -285,9 +387,11 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
       attempt.report = r.report;
       r.attempts.push_back(std::move(attempt));
     }
-    auto s = AnySolutionFromJson(j.at("solution"), SystemDimension(r.system));
-    if (!s.ok()) return s.status();
-    r.solution = *std::move(s);
+    if (read_solution) {
+      auto s = AnySolutionFromJson(j.at("solution"), SystemDimension(r.system));
+      if (!s.ok()) return s.status();
+      r.solution = *std::move(s);
+    }
     r.cl0 = j.at("cl0").get<double>();
     r.wall_s = j.value("wall_s", 0.0);
     if (!(r.wall_s >= 0.0) || !std::isfinite(r.wall_s)) {
@@ -304,6 +408,8 @@ absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
     return absl::InvalidArgumentError(absl::StrFormat("task result: %s", e.what()));
   }
 }
+
+}  // namespace
 
 }  // namespace gtgen::core
 

@@ -11,6 +11,8 @@
 #define GTGEN_CORE_RESULT_JSON_H_
 
 #include <optional>
+#include <string>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -47,6 +49,20 @@ nlohmann::json ToJson(const NeighborResult& result);
 // refused (except "turning" in a constant-weight job: the 3-D lattice's); one without it needs `system_if_unstated`.
 absl::StatusOr<NeighborResult> NeighborResultFromJson(
     const nlohmann::json& j, std::optional<SystemKind> system_if_unstated = std::nullopt);
+
+// A neighbor result's document as a table reduction reads it: as
+// NeighborResultFromJson, but its `solution` (node times and nodes, about
+// three quarters of the document) is skipped unparsed and left empty: the
+// reductions (table_reduction.h) use a neighbor result's task, report,
+// attempts, start lift and exact gains, not its nodes. INVALID_ARGUMENT for
+// text that is not a JSON object, or one without `solution`.
+absl::StatusOr<NeighborResult> NeighborResultForReduction(
+    std::string_view text, std::optional<SystemKind> system_if_unstated = std::nullopt);
+
+// `text` (a JSON object) without its top-level member `key`, found and
+// skipped unparsed (following strings, escapes and nesting; the rest is not
+// checked); nullopt if `text` is not an object or has no such member.
+std::optional<std::string> WithoutTopLevelMember(std::string_view text, std::string_view key);
 
 // The 3-D lattice's chain results and members (heading_lattice.h). A
 // member's path is written only when it converged.

@@ -639,20 +639,20 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
     auto options = numerics_->ParseOptions(in.options_json);
     if (options.ok() && options->reuse_nominal) {
       // Reuse only saves time: a failed lookup leaves the task to a cold solve.
-      auto stored = store_->StoredNominalsLike(job_id, kReuseCandidates);
+      auto stored = store_->StoredNominalLike(
+          job_id, kReuseCandidates, [&](const std::string& options_json) {
+            auto earlier = numerics_->ParseOptions(options_json);
+            return earlier.ok() && core::SameNominalProblem(*options, *earlier);
+          });
       if (!stored.ok()) {
         GTGEN_LOG(warn) << "job " << job_id
                   << ": no stored nominal offered (lookup failed: " << stored.status().message()
                   << ")\n";
-        stored = std::vector<storage::StoredNominal>();
-      }
-      for (const storage::StoredNominal& s : *stored) {
-        auto earlier = numerics_->ParseOptions(s.options_json);
-        if (!earlier.ok() || !core::SameNominalProblem(*options, *earlier)) continue;
+      } else if (stored->has_value()) {
+        const storage::StoredNominal& s = **stored;
         context.set_reusable_nominal_json(s.result_json);
         context.set_reusable_nominal_options_json(s.options_json);
         context.set_reusable_nominal_job_id(std::to_string(s.job_id));
-        break;
       }
     }
   }

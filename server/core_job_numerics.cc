@@ -298,21 +298,31 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
   std::vector<core::NeighborResult> results;
   std::vector<core::HeadingChainResult> chains;
   results.reserve(inputs.neighbor_result_json.size());
+  if (inputs.neighbor_tasks.size() != inputs.neighbor_result_json.size() ||
+      inputs.neighbor_converged.size() != inputs.neighbor_result_json.size()) {
+    return absl::InternalError(absl::StrCat("job ", inputs.job_id, ": ",
+                                            inputs.neighbor_tasks.size(), " neighbor tasks but ",
+                                            inputs.neighbor_result_json.size(), " results"));
+  }
   for (size_t i = 0; i < inputs.neighbor_result_json.size(); ++i) {
-    GTGEN_ASSIGN_OR_RETURN(nlohmann::json rj,
-                           ParseJson(inputs.neighbor_result_json[i], "neighbor result"));
-    if (core::IsHeadingChainResult(rj)) {
+    const storage::TaskRecord& task = inputs.neighbor_tasks[i];
+    if (PlansAfter(task)) {
+      // A heading chain (its members' paths are used): read whole.
+      GTGEN_ASSIGN_OR_RETURN(nlohmann::json rj,
+                             ParseJson(inputs.neighbor_result_json[i], "heading chain result"));
       GTGEN_ASSIGN_OR_RETURN(core::HeadingChainResult c, core::HeadingChainResultFromJson(rj));
       chains.push_back(std::move(c));
       continue;
     }
-    GTGEN_ASSIGN_OR_RETURN(core::NeighborResult r,
-                           core::NeighborResultFromJson(rj, core::SystemOf(options)));
-    if (i < inputs.neighbor_tasks.size() && i < inputs.neighbor_converged.size()) {
-      GTGEN_RETURN_IF_ERROR(
-          CheckStoredNeighborResult(inputs.neighbor_tasks[i], inputs.neighbor_converged[i], r));
+    // The reductions do not use a neighbor result's nodes: read without them.
+    absl::StatusOr<core::NeighborResult> r =
+        core::NeighborResultForReduction(inputs.neighbor_result_json[i], core::SystemOf(options));
+    if (!r.ok()) {
+      return Prefixed(r.status(), absl::StrCat("job ", task.job_id, ", task ", task.id,
+                                               ": result_json: "));
     }
-    results.push_back(std::move(r));
+    GTGEN_RETURN_IF_ERROR(CheckStoredNeighborResult(task, inputs.neighbor_converged[i], *r));
+    results.push_back(*std::move(r));
   }
   const bool lattice = core::IsLatticeJob(options);
   GTGEN_ASSIGN_OR_RETURN(

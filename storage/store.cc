@@ -1310,29 +1310,45 @@ absl::StatusOr<JobInputs> Store::LoadJobContext(int64_t job_id) {
   return in;
 }
 
-absl::StatusOr<std::vector<StoredNominal>> Store::StoredNominalsLike(int64_t job_id, int limit) {
+absl::StatusOr<std::optional<StoredNominal>> Store::StoredNominalLike(
+    int64_t job_id, int limit, const std::function<bool(const std::string&)>& fits) {
   std::lock_guard<std::mutex> lock(mu_);
   GTGEN_ASSIGN_OR_RETURN(Statement job, db_->Prepare("SELECT aircraft_id FROM jobs WHERE id = ?"));
   job.Bind(1, job_id);
   GTGEN_ASSIGN_OR_RETURN(bool found, job.Step());
   if (!found) return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
   const int64_t aircraft_id = job.ColumnInt(0);
-  GTGEN_ASSIGN_OR_RETURN(
-      Statement st,
-      db_->Prepare("SELECT j.id, j.options_json, s.result_json FROM jobs j JOIN tasks t ON "
-                   "t.job_id = j.id JOIN solutions s ON s.task_id = t.id WHERE "
-                   "j.aircraft_id = ? AND j.id != ? AND t.kind = 'nominal' AND "
-                   "t.heading_index = 0 AND t.state = 'DONE' ORDER BY j.id DESC LIMIT ?"));
-  st.Bind(1, aircraft_id);
-  st.Bind(2, job_id);
-  st.Bind(3, limit > 0 ? limit : 1);
-  std::vector<StoredNominal> out;
-  while (true) {
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) break;
-    out.push_back({st.ColumnInt(0), st.ColumnText(1), st.ColumnText(2)});
+  // The candidates' options first; only the chosen one's result (a nominal
+  // result is ~1 MB for a 2000-point grid) is read.
+  std::optional<StoredNominal> chosen;
+  int64_t chosen_task = 0;
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT j.id, j.options_json, t.id FROM jobs j JOIN tasks t ON "
+                     "t.job_id = j.id JOIN solutions s ON s.task_id = t.id WHERE "
+                     "j.aircraft_id = ? AND j.id != ? AND t.kind = 'nominal' AND "
+                     "t.heading_index = 0 AND t.state = 'DONE' ORDER BY j.id DESC LIMIT ?"));
+    st.Bind(1, aircraft_id);
+    st.Bind(2, job_id);
+    st.Bind(3, limit > 0 ? limit : 1);
+    while (!chosen) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      const std::string options_json = st.ColumnText(1);
+      if (!fits(options_json)) continue;
+      chosen = StoredNominal{st.ColumnInt(0), options_json, ""};
+      chosen_task = st.ColumnInt(2);
+    }
   }
-  return out;
+  if (!chosen) return chosen;
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("SELECT result_json FROM solutions WHERE task_id = ?"));
+  st.Bind(1, chosen_task);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return absl::InternalError(absl::StrCat("task ", chosen_task, ": solution vanished"));
+  chosen->result_json = st.ColumnText(0);
+  return chosen;
 }
 
 absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {

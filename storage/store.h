@@ -243,7 +243,7 @@ struct JobInputs {
   std::vector<bool> neighbor_converged;           // same order: as stored with the result
 };
 
-// A nominal result stored by an earlier job (StoredNominalsLike).
+// A nominal result stored by an earlier job (StoredNominalLike).
 struct StoredNominal {
   int64_t job_id = 0;
   std::string options_json;  // that job's
@@ -372,10 +372,14 @@ class Store {
   // Context a worker needs for a job's tasks: aircraft, options, nominal
   // results (empty strings until the nominal is done).
   absl::StatusOr<JobInputs> LoadJobContext(int64_t job_id);
-  // Nominal results (heading index 0) of other jobs with the same aircraft as
-  // `job_id` (the same stored aircraft row: aircraft are deduplicated by
-  // content), most recent job first, at most `limit`. NOT_FOUND unknown job.
-  absl::StatusOr<std::vector<StoredNominal>> StoredNominalsLike(int64_t job_id, int limit);
+  // The nominal result (heading index 0) of the most recent other job with
+  // the same aircraft as `job_id` (the same stored aircraft row: aircraft are
+  // deduplicated by content) whose options_json `fits` accepts, among the
+  // `limit` most recent such jobs; nullopt if none. Only that one's result is
+  // read. `fits` runs with the store's lock held: it must not call the Store.
+  // NOT_FOUND unknown job.
+  absl::StatusOr<std::optional<StoredNominal>> StoredNominalLike(
+      int64_t job_id, int limit, const std::function<bool(const std::string& options_json)>& fits);
   // Stores the table and its points; RUNNING -> DONE. FAILED_PRECONDITION if
   // the job is no longer RUNNING (cancelled meanwhile).
   absl::Status FinishJob(int64_t job_id, std::string_view table_json,

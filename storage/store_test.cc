@@ -1179,24 +1179,38 @@ TEST(Store, StoredNominalsAreThoseOfOtherJobsWithTheSameAircraft) {
   // A job whose nominal is not done yet: not a candidate either.
   const int64_t d = CreateTestJob(store.get());
 
-  auto for_d = store->StoredNominalsLike(d, 10);
+  const auto any = [](const std::string&) { return true; };
+  auto for_d = store->StoredNominalLike(d, 10, any);
   ASSERT_TRUE(for_d.ok()) << for_d.status();
-  ASSERT_EQ(for_d->size(), 2u);
-  EXPECT_EQ((*for_d)[0].job_id, b);
-  EXPECT_EQ((*for_d)[0].result_json, R"({"nominal": "b"})");
-  EXPECT_EQ((*for_d)[0].options_json, R"({"grid_points": 2})");
-  EXPECT_EQ((*for_d)[1].job_id, a);
-  auto for_a = store->StoredNominalsLike(a, 10);
-  ASSERT_TRUE(for_a.ok());
-  ASSERT_EQ(for_a->size(), 1u);
-  EXPECT_EQ((*for_a)[0].job_id, b);
-  auto for_c = store->StoredNominalsLike(*c, 10);
+  ASSERT_TRUE(for_d->has_value());
+  EXPECT_EQ((*for_d)->job_id, b);
+  EXPECT_EQ((*for_d)->result_json, R"({"nominal": "b"})");
+  EXPECT_EQ((*for_d)->options_json, R"({"grid_points": 2})");
+  // The most recent one that fits: b refused, a taken; its options seen first.
+  std::vector<std::string> seen;
+  int calls = 0;
+  auto not_b = store->StoredNominalLike(d, 10, [&](const std::string& options) {
+    seen.push_back(options);
+    return ++calls > 1;
+  });
+  ASSERT_TRUE(not_b.ok() && not_b->has_value()) << not_b.status();
+  EXPECT_EQ((*not_b)->job_id, a);
+  EXPECT_EQ((*not_b)->result_json, R"({"nominal": "a"})");
+  EXPECT_EQ(seen.size(), 2u);
+  auto for_a = store->StoredNominalLike(a, 10, any);
+  ASSERT_TRUE(for_a.ok() && for_a->has_value());
+  EXPECT_EQ((*for_a)->job_id, b);
+  auto for_c = store->StoredNominalLike(*c, 10, any);
   ASSERT_TRUE(for_c.ok());
-  EXPECT_TRUE(for_c->empty());
-  auto limited = store->StoredNominalsLike(d, 1);
+  EXPECT_FALSE(for_c->has_value());
+  // Only the most recent `limit` candidates are looked at.
+  auto limited = store->StoredNominalLike(d, 1, [&](const std::string&) { return ++calls > 99; });
   ASSERT_TRUE(limited.ok());
-  EXPECT_EQ(limited->size(), 1u);
-  EXPECT_EQ(store->StoredNominalsLike(999, 10).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_FALSE(limited->has_value());
+  auto none = store->StoredNominalLike(d, 10, [](const std::string&) { return false; });
+  ASSERT_TRUE(none.ok());
+  EXPECT_FALSE(none->has_value());
+  EXPECT_EQ(store->StoredNominalLike(999, 10, any).status().code(), absl::StatusCode::kNotFound);
 }
 
 }  // namespace
