@@ -1,5 +1,8 @@
 #include "storage/store.h"
 
+#include <cmath>
+#include <iterator>
+#include <limits>
 #include <set>
 #include <utility>
 
@@ -124,6 +127,71 @@ ALTER TABLE jobs ADD COLUMN waits_for_nominal INTEGER NOT NULL DEFAULT 0;
     R"sql(
 ALTER TABLE workers ADD COLUMN secret_sha256 TEXT NOT NULL DEFAULT '';  -- hex
 )sql",
+    // 3 -> 4: a 3-D (heading-to-go lattice) job's points carry their lattice
+    // fields, as their `gains` entries do (core::LatticePointToJson): NULL for
+    // a symmetric job's points and where a value does not apply, as are the
+    // agreement digits now (agreement_digits_psi at heading 0; _h and _gamma
+    // were NOT NULL, so the table is rebuilt). The symmetric columns of a
+    // lattice point hold its C_L and C_L gains (heading 0: the symmetric table's).
+    R"sql(
+CREATE TABLE gain_points_v4 (
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,
+  heading_to_go_deg REAL NOT NULL,
+  energy_ft REAL NOT NULL,
+  energy_to_go_ft REAL NOT NULL,
+  time_s REAL NOT NULL,
+  h_ft REAL NOT NULL,
+  gamma_rad REAL NOT NULL,
+  cl REAL NOT NULL,
+  dcl_dh_per_ft REAL NOT NULL,
+  dcl_dgamma_per_rad REAL NOT NULL,
+  agreement_digits_h REAL,              -- NULL: not applicable
+  agreement_digits_gamma REAL,          -- NULL: not applicable
+  exact_dcl_dh_per_ft REAL NOT NULL,
+  exact_dcl_dgamma_per_rad REAL NOT NULL,
+  u_v REAL,                             -- [1] lift vector C_L cos(mu); 3-D jobs only
+  u_h REAL,                             -- [1] C_L sin(mu)
+  mu_rad REAL,                          -- [rad] bank angle, positive right
+  du_v_dh_per_ft REAL,                  -- [1/ft] central difference quotients
+  du_v_dgamma_per_rad REAL,             -- [1/rad]
+  du_v_dpsi_per_rad REAL,               -- [1/rad] psi: heading-to-go
+  du_h_dh_per_ft REAL,                  -- [1/ft]
+  du_h_dgamma_per_rad REAL,             -- [1/rad]
+  du_h_dpsi_per_rad REAL,               -- [1/rad]
+  exact_du_v_dh_per_ft REAL,            -- [1/ft] implicit-function theorem
+  exact_du_v_dgamma_per_rad REAL,       -- [1/rad]
+  exact_du_v_dpsi_per_rad REAL,         -- [1/rad]
+  exact_du_h_dh_per_ft REAL,            -- [1/ft]
+  exact_du_h_dgamma_per_rad REAL,       -- [1/rad]
+  exact_du_h_dpsi_per_rad REAL,         -- [1/rad]
+  dcl_dpsi_per_rad REAL,                -- [1/rad]
+  dmu_dh_rad_per_ft REAL,               -- [rad/ft]
+  dmu_dgamma_rad_per_rad REAL,          -- [rad/rad]
+  dmu_dpsi_rad_per_rad REAL,            -- [rad/rad]
+  exact_dcl_dpsi_per_rad REAL,          -- [1/rad]
+  exact_dmu_dh_rad_per_ft REAL,         -- [rad/ft]
+  exact_dmu_dgamma_rad_per_rad REAL,    -- [rad/rad]
+  exact_dmu_dpsi_rad_per_rad REAL,      -- [rad/rad]
+  agreement_digits_psi REAL,            -- NULL: not applicable (heading 0)
+  PRIMARY KEY (job_id, heading_index, grid_index)
+);
+INSERT INTO gain_points_v4 (job_id, heading_index, grid_index, heading_to_go_deg, energy_ft,
+  energy_to_go_ft, time_s, h_ft, gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad,
+  agreement_digits_h, agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad)
+SELECT job_id, heading_index, grid_index, heading_to_go_deg, energy_ft, energy_to_go_ft, time_s,
+  h_ft, gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h,
+  agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad FROM gain_points;
+DROP TABLE gain_points;
+ALTER TABLE gain_points_v4 RENAME TO gain_points;
+)sql",
+    // 4 -> 5: a solution's node times and nodes are not stored beside its
+    // result_json, which has them (each completion wrote about 7 KB twice).
+    R"sql(
+ALTER TABLE solutions DROP COLUMN node_times_s_json;
+ALTER TABLE solutions DROP COLUMN nodes_json;
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -164,50 +232,119 @@ constexpr const char* kTaskColumns =
     "id, job_id, kind, heading_index, grid_index, perturbation, payload_json, state, attempts, "
     "lease_owner, lease_deadline_unix_ms, error";
 
-// The columns of a gain_points row other than job_id, in the order of
-// BindGainPoint and ReadGainPoint: the one list of them besides the schema.
-constexpr const char* kGainPointColumns =
-    "heading_index, grid_index, heading_to_go_deg, energy_ft, energy_to_go_ft, time_s, h_ft, "
-    "gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad, agreement_digits_h, "
-    "agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad";
+// The columns of a gain_points row other than job_id, in the schema's order:
+// heading_index and grid_index, then these (the one list of them besides the
+// schema; binding, reading and GainPointColumnValues use it).
+constexpr int kGainPointIndexColumns = 2;
+struct SymmetricColumn {
+  const char* name;
+  double GainPointRecord::*field;
+};
+constexpr SymmetricColumn kSymmetricColumns[] = {
+    {"heading_to_go_deg", &GainPointRecord::heading_to_go_deg},
+    {"energy_ft", &GainPointRecord::energy_ft},
+    {"energy_to_go_ft", &GainPointRecord::energy_to_go_ft},
+    {"time_s", &GainPointRecord::time_s},
+    {"h_ft", &GainPointRecord::h_ft},
+    {"gamma_rad", &GainPointRecord::gamma_rad},
+    {"cl", &GainPointRecord::cl},
+    {"dcl_dh_per_ft", &GainPointRecord::dcl_dh_per_ft},
+    {"dcl_dgamma_per_rad", &GainPointRecord::dcl_dgamma_per_rad},
+    {"agreement_digits_h", &GainPointRecord::agreement_digits_h},
+    {"agreement_digits_gamma", &GainPointRecord::agreement_digits_gamma},
+    {"exact_dcl_dh_per_ft", &GainPointRecord::exact_dcl_dh_per_ft},
+    {"exact_dcl_dgamma_per_rad", &GainPointRecord::exact_dcl_dgamma_per_rad},
+};
+// Schema 4: NULL for a symmetric job's points.
+struct LatticeColumn {
+  const char* name;
+  double LatticeGainFields::*field;
+};
+constexpr LatticeColumn kLatticeColumns[] = {
+    {"u_v", &LatticeGainFields::u_v},
+    {"u_h", &LatticeGainFields::u_h},
+    {"mu_rad", &LatticeGainFields::mu_rad},
+    {"du_v_dh_per_ft", &LatticeGainFields::du_v_dh_per_ft},
+    {"du_v_dgamma_per_rad", &LatticeGainFields::du_v_dgamma_per_rad},
+    {"du_v_dpsi_per_rad", &LatticeGainFields::du_v_dpsi_per_rad},
+    {"du_h_dh_per_ft", &LatticeGainFields::du_h_dh_per_ft},
+    {"du_h_dgamma_per_rad", &LatticeGainFields::du_h_dgamma_per_rad},
+    {"du_h_dpsi_per_rad", &LatticeGainFields::du_h_dpsi_per_rad},
+    {"exact_du_v_dh_per_ft", &LatticeGainFields::exact_du_v_dh_per_ft},
+    {"exact_du_v_dgamma_per_rad", &LatticeGainFields::exact_du_v_dgamma_per_rad},
+    {"exact_du_v_dpsi_per_rad", &LatticeGainFields::exact_du_v_dpsi_per_rad},
+    {"exact_du_h_dh_per_ft", &LatticeGainFields::exact_du_h_dh_per_ft},
+    {"exact_du_h_dgamma_per_rad", &LatticeGainFields::exact_du_h_dgamma_per_rad},
+    {"exact_du_h_dpsi_per_rad", &LatticeGainFields::exact_du_h_dpsi_per_rad},
+    {"dcl_dpsi_per_rad", &LatticeGainFields::dcl_dpsi_per_rad},
+    {"dmu_dh_rad_per_ft", &LatticeGainFields::dmu_dh_rad_per_ft},
+    {"dmu_dgamma_rad_per_rad", &LatticeGainFields::dmu_dgamma_rad_per_rad},
+    {"dmu_dpsi_rad_per_rad", &LatticeGainFields::dmu_dpsi_rad_per_rad},
+    {"exact_dcl_dpsi_per_rad", &LatticeGainFields::exact_dcl_dpsi_per_rad},
+    {"exact_dmu_dh_rad_per_ft", &LatticeGainFields::exact_dmu_dh_rad_per_ft},
+    {"exact_dmu_dgamma_rad_per_rad", &LatticeGainFields::exact_dmu_dgamma_rad_per_rad},
+    {"exact_dmu_dpsi_rad_per_rad", &LatticeGainFields::exact_dmu_dpsi_rad_per_rad},
+    {"agreement_digits_psi", &LatticeGainFields::agreement_digits_psi},
+};
+constexpr int kGainPointColumnCount = kGainPointIndexColumns +
+                                      static_cast<int>(std::size(kSymmetricColumns)) +
+                                      static_cast<int>(std::size(kLatticeColumns));
 
-// Binds `p` to parameters first, first + 1, ... in kGainPointColumns order.
-void BindGainPoint(const GainPointRecord& p, int first, Statement* st) {
-  st->Bind(first, p.heading_index)
-      .Bind(first + 1, p.grid_index)
-      .Bind(first + 2, p.heading_to_go_deg)
-      .Bind(first + 3, p.energy_ft)
-      .Bind(first + 4, p.energy_to_go_ft)
-      .Bind(first + 5, p.time_s)
-      .Bind(first + 6, p.h_ft)
-      .Bind(first + 7, p.gamma_rad)
-      .Bind(first + 8, p.cl)
-      .Bind(first + 9, p.dcl_dh_per_ft)
-      .Bind(first + 10, p.dcl_dgamma_per_rad)
-      .Bind(first + 11, p.agreement_digits_h)
-      .Bind(first + 12, p.agreement_digits_gamma)
-      .Bind(first + 13, p.exact_dcl_dh_per_ft)
-      .Bind(first + 14, p.exact_dcl_dgamma_per_rad);
+// "heading_index, grid_index, heading_to_go_deg, ..., agreement_digits_psi".
+const std::string& GainPointColumnList() {
+  static const std::string* const list = [] {
+    auto* s = new std::string("heading_index, grid_index");
+    for (const SymmetricColumn& c : kSymmetricColumns) absl::StrAppend(s, ", ", c.name);
+    for (const LatticeColumn& c : kLatticeColumns) absl::StrAppend(s, ", ", c.name);
+    return s;
+  }();
+  return *list;
 }
 
-// A row selected as kGainPointColumns.
+// Binds `p` to parameters first, first + 1, ... in GainPointColumnList order;
+// NULL for the lattice columns of a symmetric point and for NaN (does not apply).
+// `value` at parameter i; NULL for NaN (does not apply).
+void BindOrNull(int i, double value, Statement* st) {
+  if (std::isnan(value)) {
+    st->BindNull(i);
+  } else {
+    st->Bind(i, value);
+  }
+}
+
+// Column i as a double; NaN for NULL.
+double ColumnOrNan(const Statement& st, int i) {
+  return st.ColumnIsNull(i) ? std::numeric_limits<double>::quiet_NaN() : st.ColumnDouble(i);
+}
+
+void BindGainPoint(const GainPointRecord& p, int first, Statement* st) {
+  st->Bind(first, p.heading_index).Bind(first + 1, p.grid_index);
+  int i = first + kGainPointIndexColumns;
+  for (const SymmetricColumn& c : kSymmetricColumns) BindOrNull(i++, p.*c.field, st);
+  for (const LatticeColumn& c : kLatticeColumns) {
+    if (p.lattice) {
+      BindOrNull(i++, *p.lattice.*c.field, st);
+    } else {
+      st->BindNull(i++);
+    }
+  }
+}
+
+// A row selected as GainPointColumnList: lattice fields if any of their
+// columns is not NULL; a NULL column is NaN (does not apply).
 GainPointRecord ReadGainPoint(const Statement& st) {
   GainPointRecord p;
   p.heading_index = static_cast<int>(st.ColumnInt(0));
   p.grid_index = static_cast<int>(st.ColumnInt(1));
-  p.heading_to_go_deg = st.ColumnDouble(2);
-  p.energy_ft = st.ColumnDouble(3);
-  p.energy_to_go_ft = st.ColumnDouble(4);
-  p.time_s = st.ColumnDouble(5);
-  p.h_ft = st.ColumnDouble(6);
-  p.gamma_rad = st.ColumnDouble(7);
-  p.cl = st.ColumnDouble(8);
-  p.dcl_dh_per_ft = st.ColumnDouble(9);
-  p.dcl_dgamma_per_rad = st.ColumnDouble(10);
-  p.agreement_digits_h = st.ColumnDouble(11);
-  p.agreement_digits_gamma = st.ColumnDouble(12);
-  p.exact_dcl_dh_per_ft = st.ColumnDouble(13);
-  p.exact_dcl_dgamma_per_rad = st.ColumnDouble(14);
+  int i = kGainPointIndexColumns;
+  for (const SymmetricColumn& c : kSymmetricColumns) p.*c.field = ColumnOrNan(st, i++);
+  LatticeGainFields lattice;
+  bool any = false;
+  for (const LatticeColumn& c : kLatticeColumns) {
+    any |= !st.ColumnIsNull(i);
+    lattice.*c.field = ColumnOrNan(st, i++);
+  }
+  if (any) p.lattice = lattice;
   return p;
 }
 
@@ -245,6 +382,25 @@ absl::Status InsertTask(Database* db, int64_t job_id, const NewTask& task, int64
 }
 
 }  // namespace
+
+std::vector<std::pair<std::string, std::optional<double>>> GainPointColumnValues(
+    const GainPointRecord& p) {
+  std::vector<std::pair<std::string, std::optional<double>>> out;
+  out.reserve(kGainPointColumnCount);
+  out.emplace_back("heading_index", p.heading_index);
+  out.emplace_back("grid_index", p.grid_index);
+  for (const SymmetricColumn& c : kSymmetricColumns) {
+    std::optional<double> v;
+    if (!std::isnan(p.*c.field)) v = p.*c.field;
+    out.emplace_back(c.name, v);
+  }
+  for (const LatticeColumn& c : kLatticeColumns) {
+    std::optional<double> v;
+    if (p.lattice && !std::isnan(*p.lattice.*c.field)) v = *p.lattice.*c.field;
+    out.emplace_back(c.name, v);
+  }
+  return out;
+}
 
 const char* JobStateName(JobState s) {
   switch (s) {
@@ -295,9 +451,14 @@ absl::Status Store::Migrate() {
   while (true) {
     Transaction txn(db_.get());
     GTGEN_RETURN_IF_ERROR(txn.status());
-    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    const int version = row ? static_cast<int>(st.ColumnInt(0)) : 0;
+    int version = 0;
+    {
+      // Reset before the migration runs: a statement still reading would
+      // lock the tables a migration drops.
+      GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (row) version = static_cast<int>(st.ColumnInt(0));
+    }
     if (version > kSchemaVersion) {
       return absl::FailedPreconditionError(
           absl::StrCat("database schema version ", version, " is newer than this program's ",
@@ -659,13 +820,20 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
       }
     }
   }
+  // Each task leased and read in one statement (its row as leased).
+  std::vector<TaskRecord> tasks;
+  tasks.reserve(task_ids.size());
   for (int64_t task_id : task_ids) {
-    GTGEN_ASSIGN_OR_RETURN(Statement st,
-                           db_->Prepare("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
-                                        "lease_owner = ?, lease_deadline_unix_ms = ?, "
-                                        "updated_unix_ms = ? WHERE id = ?"));
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare(absl::StrCat("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
+                                  "lease_owner = ?, lease_deadline_unix_ms = ?, "
+                                  "updated_unix_ms = ? WHERE id = ? RETURNING ",
+                                  kTaskColumns)));
     st.Bind(1, worker_id).Bind(2, now_ms + lease_ms).Bind(3, now_ms).Bind(4, task_id);
-    GTGEN_RETURN_IF_ERROR(st.Run());
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return absl::InternalError(absl::StrCat("task ", task_id, " vanished while leased"));
+    tasks.push_back(ReadTask(st));
   }
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
@@ -679,12 +847,6 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
                            db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
     st.Bind(1, now_ms).Bind(2, worker_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
-  }
-  std::vector<TaskRecord> tasks;
-  tasks.reserve(task_ids.size());
-  for (int64_t task_id : task_ids) {
-    GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
-    tasks.push_back(std::move(task));
   }
   GTGEN_RETURN_IF_ERROR(txn.Commit());
   return tasks;
@@ -747,37 +909,136 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
 }
 
 absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteTasks(
-    std::string_view worker_id, const std::vector<TaskCompletion>& completions, int64_t now_ms) {
+    std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms) {
+  PendingBatch batch;
+  batch.worker_id = worker_id;
+  batch.completions = &completions;
+  batch.now_ms = now_ms;
+  std::unique_lock<std::mutex> lock(group_mu_);
+  group_queue_.push_back(&batch);
+  while (!batch.done) {
+    if (group_committing_) {
+      group_cv_.wait(lock);
+      continue;
+    }
+    // Commit every batch queued now, this one included, in one transaction.
+    group_committing_ = true;
+    std::vector<PendingBatch*> group;
+    group.swap(group_queue_);
+    lock.unlock();
+    CommitGroup(group);
+    lock.lock();
+    group_committing_ = false;
+    ++group_stats_.groups;
+    group_stats_.batches += static_cast<int64_t>(group.size());
+    for (PendingBatch* b : group) b->done = true;
+    group_cv_.notify_all();
+  }
+  return std::move(batch.outcome);
+}
+
+Store::GroupCommitStats Store::group_commit_stats() {
+  std::lock_guard<std::mutex> lock(group_mu_);
+  return group_stats_;
+}
+
+void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
-  GTGEN_RETURN_IF_ERROR(txn.status());
+  if (!txn.status().ok()) {
+    for (PendingBatch* b : group) b->outcome = txn.status();
+    return;
+  }
+  std::map<int64_t, JobState> job_states;  // read once per group (completions keep them)
+  std::set<int64_t> jobs;                   // of the completions stored
+  for (PendingBatch* b : group) {
+    absl::Status sp = db_->Exec("SAVEPOINT batch");
+    if (sp.ok()) {
+      b->outcome = CompleteBatchLocked(b, &job_states);
+      // A batch that failed leaves nothing of it, and the group goes on.
+      if (!b->outcome.ok()) sp = db_->Exec("ROLLBACK TO batch");
+      if (sp.ok()) sp = db_->Exec("RELEASE batch");
+    }
+    if (!sp.ok()) {
+      // The transaction is in an unknown state: none of the group is stored.
+      for (PendingBatch* g : group) g->outcome = sp;
+      return;
+    }
+    if (b->outcome.ok()) jobs.insert(b->jobs_written.begin(), b->jobs_written.end());
+  }
+  // Per job, once per group: its row's time (the row holds the grid
+  // document, tens of KB rewritten on every update) and whether any task of
+  // it is not DONE (an index probe per state, tasks_by_job).
+  std::set<int64_t> ready;
+  for (int64_t job_id : jobs) {
+    absl::Status s = [&]() -> absl::Status {
+      GTGEN_ASSIGN_OR_RETURN(Statement st,
+                             db_->Prepare("UPDATE jobs SET updated_unix_ms = ? WHERE id = ?"));
+      st.Bind(1, group.back()->now_ms).Bind(2, job_id);
+      GTGEN_RETURN_IF_ERROR(st.Run());
+      GTGEN_ASSIGN_OR_RETURN(
+          Statement open,
+          db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
+                       "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
+      open.Bind(1, job_id);
+      GTGEN_ASSIGN_OR_RETURN(bool row, open.Step());
+      if (row && open.ColumnInt(0) == 0) ready.insert(job_id);
+      return absl::OkStatus();
+    }();
+    if (!s.ok()) {
+      for (PendingBatch* g : group) g->outcome = s;
+      return;
+    }
+  }
+  if (!jobs.empty()) {
+    if (absl::Status s = txn.Commit(); !s.ok()) {
+      // Not committed: no caller may take its results as stored.
+      for (PendingBatch* g : group) g->outcome = s;
+      return;
+    }
+  }
+  for (PendingBatch* b : group) {
+    if (!b->outcome.ok()) continue;
+    for (absl::StatusOr<CompleteResult>& r : *b->outcome) {
+      if (r.ok() && r->outcome == CompleteOutcome::kAccepted && ready.count(r->job_id)) {
+        r->job_ready_to_reduce = true;
+      }
+    }
+  }
+}
+
+absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteBatchLocked(
+    PendingBatch* batch, std::map<int64_t, JobState>* job_states) {
   std::vector<absl::StatusOr<CompleteResult>> outcomes;
-  outcomes.reserve(completions.size());
-  bool any_written = false;
+  outcomes.reserve(batch->completions->size());
   const CompletionEffects none;
-  std::set<int64_t> jobs;  // of the completions written: their rows updated once
-  for (const TaskCompletion& c : completions) {
+  for (TaskCompletion& c : *batch->completions) {
     bool wrote = false;
-    absl::StatusOr<CompleteResult> r = CompleteTaskLocked(worker_id, c.task_id, c.solution, none,
-                                                          now_ms, c.attempt, &wrote,
-                                                          /*touch_job=*/false);
-    any_written |= wrote;
-    if (wrote && r.ok()) jobs.insert(r->job_id);
+    absl::StatusOr<CompleteResult> r = [&]() -> absl::StatusOr<CompleteResult> {
+      GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(c.task_id));
+      CompleteResult duplicate;
+      duplicate.job_id = task.job_id;
+      duplicate.outcome = CompleteOutcome::kDuplicate;
+      if (task.state == TaskState::kDone) return duplicate;
+      if (c.check) GTGEN_RETURN_IF_ERROR(c.check(task, &c.solution));
+      auto state = job_states->find(task.job_id);
+      if (state == job_states->end()) {
+        GTGEN_ASSIGN_OR_RETURN(JobState s, JobStateLocked(task.job_id));
+        state = job_states->emplace(task.job_id, s).first;
+      }
+      return CompleteReadTaskLocked(batch->worker_id, task, state->second, c.solution, none,
+                                    batch->now_ms, c.attempt, &wrote, /*touch_job=*/false);
+    }();
+    if (wrote && r.ok()) batch->jobs_written.insert(r->job_id);
     // The checks fail before anything is written; any other error is the
     // store's, and the whole batch rolls back.
     if (!r.ok() && (wrote || (r.status().code() != absl::StatusCode::kNotFound &&
-                              r.status().code() != absl::StatusCode::kFailedPrecondition))) {
+                              r.status().code() != absl::StatusCode::kFailedPrecondition &&
+                              r.status().code() != absl::StatusCode::kInvalidArgument))) {
       return r.status();
     }
     outcomes.push_back(std::move(r));
   }
-  for (int64_t job_id : jobs) {
-    GTGEN_ASSIGN_OR_RETURN(Statement st,
-                           db_->Prepare("UPDATE jobs SET updated_unix_ms = ? WHERE id = ?"));
-    st.Bind(1, now_ms).Bind(2, job_id);
-    GTGEN_RETURN_IF_ERROR(st.Run());
-  }
-  if (any_written) GTGEN_RETURN_IF_ERROR(txn.Commit());
   return outcomes;
 }
 
@@ -789,13 +1050,38 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
                                                          bool* wrote, bool touch_job) {
   *wrote = false;
   GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
-  CompleteResult result;
-  result.job_id = task.job_id;
   if (task.state == TaskState::kDone) {
+    CompleteResult result;
+    result.job_id = task.job_id;
     result.outcome = CompleteOutcome::kDuplicate;
     return result;
   }
   GTGEN_ASSIGN_OR_RETURN(JobState job_state, JobStateLocked(task.job_id));
+  GTGEN_ASSIGN_OR_RETURN(CompleteResult result,
+                         CompleteReadTaskLocked(worker_id, task, job_state, solution, effects,
+                                                now_ms, attempt, wrote, touch_job));
+  {
+    // Whether any task of the job is not DONE: an index probe per state
+    // (tasks_by_job), not a count of the job's tasks (that made each
+    // completion O(tasks of the job)).
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
+                     "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
+    st.Bind(1, task.job_id);
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;
+  }
+  return result;
+}
+
+absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
+    std::string_view worker_id, const TaskRecord& task, JobState job_state,
+    const SolutionRecord& solution, const CompletionEffects& effects, int64_t now_ms, int attempt,
+    bool* wrote, bool touch_job) {
+  const int64_t task_id = task.id;
+  CompleteResult result;
+  result.job_id = task.job_id;
   if (job_state != JobState::kRunning) {
     return absl::FailedPreconditionError(absl::StrCat("job ", task.job_id, " is ",
                                                       JobStateName(job_state), ": result of ",
@@ -820,13 +1106,12 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   {
-    nlohmann::json nodes = nlohmann::json::array();
-    for (const auto& node : solution.nodes) nodes.push_back(node);
+    // The result document as received; its nodes are not stored twice.
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare("INSERT INTO solutions (task_id, job_id, worker_id, converged, termination, "
-                     "iterations, residual_norm, wall_s, node_times_s_json, nodes_json, "
-                     "result_json, created_unix_ms) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+                     "iterations, residual_norm, wall_s, result_json, created_unix_ms) "
+                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
     st.Bind(1, task_id)
         .Bind(2, task.job_id)
         .Bind(3, worker_id)
@@ -835,10 +1120,8 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
         .Bind(6, solution.iterations)
         .Bind(7, solution.residual_norm)
         .Bind(8, solution.wall_s)
-        .Bind(9, nlohmann::json(solution.node_times_s).dump())
-        .Bind(10, nodes.dump())
-        .Bind(11, solution.result_json)
-        .Bind(12, now_ms);
+        .Bind(9, solution.result_json)
+        .Bind(10, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   for (const NewTask& t : effects.new_tasks) {
@@ -857,18 +1140,6 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
         .Bind(5, task.job_id)
         .Bind(6, task.job_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
-  }
-  {
-    // Whether any task of the job is not DONE: an index probe per state
-    // (tasks_by_job), not a count of the job's tasks (that made each
-    // completion O(tasks of the job)).
-    GTGEN_ASSIGN_OR_RETURN(
-        Statement st,
-        db_->Prepare("SELECT EXISTS (SELECT 1 FROM tasks WHERE job_id = ? AND state IN "
-                     "('QUEUED', 'LEASED', 'FAILED', 'CANCELLED'))"));
-    st.Bind(1, task.job_id);
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    result.job_ready_to_reduce = row && st.ColumnInt(0) == 0;
   }
   return result;
 }
@@ -1039,29 +1310,45 @@ absl::StatusOr<JobInputs> Store::LoadJobContext(int64_t job_id) {
   return in;
 }
 
-absl::StatusOr<std::vector<StoredNominal>> Store::StoredNominalsLike(int64_t job_id, int limit) {
+absl::StatusOr<std::optional<StoredNominal>> Store::StoredNominalLike(
+    int64_t job_id, int limit, const std::function<bool(const std::string&)>& fits) {
   std::lock_guard<std::mutex> lock(mu_);
   GTGEN_ASSIGN_OR_RETURN(Statement job, db_->Prepare("SELECT aircraft_id FROM jobs WHERE id = ?"));
   job.Bind(1, job_id);
   GTGEN_ASSIGN_OR_RETURN(bool found, job.Step());
   if (!found) return absl::NotFoundError(absl::StrCat("job ", job_id, " not found"));
   const int64_t aircraft_id = job.ColumnInt(0);
-  GTGEN_ASSIGN_OR_RETURN(
-      Statement st,
-      db_->Prepare("SELECT j.id, j.options_json, s.result_json FROM jobs j JOIN tasks t ON "
-                   "t.job_id = j.id JOIN solutions s ON s.task_id = t.id WHERE "
-                   "j.aircraft_id = ? AND j.id != ? AND t.kind = 'nominal' AND "
-                   "t.heading_index = 0 AND t.state = 'DONE' ORDER BY j.id DESC LIMIT ?"));
-  st.Bind(1, aircraft_id);
-  st.Bind(2, job_id);
-  st.Bind(3, limit > 0 ? limit : 1);
-  std::vector<StoredNominal> out;
-  while (true) {
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) break;
-    out.push_back({st.ColumnInt(0), st.ColumnText(1), st.ColumnText(2)});
+  // The candidates' options first; only the chosen one's result (a nominal
+  // result is ~1 MB for a 2000-point grid) is read.
+  std::optional<StoredNominal> chosen;
+  int64_t chosen_task = 0;
+  {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("SELECT j.id, j.options_json, t.id FROM jobs j JOIN tasks t ON "
+                     "t.job_id = j.id JOIN solutions s ON s.task_id = t.id WHERE "
+                     "j.aircraft_id = ? AND j.id != ? AND t.kind = 'nominal' AND "
+                     "t.heading_index = 0 AND t.state = 'DONE' ORDER BY j.id DESC LIMIT ?"));
+    st.Bind(1, aircraft_id);
+    st.Bind(2, job_id);
+    st.Bind(3, limit > 0 ? limit : 1);
+    while (!chosen) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      const std::string options_json = st.ColumnText(1);
+      if (!fits(options_json)) continue;
+      chosen = StoredNominal{st.ColumnInt(0), options_json, ""};
+      chosen_task = st.ColumnInt(2);
+    }
   }
-  return out;
+  if (!chosen) return chosen;
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("SELECT result_json FROM solutions WHERE task_id = ?"));
+  st.Bind(1, chosen_task);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return absl::InternalError(absl::StrCat("task ", chosen_task, ": solution vanished"));
+  chosen->result_json = st.ColumnText(0);
+  return chosen;
 }
 
 absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
@@ -1071,7 +1358,8 @@ absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
       Statement st,
       db_->Prepare("SELECT t.id, t.job_id, t.kind, t.heading_index, t.grid_index, t.perturbation, "
                    "t.payload_json, t.state, t.attempts, t.lease_owner, t.lease_deadline_unix_ms, "
-                   "t.error, COALESCE(s.result_json, '') FROM tasks t LEFT JOIN solutions s ON "
+                   "t.error, COALESCE(s.result_json, ''), COALESCE(s.converged, 0) FROM tasks t "
+                   "LEFT JOIN solutions s ON "
                    "s.task_id = t.id WHERE t.job_id = ? AND t.kind = 'neighbor' ORDER BY t.id"));
   st.Bind(1, job_id);
   while (true) {
@@ -1079,6 +1367,7 @@ absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
     if (!row) break;
     in.neighbor_tasks.push_back(ReadTask(st));
     in.neighbor_result_json.push_back(st.ColumnText(12));
+    in.neighbor_converged.push_back(st.ColumnInt(13) != 0);
   }
   return in;
 }
@@ -1100,9 +1389,11 @@ absl::Status Store::FinishJob(int64_t job_id, std::string_view table_json,
     st.Bind(1, job_id).Bind(2, table_json).Bind(3, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
-  const std::string insert_point =
-      absl::StrCat("INSERT INTO gain_points (job_id, ", kGainPointColumns,
-                   ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  std::string placeholders = "?";  // job_id
+  for (int c = 0; c < kGainPointColumnCount; ++c) placeholders += ", ?";
+  const std::string insert_point = absl::StrCat("INSERT INTO gain_points (job_id, ",
+                                                GainPointColumnList(), ") VALUES (", placeholders,
+                                                ")");
   for (const GainPointRecord& p : points) {
     GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare(insert_point));
     st.Bind(1, job_id);
@@ -1133,7 +1424,7 @@ absl::StatusOr<std::vector<GainPointRecord>> Store::GetGainPoints(int64_t job_id
   std::lock_guard<std::mutex> lock(mu_);
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
-      db_->Prepare(absl::StrCat("SELECT ", kGainPointColumns,
+      db_->Prepare(absl::StrCat("SELECT ", GainPointColumnList(),
                                 " FROM gain_points WHERE job_id = ? "
                                 "ORDER BY heading_index, grid_index")));
   st.Bind(1, job_id);
@@ -1151,8 +1442,7 @@ absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
       db_->Prepare("SELECT task_id, worker_id, converged, termination, iterations, residual_norm, "
-                   "wall_s, node_times_s_json, nodes_json, result_json FROM solutions WHERE "
-                   "job_id = ? ORDER BY task_id"));
+                   "wall_s, result_json FROM solutions WHERE job_id = ? ORDER BY task_id"));
   st.Bind(1, job_id);
   std::vector<SolutionRow> rows;
   while (true) {
@@ -1166,14 +1456,7 @@ absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
     r.solution.iterations = static_cast<int>(st.ColumnInt(4));
     r.solution.residual_norm = st.ColumnDouble(5);
     r.solution.wall_s = st.ColumnDouble(6);
-    const nlohmann::json times = nlohmann::json::parse(st.ColumnText(7), nullptr, false);
-    const nlohmann::json nodes = nlohmann::json::parse(st.ColumnText(8), nullptr, false);
-    if (!times.is_array() || !nodes.is_array()) {
-      return absl::DataLossError(absl::StrCat("solution of task ", r.task_id, ": node data is not JSON"));
-    }
-    r.solution.node_times_s = times.get<std::vector<double>>();
-    r.solution.nodes = nodes.get<std::vector<std::vector<double>>>();
-    r.solution.result_json = st.ColumnText(9);
+    r.solution.result_json = st.ColumnText(7);
     rows.push_back(std::move(r));
   }
   return rows;

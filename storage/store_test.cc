@@ -3,9 +3,17 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <functional>
 #include <filesystem>
+#include <limits>
 #include <string>
+#include <thread>
+#include <utility>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -42,8 +50,6 @@ SolutionRecord FakeSolution(const std::string& result_json, bool converged = tru
   s.iterations = 3;
   s.residual_norm = 1e-12;
   s.wall_s = 0.25;
-  s.node_times_s = {0.0, 1.5, 3.0};
-  s.nodes = {{1, 2, 3, 4, 5, 6}, {7, 8, 9, 10, 11, 12}};
   s.result_json = result_json;
   return s;
 }
@@ -111,6 +117,254 @@ TEST_F(StoreFile, ReopeningKeepsJobsAndUsesWal) {
   EXPECT_TRUE(std::filesystem::exists(Path("gtgen.db-wal")));
 }
 
+// The gain_points table as schema versions 1 to 3 had it.
+constexpr const char* kVersionThreeGainPoints = R"sql(
+CREATE TABLE gain_points_v3 (
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,
+  heading_to_go_deg REAL NOT NULL,
+  energy_ft REAL NOT NULL,
+  energy_to_go_ft REAL NOT NULL,
+  time_s REAL NOT NULL,
+  h_ft REAL NOT NULL,
+  gamma_rad REAL NOT NULL,
+  cl REAL NOT NULL,
+  dcl_dh_per_ft REAL NOT NULL,
+  dcl_dgamma_per_rad REAL NOT NULL,
+  agreement_digits_h REAL NOT NULL,
+  agreement_digits_gamma REAL NOT NULL,
+  exact_dcl_dh_per_ft REAL NOT NULL,
+  exact_dcl_dgamma_per_rad REAL NOT NULL,
+  PRIMARY KEY (job_id, heading_index, grid_index)
+);
+INSERT INTO gain_points_v3 SELECT job_id, heading_index, grid_index, heading_to_go_deg,
+  energy_ft, energy_to_go_ft, time_s, h_ft, gamma_rad, cl, dcl_dh_per_ft, dcl_dgamma_per_rad,
+  agreement_digits_h, agreement_digits_gamma, exact_dcl_dh_per_ft, exact_dcl_dgamma_per_rad
+  FROM gain_points;
+DROP TABLE gain_points;
+ALTER TABLE gain_points_v3 RENAME TO gain_points;
+)sql";
+
+// The solutions columns schema 5 dropped, as versions 1 to 4 had them (the
+// node data of each stored solution, here a fixed stand-in).
+const std::vector<std::string> kVersionFourSolutions = {
+    "ALTER TABLE solutions ADD COLUMN node_times_s_json TEXT NOT NULL DEFAULT '[0, 1]'",
+    "ALTER TABLE solutions ADD COLUMN nodes_json TEXT NOT NULL DEFAULT '[[1, 2, 3, 4, 5, 6]]'"};
+
+// Runs each statement of `sql` on the file `path`, outside the Store.
+void ExecOnFile(const std::string& path, const std::vector<std::string>& sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  for (const std::string& statement : sql) {
+    char* error = nullptr;
+    const int rc = sqlite3_exec(db, statement.c_str(), nullptr, nullptr, &error);
+    EXPECT_EQ(rc, SQLITE_OK) << statement << ": " << (error ? error : "");
+    sqlite3_free(error);
+  }
+  sqlite3_close(db);
+}
+
+// The number `sql` selects from the file `path` (outside the Store).
+int64_t CountOnFile(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr), SQLITE_OK) << sql;
+  int64_t n = -1;
+  if (sqlite3_step(st) == SQLITE_ROW) n = sqlite3_column_int64(st, 0);
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return n;
+}
+
+// A job RUNNING (its nominal task leased) in `store`.
+int64_t CreateRunningJob(Store* store) {
+  const int64_t job_id = CreateTestJob(store);
+  auto w = store->RegisterWorker("host", 1, 1, 1000);
+  EXPECT_TRUE(w.ok()) << w.status();
+  EXPECT_TRUE(store->LeaseTask(*w, 1100, kLeaseMs).ok());
+  return job_id;
+}
+
+// A symmetric point, each field its own value.
+GainPointRecord SymmetricPoint(int grid_index) {
+  GainPointRecord p;
+  p.heading_index = 0;
+  p.grid_index = grid_index;
+  double next = 100.0 * (grid_index + 1);
+  for (auto& [name, value] : std::vector<std::pair<std::string, double*>>{
+           {"heading_to_go_deg", &p.heading_to_go_deg}, {"energy_ft", &p.energy_ft},
+           {"energy_to_go_ft", &p.energy_to_go_ft}, {"time_s", &p.time_s}, {"h_ft", &p.h_ft},
+           {"gamma_rad", &p.gamma_rad}, {"cl", &p.cl}, {"dcl_dh_per_ft", &p.dcl_dh_per_ft},
+           {"dcl_dgamma_per_rad", &p.dcl_dgamma_per_rad},
+           {"agreement_digits_h", &p.agreement_digits_h},
+           {"agreement_digits_gamma", &p.agreement_digits_gamma},
+           {"exact_dcl_dh_per_ft", &p.exact_dcl_dh_per_ft},
+           {"exact_dcl_dgamma_per_rad", &p.exact_dcl_dgamma_per_rad}}) {
+    *value = (next += 0.5);
+  }
+  return p;
+}
+
+// A lattice point at heading index 1, each field its own value; no psi
+// digits where `psi_applies` is false.
+GainPointRecord LatticePoint(int grid_index, bool psi_applies) {
+  GainPointRecord p = SymmetricPoint(grid_index);
+  p.heading_index = 1;
+  p.heading_to_go_deg = 15.0;
+  LatticeGainFields f;
+  double next = -7.0 * (grid_index + 1);
+  for (double* v : {&f.u_v, &f.u_h, &f.mu_rad, &f.du_v_dh_per_ft, &f.du_v_dgamma_per_rad,
+                    &f.du_v_dpsi_per_rad, &f.du_h_dh_per_ft, &f.du_h_dgamma_per_rad,
+                    &f.du_h_dpsi_per_rad, &f.exact_du_v_dh_per_ft,
+                    &f.exact_du_v_dgamma_per_rad, &f.exact_du_v_dpsi_per_rad,
+                    &f.exact_du_h_dh_per_ft, &f.exact_du_h_dgamma_per_rad,
+                    &f.exact_du_h_dpsi_per_rad, &f.dcl_dpsi_per_rad, &f.dmu_dh_rad_per_ft,
+                    &f.dmu_dgamma_rad_per_rad, &f.dmu_dpsi_rad_per_rad,
+                    &f.exact_dcl_dpsi_per_rad, &f.exact_dmu_dh_rad_per_ft,
+                    &f.exact_dmu_dgamma_rad_per_rad, &f.exact_dmu_dpsi_rad_per_rad,
+                    &f.agreement_digits_psi}) {
+    *v = (next -= 0.25);
+  }
+  if (!psi_applies) f.agreement_digits_psi = std::numeric_limits<double>::quiet_NaN();
+  p.lattice = f;
+  return p;
+}
+
+// `got` has every column of `want`, the same value or both NULL.
+void ExpectSameColumns(const GainPointRecord& got, const GainPointRecord& want) {
+  const auto g = GainPointColumnValues(got), w = GainPointColumnValues(want);
+  ASSERT_EQ(g.size(), w.size());
+  for (size_t c = 0; c < g.size(); ++c) {
+    EXPECT_EQ(g[c].first, w[c].first);
+    EXPECT_EQ(g[c].second, w[c].second) << "point (" << want.heading_index << ", "
+                                        << want.grid_index << "): " << w[c].first;
+  }
+  EXPECT_EQ(got.lattice.has_value(), want.lattice.has_value());
+}
+
+// Schema 4: a 3-D point's lattice fields and a symmetric point's NULLs are
+// stored and read back, field by field; a field that does not apply is NULL.
+TEST_F(StoreFile, GainPointsRoundTripWithTheirLatticeFieldsOrNull) {
+  const std::string path = Path("points.db");
+  int64_t job_id = 0;
+  const GainPointRecord symmetric = SymmetricPoint(0);
+  const GainPointRecord lattice = LatticePoint(1, /*psi_applies=*/true);
+  GainPointRecord heading_zero = LatticePoint(2, /*psi_applies=*/false);
+  heading_zero.heading_index = 0;
+  heading_zero.agreement_digits_gamma = std::numeric_limits<double>::quiet_NaN();
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateRunningJob(store->get());
+    ASSERT_TRUE((*store)->FinishJob(job_id, "{}", {symmetric, lattice, heading_zero}, 2000).ok());
+  }
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  auto points = (*store)->GetGainPoints(job_id);
+  ASSERT_TRUE(points.ok()) << points.status();
+  ASSERT_EQ(points->size(), 3u);  // ordered by heading, then grid index
+  ExpectSameColumns((*points)[0], symmetric);
+  ExpectSameColumns((*points)[1], heading_zero);
+  ExpectSameColumns((*points)[2], lattice);
+  EXPECT_FALSE((*points)[0].lattice.has_value());
+  ASSERT_TRUE((*points)[2].lattice.has_value());
+  EXPECT_EQ((*points)[2].lattice->u_v, lattice.lattice->u_v);
+  EXPECT_EQ((*points)[2].lattice->agreement_digits_psi, lattice.lattice->agreement_digits_psi);
+  EXPECT_TRUE(std::isnan((*points)[1].lattice->agreement_digits_psi));
+  EXPECT_TRUE(std::isnan((*points)[1].agreement_digits_gamma));
+  store->reset();
+  // NULL in the file, not a zero: every lattice column of the symmetric
+  // point, the two digits that do not apply, nothing else.
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM gain_points WHERE grid_index = 0 AND "
+                              "u_v IS NULL AND mu_rad IS NULL AND agreement_digits_psi IS NULL "
+                              "AND exact_dmu_dpsi_rad_per_rad IS NULL"),
+            1);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM gain_points WHERE grid_index = 2 AND "
+                              "agreement_digits_psi IS NULL AND agreement_digits_gamma IS NULL "
+                              "AND u_v IS NOT NULL AND agreement_digits_h IS NOT NULL"),
+            1);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM gain_points WHERE grid_index = 1 AND "
+                              "agreement_digits_psi IS NOT NULL"),
+            1);
+}
+
+// A database of schema version 3 (gain points without lattice fields, their
+// digits NOT NULL) is migrated when opened: its points are kept as they were,
+// with NULL lattice fields, and a 3-D job's points can be stored beside them.
+TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
+  const std::string path = Path("v3.db");
+  int64_t old_job = 0;
+  const std::vector<GainPointRecord> old_points = {SymmetricPoint(0), SymmetricPoint(1)};
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    old_job = CreateRunningJob(store->get());
+    ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
+  }
+  std::vector<std::string> downgrade = kVersionFourSolutions;
+  downgrade.push_back(kVersionThreeGainPoints);
+  downgrade.push_back("PRAGMA user_version = 3");
+  ExecOnFile(path, downgrade);
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('gain_points')"), 16);
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('solutions') WHERE "
+                              "name IN ('nodes_json', 'node_times_s_json')"),
+            2);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto points = (*store)->GetGainPoints(old_job);
+  ASSERT_TRUE(points.ok()) << points.status();
+  ASSERT_EQ(points->size(), old_points.size());
+  for (size_t k = 0; k < old_points.size(); ++k) ExpectSameColumns((*points)[k], old_points[k]);
+  const int64_t new_job = CreateRunningJob(store->get());
+  const GainPointRecord lattice = LatticePoint(0, /*psi_applies=*/true);
+  ASSERT_TRUE((*store)->FinishJob(new_job, "{}", {lattice}, 3000).ok());
+  auto stored = (*store)->GetGainPoints(new_job);
+  ASSERT_TRUE(stored.ok() && stored->size() == 1u) << stored.status();
+  ExpectSameColumns((*stored)[0], lattice);
+  store->reset();
+  // Schema 5: the node columns are gone (the nodes are in result_json).
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('solutions') WHERE "
+                              "name IN ('nodes_json', 'node_times_s_json')"),
+            0);
+}
+
+// A database of schema version 4 (solutions with their node data beside
+// result_json) is migrated: the node columns are dropped, and every solution
+// keeps its result document and summary.
+TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
+  const std::string path = Path("v4.db");
+  int64_t job_id = 0;
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+    auto w = (*store)->RegisterWorker("host", 1, 1, 1000);
+    auto nominal = (*store)->LeaseTask(*w, 1100, kLeaseMs);
+    ASSERT_TRUE(nominal.ok() && nominal->has_value());
+    ASSERT_TRUE((*store)->CompleteTask(*w, (*nominal)->id, FakeSolution(R"({"kept": 1})"), {}, 1200)
+                    .ok());
+  }
+  std::vector<std::string> downgrade = kVersionFourSolutions;
+  downgrade.push_back("PRAGMA user_version = 4");
+  ExecOnFile(path, downgrade);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto solutions = (*store)->GetSolutions(job_id);
+  ASSERT_TRUE(solutions.ok()) << solutions.status();
+  ASSERT_EQ(solutions->size(), 1u);
+  EXPECT_EQ((*solutions)[0].solution.result_json, R"({"kept": 1})");
+  EXPECT_EQ((*solutions)[0].solution.termination, "converged");
+  EXPECT_EQ((*solutions)[0].solution.iterations, 3);
+  store->reset();
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_table_info('solutions') WHERE "
+                              "name IN ('nodes_json', 'node_times_s_json')"),
+            0);
+}
+
 // A database of schema version 1 (before jobs had a nominal key) is migrated
 // when opened: its jobs keep their tasks and never wait for another nominal.
 TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
@@ -121,16 +375,15 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
     old_job = CreateTestJob(store->get());
   }
   {
-    // Back to version 1: without the columns versions 2 and 3 added.
-    sqlite3* db = nullptr;
-    ASSERT_EQ(sqlite3_open(Path("v1.db").c_str(), &db), SQLITE_OK);
-    for (const char* sql : {"ALTER TABLE jobs DROP COLUMN nominal_key",
+    // Back to version 1: without what versions 2 to 5 changed.
+    std::vector<std::string> downgrade = kVersionFourSolutions;
+    for (const char* sql : {kVersionThreeGainPoints, "ALTER TABLE jobs DROP COLUMN nominal_key",
                             "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
                             "ALTER TABLE workers DROP COLUMN secret_sha256",
                             "PRAGMA user_version = 1"}) {
-      ASSERT_EQ(sqlite3_exec(db, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sql;
+      downgrade.push_back(sql);
     }
-    sqlite3_close(db);
+    ExecOnFile(Path("v1.db"), downgrade);
   }
   auto store = Store::Open(Path("v1.db"));
   ASSERT_TRUE(store.ok()) << store.status();
@@ -268,9 +521,9 @@ TEST(Store, FullLifecycleNominalNeighborsTable) {
   auto solutions = store->GetSolutions(job_id);
   ASSERT_TRUE(solutions.ok()) << solutions.status();
   ASSERT_EQ(solutions->size(), 11u);
-  EXPECT_EQ((*solutions)[0].solution.node_times_s, (std::vector<double>{0.0, 1.5, 3.0}));
-  EXPECT_EQ((*solutions)[0].solution.nodes[1][5], 12.0);
+  EXPECT_EQ((*solutions)[0].solution.result_json, R"({"nominal": true})");
   EXPECT_EQ((*solutions)[0].solution.iterations, 3);
+  EXPECT_EQ((*solutions)[0].solution.residual_norm, 1e-12);
 
   // Every field a value of its own, to see each one stored and read back.
   GainPointRecord p;
@@ -657,6 +910,162 @@ TEST(Store, CompleteTasksRollsBackTheWholeBatchOnAStoreError) {
   EXPECT_EQ(store->GetJob(job_id)->tasks_done, 6);
 }
 
+// Completions of the neighbor tasks `tasks` leased to `worker`.
+std::vector<TaskCompletion> CompletionsOf(const std::vector<TaskRecord>& tasks) {
+  std::vector<TaskCompletion> batch;
+  for (const TaskRecord& t : tasks) {
+    TaskCompletion c;
+    c.task_id = t.id;
+    c.attempt = t.attempts;
+    c.solution = FakeSolution("{\"task\": " + std::to_string(t.id) + "}");
+    batch.push_back(c);
+  }
+  return batch;
+}
+
+// Several workers' CompleteTasks, arriving while a group commits, are written
+// in the next transaction together; each returns its own outcomes, and only
+// after the commit. kWorkers batches, the first held in its commit until the
+// others are queued.
+TEST(Store, ConcurrentBatchesAreCommittedTogetherEachWithItsOwnOutcomes) {
+  constexpr int kWorkers = 6;
+  constexpr auto kHold = std::chrono::milliseconds(300);
+  auto store = OpenMemory();
+  std::vector<std::string> workers;
+  for (int i = 0; i < kWorkers; ++i) workers.push_back(*store->RegisterWorker("h", i, 1, 1000));
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), workers[0], 24);  // 120 tasks
+  std::vector<std::vector<TaskRecord>> leased;
+  for (const std::string& w : workers) leased.push_back(*store->LeaseTasks(w, 1100, kLeaseMs, 4));
+  // Tasks of a worker that sends nothing: each batch also has one of them.
+  const std::string bystander = *store->RegisterWorker("h", 99, 1, 1000);
+  const std::vector<TaskRecord> theirs = *store->LeaseTasks(bystander, 1100, kLeaseMs, 4);
+  ASSERT_EQ(theirs.size(), 4u);
+  std::atomic<int> commits{0};
+  std::atomic<int> started{0};
+  store->SetFaultInjector([&](std::string_view sql) {
+    if (sql == "COMMIT" && commits.fetch_add(1) == 0) {
+      // The first group (one batch): the others arrive meanwhile.
+      while (started.load() < kWorkers) std::this_thread::yield();
+      std::this_thread::sleep_for(kHold);
+    }
+    return absl::OkStatus();
+  });
+  std::vector<std::thread> threads;
+  std::vector<absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>>> out(kWorkers);
+  threads.emplace_back([&] {
+    started.fetch_add(1);
+    out[0] = store->CompleteTasks(workers[0], CompletionsOf(leased[0]), 1200);
+  });
+  while (store->group_commit_stats().groups == 0 && commits.load() == 0) {
+    std::this_thread::yield();
+  }
+  for (int i = 1; i < kWorkers; ++i) {
+    threads.emplace_back([&, i] {
+      started.fetch_add(1);
+      // One result of another worker's task: refused alone.
+      std::vector<TaskCompletion> batch = CompletionsOf(leased[i]);
+      batch.push_back(CompletionsOf({theirs[i % theirs.size()]})[0]);
+      out[i] = store->CompleteTasks(workers[i], batch, 1200 + i);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  store->SetFaultInjector(nullptr);
+  const Store::GroupCommitStats stats = store->group_commit_stats();
+  EXPECT_EQ(stats.batches, kWorkers);
+  EXPECT_EQ(stats.groups, 2) << "the five batches queued behind the first commit share one";
+  for (int i = 0; i < kWorkers; ++i) {
+    ASSERT_TRUE(out[i].ok()) << out[i].status();
+    ASSERT_EQ(out[i]->size(), leased[i].size() + (i > 0 ? 1 : 0));
+    for (size_t k = 0; k < leased[i].size(); ++k) {
+      ASSERT_TRUE((*out[i])[k].ok()) << (*out[i])[k].status();
+      EXPECT_EQ((*out[i])[k]->outcome, CompleteOutcome::kAccepted);
+    }
+    if (i > 0) {
+      EXPECT_EQ(out[i]->back().status().code(), absl::StatusCode::kFailedPrecondition);
+    }
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1 + 4 * kWorkers);
+  for (const auto& mine : leased) {
+    for (const TaskRecord& t : mine) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kDone);
+  }
+}
+
+// A group whose commit fails acknowledges none of its batches: every caller
+// gets the error and nothing of any of them is stored; a batch whose own
+// writes fail rolls back alone and the others of its group are stored.
+TEST(Store, AFailedGroupCommitIsEveryCallersErrorAndAFailedBatchRollsBackAlone) {
+  constexpr int kWorkers = 3;
+  auto store = OpenMemory();
+  std::vector<std::string> workers;
+  for (int i = 0; i < kWorkers; ++i) workers.push_back(*store->RegisterWorker("h", i, 1, 1000));
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), workers[0], 12);  // 60 tasks
+  std::vector<std::vector<TaskRecord>> leased;
+  for (const std::string& w : workers) leased.push_back(*store->LeaseTasks(w, 1100, kLeaseMs, 4));
+  // Every batch on its own thread; the first COMMIT (the first group's) is
+  // held until all are queued, the second one fails.
+  const auto run_all = [&](const std::function<absl::Status(std::string_view)>& fault) {
+    std::atomic<int> started{0};
+    std::atomic<int> commits{0};
+    store->SetFaultInjector([&](std::string_view sql) {
+      if (sql == "COMMIT" && commits.fetch_add(1) == 0) {
+        while (started.load() < kWorkers) std::this_thread::yield();
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        return absl::OkStatus();
+      }
+      return fault(sql);
+    });
+    std::vector<absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>>> out(kWorkers);
+    std::vector<std::thread> threads;
+    for (int i = 0; i < kWorkers; ++i) {
+      threads.emplace_back([&, i] {
+        started.fetch_add(1);
+        out[i] = store->CompleteTasks(workers[i], CompletionsOf(leased[i]), 1200);
+      });
+      if (i == 0) {
+        while (commits.load() == 0) std::this_thread::yield();
+      }
+    }
+    for (std::thread& t : threads) t.join();
+    store->SetFaultInjector(nullptr);
+    return out;
+  };
+  // The second group's commit fails: its two callers get the error.
+  auto out = run_all([](std::string_view sql) {
+    return sql == "COMMIT" ? absl::UnavailableError("injected: commit failed") : absl::OkStatus();
+  });
+  ASSERT_TRUE(out[0].ok()) << out[0].status();
+  for (int i = 1; i < kWorkers; ++i) {
+    EXPECT_EQ(out[i].status().code(), absl::StatusCode::kUnavailable) << out[i].status();
+    for (const TaskRecord& t : leased[i]) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1 + 4);
+  EXPECT_EQ(store->GetSolutions(job_id)->size(), 5u);
+  // New leases for everyone; the first batch of the second group fails in
+  // its second insert (the group's sixth, after the first group's four):
+  // that batch alone is its caller's error, the other one is stored.
+  for (int i = 0; i < kWorkers; ++i) leased[i] = *store->LeaseTasks(workers[i], 1300, kLeaseMs, 4);
+  int inserts = 0;
+  out = run_all([&](std::string_view sql) {
+    if (sql.find("INSERT INTO solutions") != std::string_view::npos && ++inserts == 6) {
+      return absl::UnavailableError("injected: disk busy");
+    }
+    return absl::OkStatus();
+  });
+  ASSERT_TRUE(out[0].ok()) << out[0].status();
+  int failed = 0;
+  for (int i = 1; i < kWorkers; ++i) {
+    if (!out[i].ok()) {
+      ++failed;
+      EXPECT_EQ(out[i].status().code(), absl::StatusCode::kUnavailable);
+      for (const TaskRecord& t : leased[i]) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+    } else {
+      for (const TaskRecord& t : leased[i]) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kDone);
+    }
+  }
+  EXPECT_EQ(failed, 1);
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 1 + 4 + 4 + 4);
+}
+
 TEST(Store, NominalTaskWaitsWhileTheSameProblemsNominalIsBeingSolved) {
   auto store = OpenMemory();
   auto w = store->RegisterWorker("a", 1, 1, 1000);
@@ -770,24 +1179,38 @@ TEST(Store, StoredNominalsAreThoseOfOtherJobsWithTheSameAircraft) {
   // A job whose nominal is not done yet: not a candidate either.
   const int64_t d = CreateTestJob(store.get());
 
-  auto for_d = store->StoredNominalsLike(d, 10);
+  const auto any = [](const std::string&) { return true; };
+  auto for_d = store->StoredNominalLike(d, 10, any);
   ASSERT_TRUE(for_d.ok()) << for_d.status();
-  ASSERT_EQ(for_d->size(), 2u);
-  EXPECT_EQ((*for_d)[0].job_id, b);
-  EXPECT_EQ((*for_d)[0].result_json, R"({"nominal": "b"})");
-  EXPECT_EQ((*for_d)[0].options_json, R"({"grid_points": 2})");
-  EXPECT_EQ((*for_d)[1].job_id, a);
-  auto for_a = store->StoredNominalsLike(a, 10);
-  ASSERT_TRUE(for_a.ok());
-  ASSERT_EQ(for_a->size(), 1u);
-  EXPECT_EQ((*for_a)[0].job_id, b);
-  auto for_c = store->StoredNominalsLike(*c, 10);
+  ASSERT_TRUE(for_d->has_value());
+  EXPECT_EQ((*for_d)->job_id, b);
+  EXPECT_EQ((*for_d)->result_json, R"({"nominal": "b"})");
+  EXPECT_EQ((*for_d)->options_json, R"({"grid_points": 2})");
+  // The most recent one that fits: b refused, a taken; its options seen first.
+  std::vector<std::string> seen;
+  int calls = 0;
+  auto not_b = store->StoredNominalLike(d, 10, [&](const std::string& options) {
+    seen.push_back(options);
+    return ++calls > 1;
+  });
+  ASSERT_TRUE(not_b.ok() && not_b->has_value()) << not_b.status();
+  EXPECT_EQ((*not_b)->job_id, a);
+  EXPECT_EQ((*not_b)->result_json, R"({"nominal": "a"})");
+  EXPECT_EQ(seen.size(), 2u);
+  auto for_a = store->StoredNominalLike(a, 10, any);
+  ASSERT_TRUE(for_a.ok() && for_a->has_value());
+  EXPECT_EQ((*for_a)->job_id, b);
+  auto for_c = store->StoredNominalLike(*c, 10, any);
   ASSERT_TRUE(for_c.ok());
-  EXPECT_TRUE(for_c->empty());
-  auto limited = store->StoredNominalsLike(d, 1);
+  EXPECT_FALSE(for_c->has_value());
+  // Only the most recent `limit` candidates are looked at.
+  auto limited = store->StoredNominalLike(d, 1, [&](const std::string&) { return ++calls > 99; });
   ASSERT_TRUE(limited.ok());
-  EXPECT_EQ(limited->size(), 1u);
-  EXPECT_EQ(store->StoredNominalsLike(999, 10).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_FALSE(limited->has_value());
+  auto none = store->StoredNominalLike(d, 10, [](const std::string&) { return false; });
+  ASSERT_TRUE(none.ok());
+  EXPECT_FALSE(none->has_value());
+  EXPECT_EQ(store->StoredNominalLike(999, 10, any).status().code(), absl::StatusCode::kNotFound);
 }
 
 }  // namespace
