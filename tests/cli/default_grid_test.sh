@@ -4,7 +4,10 @@
 # decrease (a grid energy off its target once put two knots out of order and
 # failed the default job), and `gtgen check-table` at 200 energies between the
 # knots finds every spline within the tolerance; it gives no warning, and a
-# coarse fixed grid (--grid 6) does (issue 20).
+# coarse fixed grid (--grid 6) does (issue 20). Flown closed loop from
+# +5 000 ft at lift-off it gives the converged table's figures (78.96 ft,
+# 6.739 ft: tables 10x and 100x tighter agree; docs/numerical-results.md), so
+# a change of the table that moved the closed loop fails here.
 # Usage: default_grid_test.sh GTGEN_BINARY
 set -u
 gtgen=$1
@@ -23,9 +26,19 @@ timeout 300 "$gtgen" check-table --table "$tmp/t.json" --points 200 --json >"$tm
   fail "check-table exited non-zero: $(cat "$tmp/err")"
 jq -e '.within_tolerance == true' "$tmp/check.json" >/dev/null ||
   fail "check-table: not within tolerance: $(head -c 400 "$tmp/check.json")"
+# Converged closed loop from +5 000 ft (the law's own error; the figure of an
+# accurate table, whatever its grid).
+kConvergedMaxDh=78.96
+kConvergedDeficit=6.739
+timeout 300 "$gtgen" simulate --table "$tmp/t.json" --altitude-offset 5000 --json >"$tmp/sim.json" \
+  2>"$tmp/err_sim" || fail "simulate +5000 exited non-zero: $(cat "$tmp/err_sim")"
+jq -e --argjson dh "$kConvergedMaxDh" --argjson dr "$kConvergedDeficit" \
+  '((.max_altitude_difference_ft - $dh) | fabs) <= 1.0 and ((.range_deficit_ft - $dr) | fabs) <= 0.1' \
+  "$tmp/sim.json" >/dev/null ||
+  fail "closed loop from +5000 ft: $(jq -c '{max_altitude_difference_ft, range_deficit_ft}' "$tmp/sim.json") (converged: $kConvergedMaxDh ft, $kConvergedDeficit ft)"
 [ -s "$tmp/err_local" ] && fail "the default table warned: $(cat "$tmp/err_local")"
 timeout 300 "$gtgen" local --aircraft f4 --grid 6 --threads 2 --out "$tmp/g6.json" >/dev/null 2>"$tmp/err6" ||
   fail "gtgen local --grid 6 exited non-zero: $(cat "$tmp/err6")"
 grep -q "warning: this fixed 6-point grid misses the default interpolation tolerance" "$tmp/err6" ||
   fail "no warning for a coarse fixed grid: $(cat "$tmp/err6")"
-echo "default F-4 grid: $points points, check-table within tolerance; --grid 6 warned"
+echo "default F-4 grid: $points points, check-table within tolerance; +5000 ft closed loop $(jq -c '[.max_altitude_difference_ft, .range_deficit_ft]' "$tmp/sim.json"); --grid 6 warned"
