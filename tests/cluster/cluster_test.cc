@@ -1,5 +1,6 @@
 // Issue 3, "Done means": a real coordinator and two real workers started by
-// deploy/local-cluster.sh on a free loopback port; a small F-4 job watched to
+// deploy/local-cluster.sh on a free loopback port; a small F-4 job (a fixed
+// grid, and the default error-controlled grid on a loose tolerance) watched to
 // DONE; both workers solved tasks; `gtgen query` at several energies-to-go
 // equals core::RunLocal with the same options to 1e-9 relative; `gtgen export
 // --format json` is the same table.
@@ -24,6 +25,7 @@
 
 #include "core/aircraft.h"
 #include "core/gain_table.h"
+#include "core/grid_refinement.h"
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
 #include "core/problem_options.h"
@@ -37,6 +39,8 @@ namespace {
 
 constexpr double kRelativeTolerance = 1e-9;
 constexpr int kGridPoints = 6;
+// A loose interpolation tolerance: the error-controlled grid with few knots.
+constexpr char kLooseTableTolerance[] = "h=200,gamma=0.02,cl=0.01,gain=0.1";
 constexpr auto kJobTimeout = std::chrono::minutes(20);
 
 const std::string kScript = std::string(GTGEN_SOURCE_DIR) + "/deploy/local-cluster.sh";
@@ -86,22 +90,40 @@ class ClusterTest : public ::testing::Test {
     return Shell("GTGEN_COORDINATOR=" + address_ + " '" + kGtgen + "' " + args);
   }
 
+  nlohmann::json ExpectJobMatchesLocalRun(const std::string& submit_flags,
+                                          const core::ProblemOptions& options);
+  void CompareWithLocal(const std::string& job, const core::GainTable& local,
+                        nlohmann::json* document);
+
   std::string dir_, env_, address_;
 };
 
-TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
-  // Submit through the CLI, as a user does.
-  const ShellRun submitted = Gtgen("submit --aircraft f4 --grid " + std::to_string(kGridPoints) + " --json");
-  ASSERT_EQ(submitted.exit_code, 0) << submitted.out;
+// Submits an F-4 job with `submit_flags` through the CLI, as a user does,
+// runs the same job in process with `options`, and checks that the two tables
+// agree (watched to DONE by both workers, queries at the knots and between
+// them, the exported document's grid points). Returns the exported document.
+nlohmann::json ClusterTest::ExpectJobMatchesLocalRun(const std::string& submit_flags,
+                                                     const core::ProblemOptions& options) {
+  const ShellRun submitted = Gtgen("submit --aircraft f4 " + submit_flags + " --json");
+  EXPECT_EQ(submitted.exit_code, 0) << submitted.out;
+  if (submitted.exit_code != 0) return {};
   const std::string job = nlohmann::json::parse(submitted.out).at("job_id").get<std::string>();
 
   // Meanwhile the same job in process.
   auto aircraft = core::Aircraft::Load("f4");
-  ASSERT_TRUE(aircraft.ok()) << aircraft.status();
-  core::ProblemOptions options;
-  options.grid_points = kGridPoints;
+  EXPECT_TRUE(aircraft.ok()) << aircraft.status();
+  if (!aircraft.ok()) return {};
   auto local = core::RunLocal(*aircraft, options, 1);
-  ASSERT_TRUE(local.ok()) << local.status();
+  EXPECT_TRUE(local.ok()) << local.status();
+  if (!local.ok()) return {};
+  nlohmann::json document;
+  CompareWithLocal(job, *local, &document);
+  return document;
+}
+
+void ClusterTest::CompareWithLocal(const std::string& job, const core::GainTable& local_table,
+                                   nlohmann::json* document) {
+  const core::GainTable* local = &local_table;
 
   // Watch to the end through the stream.
   auto stub = v1::GainTableService::NewStub(
@@ -164,7 +186,8 @@ TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
   const ShellRun exported = Gtgen("export " + job + " --format json --out '" + out + "'");
   ASSERT_EQ(exported.exit_code, 0) << exported.out;
   std::ifstream file(out);
-  auto table = core::GainTable::FromJson(nlohmann::json::parse(file));
+  *document = nlohmann::json::parse(file);
+  auto table = core::GainTable::FromJson(*document);
   ASSERT_TRUE(table.ok()) << table.status();
   ASSERT_EQ(table->points().size(), local->points().size());
   for (size_t i = 0; i < table->points().size(); ++i) {
@@ -172,10 +195,48 @@ TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
     const auto& b = local->points()[i];
     const std::string at = " at grid point " + std::to_string(i);
     ExpectRelativelyNear(a.energy_to_go_ft, b.energy_to_go_ft, "energy_to_go_ft" + at);
+    ExpectRelativelyNear(a.h_ft, b.h_ft, "h_ft" + at);
+    ExpectRelativelyNear(a.gamma_rad, b.gamma_rad, "gamma_rad" + at);
     ExpectRelativelyNear(a.cl, b.cl, "cl" + at);
     ExpectRelativelyNear(a.dcl_dh_per_ft, b.dcl_dh_per_ft, "dcl_dh_per_ft" + at);
     ExpectRelativelyNear(a.dcl_dgamma_per_rad, b.dcl_dgamma_per_rad, "dcl_dgamma_per_rad" + at);
   }
+  // The grid's record (rule, knots, passes) is the local one's.
+  const nlohmann::json& grid = (*document)["energy_grid"];
+  const nlohmann::json& local_grid = local->metadata()["energy_grid"];
+  EXPECT_EQ(grid["rule"], local_grid["rule"]);
+  EXPECT_EQ(grid["points"], local_grid["points"]);
+  EXPECT_EQ(grid.value("passes", 0), local_grid.value("passes", 0));
+}
+
+TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
+  core::ProblemOptions options;
+  options.grid_points = kGridPoints;
+  const nlohmann::json table =
+      ExpectJobMatchesLocalRun("--grid " + std::to_string(kGridPoints), options);
+  ASSERT_FALSE(table.is_null());
+  EXPECT_EQ(table["energy_grid"]["rule"], "fixed");
+}
+
+// The default rule, the error-controlled grid (issue 15), chosen by the
+// worker that solves the nominal, on a loose tolerance so that it stays small
+// (19 knots after 4 passes on the F-4): the same knots and splines as the
+// local run, to 1e-9, and the same record of the grid.
+TEST_F(ClusterTest, SmallF4ToleranceGridJobMatchesLocalRun) {
+  core::ProblemOptions options;
+  options.grid_points = 0;
+  auto tolerance = core::ParseTableTolerance(kLooseTableTolerance);
+  ASSERT_TRUE(tolerance.ok()) << tolerance.status();
+  options.table_tolerance = *tolerance;
+  const nlohmann::json table = ExpectJobMatchesLocalRun(
+      std::string("--table-tolerance ") + kLooseTableTolerance, options);
+  ASSERT_FALSE(table.is_null());
+  const nlohmann::json& grid = table["energy_grid"];
+  EXPECT_EQ(grid["rule"], "tolerance");
+  EXPECT_EQ(grid["tolerance_met"], true) << grid.dump(1);
+  EXPECT_GT(grid["passes"].get<int>(), 1) << "the grid was not refined: " << grid.dump(1);
+  EXPECT_GT(grid["points"].get<int>(), core::kInitialIntervals + 1);
+  EXPECT_DOUBLE_EQ(grid["tolerance"]["h_ft"].get<double>(), tolerance->h_ft);
 }
 
 // A later job of the same aircraft and nominal problem takes the stored
