@@ -4,6 +4,7 @@
 #include "core/grid_refinement.h"
 
 #include <cmath>
+#include <fstream>
 
 #include <gtest/gtest.h>
 
@@ -337,6 +338,64 @@ TEST(EnergyGrid, CapStopsTheRefinementAndSaysSo) {
   EXPECT_FALSE(r.tolerance_met);
   EXPECT_GT(r.interpolation_error.WorstRatio(TableTolerance()), 1.0);
   EXPECT_NE(r.message.find("max_grid_points"), std::string::npos) << r.message;
+}
+
+// The seed-interceptor at the default tolerance needs more than the old cap
+// of 80 points (its gains' 0.2 % through the fast pull-up from lift-off and
+// the transonic climb) and meets it within the default cap. The nominal is
+// the golden grid-8 table's stored path (the nominal does not depend on the
+// grid; golden_tables_test checks that it is still the solve's), so no
+// nominal is solved here; the exact gains integrate each tail (no arc
+// transition matrices), a few seconds.
+TEST(EnergyGrid, SeedInterceptorMeetsTheDefaultToleranceWithinTheDefaultCap) {
+  std::ifstream in(std::string(GTGEN_SOURCE_DIR) +
+                   "/tests/data/golden/seed_interceptor_grid8.json");
+  ASSERT_TRUE(in.good());
+  const nlohmann::json doc = nlohmann::json::parse(in);
+  auto aircraft = Aircraft::Load("seed-interceptor");
+  ASSERT_TRUE(aircraft.ok()) << aircraft.status();
+  auto table = GainTable::FromJson(doc);
+  ASSERT_TRUE(table.ok()) << table.status();
+  auto any = AnySolutionFromJson(doc.at("nominal").at("solution"), StateEulerSystem::kDim);
+  ASSERT_TRUE(any.ok()) << any.status();
+  const StateEulerSystem sys(*aircraft);
+  ShootingOptions so;
+  so.rtol = ProblemOptions().integration_rtol;
+  so.scale = ShootingScale(table->dash());
+  auto gains = NominalGains::Create(
+      sys, ToFixedSolution<6>(*any),
+      Eigen::Vector3d(doc.at("liftoff_energy_ft").get<double>(),
+                      aircraft->limits().terrain_altitude_ft, 0.0),
+      {}, so);
+  ASSERT_TRUE(gains.ok()) << gains.status();
+  std::vector<std::pair<double, Vec6>> samples;
+  ASSERT_TRUE((*gains)->Trajectory(&samples).ok());
+  size_t mono_end = samples.size() - 1;
+  for (size_t k = 1; k < samples.size(); ++k) {
+    if (!(samples[k].second[kEnergy] > samples[k - 1].second[kEnergy])) {
+      mono_end = k - 1;
+      break;
+    }
+  }
+  const double e_d = table->dash().energy_ft;
+  const double delta_max = table->max_energy_to_go_ft(), delta_min = table->min_energy_to_go_ft();
+  auto refine = [&](int cap, EnergyGridReport* r) {
+    std::vector<GridKnot<6>> knots;
+    ASSERT_TRUE(RefineEnergyGrid(**gains, samples, mono_end, e_d, delta_min, delta_max,
+                                 TableTolerance(), cap, &knots, r)
+                    .ok());
+    EXPECT_EQ(static_cast<int>(knots.size()), r->points);
+  };
+  EnergyGridReport capped, full;
+  refine(80, &capped);
+  EXPECT_FALSE(capped.tolerance_met) << capped.message;
+  refine(kDefaultMaxGridPoints, &full);
+  std::printf("seed-interceptor, cap 80: %s\ndefault cap %d: %s\n", capped.message.c_str(),
+              kDefaultMaxGridPoints, full.message.c_str());
+  EXPECT_TRUE(full.tolerance_met) << full.message;
+  EXPECT_GT(full.points, 80);
+  EXPECT_LE(full.points, kDefaultMaxGridPoints);
+  EXPECT_LE(full.interpolation_error.WorstRatio(TableTolerance()), 1.0);
 }
 
 TEST(Options, TableToleranceAndCapAreValidated) {

@@ -17,8 +17,11 @@
 namespace gtgen::core {
 
 // Cap on the points of an error-controlled grid (issue 15: the default F-4
-// table needs at most 60).
-inline constexpr int kDefaultMaxGridPoints = 80;
+// table needs 60, the variable-mass F-4 58; the seed-interceptor 106, its
+// gains' 0.2 % through its fast pull-up and transonic climb: 75 without the
+// gains' tolerance; docs/numerical-results.md). A bound on a job's size, not
+// part of the accuracy: a grid that reaches it says the tolerance was not met.
+inline constexpr int kDefaultMaxGridPoints = 160;
 // The grid of documents written before the error-controlled grid existed:
 // fixed, 40 points.
 inline constexpr int kLegacyGridPoints = 40;
