@@ -6,7 +6,8 @@
 # and the speedups as Markdown rows for docs/benchmarks.md, and the peak memory (VmHWM, the peak
 # resident set size, from /proc/PID/status read after the job is DONE and just
 # before the processes are stopped) of the coordinator and of each worker, and
-# the coordinator's CPU time during the timed job (/proc/PID/stat).
+# the coordinator's and the workers' CPU time during the timed job (/proc/PID/stat;
+# on a loaded machine the workers' CPU is the steadier measure of the job's cost).
 #
 #   GTGEN_BUILD_DIR=build deploy/benchmark.sh [extra submit flags, e.g. --grid 20]
 #
@@ -67,6 +68,8 @@ for workers in $WORKER_COUNTS; do
     label=", nominal stored"
   fi
   cpu0=$(cpu_ms "$dir/coordinator.pid")
+  declare -A wcpu0=()
+  for ((i = 1; i <= workers; i++)); do wcpu0[$i]=$(cpu_ms "$dir/worker-$i.pid"); done
   start=$(date +%s.%N)
   job=$("$GTGEN" submit --aircraft f4 "$@" 2>/dev/null)
   others=()
@@ -78,6 +81,10 @@ for workers in $WORKER_COUNTS; do
   for other in "${others[@]}"; do "$GTGEN" watch "$other" >/dev/null; done
   all_end=$(date +%s.%N)
   cpu1=$(cpu_ms "$dir/coordinator.pid")
+  worker_cpu=""
+  for ((i = 1; i <= workers; i++)); do
+    worker_cpu+="${worker_cpu:+, }worker-$i $(($(cpu_ms "$dir/worker-$i.pid") - wcpu0[$i])) ms"
+  done
   if ((${#others[@]} > 0)); then
     printf '| %d workers, %d jobs at once%s | first DONE after %.2f s | all DONE after %.2f s |\n' \
       "$workers" "$((${#others[@]} + 1))" "$label" \
@@ -105,8 +112,9 @@ for workers in $WORKER_COUNTS; do
   for ((i = 1; i <= workers; i++)); do
     memory+=", worker-$i $(peak_mib "$dir/worker-$i.pid") MiB"
   done
-  printf '| %d worker%s | peak RSS (VmHWM) | %s | coordinator CPU during the job %d ms |\n' \
-    "$workers" "$([[ $workers == 1 ]] && echo '' || echo s)" "$memory" "$((cpu1 - cpu0))"
+  printf '| %d worker%s | peak RSS (VmHWM) | %s | CPU during the job: coordinator %d ms, %s |\n' \
+    "$workers" "$([[ $workers == 1 ]] && echo '' || echo s)" "$memory" "$((cpu1 - cpu0))" \
+    "$worker_cpu"
   GTGEN_CLUSTER_DIR=$dir deploy/local-cluster.sh stop >/dev/null
 done
 # Median of the numbers in $1 (the runs of one worker count).
