@@ -202,10 +202,11 @@ void ClusterTest::CompareWithLocal(const std::string& job, const core::GainTable
     ExpectRelativelyNear(a.dcl_dgamma_per_rad, b.dcl_dgamma_per_rad, "dcl_dgamma_per_rad" + at);
   }
   // The grid's record (rule, knots, passes) is the local one's.
-  const nlohmann::json& grid = (*document)["energy_grid"];
-  const nlohmann::json& local_grid = local->metadata()["energy_grid"];
-  EXPECT_EQ(grid["rule"], local_grid["rule"]);
-  EXPECT_EQ(grid["points"], local_grid["points"]);
+  const nlohmann::json grid = document->value("energy_grid", nlohmann::json::object());
+  const nlohmann::json local_grid =
+      local->metadata().value("energy_grid", nlohmann::json::object());
+  EXPECT_EQ(grid.value("rule", ""), local_grid.value("rule", "?"));
+  EXPECT_EQ(grid.value("points", -1), local_grid.value("points", -2));
   EXPECT_EQ(grid.value("passes", 0), local_grid.value("passes", 0));
 }
 
@@ -215,7 +216,7 @@ TEST_F(ClusterTest, SmallF4JobMatchesLocalRun) {
   const nlohmann::json table =
       ExpectJobMatchesLocalRun("--grid " + std::to_string(kGridPoints), options);
   ASSERT_FALSE(table.is_null());
-  EXPECT_EQ(table["energy_grid"]["rule"], "fixed");
+  EXPECT_EQ(table.at("energy_grid").at("rule"), "fixed");
 }
 
 // The default rule, the error-controlled grid (issue 15), chosen by the
@@ -231,12 +232,12 @@ TEST_F(ClusterTest, SmallF4ToleranceGridJobMatchesLocalRun) {
   const nlohmann::json table = ExpectJobMatchesLocalRun(
       std::string("--table-tolerance ") + kLooseTableTolerance, options);
   ASSERT_FALSE(table.is_null());
-  const nlohmann::json& grid = table["energy_grid"];
-  EXPECT_EQ(grid["rule"], "tolerance");
-  EXPECT_EQ(grid["tolerance_met"], true) << grid.dump(1);
-  EXPECT_GT(grid["passes"].get<int>(), 1) << "the grid was not refined: " << grid.dump(1);
-  EXPECT_GT(grid["points"].get<int>(), core::kInitialIntervals + 1);
-  EXPECT_DOUBLE_EQ(grid["tolerance"]["h_ft"].get<double>(), tolerance->h_ft);
+  const nlohmann::json& grid = table.at("energy_grid");
+  EXPECT_EQ(grid.at("rule"), "tolerance");
+  EXPECT_EQ(grid.at("tolerance_met"), true) << grid.dump(1);
+  EXPECT_GT(grid.at("passes").get<int>(), 1) << "the grid was not refined: " << grid.dump(1);
+  EXPECT_GT(grid.at("points").get<int>(), core::kInitialIntervals + 1);
+  EXPECT_DOUBLE_EQ(grid.at("tolerance").at("h_ft").get<double>(), tolerance->h_ft);
 }
 
 // A later job of the same aircraft and nominal problem takes the stored
