@@ -114,6 +114,38 @@ inline void SetDeadline(grpc::ClientContext* ctx, int ms = 10000) {
   ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(ms));
 }
 
+// RegisterWorker on `stub` as host `host` (one thread); a failed call is a
+// test failure.
+inline v1::RegisterWorkerResponse RegisterTestWorker(v1::WorkerService::Stub* stub,
+                                                     const std::string& host) {
+  v1::RegisterWorkerRequest r;
+  r.set_hostname(host);
+  r.set_threads(1);
+  v1::RegisterWorkerResponse out;
+  grpc::ClientContext c;
+  SetDeadline(&c);
+  const grpc::Status s = stub->RegisterWorker(&c, r, &out);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  return out;
+}
+
+// LeaseTask of up to `max_tasks` tasks for the registered worker `w`; a
+// failed call is a test failure.
+inline v1::LeaseTaskResponse LeaseTestTasks(v1::WorkerService::Stub* stub,
+                                            const v1::RegisterWorkerResponse& w,
+                                            int max_tasks = 1) {
+  v1::LeaseTaskRequest r;
+  r.set_worker_id(w.worker_id());
+  r.set_worker_secret(w.worker_secret());
+  r.set_max_tasks(max_tasks);
+  v1::LeaseTaskResponse out;
+  grpc::ClientContext c;
+  SetDeadline(&c);
+  const grpc::Status s = stub->LeaseTask(&c, r, &out);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  return out;
+}
+
 }  // namespace gtgen::faults
 
 #endif  // GTGEN_TESTS_FAULTS_FAULTS_TESTING_H_

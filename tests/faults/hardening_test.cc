@@ -110,26 +110,10 @@ class Service {
     return client_->CancelJob(&c, r, &out);
   }
   v1::RegisterWorkerResponse Register(const std::string& host = "test-host") {
-    v1::RegisterWorkerRequest r;
-    r.set_hostname(host);
-    r.set_threads(1);
-    v1::RegisterWorkerResponse out;
-    grpc::ClientContext c;
-    SetDeadline(&c);
-    const grpc::Status s = worker_->RegisterWorker(&c, r, &out);
-    EXPECT_TRUE(s.ok()) << s.error_message();
-    return out;
+    return RegisterTestWorker(worker_.get(), host);
   }
   v1::LeaseTaskResponse Lease(const v1::RegisterWorkerResponse& w) {
-    v1::LeaseTaskRequest r;
-    r.set_worker_id(w.worker_id());
-    r.set_worker_secret(w.worker_secret());
-    v1::LeaseTaskResponse out;
-    grpc::ClientContext c;
-    SetDeadline(&c);
-    const grpc::Status s = worker_->LeaseTask(&c, r, &out);
-    EXPECT_TRUE(s.ok()) << s.error_message();
-    return out;
+    return LeaseTestTasks(worker_.get(), w);
   }
 
  private:

@@ -85,32 +85,6 @@ class IdentityTest : public ::testing::Test {
   std::unique_ptr<server::CoordinatorServer> server_;
 };
 
-v1::RegisterWorkerResponse Register(v1::WorkerService::Stub* stub, const std::string& host) {
-  v1::RegisterWorkerRequest r;
-  r.set_hostname(host);
-  r.set_threads(1);
-  v1::RegisterWorkerResponse out;
-  grpc::ClientContext c;
-  SetDeadline(&c);
-  const grpc::Status s = stub->RegisterWorker(&c, r, &out);
-  EXPECT_TRUE(s.ok()) << s.error_message();
-  return out;
-}
-
-v1::LeaseTaskResponse Lease(v1::WorkerService::Stub* stub, const v1::RegisterWorkerResponse& w,
-                            int max_tasks = 1) {
-  v1::LeaseTaskRequest r;
-  r.set_worker_id(w.worker_id());
-  r.set_worker_secret(w.worker_secret());
-  r.set_max_tasks(max_tasks);
-  v1::LeaseTaskResponse out;
-  grpc::ClientContext c;
-  SetDeadline(&c);
-  const grpc::Status s = stub->LeaseTask(&c, r, &out);
-  EXPECT_TRUE(s.ok()) << s.error_message();
-  return out;
-}
-
 grpc::Status Complete(v1::WorkerService::Stub* stub, const std::string& worker_id,
                       const std::string& secret, int64_t task_id, int attempt,
                       const std::string& result, v1::CompleteTaskResponse* out) {
@@ -199,15 +173,15 @@ TEST_F(IdentityTest, NoCallerSpeaksForAnotherWorker) {
   Start(/*separate_tokens=*/false);
   auto channel = Channel(client_token_file_);
   auto stub = v1::WorkerService::NewStub(channel);
-  const v1::RegisterWorkerResponse legit = Register(stub.get(), "legit");
+  const v1::RegisterWorkerResponse legit = RegisterTestWorker(stub.get(), "legit");
   ASSERT_EQ(legit.worker_id(), "worker-1");
   EXPECT_EQ(legit.worker_secret().size(), 2u * server::kWorkerSecretBytes);
   ASSERT_TRUE(Submit(client_token_file_, 2).ok());
-  const v1::LeaseTaskResponse leased = Lease(stub.get(), legit);
+  const v1::LeaseTaskResponse leased = LeaseTestTasks(stub.get(), legit);
   ASSERT_TRUE(leased.has_task());
   const v1::Task& task = leased.task();
   // The intruder registers itself: it has a secret, but not worker-1's.
-  const v1::RegisterWorkerResponse intruder = Register(stub.get(), "intruder");
+  const v1::RegisterWorkerResponse intruder = RegisterTestWorker(stub.get(), "intruder");
   ASSERT_NE(intruder.worker_secret(), legit.worker_secret());
   const auto before = DbFingerprint(dir_.Path("gtgen.db"));
 
@@ -291,10 +265,10 @@ TEST_F(IdentityTest, NoCallerSpeaksForAnotherWorker) {
 TEST_F(IdentityTest, AResultThatDoesNotFitItsLeasedTaskIsRefusedNamingTheField) {
   Start(/*separate_tokens=*/false);
   auto stub = v1::WorkerService::NewStub(Channel(client_token_file_));
-  const v1::RegisterWorkerResponse w = Register(stub.get(), "w");
+  const v1::RegisterWorkerResponse w = RegisterTestWorker(stub.get(), "w");
   std::string job;
   ASSERT_TRUE(Submit(client_token_file_, 2, &job).ok());
-  const v1::LeaseTaskResponse nominal = Lease(stub.get(), w);
+  const v1::LeaseTaskResponse nominal = LeaseTestTasks(stub.get(), w);
   ASSERT_TRUE(nominal.has_task());
   {
     v1::CompleteTaskResponse out;
@@ -307,7 +281,7 @@ TEST_F(IdentityTest, AResultThatDoesNotFitItsLeasedTaskIsRefusedNamingTheField) 
                          nominal.task().attempt(), "{\"grid_points\": 2}", &out)
                     .ok());
   }
-  const v1::LeaseTaskResponse leased = Lease(stub.get(), w, /*max_tasks=*/10);
+  const v1::LeaseTaskResponse leased = LeaseTestTasks(stub.get(), w, /*max_tasks=*/10);
   ASSERT_TRUE(leased.has_task());
   std::vector<v1::Task> tasks = {leased.task()};
   for (const v1::Task& t : leased.more_tasks()) tasks.push_back(t);
