@@ -22,6 +22,29 @@ constexpr long kMaxStepsPerArc = 50000;
 // Newton stagnating below this multiple of the tolerance has reached the
 // accuracy of the integrated residual (see Solve).
 constexpr double kNoiseFloorFactor = 50.0;
+
+// The good Broyden step at residual f from the chord Jacobian's LU (B_0) and
+// the accepted full steps s_0..s_{m-1} taken since it was factorized, each
+// s_j = -B_j^{-1} f_j (Kelley 1995, section 7.3, algorithm brsola):
+// w = B_{m-1}^{-1} f by w = B_0^{-1} f, then w += s_{j+1} (s_j . w) / |s_j|^2
+// for j < m - 1; the step is -w |s_{m-1}|^2 / (|s_{m-1}|^2 + s_{m-1} . w).
+// Where the update degenerates (the denominator below half |s_{m-1}|^2) the
+// history is dropped and the plain chord step taken.
+Eigen::VectorXd BroydenStep(const Eigen::PartialPivLU<Eigen::MatrixXd>& lu,
+                            const Eigen::VectorXd& f, std::vector<Eigen::VectorXd>* steps) {
+  Eigen::VectorXd w = lu.solve(f);
+  if (steps->empty()) return -w;
+  const Eigen::VectorXd plain = -w;
+  const std::vector<Eigen::VectorXd>& s = *steps;
+  for (size_t j = 0; j + 1 < s.size(); ++j) w += s[j + 1] * (s[j].dot(w) / s[j].squaredNorm());
+  const double ss = s.back().squaredNorm();
+  const double denominator = ss + s.back().dot(w);
+  if (!(denominator >= 0.5 * ss)) {
+    steps->clear();
+    return plain;
+  }
+  return -w * (ss / denominator);
+}
 // A Newton step that would take a free parameter below its bound is
 // shortened to this fraction of the way there, so that the iterate stays
 // strictly inside (the fraction-to-the-boundary rule of interior methods).
@@ -123,14 +146,14 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     solver->lane_integrators_.push_back(std::move(*lane));
   }
   if (options.reuse_jacobian) {
-    // The chord steps' residuals: plain integrations at kChordRtol.
+    // The chord steps' residuals: plain integrations at chord_rtol.
     IntegratorOptions po = io;
     po.sensitivities = 0;
-    po.rtol = kChordRtol;
-    for (int i = 0; i < N; ++i) po.atol[i] = kChordRtol * options.scale[i];
+    po.rtol = options.chord_rtol;
+    for (int i = 0; i < N; ++i) po.atol[i] = options.chord_rtol * options.scale[i];
     if constexpr (A > 0) {
       const Params ps = system.ParamScale();
-      for (int k = 0; k < A; ++k) po.atol[N + k] = kChordRtol * ps[k];
+      for (int k = 0; k < A; ++k) po.atol[N + k] = options.chord_rtol * ps[k];
     }
     auto plain = OdeIntegrator::Create(kSize, rhs, jac, po);
     if (!plain.ok()) return plain.status();
@@ -609,6 +632,9 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     have_lu = false;
     return absl::OkStatus();
   };
+  // Options::broyden: the accepted full steps since the last factorization.
+  std::vector<Eigen::VectorXd> broyden_steps;
+  const bool broyden = reuse && options_.broyden;
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (IsCancelled(options_.cancel)) {
       return finish(Termination::kCancelled, absl::StrFormat("cancelled before iteration %d", it));
@@ -619,13 +645,15 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     // Newton converges quadratically, so a last step <= 1e-6 puts the next
     // change near 1e-12; chord steps converge linearly with the observed
     // contraction theta, and their estimated error must be that small
-    // (kChordErrorTolerance).
+    // (Options::chord_error_tolerance).
     if (norm <= options_.tolerance) {
       if (!reuse && last_step <= 1e-6) break;
       const size_t h = report.residual_history.size();
       if (reuse && h >= 2) {
         const double theta = norm / report.residual_history[h - 2];
-        if (theta < 0.5 && theta / (1.0 - theta) * last_step <= kChordErrorTolerance) break;
+        if (theta < 0.5 && theta / (1.0 - theta) * last_step <= options_.chord_error_tolerance) {
+          break;
+        }
       }
     }
     // Stagnation at the integration noise floor: the residual cannot be
@@ -641,8 +669,9 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
     if (!have_lu) {
       lu.compute(jac);
       have_lu = lu_current = true;
+      broyden_steps.clear();
     }
-    Eigen::VectorXd dz = lu.solve(-f);
+    Eigen::VectorXd dz = broyden ? BroydenStep(lu, f, &broyden_steps) : lu.solve(-f);
     if (!dz.allFinite()) {
       return finish(Termination::kInfeasible,
                     absl::StrFormat("singular shooting Jacobian at iteration %d", it));
@@ -706,6 +735,14 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
                                     "(residual %.3e, worst node %d; last trial: %s)",
                                     it + 1, norm, WorstNode(f, N, &report.worst_residual), last_trial));
     }
+    if (broyden) {
+      // The update's secant condition holds for full steps only.
+      if (alpha == 1.0) {
+        broyden_steps.push_back(dz);
+      } else {
+        broyden_steps.clear();
+      }
+    }
     last_step = alpha * dz.lpNorm<Eigen::Infinity>();
     report.damping_history.push_back(alpha);
     report.step_history.push_back(last_step);
@@ -720,7 +757,8 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
       // floor (the stagnation test above ends the iteration), not a stale
       // Jacobian.
       const bool converging = norm <= options_.tolerance;
-      if (!converging && (alpha < 1.0 || norm > kChordContraction * previous)) {
+      const double contraction = broyden ? kBroydenContraction : kChordContraction;
+      if (!converging && (alpha < 1.0 || norm > contraction * previous)) {
         // Poor contraction: a fresh Jacobian at the new iterate.
         if (absl::Status js = renew_jacobian(it + 1); !js.ok()) {
           return finish(Termination::kIntegratorFailure, std::string(js.message()));

@@ -149,6 +149,32 @@ struct ShootingProblemT {
 using ShootingProblem = ShootingProblemT<3>;   // x = (E [ft], h [ft], gamma [rad])
 using ShootingProblem8 = ShootingProblemT<4>;  // x = (E, h, gamma, W [lbf])
 
+// Required residual reduction per chord step before the Jacobian is renewed.
+inline constexpr double kChordContraction = 0.1;
+// The same with Broyden updates (ShootingOptions::broyden): the first steps
+// from a distant Jacobian contract poorly while the updates learn it.
+inline constexpr double kBroydenContraction = 0.5;
+// rtol of the chord steps' plain integrations, whatever ShootingOptions::rtol
+// (atol = kChordRtol * scale); CVODES refuses accuracy near the unit
+// round-off, 2.2e-16. The root of a chord solve is that of these residuals,
+// and they must be this tight: a quotient of two neighbor solves divides
+// their integration errors by 2 delta_h. Plain integrations at rtol/10 cost
+// the gains 1.5 digits, and at 1e-4 rtol the residual of the longest tails
+// stalled near 1e-9 for rtol 1e-7; at 1e-15 the gains are as good as Newton's
+// sensitivity-controlled ones (docs/benchmarks.md). ShootingOptions::rtol
+// stays that of the sensitivity integrations (the Jacobians). With Adams
+// methods of high order the tight tolerance costs few extra steps.
+inline constexpr double kChordRtol = 1e-15;
+// Chord steps converge linearly: they stop when the residual is below the
+// tolerance, contracts (theta = this residual / the previous one < 1/2) and
+// the estimated error of the iterate, theta / (1 - theta) times the last
+// scaled step, is at most kChordErrorTolerance -- the change that Newton's
+// stop (last step <= 1e-6, quadratic) expects next. Or at the integration
+// noise floor by the stagnation test (two iterations without halving the
+// residual): below the tolerance a poor contraction is that noise, not a
+// stale Jacobian, so the Jacobian is not renewed there.
+inline constexpr double kChordErrorTolerance = 1e-12;
+
 template <int N>
 struct ShootingOptionsT {
   using Vec = Eigen::Matrix<double, N, 1>;
@@ -176,6 +202,20 @@ struct ShootingOptionsT {
   // that start close to the solution (the neighbor solves of the gain
   // tables); the nominal's continuation keeps Newton.
   bool reuse_jacobian = false;
+  // The chord steps' plain integrations: rtol (atol = chord_rtol * scale),
+  // and the stop on the iterate's estimated error (above). The defaults are
+  // what the quotients of the neighbor solves need; a solve that only screens
+  // a path (the psi_max search of the 3-D lattice: is there an energy fall of
+  // 1e-2 ft?) may take looser ones.
+  double chord_rtol = kChordRtol;
+  double chord_error_tolerance = kChordErrorTolerance;
+  // Chord steps with good Broyden updates (C. T. Kelley, Iterative Methods
+  // for Linear and Nonlinear Equations, SIAM 1995, section 7.3): each
+  // accepted full step updates the factorized Jacobian by rank one, so a
+  // Jacobian taken at a farther point (the last member of a continuation in
+  // heading) still converges superlinearly; it is renewed only when a step
+  // fails to cut the residual by kBroydenContraction. Off: plain chord steps.
+  bool broyden = false;
   // Arcs of one residual/Jacobian evaluation integrated on this many threads
   // (each with its own CVODES instances). Every arc is integrated exactly as
   // on one thread, so results are bit-identical for any count. For long
@@ -192,28 +232,6 @@ using ShootingOptions8 = ShootingOptionsT<8>;
 
 // Largest ShootingOptions::threads (callers with a larger thread budget clamp).
 inline constexpr int kMaxShootingThreads = 64;
-// Required residual reduction per chord step before the Jacobian is renewed.
-inline constexpr double kChordContraction = 0.1;
-// rtol of the chord steps' plain integrations, whatever ShootingOptions::rtol
-// (atol = kChordRtol * scale); CVODES refuses accuracy near the unit
-// round-off, 2.2e-16. The root of a chord solve is that of these residuals,
-// and they must be this tight: a quotient of two neighbor solves divides
-// their integration errors by 2 delta_h. Plain integrations at rtol/10 cost
-// the gains 1.5 digits, and at 1e-4 rtol the residual of the longest tails
-// stalled near 1e-9 for rtol 1e-7; at 1e-15 the gains are as good as Newton's
-// sensitivity-controlled ones (docs/benchmarks.md). ShootingOptions::rtol
-// stays that of the sensitivity integrations (the Jacobians). With Adams
-// methods of high order the tight tolerance costs few extra steps.
-inline constexpr double kChordRtol = 1e-15;
-// Chord steps converge linearly: they stop when the residual is below the
-// tolerance, contracts (theta = this residual / the previous one < 1/2) and
-// the estimated error of the iterate, theta / (1 - theta) times the last
-// scaled step, is at most kChordErrorTolerance -- the change that Newton's
-// stop (last step <= 1e-6, quadratic) expects next. Or at the integration
-// noise floor by the stagnation test (two iterations without halving the
-// residual): below the tolerance a poor contraction is that noise, not a
-// stale Jacobian, so the Jacobian is not renewed there.
-inline constexpr double kChordErrorTolerance = 1e-12;
 
 // Damped Newton on the multiple-shooting system of `System` (StateEulerSystem
 // or VariableMassSystem; explicitly instantiated for both in shooting.cc).

@@ -344,6 +344,43 @@ TEST_F(ShootingTest, ChordStepsConvergeToTheNewtonSolution) {
   }
 }
 
+// Broyden updates (ShootingOptions::broyden) from a stale Jacobian: the
+// transition matrices of a guess three times as far off as the one solved
+// from, the heading chain's situation (the last member's matrices, a step
+// away). Plain chord steps contract poorly there and renew the Jacobian
+// (sensitivity integrations); the Broyden-updated steps learn it from the
+// steps they take and reach the same root with fewer Jacobian evaluations.
+TEST_F(ShootingTest, BroydenUpdatesReachTheChordRootFromAStaleJacobian) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  ShootingSolution far = truth;
+  for (Vec6& node : far.nodes) node.tail<3>() *= 1.0 + 3.0 * kManufacturedGuessPerturbation;
+  std::vector<Mat6> stale;
+  ASSERT_TRUE(solver_->ArcTransitions(problem, far, &stale).ok());
+  ShootingOptions chord_options = options_;
+  chord_options.reuse_jacobian = true;
+  ShootingOptions broyden_options = chord_options;
+  broyden_options.broyden = true;
+  std::unique_ptr<ShootingSolver> chord, broyden;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(chord_options, &chord));
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(broyden_options, &broyden));
+  ShootingSolution c = guess, b = guess;
+  const SolveReport rc = chord->Solve(problem, &c, &stale);
+  const SolveReport rb = broyden->Solve(problem, &b, &stale);
+  ASSERT_TRUE(rc.converged()) << rc.message;
+  ASSERT_TRUE(rb.converged()) << rb.message;
+  ExpectReportFilled(rb, guess.arcs());
+  EXPECT_LT(rb.jacobian_evaluations, rc.jacobian_evaluations)
+      << "Broyden " << rb.iterations << " iterations, chord " << rc.iterations;
+  const Vec6& sc = options_.scale;
+  for (int i = 3; i < 6; ++i) {
+    EXPECT_NEAR(b.nodes[0][i] / sc[i], y0[i] / sc[i], kRecoveredCostateTolerance) << i;
+    EXPECT_NEAR(b.nodes[0][i] / sc[i], c.nodes[0][i] / sc[i], kRecoveredCostateTolerance) << i;
+  }
+}
+
 // The neighbor pattern: a converged solution, its arcs' transition matrices,
 // and a perturbed initial state. Taking the known arcs as converged at the
 // first evaluation (known_arcs_converged) integrates only the first arc
