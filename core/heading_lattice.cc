@@ -128,13 +128,15 @@ struct Chain {
 };
 
 // Solves the member at psi_deg starting at altitude_ft. With `start_phis`
-// (the arc matrices of `start`): chord steps first, from `start` (its first
-// arc's matrix integrated at the new start); damped Newton from `start` when
-// they fail. `want_phis`: integrate the converged solution's arc
-// matrices (a member of the lattice or the next continuation step's start;
-// not for the root finder of psi_max).
+// (the arc matrices of `start`): chord steps first (Broyden-updated, from
+// c.chord), from `guess` when given (a predicted iterate, not converged: every
+// arc is integrated) or else from `start` (its first arc's matrix integrated
+// at the new start); damped Newton from `start` when they fail. `want_phis`:
+// integrate the converged solution's arc matrices (a member of the lattice or
+// the next continuation step's start; not for the root finder of psi_max).
 Step SolveAt(Chain& c, double psi_deg, double altitude_ft, const TurningSolution& start,
-             const std::vector<Mat8>& start_phis, bool want_phis) {
+             const std::vector<Mat8>& start_phis, bool want_phis,
+             const TurningSolution* guess = nullptr) {
   Step s;
   const TurningSolver::Problem problem =
       MemberProblem(c.nominal, c.k, psi_deg * kRadPerDeg, altitude_ft);
@@ -144,8 +146,9 @@ Step SolveAt(Chain& c, double psi_deg, double altitude_ft, const TurningSolution
     // which starts at the new heading (or altitude).
     std::vector<Mat8> phis = start_phis;
     phis[0].setZero();
-    s.solution = start;
-    s.report = c.chord.Solve(problem, &s.solution, &phis, /*known_arcs_converged=*/true);
+    s.solution = guess != nullptr ? *guess : start;
+    s.report = c.chord.Solve(problem, &s.solution, &phis,
+                             /*known_arcs_converged=*/guess == nullptr);
     s.solves = 1;
     used = &c.chord;
     s.by_chord = s.report.converged();
@@ -191,13 +194,14 @@ absl::StatusOr<double> EnergyTurnStart(const Chain& c, const TurningSystem& syst
 // kStartRuleIterations solves.
 Step SolveMember(Chain& c, const TurningSystem& system, double psi_deg,
                  double altitude_guess_ft, const TurningSolution& start,
-                 const std::vector<Mat8>& start_phis, bool want_phis, double* altitude_ft) {
+                 const std::vector<Mat8>& start_phis, bool want_phis, double* altitude_ft,
+                 const TurningSolution* guess = nullptr) {
   *altitude_ft = c.rule == StartRule::kEnergyTurn && psi_deg > 0.0 ? altitude_guess_ft
                                                                    : c.h_star_ft();
   if (c.rule != StartRule::kEnergyTurn || psi_deg == 0.0) {
-    return SolveAt(c, psi_deg, *altitude_ft, start, start_phis, want_phis);
+    return SolveAt(c, psi_deg, *altitude_ft, start, start_phis, want_phis, guess);
   }
-  Step s = SolveAt(c, psi_deg, *altitude_ft, start, start_phis, false);
+  Step s = SolveAt(c, psi_deg, *altitude_ft, start, start_phis, false, guess);
   int solves = s.solves;
   double previous_altitude = 0.0, previous_residual = 0.0;
   for (int it = 1;; ++it) {
@@ -333,6 +337,19 @@ double LocatePsiMax(Chain& c, const TurningSystem& system, double lo_deg, double
   return lo.psi_deg;
 }
 
+// The psi_max search's trials only tell whether energy falls along a member
+// by more than kEnergyFallToleranceFt (1e-2 ft); no table value comes from
+// them. Their chord steps integrate at the sensitivity integrations' rtol
+// (ProblemOptions::integration_rtol, 1e-11 by default) instead of kChordRtol,
+// and stop at this scaled residual and estimated error: 1e-9 of E's scale
+// (the dash energy, ~1e5 ft on the F-4) is ~1e-4 ft, a hundredth of the fall
+// tolerance, and the fall grows by 2e-2 ft within 0.1 deg (kPsiMaxResolutionDeg)
+// past its onset. Measured on every sixth chain of the default F-4 grid:
+// psi_max moved by at most 1.6e-6 deg, every member and gain bit for bit the
+// same (the search's trials are not lattice members); a trial costs about a
+// quarter of a full-accuracy one (docs/benchmarks.md).
+constexpr double kScreeningTolerance = 1e-9;
+
 // lambda_chi's shooting scale as a fraction of V_d^2 / g (~1e5 ft/rad on the
 // F-4): 0.1, a scaled tolerance of 1e-10 is 1e-6 ft/rad, 14x the integration
 // error of lambda_chi (rtol 1e-11 times |lambda_chi| <= 7e3 ft/rad). At 1
@@ -426,8 +443,15 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   if (!solver_or.ok()) return solver_or.status();
   TurningSolver::Options chord_options = so;
   chord_options.reuse_jacobian = true;
+  chord_options.broyden = true;
   auto chord_or = TurningSolver::Create(sys, chord_options);
   if (!chord_or.ok()) return chord_or.status();
+  TurningSolver::Options screen_options = chord_options;
+  screen_options.chord_rtol = options.integration_rtol;
+  screen_options.tolerance = kScreeningTolerance;
+  screen_options.chord_error_tolerance = kScreeningTolerance;
+  auto screen_or = TurningSolver::Create(sys, screen_options);
+  if (!screen_or.ok()) return screen_or.status();
   Chain c{**solver_or, **chord_or, nominal, grid_index, options.start_rule};
   TurningSolver& solver = **solver_or;
   HeadingChainResult out;
@@ -448,6 +472,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   // path, for the secant predictor of the start altitude (energy_turn).
   bool has_previous = false;
   double previous_psi = 0.0, previous_altitude = altitude;
+  TurningSolution previous_member;  // the member at previous_psi
   double step = kHeadingFirstStepDeg;
   size_t j = 0;
   auto clip_from = [&](size_t first, const std::string& why) {
@@ -470,8 +495,19 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
       if (has_previous) {
         altitude_guess += (trial_psi - psi) / (psi - previous_psi) * (altitude - previous_altitude);
       }
+      // The secant predictor through the last two members (the same node
+      // times): its error is second order in the step, the last member's
+      // first order.
+      std::unique_ptr<TurningSolution> predicted;
+      if (has_previous && previous_member.arcs() == current.arcs()) {
+        predicted = std::make_unique<TurningSolution>(current);
+        const double ratio = (trial_psi - psi) / (psi - previous_psi);
+        for (size_t i = 0; i < current.nodes.size(); ++i) {
+          predicted->nodes[i] += ratio * (current.nodes[i] - previous_member.nodes[i]);
+        }
+      }
       Step s = SolveMember(c, sys, trial_psi, altitude_guess, current, current_phis,
-                           /*want_phis=*/true, &trial_altitude);
+                           /*want_phis=*/true, &trial_altitude, predicted.get());
       out.solves += s.solves;
       if (!s.report.converged() || !s.status.ok()) {
         if (!started || step * 0.5 < kHeadingMinStepDeg) {
@@ -482,8 +518,10 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         continue;
       }
       if (!s.energy_rises) {
+        Chain search{c.newton, **screen_or, nominal, grid_index, c.rule,
+                     c.energy_turn_altitude0_ft, c.last_energy_turn_altitude_ft};
         out.psi_max_deg =
-            LocatePsiMax(c, sys, psi, trial_psi, current_fall_ft, s.checks.max_energy_fall_ft,
+            LocatePsiMax(search, sys, psi, trial_psi, current_fall_ft, s.checks.max_energy_fall_ft,
                          altitude, current, current_phis, &out.solves);
         clip_from(j, absl::StrFormat(
                          "energy stops rising along the member above heading-to-go %.4g deg "
@@ -502,6 +540,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         has_previous = true;
         previous_psi = psi;
         previous_altitude = altitude;
+        previous_member = current;
       }
       if (trial_psi == 0.0 && c.rule == StartRule::kEnergyTurn) {
         if (absl::Status st = StartEnergyTurnRule(c, sys, s.solution); !st.ok()) {
