@@ -650,6 +650,11 @@ absl::StatusOr<std::vector<JobRecord>> Store::ListJobs(int limit) {
   return jobs;
 }
 
+absl::StatusOr<JobState> Store::GetJobState(int64_t job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return JobStateLocked(job_id);
+}
+
 absl::StatusOr<JobState> Store::JobStateLocked(int64_t job_id) {
   GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT state FROM jobs WHERE id = ?"));
   st.Bind(1, job_id);

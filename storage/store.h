@@ -279,6 +279,9 @@ class Store {
                                     int64_t now_ms, const NominalSharing& sharing = {});
   // NOT_FOUND "job 7 not found".
   absl::StatusOr<JobRecord> GetJob(int64_t job_id);
+  // The job's state alone: one row (GetJob also counts the job's tasks and
+  // solutions, O(its tasks)). NOT_FOUND "job 7 not found".
+  absl::StatusOr<JobState> GetJobState(int64_t job_id);
   // Most recent first.
   absl::StatusOr<std::vector<JobRecord>> ListJobs(int limit);
   // CANCELLED with its open tasks; idempotent for a cancelled job;
