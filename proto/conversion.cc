@@ -1,5 +1,8 @@
 #include "proto/conversion.h"
 
+#include <cmath>
+#include <utility>
+
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -28,6 +31,14 @@ v1::ResultSummary ToResultSummary(const core::NeighborResult& result) {
   s.set_iterations(result.report.iterations);
   s.set_residual_norm(result.report.residual_norm);
   s.set_solve_wall_s(core::NeighborWallSeconds(result));
+  v1::ReductionFields* r = s.mutable_reduction();
+  r->set_system(core::SystemName(result.system));
+  r->set_cl0(result.cl0);
+  r->set_u_v0(result.u_v0);
+  r->set_u_h0(result.u_h0);
+  r->set_exact_dcl_dh_per_ft(result.exact_dcl_dh_per_ft);
+  r->set_exact_dcl_dgamma_per_rad(result.exact_dcl_dgamma_per_rad);
+  r->set_exact_dcl_dw_per_lbf(result.exact_dcl_dw_per_lbf);
   return s;
 }
 
@@ -39,6 +50,82 @@ std::optional<v1::ResultSummary> ResultSummaryOfDocument(const std::string& resu
   auto result = core::NeighborResultFromJson(j, std::nullopt);
   if (!result.ok()) return std::nullopt;
   return ToResultSummary(*result);
+}
+
+absl::StatusOr<core::NeighborResult> NeighborResultOfSummary(const v1::ResultSummary& summary) {
+  if (!summary.has_reduction()) {
+    return absl::InvalidArgumentError("summary.reduction: missing (the reduction's fields)");
+  }
+  const v1::ReductionFields& f = summary.reduction();
+  core::NeighborResult r;
+  r.task.grid_index = summary.grid_index();
+  r.task.heading_index = summary.heading_index();
+  bool known = false;
+  for (int k = 0; k < core::kPerturbationCount && !known; ++k) {
+    const auto p = static_cast<core::Perturbation>(k);
+    if (summary.perturbation() == core::PerturbationName(p)) {
+      r.task.perturbation = p;
+      known = true;
+    }
+  }
+  if (!known) {
+    return absl::InvalidArgumentError(absl::StrCat("summary.perturbation: unknown perturbation '",
+                                                   summary.perturbation().substr(0, 64), "'"));
+  }
+  auto system = core::SystemKindFromName(f.system());
+  if (!system.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("summary.reduction.system: unknown system '",
+                                                   f.system().substr(0, 64), "'"));
+  }
+  r.system = *system;
+  known = false;
+  for (int t = 0; t <= static_cast<int>(core::Termination::kCancelled) && !known; ++t) {
+    const auto termination = static_cast<core::Termination>(t);
+    if (summary.termination() == core::TerminationName(termination)) {
+      r.report.termination = termination;
+      known = true;
+    }
+  }
+  if (!known) {
+    return absl::InvalidArgumentError(absl::StrCat("summary.termination: unknown termination '",
+                                                   summary.termination().substr(0, 64), "'"));
+  }
+  if (r.report.converged() != summary.converged()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "summary.converged=", summary.converged() ? "true" : "false", ", but summary.termination='",
+        summary.termination(), "'"));
+  }
+  r.report.iterations = summary.iterations();
+  r.report.residual_norm = summary.residual_norm();
+  // The wall time of all attempts (core::NeighborWallSeconds of the result):
+  // the same for this result, which has no attempts.
+  r.wall_s = summary.solve_wall_s();
+  r.report.wall_s = summary.solve_wall_s();
+  if (!std::isfinite(r.wall_s) || r.wall_s < 0.0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "summary.solve_wall_s=", r.wall_s, ": must be a finite time >= 0 s"));
+  }
+  const std::pair<const char*, double*> numbers[] = {
+      {"residual_norm", &r.report.residual_norm},
+      {"reduction.cl0", &r.cl0},
+      {"reduction.u_v0", &r.u_v0},
+      {"reduction.u_h0", &r.u_h0},
+      {"reduction.exact_dcl_dh_per_ft", &r.exact_dcl_dh_per_ft},
+      {"reduction.exact_dcl_dgamma_per_rad", &r.exact_dcl_dgamma_per_rad},
+      {"reduction.exact_dcl_dw_per_lbf", &r.exact_dcl_dw_per_lbf}};
+  r.cl0 = f.cl0();
+  r.u_v0 = f.u_v0();
+  r.u_h0 = f.u_h0();
+  r.exact_dcl_dh_per_ft = f.exact_dcl_dh_per_ft();
+  r.exact_dcl_dgamma_per_rad = f.exact_dcl_dgamma_per_rad();
+  r.exact_dcl_dw_per_lbf = f.exact_dcl_dw_per_lbf();
+  for (const auto& [name, value] : numbers) {
+    if (!std::isfinite(*value)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("summary.", name, "=", *value, ": not a finite number"));
+    }
+  }
+  return r;
 }
 
 core::ProblemOptions FromProto(const v1::ProblemOptions& options) {

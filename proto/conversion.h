@@ -35,13 +35,23 @@ v1::ProblemOptions ToProto(const core::ProblemOptions& options);
 v1::GainPoint ToProto(const core::GainQuery& query);
 
 // What a neighbor result says of itself (TaskResult.summary): its task's
-// labels, termination, iterations, residual and wall time of all attempts.
+// labels, termination, iterations, residual and wall time of all attempts,
+// and the values the table reduction reads (ResultSummary.reduction).
 v1::ResultSummary ToResultSummary(const core::NeighborResult& result);
 // The summary of a result document (core::ToJson of a NeighborResult that
 // states its system): parsed, then ToResultSummary. nullopt for anything else
 // (a nominal result, a heading chain, an unreadable document): such results
 // are sent without a summary, and the coordinator reads them whole.
 std::optional<v1::ResultSummary> ResultSummaryOfDocument(const std::string& result_json);
+// A neighbor result as the table reductions read it (core/table_reduction.h),
+// from a summary with its reduction fields: task labels, system, report
+// (termination, iterations, residual), wall time of all attempts, start lift
+// and exact gains; no attempts, no solution. INVALID_ARGUMENT naming the
+// field ("summary.reduction.cl0=nan: not a finite number", an unknown
+// perturbation, system or termination, no `reduction`) otherwise. The
+// coordinator checks a summary so when it stores it, and its reduction reads
+// the stored summary so.
+absl::StatusOr<core::NeighborResult> NeighborResultOfSummary(const v1::ResultSummary& summary);
 
 core::AircraftDocument FromProto(const v1::AircraftDocument& document);
 v1::AircraftDocument ToProto(const core::AircraftDocument& document);

@@ -19,6 +19,12 @@ TEST(Conversion, ANeighborResultsSummaryIsReadFromItsDocument) {
   result.report.iterations = 9;
   result.report.residual_norm = 3.5e-7;
   result.wall_s = 0.0125;
+  result.cl0 = 0.4125;
+  result.u_v0 = 0.375;
+  result.u_h0 = -0.0625;
+  result.exact_dcl_dh_per_ft = 1.0 / 3.0;
+  result.exact_dcl_dgamma_per_rad = -2.0 / 7.0;
+  result.exact_dcl_dw_per_lbf = 1e-300;
   result.solution.node_times_s = {0.0, 1.0};
   result.solution.nodes.push_back(Eigen::VectorXd::Zero(
       core::SystemDimension(core::SystemKind::kTurning)));
@@ -31,6 +37,15 @@ TEST(Conversion, ANeighborResultsSummaryIsReadFromItsDocument) {
   EXPECT_EQ(direct.iterations(), 9);
   EXPECT_EQ(direct.residual_norm(), 3.5e-7);
   EXPECT_EQ(direct.solve_wall_s(), 0.0125);
+  // What the reduction reads, bit for bit.
+  ASSERT_TRUE(direct.has_reduction());
+  EXPECT_EQ(direct.reduction().system(), "turning");
+  EXPECT_EQ(direct.reduction().cl0(), result.cl0);
+  EXPECT_EQ(direct.reduction().u_v0(), result.u_v0);
+  EXPECT_EQ(direct.reduction().u_h0(), result.u_h0);
+  EXPECT_EQ(direct.reduction().exact_dcl_dh_per_ft(), result.exact_dcl_dh_per_ft);
+  EXPECT_EQ(direct.reduction().exact_dcl_dgamma_per_rad(), result.exact_dcl_dgamma_per_rad);
+  EXPECT_EQ(direct.reduction().exact_dcl_dw_per_lbf(), result.exact_dcl_dw_per_lbf);
   const std::optional<v1::ResultSummary> read = ResultSummaryOfDocument(core::ToJson(result).dump());
   ASSERT_TRUE(read.has_value());
   EXPECT_EQ(read->SerializeAsString(), direct.SerializeAsString());

@@ -20,3 +20,6 @@ gtgen_add_test(NAME server_byte_budget_cache_test SOURCES byte_budget_cache_test
                DEPS gtgen::server)
 gtgen_add_test(NAME server_gain_points_test SOURCES gain_points_test.cc LABELS unit
                DEPS gtgen::server)
+# Reductions from the results' reduction records (the schema-2 database of tests/data/legacy).
+gtgen_add_test(NAME server_core_job_numerics_test SOURCES core_job_numerics_test.cc LABELS unit
+               DEPS gtgen::server gtgen::testing)

@@ -761,7 +761,23 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   GTGEN_RETURN_IF_ERROR(CheckAttempt(task, request.attempt(), "result"));
   GTGEN_RETURN_IF_ERROR(CheckResultSize(task, request.result_json()));
   // Also checks that the result is of this task (grid index, perturbation).
-  auto summary = numerics_->Summarize(task, request.result_json());
+  // A nominal's document (about 1 MB) is read once for its summary and its
+  // plan.
+  std::optional<absl::StatusOr<PlannedNeighbors>> plan;
+  absl::StatusOr<storage::SolutionRecord> summary;
+  if (task.kind == storage::TaskKind::kNominal) {
+    GTGEN_ASSIGN_OR_RETURN(storage::JobRecord job, store_->GetJob(task.job_id));
+    absl::StatusOr<NominalCompletion> nominal =
+        numerics_->SummarizeNominal(task, request.result_json(), job.options_json);
+    if (nominal.ok()) {
+      summary = std::move(nominal->summary);
+      plan = std::move(nominal->plan);
+    } else {
+      summary = nominal.status();
+    }
+  } else {
+    summary = numerics_->Summarize(task, request.result_json());
+  }
   if (!summary.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("job ", task.job_id, ", task ", task.id,
                                                    ": result_json: ", summary.status().message()));
@@ -775,16 +791,14 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   if (task.kind == storage::TaskKind::kNominal) {
     if (!solution.converged) {
       failure = absl::StrCat("nominal (task ", task.id, ") did not converge: ", solution.termination);
-    } else if (auto job = store_->GetJob(task.job_id); !job.ok()) {
-      return job.status();
-    } else if (auto plan = numerics_->PlanNeighbors(task, request.result_json(),
-                                                    job->options_json);
-               plan.ok()) {
-      effects.new_tasks = std::move(plan->tasks);
-      effects.grid_json = std::move(plan->grid_json);
+    } else if (!plan) {
+      return absl::InternalError(absl::StrCat("task ", task.id, ": a converged nominal not planned"));
+    } else if (plan->ok()) {
+      effects.new_tasks = std::move((*plan)->tasks);
+      effects.grid_json = std::move((*plan)->grid_json);
       if (effects.new_tasks.empty()) failure = "planning the neighbor tasks gave no task";
     } else {
-      failure = absl::StrCat("planning the neighbor tasks: ", plan.status().message());
+      failure = absl::StrCat("planning the neighbor tasks: ", plan->status().message());
     }
   } else if (numerics_->PlansAfter(task)) {
     // A 3-D job's heading chain: its members' neighbor tasks, stored with it.
@@ -1001,6 +1015,15 @@ absl::Status Coordinator::CheckSummarizedResult(const storage::TaskRecord& task,
     return absl::InvalidArgumentError(absl::StrCat(
         where, "summary.residual_norm=", summary.residual_norm(), ", summary.solve_wall_s=",
         summary.solve_wall_s(), " s: not finite numbers"));
+  }
+  if (summary.has_reduction()) {
+    // What the job's reduction will read of this result instead of
+    // result_json: checked now, stored apart from it (reduction_records).
+    absl::StatusOr<core::NeighborResult> reduced = proto::NeighborResultOfSummary(summary);
+    if (!reduced.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(where, reduced.status().message()));
+    }
+    solution->reduction_record = summary.SerializeAsString();
   }
   solution->converged = summary.converged();
   solution->termination = summary.termination();

@@ -3,6 +3,7 @@
 #include "server/coordinator.h"
 
 #include <atomic>
+#include <limits>
 #include <map>
 #include <thread>
 
@@ -796,6 +797,35 @@ TEST_F(CoordinatorTest, SummarizedResultsAreStoredAsReceivedAndCheckedAgainstThe
   EXPECT_EQ(store_->GetJob(std::stoll(job))->tasks_done, before->tasks_done);
   EXPECT_EQ(store_->GetTask(tasks[0].task_id())->state, storage::TaskState::kLeased);
   std::vector<v1::Task> held(out->next_tasks().begin(), out->next_tasks().end());
+  // Reduction fields (ResultSummary.reduction) the reduction could not read:
+  // refused alone, naming the field, nothing stored.
+  std::vector<v1::TaskResult> unreadable(4, summarized(tasks[0], "not json: never read"));
+  for (v1::TaskResult& r : unreadable) {
+    r.mutable_summary()->mutable_reduction()->set_system("constant_weight");
+    r.mutable_summary()->mutable_reduction()->set_cl0(0.5);
+  }
+  unreadable[0].mutable_summary()->mutable_reduction()->set_cl0(
+      std::numeric_limits<double>::infinity());
+  unreadable[1].mutable_summary()->mutable_reduction()->set_system("flying_carpet");
+  unreadable[2].mutable_summary()->set_termination("max_iterations");
+  unreadable[3].mutable_summary()->set_solve_wall_s(-1.0);
+  out = send(unreadable);
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->outcomes_size(), 4);
+  const char* reduction_fields[] = {
+      "summary.reduction.cl0=inf: not a finite number",
+      "summary.reduction.system: unknown system 'flying_carpet'",
+      "summary.converged=true, but summary.termination='max_iterations'",
+      "summary.solve_wall_s=-1: must be a finite time >= 0 s"};
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(out->outcomes(i).error_code(), static_cast<int>(absl::StatusCode::kInvalidArgument));
+    EXPECT_THAT(out->outcomes(i).error_message(), HasSubstr(reduction_fields[i]));
+    EXPECT_THAT(out->outcomes(i).error_message(),
+                HasSubstr(absl::StrCat("task ", tasks[0].task_id())));
+  }
+  EXPECT_EQ(store_->GetJob(std::stoll(job))->tasks_done, before->tasks_done);
+  EXPECT_EQ(store_->GetTask(tasks[0].task_id())->state, storage::TaskState::kLeased);
+  held.insert(held.end(), out->next_tasks().begin(), out->next_tasks().end());
 
   // The right ones: stored byte for byte, the row from the summary; the rest
   // of the job so, batch after batch.

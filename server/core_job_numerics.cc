@@ -10,6 +10,7 @@
 #include "core/result_json.h"
 #include "core/task_documents.h"
 #include "core/table_reduction.h"
+#include "proto/conversion.h"
 #include "server/gain_points.h"
 
 namespace gtgen::server {
@@ -24,8 +25,9 @@ absl::StatusOr<nlohmann::json> ParseJson(const std::string& text, const char* wh
 }  // namespace
 
 absl::Status CheckStoredNeighborResult(const storage::TaskRecord& task, bool stored_converged,
-                               const core::NeighborResult& result) {
-  const std::string where = absl::StrCat("job ", task.job_id, ", task ", task.id, ": result_json: ");
+                                       const core::NeighborResult& result, std::string_view what) {
+  const std::string where =
+      absl::StrCat("job ", task.job_id, ", task ", task.id, ": ", std::string(what), ": ");
   if (result.task.grid_index != task.grid_index) {
     return absl::InvalidArgumentError(absl::StrCat(where, "task.grid_index=",
                                                    result.task.grid_index,
@@ -120,6 +122,23 @@ absl::Status CheckCoefficients(const core::Aircraft& aircraft, const core::Aircr
 
 }  // namespace
 
+namespace {
+
+// The solutions-table row of a nominal result.
+storage::SolutionRecord NominalSummary(const core::NominalResult& nominal) {
+  storage::SolutionRecord out;
+  // SolveNominal returns a result only when the nominal converged.
+  out.converged = true;
+  out.termination = core::TerminationName(core::Termination::kConverged);
+  out.iterations = std::accumulate(nominal.statistics.newton_iterations.begin(),
+                                   nominal.statistics.newton_iterations.end(), 0);
+  out.residual_norm = 0.0;  // not reported by the continuation; see result_json
+  out.wall_s = nominal.statistics.wall_s;
+  return out;
+}
+
+}  // namespace
+
 absl::StatusOr<ValidatedJob> CoreJobNumerics::Validate(const std::optional<std::string>& builtin_name,
                                                     const core::AircraftDocument* document,
                                                     const core::ProblemOptions& options) {
@@ -171,13 +190,7 @@ absl::StatusOr<storage::SolutionRecord> CoreJobNumerics::Summarize(const storage
   storage::SolutionRecord out;
   if (task.kind == storage::TaskKind::kNominal) {
     GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
-    // SolveNominal returns a result only when the nominal converged.
-    out.converged = true;
-    out.termination = core::TerminationName(core::Termination::kConverged);
-    out.iterations = std::accumulate(nominal.statistics.newton_iterations.begin(),
-                                     nominal.statistics.newton_iterations.end(), 0);
-    out.residual_norm = 0.0;  // not reported by the continuation; see result_json
-    out.wall_s = nominal.statistics.wall_s;
+    out = NominalSummary(nominal);
   } else if (core::IsHeadingChainResult(j)) {
     GTGEN_ASSIGN_OR_RETURN(core::HeadingChainResult chain, core::HeadingChainResultFromJson(j));
     if (!PlansAfter(task) || chain.grid_index != task.grid_index) {
@@ -250,6 +263,26 @@ absl::StatusOr<PlannedNeighbors> CoreJobNumerics::PlanNeighbors(const storage::T
   (void)nominal_task;
   GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(nominal_json, "nominal result"));
   GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
+  return PlanAfter(nominal, options_json);
+}
+
+absl::StatusOr<NominalCompletion> CoreJobNumerics::SummarizeNominal(
+    const storage::TaskRecord& task, const std::string& result_json,
+    const std::string& options_json) {
+  if (task.kind != storage::TaskKind::kNominal) {
+    return absl::InvalidArgumentError(absl::StrCat("task ", task.id, " is not a nominal task"));
+  }
+  // One reading of the document for the summary and the plan.
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json j, ParseJson(result_json, "result_json"));
+  GTGEN_ASSIGN_OR_RETURN(core::NominalResult nominal, core::NominalResultFromJson(j));
+  NominalCompletion out;
+  out.summary = NominalSummary(nominal);
+  if (out.summary.converged) out.plan = PlanAfter(nominal, options_json);
+  return out;
+}
+
+absl::StatusOr<PlannedNeighbors> CoreJobNumerics::PlanAfter(const core::NominalResult& nominal,
+                                                            const std::string& options_json) {
   GTGEN_ASSIGN_OR_RETURN(core::ProblemOptions options, ParseOptions(options_json));
   PlannedNeighbors plan;
   for (const core::NeighborTask& t : core::PlanTasksAfterNominal(options, nominal)) {
@@ -304,8 +337,41 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
                                             inputs.neighbor_tasks.size(), " neighbor tasks but ",
                                             inputs.neighbor_result_json.size(), " results"));
   }
+  const bool records = !inputs.neighbor_reduction_record.empty();
+  if (records && inputs.neighbor_reduction_record.size() != inputs.neighbor_result_json.size()) {
+    return absl::InternalError(absl::StrCat("job ", inputs.job_id, ": ",
+                                            inputs.neighbor_result_json.size(), " results but ",
+                                            inputs.neighbor_reduction_record.size(),
+                                            " reduction records"));
+  }
+  const core::SystemKind job_system = core::SystemOf(options);
   for (size_t i = 0; i < inputs.neighbor_result_json.size(); ++i) {
     const storage::TaskRecord& task = inputs.neighbor_tasks[i];
+    if (records && !inputs.neighbor_reduction_record[i].empty() && inputs.neighbor_converged[i] &&
+        !PlansAfter(task)) {
+      // Stored with its reduction fields (ResultSummary.reduction): read
+      // those, not the document (about 100 bytes against 8 KB).
+      const std::string where =
+          absl::StrCat("job ", task.job_id, ", task ", task.id, ": reduction record: ");
+      v1::ResultSummary summary;
+      if (!summary.ParseFromString(inputs.neighbor_reduction_record[i])) {
+        return absl::InvalidArgumentError(absl::StrCat(where, "not a ResultSummary"));
+      }
+      absl::StatusOr<core::NeighborResult> r = proto::NeighborResultOfSummary(summary);
+      if (!r.ok()) return Prefixed(r.status(), where);
+      // As NeighborResultFromJson checks a document's system: the job's, or
+      // a 3-D lattice's turning solve in a constant-weight job.
+      if (r->system != job_system && !(r->system == core::SystemKind::kTurning &&
+                                       job_system == core::SystemKind::kConstantWeight)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            where, "summary.reduction.system='", core::SystemName(r->system), "', but the job's is '",
+            core::SystemName(job_system), "'"));
+      }
+      GTGEN_RETURN_IF_ERROR(
+          CheckStoredNeighborResult(task, inputs.neighbor_converged[i], *r, "reduction record"));
+      results.push_back(*std::move(r));
+      continue;
+    }
     if (PlansAfter(task)) {
       // A heading chain (its members' paths are used): read whole.
       GTGEN_ASSIGN_OR_RETURN(nlohmann::json rj,
@@ -316,7 +382,7 @@ absl::StatusOr<ReducedTable> CoreJobNumerics::BuildTable(const storage::JobInput
     }
     // The reductions do not use a neighbor result's nodes: read without them.
     absl::StatusOr<core::NeighborResult> r =
-        core::NeighborResultForReduction(inputs.neighbor_result_json[i], core::SystemOf(options));
+        core::NeighborResultForReduction(inputs.neighbor_result_json[i], job_system);
     if (!r.ok()) {
       return Prefixed(r.status(), absl::StrCat("job ", task.job_id, ", task ", task.id,
                                                ": result_json: "));

@@ -3,6 +3,8 @@
 #ifndef GTGEN_SERVER_CORE_JOB_NUMERICS_H_
 #define GTGEN_SERVER_CORE_JOB_NUMERICS_H_
 
+#include <string_view>
+
 #include "core/task_results.h"
 #include "server/job_numerics.h"
 
@@ -12,9 +14,12 @@ namespace gtgen::server {
 // perturbation) and agree with the `converged` it was stored with: a result
 // sent with its summary (TaskResult.summary) is stored without being read,
 // so BuildTable checks each one so. INVALID_ARGUMENT "job J, task T:
-// result_json: <field>=..., but the task is ..." otherwise.
+// result_json: <field>=..., but the task is ..." otherwise (`what` names
+// what was read: "result_json", or "reduction record" for the summary the
+// result was stored with).
 absl::Status CheckStoredNeighborResult(const storage::TaskRecord& task, bool stored_converged,
-                                       const core::NeighborResult& result);
+                                       const core::NeighborResult& result,
+                                       std::string_view what = "result_json");
 
 class CoreJobNumerics : public JobNumerics {
  public:
@@ -27,12 +32,20 @@ class CoreJobNumerics : public JobNumerics {
   absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
                                                  const std::string& nominal_json,
                                                  const std::string& options_json) override;
+  absl::StatusOr<NominalCompletion> SummarizeNominal(const storage::TaskRecord& task,
+                                                     const std::string& result_json,
+                                                     const std::string& options_json) override;
   bool PlansAfter(const storage::TaskRecord& task) const override;
   absl::StatusOr<std::vector<storage::NewTask>> PlanAfterTask(
       const storage::TaskRecord& task, const std::string& result_json) override;
   absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& inputs) override;
   absl::StatusOr<std::shared_ptr<const TableView>> LoadTable(
       const std::string& table_json) override;
+
+ private:
+  // The neighbor tasks after this nominal of the job with these options.
+  absl::StatusOr<PlannedNeighbors> PlanAfter(const core::NominalResult& nominal,
+                                             const std::string& options_json);
 };
 
 }  // namespace gtgen::server

@@ -36,6 +36,13 @@ struct PlannedNeighbors {
   std::string grid_json;  // {"energy_to_go_ft": [...], "heading_to_go_deg": [...]}
 };
 
+// A finished nominal: its solutions-table row and, when it converged, the
+// neighbor tasks it plans (or why they could not be planned).
+struct NominalCompletion {
+  storage::SolutionRecord summary;
+  std::optional<absl::StatusOr<PlannedNeighbors>> plan;  // unset: not converged
+};
+
 struct ReducedTable {
   std::string table_json;  // core::GainTable::ToJson().dump()
   std::vector<storage::GainPointRecord> points;
@@ -75,6 +82,20 @@ class JobNumerics {
   virtual absl::StatusOr<PlannedNeighbors> PlanNeighbors(const storage::TaskRecord& nominal_task,
                                                          const std::string& nominal_json,
                                                          const std::string& options_json) = 0;
+  // Summarize and, if the nominal converged, PlanNeighbors of a nominal
+  // task's result; the errors are Summarize's (the plan's are in `plan`).
+  // CoreJobNumerics reads the document once for both (about 1 MB for a
+  // 2000-point grid).
+  virtual absl::StatusOr<NominalCompletion> SummarizeNominal(const storage::TaskRecord& task,
+                                                             const std::string& result_json,
+                                                             const std::string& options_json) {
+    absl::StatusOr<storage::SolutionRecord> summary = Summarize(task, result_json);
+    if (!summary.ok()) return summary.status();
+    NominalCompletion out;
+    out.summary = *std::move(summary);
+    if (out.summary.converged) out.plan = PlanNeighbors(task, result_json, options_json);
+    return out;
+  }
   // True if a finished task of this kind may plan further tasks (a 3-D
   // job's heading chain: its members' neighbor tasks; core/heading_lattice.h).
   virtual bool PlansAfter(const storage::TaskRecord& task) const {

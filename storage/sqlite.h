@@ -47,6 +47,8 @@ class Statement {
   Statement& Bind(int index, const char* text) { return Bind(index, std::string_view(text)); }
   Statement& Bind(int index, const std::string& text) { return Bind(index, std::string_view(text)); }
   Statement& BindNull(int index);
+  // Bytes as a BLOB (may hold NULs; no text encoding).
+  Statement& BindBlob(int index, std::string_view bytes);
 
   // true: a row is available; false: done.
   absl::StatusOr<bool> Step();
@@ -57,6 +59,7 @@ class Statement {
   int64_t ColumnInt(int column) const;
   double ColumnDouble(int column) const;
   std::string ColumnText(int column) const;
+  std::string ColumnBlob(int column) const;  // "" for NULL
   bool ColumnIsNull(int column) const;
 
  private:

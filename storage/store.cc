@@ -192,6 +192,17 @@ ALTER TABLE gain_points_v4 RENAME TO gain_points;
 ALTER TABLE solutions DROP COLUMN node_times_s_json;
 ALTER TABLE solutions DROP COLUMN nodes_json;
 )sql",
+    // 5 -> 6: a neighbor result's reduction fields (the few numbers the
+    // table reduction reads, sent by the worker with the result) apart from
+    // its result_json, so that a job's reduction reads about 100 bytes per
+    // result instead of about 8 KB. Rows stored before have none: their
+    // reduction reads result_json as before.
+    R"sql(
+CREATE TABLE reduction_records (
+  task_id INTEGER PRIMARY KEY REFERENCES tasks(id),
+  record BLOB NOT NULL                  -- the coordinator's, opaque here (v1::ResultSummary)
+);
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -1129,6 +1140,13 @@ absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
         .Bind(10, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
+  if (!solution.reduction_record.empty()) {
+    GTGEN_ASSIGN_OR_RETURN(
+        Statement st,
+        db_->Prepare("INSERT INTO reduction_records (task_id, record) VALUES (?, ?)"));
+    st.Bind(1, task_id).BindBlob(2, solution.reduction_record);
+    GTGEN_RETURN_IF_ERROR(st.Run());
+  }
   for (const NewTask& t : effects.new_tasks) {
     GTGEN_RETURN_IF_ERROR(InsertTask(db_.get(), task.job_id, t, now_ms));
   }
@@ -1363,16 +1381,21 @@ absl::StatusOr<JobInputs> Store::LoadJobInputs(int64_t job_id) {
       Statement st,
       db_->Prepare("SELECT t.id, t.job_id, t.kind, t.heading_index, t.grid_index, t.perturbation, "
                    "t.payload_json, t.state, t.attempts, t.lease_owner, t.lease_deadline_unix_ms, "
-                   "t.error, COALESCE(s.result_json, ''), COALESCE(s.converged, 0) FROM tasks t "
-                   "LEFT JOIN solutions s ON "
-                   "s.task_id = t.id WHERE t.job_id = ? AND t.kind = 'neighbor' ORDER BY t.id"));
+                   "t.error, CASE WHEN r.record IS NULL OR s.converged = 0 THEN "
+                   "COALESCE(s.result_json, '') ELSE '' END, COALESCE(s.converged, 0), r.record "
+                   "FROM tasks t LEFT JOIN solutions s ON s.task_id = t.id LEFT JOIN "
+                   "reduction_records r ON r.task_id = t.id WHERE t.job_id = ? AND "
+                   "t.kind = 'neighbor' ORDER BY t.id"));
   st.Bind(1, job_id);
   while (true) {
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) break;
     in.neighbor_tasks.push_back(ReadTask(st));
+    // A result with its reduction record is not read (unless it did not
+    // converge: the reduction then reports its attempts' diagnostics).
     in.neighbor_result_json.push_back(st.ColumnText(12));
     in.neighbor_converged.push_back(st.ColumnInt(13) != 0);
+    in.neighbor_reduction_record.push_back(st.ColumnBlob(14));
   }
   return in;
 }
@@ -1446,8 +1469,10 @@ absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
   std::lock_guard<std::mutex> lock(mu_);
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
-      db_->Prepare("SELECT task_id, worker_id, converged, termination, iterations, residual_norm, "
-                   "wall_s, result_json FROM solutions WHERE job_id = ? ORDER BY task_id"));
+      db_->Prepare("SELECT s.task_id, s.worker_id, s.converged, s.termination, s.iterations, "
+                   "s.residual_norm, s.wall_s, s.result_json, r.record FROM solutions s LEFT "
+                   "JOIN reduction_records r ON r.task_id = s.task_id WHERE s.job_id = ? "
+                   "ORDER BY s.task_id"));
   st.Bind(1, job_id);
   std::vector<SolutionRow> rows;
   while (true) {
@@ -1462,6 +1487,7 @@ absl::StatusOr<std::vector<SolutionRow>> Store::GetSolutions(int64_t job_id) {
     r.solution.residual_norm = st.ColumnDouble(5);
     r.solution.wall_s = st.ColumnDouble(6);
     r.solution.result_json = st.ColumnText(7);
+    r.solution.reduction_record = st.ColumnBlob(8);
     rows.push_back(std::move(r));
   }
   return rows;

@@ -10,6 +10,10 @@
 //   solutions     every completed solve: termination, iterations, residual
 //                 norm, wall time, and the full result JSON (with its node
 //                 times and nodes: enough to warm-start or audit it later)
+//   reduction_records  of a neighbor solve sent with them, the few values
+//                 the job's reduction reads (opaque bytes, written by the
+//                 coordinator: a serialized v1::ResultSummary), apart from
+//                 its result JSON so that the reduction does not read that
 //   gain_points   the reduced grid points (gains, agreement digits, exact gains;
 //                 a 3-D job's lattice points with their lift-vector fields)
 //   spline_tables the gain-table document (core::GainTable::ToJson)
@@ -50,7 +54,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 5;
+inline constexpr int kSchemaVersion = 6;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -130,6 +134,9 @@ struct SolutionRecord {
   double residual_norm = 0.0;               // scaled max-norm at the end
   double wall_s = 0.0;                      // [s]
   std::string result_json;                  // the core's result document, as received
+  // Not empty: stored in reduction_records, in the same transaction (a
+  // neighbor result's reduction fields; the store does not read them).
+  std::string reduction_record;
 };
 
 // Side effects of a completion decided by the caller (the planner).
@@ -239,8 +246,13 @@ struct JobInputs {
   std::string options_json;
   std::vector<std::string> nominal_result_json;   // by heading index
   std::vector<TaskRecord> neighbor_tasks;         // in task-id order
-  std::vector<std::string> neighbor_result_json;  // same order
+  // Same order. "" where the result has a reduction record and converged:
+  // the reduction reads the record, and the document is not read.
+  std::vector<std::string> neighbor_result_json;
   std::vector<bool> neighbor_converged;           // same order: as stored with the result
+  // Same order: SolutionRecord::reduction_record as stored ("" for none: a
+  // result stored without one, before schema 6 or by an older worker).
+  std::vector<std::string> neighbor_reduction_record;
 };
 
 // A nominal result stored by an earlier job (StoredNominalLike).

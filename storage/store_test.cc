@@ -152,6 +152,10 @@ const std::vector<std::string> kVersionFourSolutions = {
     "ALTER TABLE solutions ADD COLUMN node_times_s_json TEXT NOT NULL DEFAULT '[0, 1]'",
     "ALTER TABLE solutions ADD COLUMN nodes_json TEXT NOT NULL DEFAULT '[[1, 2, 3, 4, 5, 6]]'"};
 
+// What schema 6 added (reduction_records), undone: the first step of every
+// downgrade below schema 6.
+const char* const kVersionSixReductions = "DROP TABLE reduction_records";
+
 // Runs each statement of `sql` on the file `path`, outside the Store.
 void ExecOnFile(const std::string& path, const std::vector<std::string>& sql) {
   sqlite3* db = nullptr;
@@ -303,7 +307,8 @@ TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
     old_job = CreateRunningJob(store->get());
     ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
   }
-  std::vector<std::string> downgrade = kVersionFourSolutions;
+  std::vector<std::string> downgrade = {kVersionSixReductions};
+  downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back(kVersionThreeGainPoints);
   downgrade.push_back("PRAGMA user_version = 3");
   ExecOnFile(path, downgrade);
@@ -347,7 +352,8 @@ TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
     ASSERT_TRUE((*store)->CompleteTask(*w, (*nominal)->id, FakeSolution(R"({"kept": 1})"), {}, 1200)
                     .ok());
   }
-  std::vector<std::string> downgrade = kVersionFourSolutions;
+  std::vector<std::string> downgrade = {kVersionSixReductions};
+  downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back("PRAGMA user_version = 4");
   ExecOnFile(path, downgrade);
   auto store = Store::Open(path);
@@ -365,6 +371,81 @@ TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
             0);
 }
 
+// A neighbor solution's reduction record (schema 6) is stored with it, in
+// its transaction, and read back by the reduction's load instead of its
+// document (bytes as given, NULs included); a solution that did not converge
+// is read with its document as well. A database of schema version 5 (no
+// records) is migrated keeping every solution: its results load as before,
+// with their documents and no record.
+TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsSolutions) {
+  const std::string path = Path("v5.db");
+  int64_t job_id = 0;
+  std::string w;
+  const std::string record = std::string("\x08\x01\x00\x12\x03", 5) + "abc";
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+    auto worker = (*store)->RegisterWorker("host", 1, 1, 1000);
+    ASSERT_TRUE(worker.ok());
+    w = *worker;
+    auto nominal = (*store)->LeaseTask(w, 1100, kLeaseMs);
+    ASSERT_TRUE(nominal.ok() && nominal->has_value());
+    CompletionEffects plan;
+    plan.new_tasks = NeighborTasks(1);  // 5 neighbor tasks
+    ASSERT_TRUE(
+        (*store)->CompleteTask(w, (*nominal)->id, FakeSolution(R"({"nominal": 1})"), plan, 1200).ok());
+    // Two without a record (as before schema 6).
+    for (int i = 0; i < 2; ++i) {
+      auto t = (*store)->LeaseTask(w, 1300 + i, kLeaseMs);
+      ASSERT_TRUE(t.ok() && t->has_value());
+      ASSERT_TRUE((*store)->CompleteTask(w, (*t)->id, FakeSolution("{\"old\": " + std::to_string(i) + "}"),
+                                         {}, 1400 + i)
+                      .ok());
+    }
+  }
+  ExecOnFile(path, {kVersionSixReductions, "PRAGMA user_version = 5"});
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'reduction_records'"), 0);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  // The rest: two with a record (one not converged), one without.
+  for (int i = 0; i < 3; ++i) {
+    auto t = (*store)->LeaseTask(w, 1500 + i, kLeaseMs);
+    ASSERT_TRUE(t.ok() && t->has_value());
+    SolutionRecord s = FakeSolution("{\"new\": " + std::to_string(i) + "}", /*converged=*/i != 1);
+    if (i < 2) s.reduction_record = record;
+    auto done = (*store)->CompleteTasks(w, {TaskCompletion{(*t)->id, 0, s, nullptr}}, 1600 + i);
+    ASSERT_TRUE(done.ok() && done->size() == 1u && (*done)[0].ok()) << done.status();
+  }
+  auto inputs = (*store)->LoadJobInputs(job_id);
+  ASSERT_TRUE(inputs.ok()) << inputs.status();
+  ASSERT_EQ(inputs->neighbor_tasks.size(), 5u);
+  ASSERT_EQ(inputs->neighbor_reduction_record.size(), 5u);
+  const std::vector<std::string> documents = {R"({"old": 0})", R"({"old": 1})", "",
+                                              R"({"new": 1})", R"({"new": 2})"};
+  const std::vector<std::string> records = {"", "", record, record, ""};
+  const std::vector<bool> converged = {true, true, true, false, true};
+  for (size_t i = 0; i < 5; ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(inputs->neighbor_result_json[i], documents[i]);
+    EXPECT_EQ(inputs->neighbor_reduction_record[i], records[i]);
+    EXPECT_EQ(inputs->neighbor_converged[i], converged[i]);
+  }
+  // Every document is kept in solutions, the records beside them.
+  auto solutions = (*store)->GetSolutions(job_id);
+  ASSERT_TRUE(solutions.ok()) << solutions.status();
+  ASSERT_EQ(solutions->size(), 6u);
+  EXPECT_EQ((*solutions)[0].solution.result_json, R"({"nominal": 1})");
+  EXPECT_EQ((*solutions)[1].solution.result_json, R"({"old": 0})");
+  EXPECT_EQ((*solutions)[3].solution.result_json, R"({"new": 0})");
+  EXPECT_EQ((*solutions)[3].solution.reduction_record, record);
+  EXPECT_EQ((*solutions)[5].solution.reduction_record, "");
+  EXPECT_EQ((*solutions)[1].solution.iterations, 3);
+  store->reset();
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM reduction_records"), 2);
+}
+
 // A database of schema version 1 (before jobs had a nominal key) is migrated
 // when opened: its jobs keep their tasks and never wait for another nominal.
 TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
@@ -375,8 +456,9 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
     old_job = CreateTestJob(store->get());
   }
   {
-    // Back to version 1: without what versions 2 to 5 changed.
-    std::vector<std::string> downgrade = kVersionFourSolutions;
+    // Back to version 1: without what versions 2 to 6 changed.
+    std::vector<std::string> downgrade = {kVersionSixReductions};
+    downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
     for (const char* sql : {kVersionThreeGainPoints, "ALTER TABLE jobs DROP COLUMN nominal_key",
                             "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
                             "ALTER TABLE workers DROP COLUMN secret_sha256",
