@@ -610,6 +610,7 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
   report.worst_node = WorstNode(f, N, &report.worst_residual);
   double last_step = std::numeric_limits<double>::infinity();
   bool noise_floor = false;
+  bool corrected = false;  // Options::apply_last_correction ended the iteration
   // With reuse_jacobian, the LU of the last Jacobian serves later steps
   // (chord steps: trials are plain integrations) while each step reduces the
   // residual by at least kChordContraction; otherwise the Jacobian is
@@ -677,6 +678,18 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
                     absl::StrFormat("singular shooting Jacobian at iteration %d", it));
     }
     const Eigen::VectorXd z = Unknowns(*solution);
+    if (reuse && options_.apply_last_correction && norm <= options_.tolerance &&
+        report.residual_history.size() >= 2) {
+      const double theta =
+          norm / report.residual_history[report.residual_history.size() - 2];
+      const double step = dz.lpNorm<Eigen::Infinity>();
+      if (theta < 0.5 && theta / (1.0 - theta) * step <= options_.chord_error_tolerance &&
+          StepToBounds(z, dz) == 1.0) {
+        SetUnknowns(z + dz, solution);
+        corrected = true;
+        break;
+      }
+    }
     double alpha = StepToBounds(z, dz);
     bool accepted = false;
     std::string last_trial;
@@ -782,6 +795,9 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
                 noise_floor ? absl::StrFormat("converged at the integration noise floor "
                                               "(residual %.3e, tolerance %.1e)",
                                               norm, options_.tolerance)
+                : corrected ? absl::StrFormat("converged: last correction (estimated error "
+                                              "below %.1e) applied to the iterate of residual "
+                                              "%.3e", options_.chord_error_tolerance, norm)
                             : std::string("converged"));
 }
 
@@ -795,12 +811,11 @@ absl::Status ShootingSolverT<System>::ArcTransitions(const Problem& problem,
 }
 
 template <class System>
-absl::StatusOr<typename ShootingSolverT<System>::StateMatrix>
-ShootingSolverT<System>::CostateSensitivity(const Problem& problem, const Solution& solution,
-                                            const std::vector<Mat>* known_phis) {
+absl::StatusOr<Eigen::MatrixXd> ShootingSolverT<System>::UnknownsSensitivity(
+    const Problem& problem, const Solution& solution, const std::vector<Mat>* known_phis) {
   if constexpr (P > 0) {
     return absl::UnimplementedError(
-        "costate sensitivity: not implemented for a system with free parameters");
+        "unknowns' sensitivity: not implemented for a system with free parameters");
   }
   Eigen::VectorXd f;
   Eigen::MatrixXd jac;
@@ -819,9 +834,30 @@ ShootingSolverT<System>::CostateSensitivity(const Problem& problem, const Soluti
     for (int c = 0; c < n; ++c) fx(r, c) = phis[0](yr, c) * sc[c] / sc[yr];
   }
   Eigen::PartialPivLU<Eigen::MatrixXd> lu(jac);
-  const Eigen::MatrixXd dz = -lu.solve(fx);
+  Eigen::MatrixXd dz = -lu.solve(fx);
   if (!dz.allFinite()) return absl::InternalError("singular shooting Jacobian");
-  Eigen::Matrix<double, n, n> out;
+  return dz;
+}
+
+template <class System>
+absl::StatusOr<typename ShootingSolverT<System>::StateMatrix>
+ShootingSolverT<System>::CostateSensitivity(const Problem& problem, const Solution& solution,
+                                            const std::vector<Mat>* known_phis) {
+  if constexpr (P > 0) {
+    return absl::UnimplementedError(
+        "costate sensitivity: not implemented for a system with free parameters");
+  }
+  auto dz = UnknownsSensitivity(problem, solution, known_phis);
+  if (!dz.ok()) return dz.status();
+  return CostateSensitivityOf(*dz);
+}
+
+template <class System>
+typename ShootingSolverT<System>::StateMatrix ShootingSolverT<System>::CostateSensitivityOf(
+    const Eigen::MatrixXd& dz) const {
+  // The first n unknowns are lambda(t_0), scaled by sc[n..N-1].
+  const Vec& sc = options_.scale;
+  StateMatrix out;
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) out(r, c) = dz(r, c) * sc[n + r] / sc[c];
   }

@@ -216,6 +216,19 @@ struct ShootingOptionsT {
   // heading) still converges superlinearly; it is renewed only when a step
   // fails to cut the residual by kBroydenContraction. Off: plain chord steps.
   bool broyden = false;
+  // Chord steps: stop with the last correction applied but not integrated.
+  // When the iterate's residual is below the tolerance and contracted
+  // (theta = it / the previous one < 1/2), the next chord step dz has the
+  // error estimate theta / (1 - theta) |dz| of the linear convergence (the
+  // contraction observed is the next step's too); at most
+  // chord_error_tolerance, z + dz is the solution, without the integration
+  // that would only confirm it (a neighbor solve of the 3-D lattice: one
+  // full integration in two). The iterate is the one the default stops at
+  // when that integration would pass its test; the residual reported is that
+  // of z, the last one integrated, and the correction is not counted among
+  // the iterations (each of which integrates its iterate). Off: every
+  // accepted iterate is integrated.
+  bool apply_last_correction = false;
   // Arcs of one residual/Jacobian evaluation integrated on this many threads
   // (each with its own CVODES instances). Every arc is integrated exactly as
   // on one thread, so results are bit-identical for any count. For long
@@ -284,6 +297,16 @@ class ShootingSolverT {
   absl::StatusOr<StateMatrix> CostateSensitivity(
       const Problem& problem, const Solution& solution,
       const std::vector<Mat>* known_phis = nullptr);
+  // The same theorem for every unknown: dz/dx0 = -F_z^{-1} F_x0 in scaled
+  // units, column c per unit of x0[c] / scale[c] (z as Unknowns packs it),
+  // so a converged solution moved to the start x0 + dx0 is to first order
+  // SetUnknowns(z + dz/dx0 * (dx0 ./ scale)). UNIMPLEMENTED with free
+  // parameters.
+  absl::StatusOr<Eigen::MatrixXd> UnknownsSensitivity(
+      const Problem& problem, const Solution& solution,
+      const std::vector<Mat>* known_phis = nullptr);
+  // d lambda(t_0) / d x0 (CostateSensitivity's value) from UnknownsSensitivity's.
+  StateMatrix CostateSensitivityOf(const Eigen::MatrixXd& unknowns_sensitivity) const;
 
   // y(t) along the solution (integrating from the last node at or before t).
   absl::StatusOr<Vec> StateAt(const Solution& solution, double t_s);

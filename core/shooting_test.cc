@@ -256,6 +256,46 @@ TEST_F(ShootingTest, CostateSensitivityMatchesCentralDifferencesOfResolvedCostat
   }
 }
 
+// UnknownsSensitivity, the tangent of the heading chains' predictor: every
+// unknown's derivative (the costates at node 0 and every interior node)
+// against central differences of re-solved solutions; CostateSensitivity is
+// its first rows, bit for bit.
+TEST_F(ShootingTest, UnknownsSensitivityMatchesCentralDifferencesOfResolvedSolutions) {
+  Vec6 y0;
+  ShootingSolution truth, solution;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &solution));
+  ASSERT_TRUE(solver_->Solve(problem, &solution).converged());
+  const absl::StatusOr<Eigen::MatrixXd> dz = solver_->UnknownsSensitivity(problem, solution);
+  ASSERT_TRUE(dz.ok()) << dz.status();
+  const Eigen::VectorXd z = solver_->Unknowns(solution);
+  ASSERT_EQ(dz->rows(), z.size());
+  ASSERT_EQ(dz->cols(), 3);
+  const double steps[3] = {kSensitivityStepEnergy_ft, kSensitivityStepAltitude_ft,
+                           kSensitivityStepPathAngle_rad};
+  const Vec6& sc = options_.scale;
+  const double largest = dz->cwiseAbs().maxCoeff();
+  ASSERT_GT(largest, 0.0);
+  for (int c = 0; c < 3; ++c) {
+    ShootingProblem plus = problem, minus = problem;
+    plus.x0[c] += steps[c];
+    minus.x0[c] -= steps[c];
+    ShootingSolution solution_plus = solution, solution_minus = solution;
+    ASSERT_TRUE(solver_->Solve(plus, &solution_plus).converged()) << "x0[" << c << "] + step";
+    ASSERT_TRUE(solver_->Solve(minus, &solution_minus).converged()) << "x0[" << c << "] - step";
+    // Column c is per unit of x0[c] / scale[c].
+    const Eigen::VectorXd fd = (solver_->Unknowns(solution_plus) - solver_->Unknowns(solution_minus)) /
+                               (2.0 * steps[c] / sc[c]);
+    for (int r = 0; r < z.size(); ++r) {
+      EXPECT_NEAR((*dz)(r, c), fd[r], kSensitivityTolerance * largest)
+          << "d z_" << r << " / d x0_" << c;
+    }
+  }
+  const absl::StatusOr<Eigen::Matrix3d> costates = solver_->CostateSensitivity(problem, solution);
+  ASSERT_TRUE(costates.ok()) << costates.status();
+  EXPECT_EQ(solver_->CostateSensitivityOf(*dz), *costates);
+}
+
 TEST_F(ShootingTest, ArcCacheGivesBitIdenticalSensitivitiesWithoutIntegrating) {
   Vec6 y0;
   ShootingSolution truth, solution;
@@ -429,6 +469,43 @@ TEST_F(ShootingTest, KnownConvergedArcsAreNotIntegratedAtTheFirstEvaluation) {
   for (int i = 3; i < 6; ++i) {
     EXPECT_NEAR(roots[true].nodes[0][i] / sc[i], roots[false].nodes[0][i] / sc[i], 1e-9) << i;
   }
+}
+
+// ShootingOptions::apply_last_correction on the neighbor pattern (a converged
+// solution's matrices, a perturbed start): the solve stops with the last
+// chord correction applied instead of integrating the iterate it gives, so it
+// integrates once less and reaches the same root to within the chord error
+// tolerance.
+TEST_F(ShootingTest, TheLastChordCorrectionIsAppliedWithoutIntegratingIt) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  ShootingSolution converged = guess;
+  ASSERT_TRUE(solver_->Solve(problem, &converged).converged());
+  std::vector<Mat6> phis;
+  ASSERT_TRUE(solver_->ArcTransitions(problem, converged, &phis).ok());
+  phis[0].setZero();
+  ShootingProblem perturbed = problem;
+  perturbed.x0[kAltitude] += 0.05;
+  ShootingOptions chord_options = options_;
+  chord_options.reuse_jacobian = true;
+  SolveReport reports[2];
+  ShootingSolution roots[2];
+  for (const bool apply : {false, true}) {
+    chord_options.apply_last_correction = apply;
+    std::unique_ptr<ShootingSolver> chord;
+    ASSERT_NO_FATAL_FAILURE(MakeSolver(chord_options, &chord));
+    roots[apply] = converged;
+    reports[apply] = chord->Solve(perturbed, &roots[apply], &phis, true);
+    ASSERT_TRUE(reports[apply].converged()) << apply << ": " << reports[apply].message;
+    ExpectReportFilled(reports[apply], guess.arcs());
+  }
+  EXPECT_THAT(reports[true].message, ::testing::HasSubstr("last correction"));
+  EXPECT_LT(reports[true].iterations, reports[false].iterations);
+  EXPECT_LT(reports[true].rhs_evaluations, reports[false].rhs_evaluations);
+  const Eigen::VectorXd za = solver_->Unknowns(roots[true]), zb = solver_->Unknowns(roots[false]);
+  EXPECT_LE((za - zb).lpNorm<Eigen::Infinity>(), chord_options.chord_error_tolerance);
 }
 
 // Arcs integrated on several threads: the same iterates, residuals and
