@@ -71,16 +71,21 @@ absl::Status MemberChecks(TurningSolver& solver, const TurningSolver::Problem& p
   return absl::OkStatus();
 }
 
-// Lift and exact gains of a converged member.
+// Lift and exact gains of a converged member; `dz` its UnknownsSensitivity
+// (by `solver`, from its arc matrices) when known, else null.
 absl::Status MemberGains(TurningSolver& solver, const TurningSolver::Problem& problem,
-                         const TurningSolution& solution, HeadingMember* m) {
+                         const TurningSolution& solution, const Eigen::MatrixXd* dz,
+                         HeadingMember* m) {
   if (static_cast<int>(m->arc_transitions.size()) != solution.arcs()) {
     if (absl::Status st = solver.ArcTransitions(problem, solution, &m->arc_transitions);
         !st.ok()) {
       return st;
     }
   }
-  auto dl = solver.CostateSensitivity(problem, solution, &m->arc_transitions);
+  absl::StatusOr<Eigen::Matrix4d> dl = dz != nullptr
+                                           ? solver.CostateSensitivityOf(*dz)
+                                           : solver.CostateSensitivity(problem, solution,
+                                                                       &m->arc_transitions);
   if (!dl.ok()) return dl.status();
   Vec8 y0 = solution.nodes[0];
   y0.head<4>() = problem.x0;
@@ -170,6 +175,41 @@ Step SolveAt(Chain& c, double psi_deg, double altitude_ft, const TurningSolution
     if (!s.status.ok()) s.energy_rises = false;
   }
   return s;
+}
+
+// A converged member on the continuation path: its heading, the solver's
+// scaled unknowns (Unknowns) and their tangent d z / d psi per degree along
+// the path (empty when unknown).
+struct PathPoint {
+  double psi_deg = 0.0;
+  Eigen::VectorXd z;
+  Eigen::VectorXd tangent;
+};
+
+// The path tangent from a member's UnknownsSensitivity `dz`: chi(0) = -psi,
+// and the start altitude moving by `altitude_slope_ft_per_deg` (0 under the
+// symmetric-nominal rule).
+Eigen::VectorXd PathTangent(const Eigen::MatrixXd& dz, const Vec8& scale,
+                            double altitude_slope_ft_per_deg) {
+  return dz.col(kTurnHeading) * (-kRadPerDeg / scale[kTurnHeading]) +
+         dz.col(kTurnAltitude) * (altitude_slope_ft_per_deg / scale[kTurnAltitude]);
+}
+
+// The unknowns predicted at psi_deg: the cubic Hermite polynomial through
+// `last` and `before` (values and tangents; error fourth order in the step)
+// when both have tangents of the same size, else `last` moved along its
+// tangent (second order).
+Eigen::VectorXd PredictUnknowns(const PathPoint& last, const PathPoint* before, double psi_deg) {
+  const double s = psi_deg - last.psi_deg;
+  if (before == nullptr || before->tangent.size() != last.tangent.size() ||
+      before->psi_deg == last.psi_deg) {
+    return last.z + s * last.tangent;
+  }
+  const double d = last.psi_deg - before->psi_deg;
+  const double u = (psi_deg - before->psi_deg) / d;  // > 1: extrapolated
+  const double u2 = u * u, u3 = u2 * u;
+  return (2 * u3 - 3 * u2 + 1) * before->z + (u3 - 2 * u2 + u) * d * before->tangent +
+         (-2 * u3 + 3 * u2) * last.z + (u3 - u2) * d * last.tangent;
 }
 
 // The start altitude the energy-turn rule gives a converged member at psi:
@@ -302,13 +342,20 @@ double InterpolatedTrial(const PsiSample& lo, const PsiSample& hi, const PsiSamp
 // psi_max in the bracket (lo, hi] [deg]: energy rises along the member at
 // lo (`lo_solution`, whose arc matrices are `lo_phis`; its fall `lo_fall_ft`)
 // and not at hi (its fall `hi_fall_ft`). Narrowed to kPsiMaxResolutionDeg by
-// InterpolatedTrial, safeguarded by bisection; each trial solved from the
-// bracket's lower member without the arc matrices of its own (a stale chord
-// Jacobian serves). Returns the largest heading found at which energy rises.
+// InterpolatedTrial, safeguarded by bisection; each trial solved by chord
+// steps with the lower member's arc matrices (a stale Jacobian serves), from
+// the linear interpolation between the bracket's two members (`hi_solution`,
+// the member at hi when known: the bracket narrows, so its error falls as
+// the width squared) or else from lo's member moved along `lo_tangent`
+// (PathPoint; per degree). Returns the largest heading found at which energy
+// rises.
 double LocatePsiMax(Chain& c, const TurningSystem& system, double lo_deg, double hi_deg,
                     double lo_fall_ft, double hi_fall_ft, double lo_altitude_ft,
-                    TurningSolution lo_solution, const std::vector<Mat8>& lo_phis, int* solves) {
+                    TurningSolution lo_solution, const std::vector<Mat8>& lo_phis,
+                    const Eigen::VectorXd& lo_tangent, TurningSolution hi_solution,
+                    int* solves) {
   PsiSample lo{lo_deg, FallIndicator(lo_fall_ft)}, hi{hi_deg, FallIndicator(hi_fall_ft)};
+  const Eigen::VectorXd tangent = lo_tangent;
   PsiSample above;  // the member above psi_max next above hi
   bool lo_moved_last = false;
   for (int trials = 0; hi.psi_deg - lo.psi_deg > kPsiMaxResolutionDeg; ++trials) {
@@ -317,8 +364,18 @@ double LocatePsiMax(Chain& c, const TurningSystem& system, double lo_deg, double
                        : std::numeric_limits<double>::quiet_NaN();
     if (!std::isfinite(trial)) trial = 0.5 * (lo.psi_deg + hi.psi_deg);
     double altitude_ft = lo_altitude_ft;
+    std::unique_ptr<TurningSolution> predicted;
+    const Eigen::VectorXd z_lo = c.newton.Unknowns(lo_solution);
+    if (hi_solution.arcs() == lo_solution.arcs()) {
+      predicted = std::make_unique<TurningSolution>(lo_solution);
+      const double f = (trial - lo.psi_deg) / (hi.psi_deg - lo.psi_deg);
+      c.newton.SetUnknowns(z_lo + f * (c.newton.Unknowns(hi_solution) - z_lo), predicted.get());
+    } else if (tangent.size() == z_lo.size()) {
+      predicted = std::make_unique<TurningSolution>(lo_solution);
+      c.newton.SetUnknowns(z_lo + (trial - lo.psi_deg) * tangent, predicted.get());
+    }
     Step b = SolveMember(c, system, trial, lo_altitude_ft, lo_solution, lo_phis,
-                         /*want_phis=*/false, &altitude_ft);
+                         /*want_phis=*/false, &altitude_ft, predicted.get());
     *solves += b.solves;
     const bool solved = b.report.converged() && b.status.ok();
     const double g = solved ? FallIndicator(b.checks.max_energy_fall_ft)
@@ -331,6 +388,7 @@ double LocatePsiMax(Chain& c, const TurningSystem& system, double lo_deg, double
     } else {
       above = hi;
       hi = {trial, g};
+      hi_solution = solved ? std::move(b.solution) : TurningSolution();
       lo_moved_last = false;
     }
   }
@@ -375,16 +433,22 @@ std::vector<NeighborTask> PlanLatticeTasks(const NominalResult& nominal) {
   std::vector<NeighborTask> tasks = PlanNeighborTasks(nominal);
   for (const GridPoint& g : nominal.grid) {
     tasks.push_back({g.index, Perturbation::kHeadingChain, 0});
-    tasks.push_back({g.index, Perturbation::kPlusPsi, 0});
-    tasks.push_back({g.index, Perturbation::kMinusPsi, 0});
   }
   return tasks;
 }
 
-std::vector<NeighborTask> PlanMemberTasks(const HeadingChainResult& chain) {
+std::vector<NeighborTask> PlanMemberTasks(const HeadingChainResult& chain,
+                                          bool heading_zero_psi) {
   std::vector<NeighborTask> tasks;
   for (const HeadingMember& m : chain.members) {
-    if (m.heading_index == 0 || !m.converged) continue;
+    if (!m.converged) continue;
+    if (m.heading_index == 0) {
+      if (heading_zero_psi) {
+        tasks.push_back({chain.grid_index, Perturbation::kPlusPsi, 0});
+        tasks.push_back({chain.grid_index, Perturbation::kMinusPsi, 0});
+      }
+      continue;
+    }
     for (Perturbation p : {Perturbation::kPlusH, Perturbation::kMinusH, Perturbation::kPlusGamma,
                            Perturbation::kMinusGamma, Perturbation::kPlusPsi,
                            Perturbation::kMinusPsi}) {
@@ -444,6 +508,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   TurningSolver::Options chord_options = so;
   chord_options.reuse_jacobian = true;
   chord_options.broyden = true;
+  chord_options.apply_last_correction = true;
   auto chord_or = TurningSolver::Create(sys, chord_options);
   if (!chord_or.ok()) return chord_or.status();
   TurningSolver::Options screen_options = chord_options;
@@ -473,6 +538,10 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   bool has_previous = false;
   double previous_psi = 0.0, previous_altitude = altitude;
   TurningSolution previous_member;  // the member at previous_psi
+  // The path points of `current` and `previous_member` for the predictor,
+  // and current's UnknownsSensitivity (empty: unknown).
+  PathPoint current_point, previous_point;
+  Eigen::MatrixXd current_dz;
   double step = kHeadingFirstStepDeg;
   size_t j = 0;
   auto clip_from = [&](size_t first, const std::string& why) {
@@ -495,11 +564,16 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
       if (has_previous) {
         altitude_guess += (trial_psi - psi) / (psi - previous_psi) * (altitude - previous_altitude);
       }
-      // The secant predictor through the last two members (the same node
-      // times): its error is second order in the step, the last member's
-      // first order.
+      // The Hermite predictor through the last two members (PredictUnknowns),
+      // else the secant through them (the same node times): its error is
+      // second order in the step, the last member's first order.
       std::unique_ptr<TurningSolution> predicted;
-      if (has_previous && previous_member.arcs() == current.arcs()) {
+      if (current_point.tangent.size() > 0) {
+        predicted = std::make_unique<TurningSolution>(current);
+        solver.SetUnknowns(
+            PredictUnknowns(current_point, has_previous ? &previous_point : nullptr, trial_psi),
+            predicted.get());
+      } else if (has_previous && previous_member.arcs() == current.arcs()) {
         predicted = std::make_unique<TurningSolution>(current);
         const double ratio = (trial_psi - psi) / (psi - previous_psi);
         for (size_t i = 0; i < current.nodes.size(); ++i) {
@@ -522,7 +596,8 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
                      c.energy_turn_altitude0_ft, c.last_energy_turn_altitude_ft};
         out.psi_max_deg =
             LocatePsiMax(search, sys, psi, trial_psi, current_fall_ft, s.checks.max_energy_fall_ft,
-                         altitude, current, current_phis, &out.solves);
+                         altitude, current, current_phis, current_point.tangent,
+                         s.status.ok() ? s.solution : TurningSolution(), &out.solves);
         clip_from(j, absl::StrFormat(
                          "energy stops rising along the member above heading-to-go %.4g deg "
                          "(at %.4g deg it falls by %.4g ft below its running maximum; "
@@ -541,6 +616,7 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
         previous_psi = psi;
         previous_altitude = altitude;
         previous_member = current;
+        previous_point = std::move(current_point);
       }
       if (trial_psi == 0.0 && c.rule == StartRule::kEnergyTurn) {
         if (absl::Status st = StartEnergyTurnRule(c, sys, s.solution); !st.ok()) {
@@ -548,6 +624,19 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
                                        st.message()), &out);
           rule_failed = true;
         }
+      }
+      // The member's tangent (for the next step's predictor and its exact
+      // gains), from its arc matrices; left unknown if the theorem fails.
+      const TurningSolver::Problem problem =
+          MemberProblem(nominal, grid_index, trial_psi * kRadPerDeg, trial_altitude);
+      auto dz = solver.UnknownsSensitivity(problem, s.solution, &s.phis);
+      current_dz = dz.ok() ? std::move(*dz) : Eigen::MatrixXd();
+      current_point = {trial_psi, solver.Unknowns(s.solution), Eigen::VectorXd()};
+      if (current_dz.size() > 0) {
+        const double slope = has_previous ? (trial_altitude - previous_altitude) /
+                                                (trial_psi - previous_psi)
+                                          : 0.0;
+        current_point.tangent = PathTangent(current_dz, solver.options().scale, slope);
       }
       psi = trial_psi;
       altitude = trial_altitude;
@@ -577,7 +666,9 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
     m.hamiltonian_drift = last.checks.hamiltonian_drift;
     const TurningSolver::Problem problem =
         MemberProblem(nominal, grid_index, target * kRadPerDeg, altitude);
-    if (absl::Status st = MemberGains(solver, problem, current, &m); !st.ok()) {
+    if (absl::Status st = MemberGains(solver, problem, current,
+                                      current_dz.size() > 0 ? &current_dz : nullptr, &m);
+        !st.ok()) {
       m.note = absl::StrFormat("exact gains: %s", st.message());
       out.psi_max_deg = psi;
       clip_from(j + 1, absl::StrFormat("above heading-to-go %.4g deg, where the exact gains "
@@ -688,7 +779,7 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
   const double psi_deg = options.heading_to_go_deg[task.heading_index];
   TurningSolution tail;
   std::vector<Mat8> tail_phis;
-  if (task.heading_index == 0) {
+  if (task.heading_index == 0 && centre == nullptr) {
     tail = EmbeddedTail(nominal, k);
   } else {
     if (centre == nullptr || !centre->converged || centre->heading_index != task.heading_index) {
@@ -720,6 +811,7 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
   so.scale = LatticeScale(nominal.dash);
   if (solve_options.max_iterations > 0) so.max_iterations = solve_options.max_iterations;
   so.reuse_jacobian = solve_options.chord;
+  so.apply_last_correction = true;
   auto solver_or = TurningSolver::Create(sys, so);
   if (!solver_or.ok()) return fail(std::string(solver_or.status().message()));
   // The centre's start: the member's (the start rule's altitude), the
@@ -729,7 +821,7 @@ NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptio
                                         : centre->start_altitude_ft;
   const TurningSolver::Problem centre_problem =
       MemberProblem(nominal, k, psi_deg * kRadPerDeg, centre_altitude_ft);
-  if (task.heading_index > 0 && static_cast<int>(tail_phis.size()) != tail.arcs() &&
+  if (centre != nullptr && static_cast<int>(tail_phis.size()) != tail.arcs() &&
       (cache == nullptr || !cache->Find(*centre, k, &tail_phis))) {
     // A member from a document (its matrices are not written): integrated
     // here, the same matrices bit for bit as the chain's (the same nodes, a

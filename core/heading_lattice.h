@@ -22,7 +22,8 @@
 //     symmetric table, bit for bit;
 //   - one kHeadingChain task: the member at psi = 0 (the nominal's tail
 //     embedded, chi = lambda_chi = 0), then continued in psi from one lattice
-//     heading to the next, each solve warm-started from the last; each member
+//     heading to the next, each solve started from a prediction along the
+//     path (kHeadingFirstStepDeg below); each member
 //     with its lift and its exact gains (implicit-function theorem:
 //     d(u_v, u_h)/d(h, gamma, psi)). The chain stops at psi_max(e_i): where
 //     energy stops rising along the member (energy-to-go is then no longer a
@@ -31,8 +32,9 @@
 //     it are clipped.
 //   - after the chain, per member j >= 1: +-delta_h, +-delta_gamma,
 //     +-delta_psi solves from the member (the retry ladder of
-//     neighbor_solve.h); at j = 0 only +-delta_psi (the symmetric tasks give
-//     the rest: at psi = 0 the cross gains are zero by symmetry).
+//     neighbor_solve.h); at j = 0 only +-delta_psi, from the member at
+//     psi = 0 and its arc matrices (the symmetric tasks give the rest: at
+//     psi = 0 the cross gains are zero by symmetry).
 // Thread-safe: reentrant; each solve owns its CVODES memory.
 #ifndef GTGEN_CORE_HEADING_LATTICE_H_
 #define GTGEN_CORE_HEADING_LATTICE_H_
@@ -56,8 +58,12 @@ namespace gtgen::core {
 // Continuation in heading-to-go along a chain [deg]: the first step from a
 // member, its growth after a solve within kHeadingEasyIterations Newton
 // iterations (or by chord steps), its cap, and the smallest step before the
-// chain gives up. Each step tries chord steps from the last member's arc
-// matrices first (as a neighbor task does), then damped Newton.
+// chain gives up. Each step tries Broyden-updated chord steps from the last
+// member's arc matrices first (as a neighbor task does), then damped Newton;
+// the chord steps start from the cubic Hermite predictor through the last two
+// members and their tangents d z / d psi (the implicit-function theorem on
+// each member's arc matrices, ShootingSolverT::UnknownsSensitivity), and stop
+// with their last correction applied (ShootingOptions::apply_last_correction).
 inline constexpr double kHeadingFirstStepDeg = 5.0;
 inline constexpr double kHeadingStepGrowth = 1.5;
 inline constexpr double kHeadingMaxStepDeg = 15.0;
@@ -120,11 +126,15 @@ struct HeadingChainResult {
 
 // True for a 3-D job: a heading list other than {0}.
 bool IsLatticeJob(const ProblemOptions& options);
-// The tasks of a 3-D job that need only the nominal: the symmetric ones, the
-// chains, and +-delta_psi at psi = 0.
+// The tasks of a 3-D job that need only the nominal: the symmetric ones and
+// the chains.
 std::vector<NeighborTask> PlanLatticeTasks(const NominalResult& nominal);
-// The tasks a finished chain makes possible: 6 per converged member j >= 1.
-std::vector<NeighborTask> PlanMemberTasks(const HeadingChainResult& chain);
+// The tasks a finished chain makes possible: 6 per converged member j >= 1,
+// and +-delta_psi from the member at j = 0 when `heading_zero_psi` (a job
+// planned before these were solved from the chain's member planned them
+// with the nominal, from its tail: TaskPayload's kPlansHeadingZeroPsi).
+std::vector<NeighborTask> PlanMemberTasks(const HeadingChainResult& chain,
+                                          bool heading_zero_psi = true);
 
 // Solves the chain of grid point `grid_index`. Never fails with a Status for
 // non-convergence (that is in the members); INVALID_ARGUMENT for a grid index
@@ -134,16 +144,21 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
                                                      const NominalResult& nominal,
                                                      int grid_index);
 
-// Members kept by a MemberTransitionCache: the lattice points whose neighbor
-// tasks a worker may have in hand at once (a lease of up to 16 tasks, six per
-// point, on a few threads), with room to spare. About 25 KB each (50 arcs of
-// 8x8 doubles).
-inline constexpr size_t kMemberTransitionCacheMembers = 32;
+// Members kept by a MemberTransitionCache: every member of the heading chains
+// a worker solves before their neighbor tasks are leased (the coordinator
+// hands out a job's tasks oldest first, so a worker solves its share of the
+// chains first: about 115 members of the default 3-D F-4 job's 227 on each
+// of two workers), and the lattice points whose neighbor tasks it has in
+// hand (a lease of up to 16 tasks, six per point). About 30 KB each (50 arcs
+// of 8x8 doubles and the member's nodes): at most 8 MB.
+inline constexpr size_t kMemberTransitionCacheMembers = 256;
 
 // The arc transition matrices of lattice members that arrive without them (a
 // member read from a task document: the documents do not carry them), kept
 // for the other neighbor tasks of the same lattice point, so that its six
-// tasks integrate them once instead of six times. The matrices are a
+// tasks integrate them once instead of six times; and those of the members of
+// the chains this worker solved (SolveTaskPayload), whose tasks then
+// integrate none. The matrices are a
 // deterministic function of the member (its grid point, heading, start
 // altitude, node times and nodes), so a hit returns the very matrices a
 // fresh integration gives, bit for bit. One cache serves one job (one
@@ -178,12 +193,15 @@ class MemberTransitionCache {
 };
 
 // Solves a +-h, +-gamma or +-psi task of the lattice point (task.grid_index,
-// task.heading_index) from its member `centre` (for heading_index 0: from the
-// nominal's tail embedded, `centre` unused and may be null). The result's
+// task.heading_index) from its member `centre` (for heading_index 0 without
+// one, a task planned with the nominal by an older coordinator: from the
+// nominal's tail embedded, by damped Newton). The result's
 // system is kTurning, with u_v0, u_h0 and cl0 = |u| at its start. `cache`
 // (optional, of this job): where a centre without its arc matrices finds
 // them, or leaves them once integrated; the result is the same with or
-// without it.
+// without it. The chord steps (solve_options.chord) stop with their last
+// correction applied (ShootingOptions::apply_last_correction): one full
+// integration of the member's arcs instead of two in most tasks.
 NeighborResult SolveLatticeNeighbor(const Aircraft& aircraft, const ProblemOptions& options,
                                     const NominalResult& nominal, const HeadingMember* centre,
                                     const NeighborTask& task,

@@ -10,14 +10,17 @@
 //    headings, the JSON round trip;
 //  - between headings: a member solved at 7.5 deg against the lattice there.
 // The suite shares one nominal and one lattice run (ONE_PROCESS).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <set>
 
 #include <gtest/gtest.h>
 
 #include "core/heading_lattice.h"
 #include "core/neighbor_solve.h"
 #include "core/nominal_solve.h"
+#include "core/result_json.h"
 #include "core/run_local.h"
 #include "core/task_documents.h"
 #include "core/table_reduction.h"
@@ -36,6 +39,10 @@ constexpr double kEmbeddingClRelTol = 1e-9;
 // A gain zero by symmetry at heading 0, against the size of the gains of the
 // same perturbation: below this.
 constexpr double kSymmetryZeroRelTol = 1e-6;
+// +-psi at heading 0 from the chain's member there and from the nominal's
+// tail: the same problem, both solved to the shooting tolerance 1e-10
+// (scaled), so their lift at the start agrees as the embedding's does.
+constexpr double kHeadingZeroStartRelTol = kEmbeddingClRelTol;
 
 struct Fixture {
   Aircraft aircraft;
@@ -363,19 +370,21 @@ const HeadingChainResult& Chain1() {
 TEST(HeadingLattice, TheMemberCacheIntegratesEachMemberOnceAndChangesNoResult) {
   const Fixture& f = F4();
   const HeadingChainResult* chain = &Chain1();
-  const auto payloads = PayloadsAfterChain(*chain);
-  ASSERT_GE(payloads.size(), 6u) << "grid point 1 should have a member above heading 0";
+  const auto payloads =
+      PayloadsAfterChain(*chain, TaskPayload({1, Perturbation::kHeadingChain, 0}));
+  ASSERT_GE(payloads.size(), 8u) << "grid point 1 should have a member above heading 0";
   MemberTransitionCache cache;
+  std::set<int> members;
   for (const auto& [task, payload] : payloads) {
     auto plain = SolveTaskPayload(f.aircraft, f.options, f.nominal, payload);
     auto cached = SolveTaskPayload(f.aircraft, f.options, f.nominal, payload, &cache);
     ASSERT_TRUE(plain.ok() && cached.ok());
     EXPECT_EQ(WithoutTimes(*plain).dump(), WithoutTimes(*cached).dump())
         << PerturbationName(task.perturbation) << " at heading index " << task.heading_index;
+    members.insert(task.heading_index);
   }
-  const long members = static_cast<long>(payloads.size() / 6);
-  EXPECT_EQ(cache.misses(), members);
-  EXPECT_EQ(cache.hits(), 5 * members);
+  EXPECT_EQ(cache.misses(), static_cast<long>(members.size()));
+  EXPECT_EQ(cache.hits(), static_cast<long>(payloads.size() - members.size()));
   // A member one ulp away at one node is another member: not found.
   HeadingMember moved = chain->members[1];
   std::vector<Mat8> phis;
@@ -385,6 +394,73 @@ TEST(HeadingLattice, TheMemberCacheIntegratesEachMemberOnceAndChangesNoResult) {
       std::nextafter(moved.solution.nodes[2][kTurnAltitude], 1e30);
   EXPECT_FALSE(cache.Find(moved, 1, &phis));
   EXPECT_FALSE(cache.Find(chain->members[1], 2, &phis)) << "another grid point";
+}
+
+// A worker that solved a chain keeps its members' matrices: the neighbor tasks
+// of those members, whose documents went through the coordinator (the chain's
+// result document read back, each member written into its tasks' payloads),
+// find them all, and their results are those of tasks that integrate them.
+TEST(HeadingLattice, AChainTaskLeavesItsMembersInTheCache) {
+  const Fixture& f = F4();
+  MemberTransitionCache cache;
+  const nlohmann::json chain_payload = TaskPayload({1, Perturbation::kHeadingChain, 0});
+  auto chain_json = SolveTaskPayload(f.aircraft, f.options, f.nominal, chain_payload, &cache);
+  ASSERT_TRUE(chain_json.ok()) << chain_json.status();
+  auto chain = HeadingChainResultFromJson(nlohmann::json::parse(chain_json->dump()));
+  ASSERT_TRUE(chain.ok()) << chain.status();
+  const auto payloads = PayloadsAfterChain(*chain, chain_payload);
+  ASSERT_GE(payloads.size(), 8u) << "grid point 1 should have a member above heading 0";
+  for (const auto& [task, payload] : payloads) {
+    const nlohmann::json sent = nlohmann::json::parse(payload.dump());
+    auto plain = SolveTaskPayload(f.aircraft, f.options, f.nominal, sent);
+    auto cached = SolveTaskPayload(f.aircraft, f.options, f.nominal, sent, &cache);
+    ASSERT_TRUE(plain.ok() && cached.ok());
+    EXPECT_EQ(WithoutTimes(*plain).dump(), WithoutTimes(*cached).dump())
+        << PerturbationName(task.perturbation) << " at heading index " << task.heading_index;
+  }
+  EXPECT_EQ(cache.misses(), 0);
+  EXPECT_EQ(cache.hits(), static_cast<long>(payloads.size()));
+}
+
+// +-psi at heading 0 follow the chain, from its member there (and its arc
+// matrices: chord steps); a job planned before that has them with the
+// nominal, from its tail (its chain payloads lack kPlansHeadingZeroPsi), and
+// its chains plan them not again. Both starts reach the same solution: the
+// member at heading 0 is the embedded tail re-converged in the 8-D system.
+TEST(HeadingLattice, HeadingZeroPsiTasksFollowTheChainUnlessPlannedWithTheNominal) {
+  const Fixture& f = F4();
+  for (const NeighborTask& t : PlanLatticeTasks(f.nominal)) {
+    EXPECT_TRUE(t.perturbation != Perturbation::kPlusPsi &&
+                t.perturbation != Perturbation::kMinusPsi)
+        << "planned with the nominal: " << PerturbationName(t.perturbation) << " at grid index "
+        << t.grid_index;
+  }
+  const HeadingChainResult& chain = Chain1();
+  const NeighborTask chain_task{1, Perturbation::kHeadingChain, 0};
+  const auto payloads = PayloadsAfterChain(chain, TaskPayload(chain_task));
+  const auto older = PayloadsAfterChain(chain, ToJson(chain_task));
+  ASSERT_EQ(payloads.size(), older.size() + 2);
+  for (const auto& [task, payload] : older) EXPECT_GT(task.heading_index, 0);
+  for (const Perturbation p : {Perturbation::kPlusPsi, Perturbation::kMinusPsi}) {
+    const auto it = std::find_if(payloads.begin(), payloads.end(), [&](const auto& tp) {
+      return tp.first.heading_index == 0 && tp.first.perturbation == p;
+    });
+    ASSERT_NE(it, payloads.end()) << PerturbationName(p);
+    ASSERT_TRUE(it->second.contains("centre"));
+    auto from_member = SolveTaskPayload(f.aircraft, f.options, f.nominal, it->second);
+    auto from_tail = SolveTaskPayload(f.aircraft, f.options, f.nominal, ToJson(it->first));
+    ASSERT_TRUE(from_member.ok() && from_tail.ok());
+    auto a = NeighborResultFromJson(*from_member, SystemKind::kConstantWeight),
+         b = NeighborResultFromJson(*from_tail, SystemKind::kConstantWeight);
+    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_TRUE(a->report.converged()) << DescribeSolve(a->report);
+    ASSERT_TRUE(b->report.converged()) << DescribeSolve(b->report);
+    EXPECT_EQ(a->attempts.front().strategy, "chord");
+    std::printf("[ heading 0 ] %s from the member vs the nominal's tail: u_v %.17g vs %.17g, "
+                "u_h %.17g vs %.17g\n", PerturbationName(p), a->u_v0, b->u_v0, a->u_h0, b->u_h0);
+    EXPECT_NEAR(a->u_v0, b->u_v0, kHeadingZeroStartRelTol * std::abs(b->u_v0));
+    EXPECT_NEAR(a->u_h0, b->u_h0, kHeadingZeroStartRelTol * std::abs(b->u_h0));
+  }
 }
 
 // The least recently used member goes first when the cache is full.

@@ -85,7 +85,7 @@ absl::StatusOr<GainTable> RunLocal(const Aircraft& aircraft, const ProblemOption
         }
       } else {
         const HeadingMember* centre = nullptr;
-        if (task.heading_index > 0) {
+        if (lattice && IsLatticeNeighbor(options, task)) {
           std::lock_guard<std::mutex> lock(results_mutex);
           centre = &chains[task.grid_index].members[task.heading_index];
         }

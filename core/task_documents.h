@@ -19,21 +19,27 @@
 
 namespace gtgen::core {
 
-// The payload of `task`; `centre` (a 3-D task of heading_index > 0) goes with it.
+// The payload of `task`; `centre` (a 3-D lattice neighbor's member) goes with
+// it. A heading chain's payload says (kPlansHeadingZeroPsi: true) that its
+// member at heading 0 is the start of +-psi there, planned after it; a chain
+// payload of a job planned before that (+-psi at heading 0 planned with the
+// nominal, solved from its tail) has no such field.
 nlohmann::json TaskPayload(const NeighborTask& task, const HeadingMember* centre = nullptr);
+inline constexpr char kPlansHeadingZeroPsi[] = "plans_heading_zero_psi";
 // The tasks planned after the nominal: the symmetric ones, and for a 3-D job
-// the chains and +-psi at heading 0.
+// the chains.
 std::vector<NeighborTask> PlanTasksAfterNominal(const ProblemOptions& options,
                                                 const NominalResult& nominal);
 // The payloads planned after a finished chain (PlanMemberTasks, each with
-// its member).
+// its member), `chain_payload` the chain task's (kPlansHeadingZeroPsi).
 std::vector<std::pair<NeighborTask, nlohmann::json>> PayloadsAfterChain(
-    const HeadingChainResult& chain);
+    const HeadingChainResult& chain, const nlohmann::json& chain_payload);
 // Solves the task of `payload` and returns its result document.
 // INVALID_ARGUMENT for a payload that is not a task of this job;
 // non-convergence is in the result. `transitions` (optional, this job's):
 // the lattice neighbor tasks' cache of their centres' arc matrices
-// (SolveLatticeNeighbor); the result is the same without it.
+// (SolveLatticeNeighbor), into which a heading chain task puts its members';
+// the result is the same without it.
 absl::StatusOr<nlohmann::json> SolveTaskPayload(const Aircraft& aircraft,
                                                 const ProblemOptions& options,
                                                 const NominalResult& nominal,

@@ -312,7 +312,9 @@ absl::StatusOr<std::vector<storage::NewTask>> CoreJobNumerics::PlanAfterTask(
         "heading chain result: grid_index ", chain.grid_index, " but the task's is ",
         task.grid_index));
   }
-  for (const auto& [t, payload] : core::PayloadsAfterChain(chain)) {
+  // The chain task's payload says whether +-psi at heading 0 follow it.
+  nlohmann::json chain_payload = nlohmann::json::parse(task.payload_json, nullptr, false);
+  for (const auto& [t, payload] : core::PayloadsAfterChain(chain, chain_payload)) {
     out.push_back(NewNeighborTask(t, payload));
   }
   return out;
