@@ -49,6 +49,9 @@ class Statement {
   Statement& BindNull(int index);
   // Bytes as a BLOB (may hold NULs; no text encoding).
   Statement& BindBlob(int index, std::string_view bytes);
+  // As Bind(index, text), without copying: `text` must stay unchanged and
+  // alive until this Statement is destroyed (for large values).
+  Statement& BindUnowned(int index, std::string_view text);
 
   // true: a row is available; false: done.
   absl::StatusOr<bool> Step();

@@ -1,5 +1,6 @@
 #include "storage/store.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iterator>
 #include <limits>
@@ -541,6 +542,7 @@ absl::StatusOr<int64_t> Store::CreateJob(const AircraftRecord& aircraft,
   }
   for (const NewTask& task : tasks) GTGEN_RETURN_IF_ERROR(InsertTask(db_.get(), job_id, task, now_ms));
   GTGEN_RETURN_IF_ERROR(txn.Commit());
+  queued_neighbors_.erase(job_id);
   return job_id;
 }
 
@@ -675,6 +677,7 @@ absl::StatusOr<JobState> Store::JobStateLocked(int64_t job_id) {
 }
 
 absl::Status Store::CancelOpenTasksLocked(int64_t job_id, int64_t now_ms) {
+  queued_neighbors_.erase(job_id);
   GTGEN_ASSIGN_OR_RETURN(Statement st,
                          db_->Prepare("UPDATE tasks SET state = 'CANCELLED', lease_owner = '', "
                                       "lease_deadline_unix_ms = 0, updated_unix_ms = ? "
@@ -745,6 +748,7 @@ absl::StatusOr<std::string> Store::RegisterWorker(std::string_view hostname, int
       .Bind(7, secret_sha256);
   GTGEN_RETURN_IF_ERROR(st.Run());
   GTGEN_RETURN_IF_ERROR(txn.Commit());
+  SetLastSeenLocked(id, now_ms);
   return id;
 }
 
@@ -778,7 +782,7 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
-  std::vector<int64_t> task_ids;
+  int64_t first_id = 0;
   int64_t job_id = 0;
   TaskKind kind = TaskKind::kNominal;
   {
@@ -794,62 +798,58 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
             "ORDER BY t.job_id, t.id LIMIT 1"));
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) return std::vector<TaskRecord>();
-    task_ids.push_back(st.ColumnInt(0));
+    first_id = st.ColumnInt(0);
     job_id = st.ColumnInt(1);
     kind = st.ColumnText(2) == "neighbor" ? TaskKind::kNeighbor : TaskKind::kNominal;
   }
+  int64_t share = 1;
+  bool known_worker = false;
   if (kind == TaskKind::kNeighbor && max_tasks > 1) {
     // This lease's share: the job's queued neighbor tasks over twice the live
     // workers (leased or renewed within lease_ms, this one included), so that
-    // the end of the queue still spreads over every worker.
-    int64_t queued = 0, live = 1;
-    {
-      GTGEN_ASSIGN_OR_RETURN(Statement st,
-                             db_->Prepare("SELECT COUNT(*) FROM workers WHERE id != ? AND "
-                                          "last_seen_unix_ms >= ?"));
-      st.Bind(1, worker_id).Bind(2, now_ms - lease_ms);
-      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-      if (row) live += st.ColumnInt(0);
-    }
-    {
-      // Counted only up to what the share can use (max_tasks * 2 * live):
-      // a full count made each lease O(queued tasks of the job).
-      GTGEN_ASSIGN_OR_RETURN(
-          Statement st,
-          db_->Prepare("SELECT COUNT(*) FROM (SELECT 1 FROM tasks WHERE job_id = ? AND "
-                       "state = 'QUEUED' AND kind = 'neighbor' LIMIT ?)"));
-      st.Bind(1, job_id).Bind(2, static_cast<int64_t>(max_tasks) * 2 * live);
-      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-      if (row) queued = st.ColumnInt(0);
-    }
-    const int64_t share = std::min<int64_t>(max_tasks, std::max<int64_t>(1, queued / (2 * live)));
-    if (share > 1) {
-      GTGEN_ASSIGN_OR_RETURN(Statement st,
-                             db_->Prepare("SELECT id FROM tasks WHERE job_id = ? AND state = "
-                                          "'QUEUED' AND kind = 'neighbor' AND id > ? ORDER BY id "
-                                          "LIMIT ?"));
-      st.Bind(1, job_id).Bind(2, task_ids.front()).Bind(3, share - 1);
-      while (true) {
-        GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-        if (!row) break;
-        task_ids.push_back(st.ColumnInt(0));
-      }
-    }
+    // the end of the queue still spreads over every worker. Both counts are
+    // kept in memory (a count per lease made each lease O(queued tasks) and
+    // O(registered workers)).
+    GTGEN_RETURN_IF_ERROR(LoadLastSeenLocked());
+    const int64_t live = 1 + CountSeenSinceLocked(now_ms - lease_ms, worker_id);
+    GTGEN_ASSIGN_OR_RETURN(int64_t queued, QueuedNeighborsLocked(job_id));
+    share = std::min<int64_t>(max_tasks, std::max<int64_t>(1, queued / (2 * live)));
   }
-  // Each task leased and read in one statement (its row as leased).
+  // The first task and up to share - 1 more queued neighbor tasks of its job
+  // (lowest ids first), leased and read in one statement (their rows as
+  // leased; RETURNING gives them in no particular order).
   std::vector<TaskRecord> tasks;
-  tasks.reserve(task_ids.size());
-  for (int64_t task_id : task_ids) {
+  tasks.reserve(static_cast<size_t>(share));
+  {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
-        db_->Prepare(absl::StrCat("UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, "
-                                  "lease_owner = ?, lease_deadline_unix_ms = ?, "
-                                  "updated_unix_ms = ? WHERE id = ? RETURNING ",
-                                  kTaskColumns)));
-    st.Bind(1, worker_id).Bind(2, now_ms + lease_ms).Bind(3, now_ms).Bind(4, task_id);
-    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) return absl::InternalError(absl::StrCat("task ", task_id, " vanished while leased"));
-    tasks.push_back(ReadTask(st));
+        db_->Prepare(absl::StrCat(
+            "UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, lease_owner = ?, "
+            "lease_deadline_unix_ms = ?, updated_unix_ms = ? WHERE id IN (SELECT ? UNION ALL "
+            "SELECT id FROM (SELECT id FROM tasks WHERE job_id = ? AND state = 'QUEUED' AND "
+            "kind = 'neighbor' AND id > ? ORDER BY id LIMIT ?)) RETURNING ",
+            kTaskColumns)));
+    st.Bind(1, worker_id)
+        .Bind(2, now_ms + lease_ms)
+        .Bind(3, now_ms)
+        .Bind(4, first_id)
+        .Bind(5, job_id)
+        .Bind(6, first_id)
+        .Bind(7, share - 1);
+    while (true) {
+      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+      if (!row) break;
+      tasks.push_back(ReadTask(st));
+    }
+  }
+  if (tasks.empty() || tasks.size() > static_cast<size_t>(share)) {
+    return absl::InternalError(absl::StrCat("task ", first_id, ": lease of ", share,
+                                            " tasks updated ", tasks.size()));
+  }
+  std::sort(tasks.begin(), tasks.end(),
+            [](const TaskRecord& a, const TaskRecord& b) { return a.id < b.id; });
+  if (tasks.front().id != first_id) {
+    return absl::InternalError(absl::StrCat("task ", first_id, " vanished while leased"));
   }
   {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
@@ -863,9 +863,68 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
                            db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
     st.Bind(1, now_ms).Bind(2, worker_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
+    known_worker = db_->Changes() > 0;
   }
   GTGEN_RETURN_IF_ERROR(txn.Commit());
+  // Only what was committed changes the counts in memory.
+  if (kind == TaskKind::kNeighbor) {
+    auto queued = queued_neighbors_.find(job_id);
+    if (queued != queued_neighbors_.end()) {
+      queued->second = std::max<int64_t>(0, queued->second - static_cast<int64_t>(tasks.size()));
+    }
+  }
+  if (known_worker) SetLastSeenLocked(worker_id, now_ms);
   return tasks;
+}
+
+absl::StatusOr<int64_t> Store::QueuedNeighborsLocked(int64_t job_id) {
+  auto it = queued_neighbors_.find(job_id);
+  if (it != queued_neighbors_.end()) return it->second;
+  GTGEN_ASSIGN_OR_RETURN(Statement st,
+                         db_->Prepare("SELECT COUNT(*) FROM tasks WHERE job_id = ? AND "
+                                      "state = 'QUEUED' AND kind = 'neighbor'"));
+  st.Bind(1, job_id);
+  GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+  const int64_t queued = row ? st.ColumnInt(0) : 0;
+  queued_neighbors_[job_id] = queued;
+  return queued;
+}
+
+absl::Status Store::LoadLastSeenLocked() {
+  if (last_seen_loaded_) return absl::OkStatus();
+  GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("SELECT id, last_seen_unix_ms FROM workers"));
+  last_seen_.clear();
+  seen_at_.clear();
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    const int64_t ms = st.ColumnInt(1);
+    last_seen_[st.ColumnText(0)] = ms;
+    ++seen_at_[ms];
+  }
+  last_seen_loaded_ = true;
+  return absl::OkStatus();
+}
+
+void Store::SetLastSeenLocked(std::string_view worker_id, int64_t ms) {
+  if (!last_seen_loaded_) return;  // read from the table when first needed
+  auto it = last_seen_.find(worker_id);
+  if (it == last_seen_.end()) {
+    it = last_seen_.emplace(std::string(worker_id), ms).first;
+  } else {
+    auto at = seen_at_.find(it->second);
+    if (at != seen_at_.end() && --at->second == 0) seen_at_.erase(at);
+    it->second = ms;
+  }
+  ++seen_at_[ms];
+}
+
+int64_t Store::CountSeenSinceLocked(int64_t since_ms, std::string_view except) const {
+  int64_t n = 0;
+  for (auto it = seen_at_.lower_bound(since_ms); it != seen_at_.end(); ++it) n += it->second;
+  auto self = last_seen_.find(except);
+  if (self != last_seen_.end() && self->second >= since_ms) --n;
+  return n;
 }
 
 absl::StatusOr<std::vector<int64_t>> Store::RenewLeases(std::string_view worker_id,
@@ -875,6 +934,7 @@ absl::StatusOr<std::vector<int64_t>> Store::RenewLeases(std::string_view worker_
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
   std::vector<int64_t> lost;
+  bool known_worker = false;
   for (int64_t id : task_ids) {
     GTGEN_ASSIGN_OR_RETURN(Statement st,
                            db_->Prepare("UPDATE tasks SET lease_deadline_unix_ms = ?, "
@@ -889,8 +949,10 @@ absl::StatusOr<std::vector<int64_t>> Store::RenewLeases(std::string_view worker_
                            db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
     st.Bind(1, now_ms).Bind(2, worker_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
+    known_worker = db_->Changes() > 0;
   }
   GTGEN_RETURN_IF_ERROR(txn.Commit());
+  if (known_worker) SetLastSeenLocked(worker_id, now_ms);
   return lost;
 }
 
@@ -1136,7 +1198,7 @@ absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
         .Bind(6, solution.iterations)
         .Bind(7, solution.residual_norm)
         .Bind(8, solution.wall_s)
-        .Bind(9, solution.result_json)
+        .BindUnowned(9, solution.result_json)  // ~8 KB: not copied (outlives st)
         .Bind(10, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
@@ -1147,6 +1209,7 @@ absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
     st.Bind(1, task_id).BindBlob(2, solution.reduction_record);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
+  if (!effects.new_tasks.empty()) queued_neighbors_.erase(task.job_id);  // counted again
   for (const NewTask& t : effects.new_tasks) {
     GTGEN_RETURN_IF_ERROR(InsertTask(db_.get(), task.job_id, t, now_ms));
   }
@@ -1174,6 +1237,7 @@ absl::StatusOr<bool> Store::FailTask(std::string_view worker_id, int64_t task_id
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
   GTGEN_ASSIGN_OR_RETURN(TaskRecord task, GetTaskLocked(task_id));
+  queued_neighbors_.erase(task.job_id);  // the task may go back to the queue
   GTGEN_ASSIGN_OR_RETURN(JobState job_state, JobStateLocked(task.job_id));
   if (job_state != JobState::kRunning) {
     return absl::FailedPreconditionError(absl::StrCat("job ", task.job_id, " is ",
@@ -1257,6 +1321,7 @@ absl::StatusOr<std::vector<ExpiredLease>> Store::ExpireLeases(int64_t now_ms, in
   }
   std::vector<ExpiredLease> out;
   for (const TaskRecord& task : expired) {
+    queued_neighbors_.erase(task.job_id);  // counted again
     const bool requeue = task.attempts < max_attempts;
     const std::string message =
         absl::StrCat("lease of ", task.lease_owner, " expired (attempt ", task.attempts, " of ",
@@ -1435,6 +1500,7 @@ absl::Status Store::FinishJob(int64_t job_id, std::string_view table_json,
     st.Bind(1, now_ms).Bind(2, now_ms).Bind(3, job_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
+  queued_neighbors_.erase(job_id);
   return txn.Commit();
 }
 

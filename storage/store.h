@@ -451,6 +451,17 @@ class Store {
   void CommitGroup(const std::vector<PendingBatch*>& group);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The QUEUED neighbor tasks of the job: queued_neighbors_, or counted (and
+  // kept) if it has no entry.
+  absl::StatusOr<int64_t> QueuedNeighborsLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Reads every worker's last_seen_unix_ms into last_seen_ once.
+  absl::Status LoadLastSeenLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // After a committed update of the worker's last_seen_unix_ms (a no-op
+  // until LoadLastSeenLocked ran).
+  void SetLastSeenLocked(std::string_view worker_id, int64_t ms) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Workers other than `except` last seen at or after since_ms.
+  int64_t CountSeenSinceLocked(int64_t since_ms, std::string_view except) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
@@ -466,6 +477,18 @@ class Store {
   // Set once by the constructor; every use of the connection holds mu_
   // (one SQLite connection, one writer at a time).
   std::unique_ptr<Database> db_ ABSL_PT_GUARDED_BY(mu_);
+  // What a lease's share is computed from, kept in memory so that a lease
+  // does not count rows (one coordinator per database: only this Store
+  // writes the file). By job id: its QUEUED neighbor tasks, counted once and
+  // then lowered by each committed lease; anything else that moves a task
+  // into or out of QUEUED (new tasks, failures, expiries, cancels) drops the
+  // entry, so that it is counted again.
+  std::map<int64_t, int64_t> queued_neighbors_ ABSL_GUARDED_BY(mu_);
+  // workers.last_seen_unix_ms as committed, read from the table once: by
+  // worker id, and the number of workers last seen at each time.
+  bool last_seen_loaded_ ABSL_GUARDED_BY(mu_) = false;
+  std::map<std::string, int64_t, std::less<>> last_seen_ ABSL_GUARDED_BY(mu_);
+  std::map<int64_t, int64_t> seen_at_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace gtgen::storage

@@ -910,6 +910,47 @@ TEST(Store, LeaseTasksTakesNeighborTasksOfOneJobUpToItsShareOfTheQueue) {
   EXPECT_EQ(store->GetJob(job_id)->tasks_running, 40);
 }
 
+// A lease's share counts the queued tasks as they are after tasks went back
+// to the queue (a failure to retry, a given-back lease, an expired lease), a
+// worker registered since, and a cancelled job's tasks as gone.
+TEST(Store, LeaseSharesCountTasksBackInTheQueueAndNewWorkers) {
+  auto store = OpenMemory();
+  auto w1 = store->RegisterWorker("a", 1, 1, 1000);
+  ASSERT_TRUE(w1.ok());
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), *w1, 8);  // 40 queued
+  auto first = store->LeaseTasks(*w1, 1100, kLeaseMs, 4);
+  ASSERT_TRUE(first.ok() && first->size() == 4u) << first.status();  // 36 left
+  // One back for a retry, one given back: 38 queued, a share of 38 / 2 = 19.
+  ASSERT_TRUE(store->FailTask(*w1, (*first)[0].id, "out of memory", false, 3, 1150).ok());
+  ASSERT_TRUE(
+      store->FailTask(*w1, (*first)[1].id, "stopping", false, 3, 1150, 0, /*released=*/true).ok());
+  auto second = store->LeaseTasks(*w1, 1200, kLeaseMs, 64);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(second->size(), 19u);  // 19 left
+  // A second worker, live: 19 / 4 = 4.
+  auto w2 = store->RegisterWorker("b", 2, 1, 1250);
+  ASSERT_TRUE(w2.ok());
+  auto third = store->LeaseTasks(*w2, 1300, kLeaseMs, 64);
+  ASSERT_TRUE(third.ok()) << third.status();
+  EXPECT_EQ(third->size(), 4u);  // 15 left
+  // Every lease but w2's expires (w1's 2 + 19): 36 queued; w1 alone is not
+  // live any more (last seen at 1200), so w2's share is 36 / 2 = 18.
+  auto expired = store->ExpireLeases(1200 + kLeaseMs + 1, 3);
+  ASSERT_TRUE(expired.ok()) << expired.status();
+  EXPECT_EQ(expired->size(), 21u);
+  auto fourth = store->LeaseTasks(*w2, 1200 + kLeaseMs + 1, kLeaseMs, 64);
+  ASSERT_TRUE(fourth.ok()) << fourth.status();
+  EXPECT_EQ(fourth->size(), 18u);
+  EXPECT_EQ(store->GetJob(job_id)->tasks_queued, 18);
+  // A cancelled job's tasks are not leased, and a new job's are counted anew.
+  ASSERT_TRUE(store->CancelJob(job_id, 2300).ok());
+  const int64_t next_job = JobWithQueuedNeighbors(store.get(), *w2, 2);  // 10 queued
+  auto fifth = store->LeaseTasks(*w2, 2400, kLeaseMs, 64);
+  ASSERT_TRUE(fifth.ok()) << fifth.status();
+  ASSERT_EQ(fifth->size(), 5u);  // 10 / 2: w1 is not live
+  EXPECT_EQ(fifth->front().job_id, next_job);
+}
+
 TEST(Store, CompleteTasksGivesEachResultItsOwnOutcome) {
   auto store = OpenMemory();
   auto w1 = store->RegisterWorker("a", 1, 1, 1000);
