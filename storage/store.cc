@@ -204,6 +204,13 @@ CREATE TABLE reduction_records (
   record BLOB NOT NULL                  -- the coordinator's, opaque here (v1::ResultSummary)
 );
 )sql",
+    // 6 -> 7: tasks_by_job (job_id, state) goes: tasks_by_state (state, job_id,
+    // id) answers the same lookups (with the state, or a list of states,
+    // given), and every change of a task's state (a lease, a completion)
+    // rewrote an entry in both.
+    R"sql(
+DROP INDEX tasks_by_job;
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -575,7 +582,7 @@ absl::StatusOr<JobRecord> Store::GetJobLocked(int64_t job_id) {
         Statement st,
         db_->Prepare("SELECT COUNT(*), TOTAL(state = 'DONE'), TOTAL(state = 'FAILED'), "
                      "TOTAL(state = 'LEASED'), TOTAL(state = 'QUEUED') FROM tasks "
-                     "WHERE job_id = ? AND state != 'CANCELLED'"));
+                     "WHERE state IN ('QUEUED', 'LEASED', 'DONE', 'FAILED') AND job_id = ?"));
     st.Bind(1, job_id);
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
     if (row) {
@@ -1046,7 +1053,7 @@ void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
   }
   // Per job, once per group: its row's time (the row holds the grid
   // document, tens of KB rewritten on every update) and whether any task of
-  // it is not DONE (an index probe per state, tasks_by_job).
+  // it is not DONE (an index probe per state, tasks_by_state).
   std::set<int64_t> ready;
   for (int64_t job_id : jobs) {
     absl::Status s = [&]() -> absl::Status {
@@ -1140,7 +1147,7 @@ absl::StatusOr<CompleteResult> Store::CompleteTaskLocked(std::string_view worker
                                                 now_ms, attempt, wrote, touch_job));
   {
     // Whether any task of the job is not DONE: an index probe per state
-    // (tasks_by_job), not a count of the job's tasks (that made each
+    // (tasks_by_state), not a count of the job's tasks (that made each
     // completion O(tasks of the job)).
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
@@ -1347,7 +1354,8 @@ absl::StatusOr<std::vector<int64_t>> Store::JobsAwaitingReduce() {
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
       db_->Prepare("SELECT j.id FROM jobs j WHERE j.state = 'RUNNING' AND NOT EXISTS "
-                   "(SELECT 1 FROM tasks t WHERE t.job_id = j.id AND t.state != 'DONE') AND "
+                   "(SELECT 1 FROM tasks t WHERE t.state IN ('QUEUED', 'LEASED', 'FAILED', 'CANCELLED') "
+                   "AND t.job_id = j.id) AND "
                    "EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = j.id) AND NOT EXISTS "
                    "(SELECT 1 FROM spline_tables s WHERE s.job_id = j.id) ORDER BY j.id"));
   std::vector<int64_t> ids;

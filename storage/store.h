@@ -54,7 +54,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 6;
+inline constexpr int kSchemaVersion = 7;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };

@@ -152,7 +152,11 @@ const std::vector<std::string> kVersionFourSolutions = {
     "ALTER TABLE solutions ADD COLUMN node_times_s_json TEXT NOT NULL DEFAULT '[0, 1]'",
     "ALTER TABLE solutions ADD COLUMN nodes_json TEXT NOT NULL DEFAULT '[[1, 2, 3, 4, 5, 6]]'"};
 
-// What schema 6 added (reduction_records), undone: the first step of every
+// What schema 7 dropped (tasks_by_job), put back: the first step of every
+// downgrade below schema 7.
+const char* const kVersionSevenIndex = "CREATE INDEX tasks_by_job ON tasks(job_id, state)";
+
+// What schema 6 added (reduction_records), undone: the next step of every
 // downgrade below schema 6.
 const char* const kVersionSixReductions = "DROP TABLE reduction_records";
 
@@ -307,7 +311,7 @@ TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
     old_job = CreateRunningJob(store->get());
     ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
   }
-  std::vector<std::string> downgrade = {kVersionSixReductions};
+  std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
   downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back(kVersionThreeGainPoints);
   downgrade.push_back("PRAGMA user_version = 3");
@@ -352,7 +356,7 @@ TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
     ASSERT_TRUE((*store)->CompleteTask(*w, (*nominal)->id, FakeSolution(R"({"kept": 1})"), {}, 1200)
                     .ok());
   }
-  std::vector<std::string> downgrade = {kVersionSixReductions};
+  std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
   downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back("PRAGMA user_version = 4");
   ExecOnFile(path, downgrade);
@@ -404,7 +408,7 @@ TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsS
                       .ok());
     }
   }
-  ExecOnFile(path, {kVersionSixReductions, "PRAGMA user_version = 5"});
+  ExecOnFile(path, {kVersionSevenIndex, kVersionSixReductions, "PRAGMA user_version = 5"});
   ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'reduction_records'"), 0);
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.status();
@@ -446,6 +450,62 @@ TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsS
   EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM reduction_records"), 2);
 }
 
+// A database of schema version 6 (tasks indexed by job as well) is migrated
+// when opened: the index goes, and the job's tasks are kept in their states
+// (queued, leased, done), counted as before and leased on from where they were.
+TEST_F(StoreFile, AVersionSixDatabaseIsMigratedKeepingItsTasksInTheirStates) {
+  const std::string path = Path("v6.db");
+  int64_t job_id = 0;
+  std::string w;
+  std::vector<int64_t> leased;
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+    auto worker = (*store)->RegisterWorker("host", 1, 1, 1000);
+    ASSERT_TRUE(worker.ok());
+    w = *worker;
+    auto nominal = (*store)->LeaseTask(w, 1100, kLeaseMs);
+    ASSERT_TRUE(nominal.ok() && nominal->has_value());
+    CompletionEffects plan;
+    plan.new_tasks = NeighborTasks(4);  // 20 neighbor tasks
+    ASSERT_TRUE((*store)->CompleteTask(w, (*nominal)->id, FakeSolution("{}"), plan, 1200).ok());
+    auto batch = (*store)->LeaseTasks(w, 1300, kLeaseMs, 4);  // share 20 / 2 = 10: 4
+    ASSERT_TRUE(batch.ok() && batch->size() == 4u) << batch.status();
+    auto done = (*store)->CompleteTasks(
+        w, {TaskCompletion{(*batch)[0].id, 0, FakeSolution("{}"), nullptr}}, 1400);
+    ASSERT_TRUE(done.ok() && (*done)[0].ok()) << done.status();
+    for (size_t i = 1; i < batch->size(); ++i) leased.push_back((*batch)[i].id);
+  }
+  ExecOnFile(path, {kVersionSevenIndex, "PRAGMA user_version = 6"});
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks_by_job'"), 1);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto job = (*store)->GetJob(job_id);
+  ASSERT_TRUE(job.ok()) << job.status();
+  EXPECT_EQ(job->state, JobState::kRunning);
+  EXPECT_EQ(job->tasks_total, 21);
+  EXPECT_EQ(job->tasks_done, 2);  // the nominal and one neighbor task
+  EXPECT_EQ(job->tasks_running, 3);
+  EXPECT_EQ(job->tasks_queued, 16);
+  // The leased ones stay the worker's; the next lease takes the oldest
+  // queued tasks (16 / 2 = 8).
+  auto renewed = (*store)->RenewLeases(w, leased, 1500, kLeaseMs);
+  ASSERT_TRUE(renewed.ok()) << renewed.status();
+  EXPECT_TRUE(renewed->empty());
+  auto next = (*store)->LeaseTasks(w, 1600, kLeaseMs, 16);
+  ASSERT_TRUE(next.ok()) << next.status();
+  ASSERT_EQ(next->size(), 8u);
+  EXPECT_EQ(next->front().id, leased.back() + 1);
+  for (size_t i = 1; i < next->size(); ++i) EXPECT_EQ((*next)[i].id, (*next)[i - 1].id + 1);
+  EXPECT_EQ((*store)->GetJob(job_id)->tasks_queued, 8);
+  store->reset();
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks_by_job'"), 0);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM tasks"), 21);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM solutions"), 2);
+}
+
 // A database of schema version 1 (before jobs had a nominal key) is migrated
 // when opened: its jobs keep their tasks and never wait for another nominal.
 TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
@@ -457,7 +517,7 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
   }
   {
     // Back to version 1: without what versions 2 to 6 changed.
-    std::vector<std::string> downgrade = {kVersionSixReductions};
+    std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
     downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
     for (const char* sql : {kVersionThreeGainPoints, "ALTER TABLE jobs DROP COLUMN nominal_key",
                             "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
