@@ -666,9 +666,7 @@ absl::StatusOr<v1::JobContext> Coordinator::Context(int64_t job_id, bool need_no
   return context;
 }
 
-absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
-    const v1::LeaseTaskRequest& request, const std::function<bool()>& cancelled) {
-  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
+absl::Status Coordinator::CheckLeaseRequest(const v1::LeaseTaskRequest& request) const {
   if (request.wait_ms() < 0) {
     return absl::InvalidArgumentError(absl::StrCat("wait_ms=", request.wait_ms(), ": must be >= 0"));
   }
@@ -683,6 +681,47 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
   for (const std::string& id : request.cached_job_ids()) {
     GTGEN_RETURN_IF_ERROR(CheckFieldSize("cached_job_ids[]", id, kMaxJobIdBytes));
   }
+  return absl::OkStatus();
+}
+
+absl::Status Coordinator::LeaseUnavailable() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (stopping_) return absl::UnavailableError("coordinator shutting down");
+  if (draining_.load()) return absl::UnavailableError("coordinator draining: no new leases");
+  return absl::OkStatus();
+}
+
+int Coordinator::LeaseMaxTasks(const v1::LeaseTaskRequest& request) const {
+  return std::clamp(request.max_tasks(), 1, std::max(1, options_.max_tasks_per_lease));
+}
+
+absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseResponse(
+    const std::vector<storage::TaskRecord>& tasks, const v1::LeaseTaskRequest& request) {
+  v1::LeaseTaskResponse response;
+  for (size_t i = 0; i < tasks.size(); ++i) {
+    const storage::TaskRecord& task = tasks[i];
+    v1::Task* t = i == 0 ? response.mutable_task() : response.add_more_tasks();
+    t->set_task_id(task.id);
+    t->set_job_id(std::to_string(task.job_id));
+    t->set_kind(ToProtoKind(task.kind));
+    t->set_attempt(task.attempts);
+    t->set_payload_json(task.payload_json);
+    t->set_lease_deadline_unix_ms(task.lease_deadline_unix_ms);
+    if (i > 0) continue;  // same job: the first one carries the context
+    const bool neighbor = task.kind == storage::TaskKind::kNeighbor;
+    bool cached = false;
+    for (const auto& id : request.cached_job_ids()) cached |= id == t->job_id();
+    if (!(neighbor && cached)) {
+      GTGEN_ASSIGN_OR_RETURN(*t->mutable_context(), Context(task.job_id, neighbor));
+    }
+  }
+  return response;
+}
+
+absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
+    const v1::LeaseTaskRequest& request, const std::function<bool()>& cancelled) {
+  GTGEN_RETURN_IF_ERROR(CheckWorker(request.worker_id(), request.worker_secret()));
+  GTGEN_RETURN_IF_ERROR(CheckLeaseRequest(request));
   const int wait_ms = std::min(request.wait_ms(), options_.max_lease_wait_ms);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
   while (true) {
@@ -693,32 +732,12 @@ absl::StatusOr<v1::LeaseTaskResponse> Coordinator::LeaseTask(
       if (draining_.load()) return absl::UnavailableError("coordinator draining: no new leases");
       seen = generation_;
     }
-    const int max_tasks =
-        std::clamp(request.max_tasks(), 1, std::max(1, options_.max_tasks_per_lease));
-    GTGEN_ASSIGN_OR_RETURN(
-        std::vector<storage::TaskRecord> tasks,
-        store_->LeaseTasks(request.worker_id(), Now(), options_.lease_ms, max_tasks));
+    GTGEN_ASSIGN_OR_RETURN(std::vector<storage::TaskRecord> tasks,
+                           store_->LeaseTasks(request.worker_id(), Now(), options_.lease_ms,
+                                              LeaseMaxTasks(request)));
     if (!tasks.empty()) {
       NotifyChange();
-      v1::LeaseTaskResponse response;
-      for (size_t i = 0; i < tasks.size(); ++i) {
-        const storage::TaskRecord& task = tasks[i];
-        v1::Task* t = i == 0 ? response.mutable_task() : response.add_more_tasks();
-        t->set_task_id(task.id);
-        t->set_job_id(std::to_string(task.job_id));
-        t->set_kind(ToProtoKind(task.kind));
-        t->set_attempt(task.attempts);
-        t->set_payload_json(task.payload_json);
-        t->set_lease_deadline_unix_ms(task.lease_deadline_unix_ms);
-        if (i > 0) continue;  // same job: the first one carries the context
-        const bool neighbor = task.kind == storage::TaskKind::kNeighbor;
-        bool cached = false;
-        for (const auto& id : request.cached_job_ids()) cached |= id == t->job_id();
-        if (!(neighbor && cached)) {
-          GTGEN_ASSIGN_OR_RETURN(*t->mutable_context(), Context(task.job_id, neighbor));
-        }
-      }
-      return response;
+      return LeaseResponse(tasks, request);
     }
     std::unique_lock<std::mutex> lock(mu_);
     const bool woke = changed_.wait_until(lock, deadline,
@@ -949,9 +968,21 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     batch_index.push_back(response.outcomes_size() - 1);
   }
   std::set<int64_t> ready;  // jobs whose every task is done now
+  // The next tasks are leased in the batch's transaction (one commit for
+  // both) when the request for them is valid and leases are handed out now;
+  // otherwise as before, after the batch (LeaseNext, which logs why not).
+  storage::LeaseAfterBatch lease;
+  bool lease_with_batch = false;
+  if (!batch.empty() && request.has_lease_next() && CheckLeaseRequest(request.lease_next()).ok() &&
+      LeaseUnavailable().ok()) {
+    lease.lease_ms = options_.lease_ms;
+    lease.max_tasks = LeaseMaxTasks(request.lease_next());
+    lease_with_batch = true;
+  }
   if (!batch.empty()) {
     GTGEN_ASSIGN_OR_RETURN(std::vector<absl::StatusOr<storage::CompleteResult>> results,
-                           store_->CompleteTasks(request.worker_id(), std::move(batch), Now()));
+                           store_->CompleteTasks(request.worker_id(), std::move(batch), Now(),
+                                                 lease_with_batch ? &lease : nullptr));
     for (size_t i = 0; i < results.size(); ++i) {
       v1::TaskResultOutcome* outcome = response.mutable_outcomes(batch_index[i]);
       if (!results[i].ok()) {
@@ -968,7 +999,25 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
   if (!ready.empty()) NotifyChange();
   for (int64_t job_id : ready) GTGEN_RETURN_IF_ERROR(ReduceJob(job_id));
   NotifyChange();
-  if (request.has_lease_next()) {
+  if (lease_with_batch) {
+    const std::string with = absl::StrCat("a batch of ", request.results_size(), " completions");
+    if (!lease.status.ok()) {
+      GTGEN_LOG(warn) << "next tasks for " << request.worker_id() << " not leased with " << with
+                      << ": " << lease.status << "\n";
+    } else if (!lease.tasks.empty()) {
+      absl::StatusOr<v1::LeaseTaskResponse> next = LeaseResponse(lease.tasks, request.lease_next());
+      if (!next.ok()) {
+        // Leased but not sent: the leases expire and the tasks are requeued.
+        GTGEN_LOG(warn) << "next tasks for " << request.worker_id() << " leased with " << with
+                        << " but not sent: " << next.status() << "\n";
+      } else {
+        *response.add_next_tasks() = std::move(*next->mutable_task());
+        for (v1::Task& more : *next->mutable_more_tasks()) {
+          *response.add_next_tasks() = std::move(more);
+        }
+      }
+    }
+  } else if (request.has_lease_next()) {
     v1::LeaseTaskResponse next =
         LeaseNext(request.lease_next(), request.worker_id(), request.worker_secret(),
                   absl::StrCat("a batch of ", request.results_size(), " completions"));

@@ -161,6 +161,17 @@ class Coordinator {
   absl::Status CheckSummarizedResult(const storage::TaskRecord& task, const v1::TaskResult& result,
                                      storage::SolutionRecord* solution) const;
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
+  // The checks of a LeaseTaskRequest's own fields (wait_ms, max_tasks,
+  // cached_job_ids); INVALID_ARGUMENT naming the field.
+  absl::Status CheckLeaseRequest(const v1::LeaseTaskRequest& request) const;
+  // UNAVAILABLE while stopping or draining (no new leases), else OK.
+  absl::Status LeaseUnavailable();
+  // request.max_tasks clamped to [1, CoordinatorOptions::max_tasks_per_lease].
+  int LeaseMaxTasks(const v1::LeaseTaskRequest& request) const;
+  // The response for leased `tasks` (one job's): the first carries the job's
+  // context unless the worker has it (request.cached_job_ids).
+  absl::StatusOr<v1::LeaseTaskResponse> LeaseResponse(const std::vector<storage::TaskRecord>& tasks,
+                                                      const v1::LeaseTaskRequest& request);
   // LeaseTask without waiting for `worker_id` (a completion's lease_next); a
   // failure is logged, naming `with`, and leases nothing.
   v1::LeaseTaskResponse LeaseNext(const v1::LeaseTaskRequest& lease_next,

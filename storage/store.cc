@@ -789,6 +789,19 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
   std::lock_guard<std::mutex> lock(mu_);
   Transaction txn(db_.get());
   GTGEN_RETURN_IF_ERROR(txn.status());
+  bool known_worker = false;
+  GTGEN_ASSIGN_OR_RETURN(std::vector<TaskRecord> tasks,
+                         LeaseTasksLocked(worker_id, now_ms, lease_ms, max_tasks, &known_worker));
+  if (tasks.empty()) return tasks;
+  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  AfterLeaseCommittedLocked(worker_id, now_ms, tasks, known_worker);
+  return tasks;
+}
+
+absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view worker_id,
+                                                                int64_t now_ms, int64_t lease_ms,
+                                                                int max_tasks, bool* known_worker) {
+  *known_worker = false;
   int64_t first_id = 0;
   int64_t job_id = 0;
   TaskKind kind = TaskKind::kNominal;
@@ -810,7 +823,6 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
     kind = st.ColumnText(2) == "neighbor" ? TaskKind::kNeighbor : TaskKind::kNominal;
   }
   int64_t share = 1;
-  bool known_worker = false;
   if (kind == TaskKind::kNeighbor && max_tasks > 1) {
     // This lease's share: the job's queued neighbor tasks over twice the live
     // workers (leased or renewed within lease_ms, this one included), so that
@@ -870,18 +882,21 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
                            db_->Prepare("UPDATE workers SET last_seen_unix_ms = ? WHERE id = ?"));
     st.Bind(1, now_ms).Bind(2, worker_id);
     GTGEN_RETURN_IF_ERROR(st.Run());
-    known_worker = db_->Changes() > 0;
+    *known_worker = db_->Changes() > 0;
   }
-  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  return tasks;
+}
+
+void Store::AfterLeaseCommittedLocked(std::string_view worker_id, int64_t now_ms,
+                                      const std::vector<TaskRecord>& tasks, bool known_worker) {
   // Only what was committed changes the counts in memory.
-  if (kind == TaskKind::kNeighbor) {
-    auto queued = queued_neighbors_.find(job_id);
+  if (!tasks.empty() && tasks.front().kind == TaskKind::kNeighbor) {
+    auto queued = queued_neighbors_.find(tasks.front().job_id);
     if (queued != queued_neighbors_.end()) {
       queued->second = std::max<int64_t>(0, queued->second - static_cast<int64_t>(tasks.size()));
     }
   }
   if (known_worker) SetLastSeenLocked(worker_id, now_ms);
-  return tasks;
 }
 
 absl::StatusOr<int64_t> Store::QueuedNeighborsLocked(int64_t job_id) {
@@ -994,11 +1009,17 @@ absl::StatusOr<CompleteResult> Store::CompleteTask(std::string_view worker_id, i
 }
 
 absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> Store::CompleteTasks(
-    std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms) {
+    std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms,
+    LeaseAfterBatch* lease) {
   PendingBatch batch;
   batch.worker_id = worker_id;
   batch.completions = &completions;
   batch.now_ms = now_ms;
+  batch.lease = lease;
+  if (lease != nullptr) {
+    lease->tasks.clear();
+    lease->status = absl::OkStatus();
+  }
   std::unique_lock<std::mutex> lock(group_mu_);
   group_queue_.push_back(&batch);
   while (!batch.done) {
@@ -1036,7 +1057,19 @@ void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
   }
   std::map<int64_t, JobState> job_states;  // read once per group (completions keep them)
   std::set<int64_t> jobs;                   // of the completions stored
-  for (PendingBatch* b : group) {
+  // Whether a batch's lease (LeaseAfterBatch) told the worker it is known.
+  std::vector<char> known_workers(group.size(), 0);
+  bool leased = false;
+  // None of the group is stored: the transaction failed, or is in an
+  // unknown state.
+  auto fail_all = [&group](const absl::Status& s) {
+    for (PendingBatch* g : group) {
+      g->outcome = s;
+      if (g->lease != nullptr) g->lease->tasks.clear();
+    }
+  };
+  for (size_t i = 0; i < group.size(); ++i) {
+    PendingBatch* b = group[i];
     absl::Status sp = db_->Exec("SAVEPOINT batch");
     if (sp.ok()) {
       b->outcome = CompleteBatchLocked(b, &job_states);
@@ -1044,9 +1077,27 @@ void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
       if (!b->outcome.ok()) sp = db_->Exec("ROLLBACK TO batch");
       if (sp.ok()) sp = db_->Exec("RELEASE batch");
     }
+    if (sp.ok() && b->outcome.ok() && b->lease != nullptr) {
+      // The worker's next tasks, in this transaction too; a failed lease
+      // rolls back alone (the worker then asks with LeaseTask).
+      sp = db_->Exec("SAVEPOINT lease");
+      if (sp.ok()) {
+        bool known = false;
+        absl::StatusOr<std::vector<TaskRecord>> tasks = LeaseTasksLocked(
+            b->worker_id, b->now_ms, b->lease->lease_ms, b->lease->max_tasks, &known);
+        if (tasks.ok()) {
+          b->lease->tasks = *std::move(tasks);
+          known_workers[i] = known ? 1 : 0;
+          leased |= !b->lease->tasks.empty();
+        } else {
+          b->lease->status = tasks.status();
+          sp = db_->Exec("ROLLBACK TO lease");
+        }
+        if (sp.ok()) sp = db_->Exec("RELEASE lease");
+      }
+    }
     if (!sp.ok()) {
-      // The transaction is in an unknown state: none of the group is stored.
-      for (PendingBatch* g : group) g->outcome = sp;
+      fail_all(sp);
       return;
     }
     if (b->outcome.ok()) jobs.insert(b->jobs_written.begin(), b->jobs_written.end());
@@ -1071,15 +1122,21 @@ void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
       return absl::OkStatus();
     }();
     if (!s.ok()) {
-      for (PendingBatch* g : group) g->outcome = s;
+      fail_all(s);
       return;
     }
   }
-  if (!jobs.empty()) {
+  if (!jobs.empty() || leased) {
     if (absl::Status s = txn.Commit(); !s.ok()) {
-      // Not committed: no caller may take its results as stored.
-      for (PendingBatch* g : group) g->outcome = s;
+      // Not committed: no caller may take its results (or leases) as stored.
+      fail_all(s);
       return;
+    }
+  }
+  for (size_t i = 0; i < group.size(); ++i) {
+    if (group[i]->lease != nullptr) {
+      AfterLeaseCommittedLocked(group[i]->worker_id, group[i]->now_ms, group[i]->lease->tasks,
+                                known_workers[i] != 0);
     }
   }
   for (PendingBatch* b : group) {

@@ -171,6 +171,17 @@ struct TaskCompletion {
 
 enum class CompleteOutcome { kAccepted, kDuplicate };
 
+// A lease taken in the transaction of a Store::CompleteTasks batch, after it
+// (a worker's results sent with its request for the next tasks).
+struct LeaseAfterBatch {
+  int64_t lease_ms = 0;  // as LeaseTasks'
+  int max_tasks = 1;
+  // Set by CompleteTasks: the tasks leased (empty: nothing queued, or
+  // `status` says why none was), committed with the batch.
+  std::vector<TaskRecord> tasks;
+  absl::Status status;
+};
+
 struct CompleteResult {
   CompleteOutcome outcome = CompleteOutcome::kAccepted;
   bool job_ready_to_reduce = false;  // every task of the job is DONE now
@@ -350,8 +361,13 @@ class Store {
   // alone), and every caller returns only after that transaction committed; a
   // failed commit is every caller's error (nothing of theirs is stored). A
   // caller arriving while a group commits waits for it and goes in the next.
+  // `lease` set: after the batch (if it was stored: no error of its own),
+  // leases as LeaseTasks(worker_id, now_ms, lease->lease_ms, lease->max_tasks)
+  // would, in the same transaction (one commit for both); a failed lease
+  // rolls back alone and leaves lease->tasks empty, with lease->status.
   absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> CompleteTasks(
-      std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms);
+      std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms,
+      LeaseAfterBatch* lease = nullptr);
 
   // Transactions CompleteTasks has committed, and the batches in them.
   struct GroupCommitStats {
@@ -439,6 +455,7 @@ class Store {
     std::string_view worker_id;
     std::vector<TaskCompletion>* completions = nullptr;
     int64_t now_ms = 0;
+    LeaseAfterBatch* lease = nullptr;
     bool done = false;  // guarded by group_mu_
     absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> outcome;
     std::set<int64_t> jobs_written;  // jobs of the completions stored
@@ -450,6 +467,15 @@ class Store {
   // Writes `group` in one transaction and sets each batch's outcome.
   void CommitGroup(const std::vector<PendingBatch*>& group);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // LeaseTasks inside the caller's transaction. What it changed is kept in
+  // memory only once the caller has committed: AfterLeaseCommittedLocked.
+  absl::StatusOr<std::vector<TaskRecord>> LeaseTasksLocked(std::string_view worker_id,
+                                                           int64_t now_ms, int64_t lease_ms,
+                                                           int max_tasks, bool* known_worker)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void AfterLeaseCommittedLocked(std::string_view worker_id, int64_t now_ms,
+                                 const std::vector<TaskRecord>& tasks, bool known_worker)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // The QUEUED neighbor tasks of the job: queued_neighbors_, or counted (and
   // kept) if it has no entry.

@@ -1011,6 +1011,64 @@ TEST(Store, LeaseSharesCountTasksBackInTheQueueAndNewWorkers) {
   EXPECT_EQ(fifth->front().job_id, next_job);
 }
 
+// A batch's lease (LeaseAfterBatch) is taken in the batch's transaction:
+// committed with it, also after a batch of duplicates only, and gone with it
+// when the commit fails (the tasks stay queued, the results unstored).
+TEST(Store, ABatchsLeaseIsCommittedWithTheBatchOrNotAtAll) {
+  auto store = OpenMemory();
+  auto w = store->RegisterWorker("a", 1, 1, 1000);
+  ASSERT_TRUE(w.ok());
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), *w, 8);  // 40 queued
+  auto first = store->LeaseTasks(*w, 1100, kLeaseMs, 4);
+  ASSERT_TRUE(first.ok() && first->size() == 4u) << first.status();
+  auto completions = [&](const std::vector<TaskRecord>& tasks) {
+    std::vector<TaskCompletion> out;
+    for (const TaskRecord& t : tasks) out.push_back({t.id, 0, FakeSolution("{}"), nullptr});
+    return out;
+  };
+  LeaseAfterBatch lease;
+  lease.lease_ms = kLeaseMs;
+  lease.max_tasks = 4;
+  auto done = store->CompleteTasks(*w, completions(*first), 1200, &lease);
+  ASSERT_TRUE(done.ok()) << done.status();
+  for (const auto& r : *done) EXPECT_TRUE(r.ok() && r->outcome == CompleteOutcome::kAccepted);
+  EXPECT_TRUE(lease.status.ok()) << lease.status;
+  ASSERT_EQ(lease.tasks.size(), 4u);
+  for (size_t i = 0; i < lease.tasks.size(); ++i) {
+    EXPECT_EQ(lease.tasks[i].id, first->back().id + 1 + static_cast<int64_t>(i));
+    EXPECT_EQ(lease.tasks[i].state, TaskState::kLeased);
+    EXPECT_EQ(lease.tasks[i].lease_owner, *w);
+    EXPECT_EQ(lease.tasks[i].lease_deadline_unix_ms, 1200 + kLeaseMs);
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 5);
+  EXPECT_EQ(store->GetJob(job_id)->tasks_running, 4);
+  // Duplicates only: nothing stored, the lease still committed.
+  done = store->CompleteTasks(*w, completions(*first), 1300, &lease);
+  ASSERT_TRUE(done.ok()) << done.status();
+  for (const auto& r : *done) EXPECT_TRUE(r.ok() && r->outcome == CompleteOutcome::kDuplicate);
+  ASSERT_EQ(lease.tasks.size(), 4u);
+  EXPECT_EQ(store->GetTask(lease.tasks[0].id)->state, TaskState::kLeased);
+  const std::vector<TaskRecord> held = lease.tasks;
+  // The commit fails: neither the results nor the lease are stored.
+  store->SetFaultInjector([](std::string_view sql) {
+    return sql == "COMMIT" ? absl::UnavailableError("injected: commit") : absl::OkStatus();
+  });
+  done = store->CompleteTasks(*w, completions(held), 1400, &lease);
+  store->SetFaultInjector(nullptr);
+  EXPECT_FALSE(done.ok());
+  EXPECT_TRUE(lease.tasks.empty());
+  for (const TaskRecord& t : held) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+  auto job = store->GetJob(job_id);
+  EXPECT_EQ(job->tasks_done, 5);
+  EXPECT_EQ(job->tasks_running, 8);
+  EXPECT_EQ(job->tasks_queued, 28);
+  // The queue's count in memory was not lowered by the lease that failed:
+  // 28 / 2 = 14 left for a lease of up to 64.
+  auto next = store->LeaseTasks(*w, 1500, kLeaseMs, 64);
+  ASSERT_TRUE(next.ok()) << next.status();
+  EXPECT_EQ(next->size(), 14u);
+}
+
 TEST(Store, CompleteTasksGivesEachResultItsOwnOutcome) {
   auto store = OpenMemory();
   auto w1 = store->RegisterWorker("a", 1, 1, 1000);
