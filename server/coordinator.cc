@@ -853,6 +853,20 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
   return response;
 }
 
+void Coordinator::GiveBack(const std::string& worker_id,
+                           const std::vector<storage::TaskRecord>& tasks, const std::string& why) {
+  for (const storage::TaskRecord& t : tasks) {
+    auto released = store_->FailTask(worker_id, t.id,
+                                     absl::StrCat("leased with a batch, not sent: ", why), false,
+                                     options_.max_attempts, Now(), t.attempts, /*released=*/true);
+    if (!released.ok()) {
+      GTGEN_LOG(warn) << "task " << t.id << " leased to " << worker_id << " and not sent (" << why
+                      << ") not given back (its lease expires): " << released.status();
+    }
+  }
+  if (!tasks.empty()) NotifyChange();
+}
+
 v1::LeaseTaskResponse Coordinator::LeaseNext(const v1::LeaseTaskRequest& lease_next,
                                              const std::string& worker_id,
                                              const std::string& secret,
@@ -997,7 +1011,12 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     }
   }
   if (!ready.empty()) NotifyChange();
-  for (int64_t job_id : ready) GTGEN_RETURN_IF_ERROR(ReduceJob(job_id));
+  for (int64_t job_id : ready) {
+    if (absl::Status reduced = ReduceJob(job_id); !reduced.ok()) {
+      GiveBack(request.worker_id(), lease.tasks, "the CompleteTasks call failed");
+      return reduced;
+    }
+  }
   NotifyChange();
   if (lease_with_batch) {
     const std::string with = absl::StrCat("a batch of ", request.results_size(), " completions");
@@ -1007,9 +1026,9 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     } else if (!lease.tasks.empty()) {
       absl::StatusOr<v1::LeaseTaskResponse> next = LeaseResponse(lease.tasks, request.lease_next());
       if (!next.ok()) {
-        // Leased but not sent: the leases expire and the tasks are requeued.
         GTGEN_LOG(warn) << "next tasks for " << request.worker_id() << " leased with " << with
                         << " but not sent: " << next.status() << "\n";
+        GiveBack(request.worker_id(), lease.tasks, "their context could not be read");
       } else {
         *response.add_next_tasks() = std::move(*next->mutable_task());
         for (v1::Task& more : *next->mutable_more_tasks()) {

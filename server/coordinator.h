@@ -161,6 +161,11 @@ class Coordinator {
   absl::Status CheckSummarizedResult(const storage::TaskRecord& task, const v1::TaskResult& result,
                                      storage::SolutionRecord* solution) const;
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
+  // Leased `tasks` that the worker will not receive (`why`) back to the
+  // queue, as if it had given them back unsolved; a failure is logged (the
+  // lease then expires).
+  void GiveBack(const std::string& worker_id, const std::vector<storage::TaskRecord>& tasks,
+                const std::string& why);
   // The checks of a LeaseTaskRequest's own fields (wait_ms, max_tasks,
   // cached_job_ids); INVALID_ARGUMENT naming the field.
   absl::Status CheckLeaseRequest(const v1::LeaseTaskRequest& request) const;

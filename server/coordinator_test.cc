@@ -861,6 +861,69 @@ TEST_F(CoordinatorTest, SummarizedResultsAreStoredAsReceivedAndCheckedAgainstThe
   }
 }
 
+// A batch's next tasks are leased in the batch's transaction. When the call
+// fails after that (here: the batch ends its job, whose table cannot be
+// stored), they go back to the queue with their attempts instead of waiting
+// for their leases to expire; the batch's results stay stored.
+TEST_F(CoordinatorTest, TasksLeasedWithABatchWhoseCallFailsGoBackToTheQueue) {
+  const std::string a = Submit(2);  // 10 neighbor tasks
+  const std::string b = Submit(2);
+  const std::string w = Register("a");
+  v1::LeaseTaskRequest lease;
+  lease.set_worker_id(w);
+  lease.set_worker_secret(Secret(w));
+  lease.set_max_tasks(8);
+  auto nominal = coordinator_->LeaseTask(lease, nullptr);
+  ASSERT_TRUE(nominal.ok() && nominal->has_task()) << nominal.status();
+  ASSERT_EQ(nominal->task().job_id(), a);
+  v1::CompleteTaskRequest planned;
+  planned.set_worker_id(w);
+  planned.set_worker_secret(Secret(w));
+  planned.set_task_id(nominal->task().task_id());
+  planned.set_attempt(nominal->task().attempt());
+  planned.set_result_json(NominalResult(2));
+  ASSERT_TRUE(coordinator_->CompleteTask(planned).ok());
+  std::vector<v1::Task> neighbors;
+  while (neighbors.size() < 10) {
+    auto more = coordinator_->LeaseTask(lease, nullptr);
+    ASSERT_TRUE(more.ok() && more->has_task()) << more.status();
+    neighbors.push_back(more->task());
+    for (const v1::Task& t : more->more_tasks()) neighbors.push_back(t);
+  }
+  ASSERT_EQ(neighbors.size(), 10u);
+  for (const v1::Task& t : neighbors) ASSERT_EQ(t.job_id(), a);
+  v1::CompleteTasksRequest last;
+  last.set_worker_id(w);
+  last.set_worker_secret(Secret(w));
+  for (const v1::Task& t : neighbors) {
+    v1::TaskResult* r = last.add_results();
+    r->set_task_id(t.task_id());
+    r->set_attempt(t.attempt());
+    r->set_result_json("{}");
+  }
+  last.mutable_lease_next()->set_max_tasks(8);
+  store_->SetFaultInjector([](std::string_view sql) {
+    return sql.find("INSERT INTO spline_tables") != std::string_view::npos
+               ? absl::UnavailableError("injected: table not stored")
+               : absl::OkStatus();
+  });
+  auto failed = coordinator_->CompleteTasks(last);
+  store_->SetFaultInjector(nullptr);
+  EXPECT_EQ(failed.status().code(), absl::StatusCode::kUnavailable) << failed.status();
+  EXPECT_EQ(store_->GetJob(std::stoll(a))->tasks_done, 11);  // the results are stored
+  // Job b's nominal, leased with the batch, is queued again, its attempt not
+  // spent: the next lease is its first attempt.
+  auto job_b = store_->GetJob(std::stoll(b));
+  ASSERT_TRUE(job_b.ok()) << job_b.status();
+  EXPECT_EQ(job_b->tasks_running, 0);
+  EXPECT_EQ(job_b->tasks_queued, 1);
+  auto again = coordinator_->LeaseTask(lease, nullptr);
+  ASSERT_TRUE(again.ok() && again->has_task()) << again.status();
+  EXPECT_EQ(again->task().job_id(), b);
+  EXPECT_EQ(again->task().attempt(), 1);
+  EXPECT_THAT(store_->GetTask(again->task().task_id())->error, HasSubstr("not sent"));
+}
+
 // The secret check reads the worker's row once; later calls use the copy in
 // memory (the store's row never changes).
 TEST_F(CoordinatorTest, WorkerSecretsAreReadFromTheStoreOnce) {

@@ -793,7 +793,10 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasks(std::string_view worke
   GTGEN_ASSIGN_OR_RETURN(std::vector<TaskRecord> tasks,
                          LeaseTasksLocked(worker_id, now_ms, lease_ms, max_tasks, &known_worker));
   if (tasks.empty()) return tasks;
-  GTGEN_RETURN_IF_ERROR(txn.Commit());
+  if (absl::Status s = txn.Commit(); !s.ok()) {
+    queued_neighbors_.erase(tasks.front().job_id);  // rolled back: counted again
+    return s;
+  }
   AfterLeaseCommittedLocked(worker_id, now_ms, tasks, known_worker);
   return tasks;
 }
@@ -884,19 +887,20 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
     GTGEN_RETURN_IF_ERROR(st.Run());
     *known_worker = db_->Changes() > 0;
   }
+  // The queue's count as this transaction leaves it (a later lease in the
+  // same transaction reads it); whoever rolls the lease back drops it.
+  if (kind == TaskKind::kNeighbor) {
+    auto queued = queued_neighbors_.find(job_id);
+    if (queued != queued_neighbors_.end()) {
+      queued->second = std::max<int64_t>(0, queued->second - static_cast<int64_t>(tasks.size()));
+    }
+  }
   return tasks;
 }
 
 void Store::AfterLeaseCommittedLocked(std::string_view worker_id, int64_t now_ms,
                                       const std::vector<TaskRecord>& tasks, bool known_worker) {
-  // Only what was committed changes the counts in memory.
-  if (!tasks.empty() && tasks.front().kind == TaskKind::kNeighbor) {
-    auto queued = queued_neighbors_.find(tasks.front().job_id);
-    if (queued != queued_neighbors_.end()) {
-      queued->second = std::max<int64_t>(0, queued->second - static_cast<int64_t>(tasks.size()));
-    }
-  }
-  if (known_worker) SetLastSeenLocked(worker_id, now_ms);
+  if (!tasks.empty() && known_worker) SetLastSeenLocked(worker_id, now_ms);
 }
 
 absl::StatusOr<int64_t> Store::QueuedNeighborsLocked(int64_t job_id) {
@@ -1057,15 +1061,18 @@ void Store::CommitGroup(const std::vector<PendingBatch*>& group) {
   }
   std::map<int64_t, JobState> job_states;  // read once per group (completions keep them)
   std::set<int64_t> jobs;                   // of the completions stored
-  // Whether a batch's lease (LeaseAfterBatch) told the worker it is known.
+  // Per batch: whether its lease found the worker's row (its last-seen
+  // time is then kept in memory once committed).
   std::vector<char> known_workers(group.size(), 0);
   bool leased = false;
   // None of the group is stored: the transaction failed, or is in an
-  // unknown state.
-  auto fail_all = [&group](const absl::Status& s) {
+  // unknown state (the leases' jobs are counted again).
+  auto fail_all = [this, &group](const absl::Status& s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     for (PendingBatch* g : group) {
       g->outcome = s;
-      if (g->lease != nullptr) g->lease->tasks.clear();
+      if (g->lease == nullptr) continue;
+      if (!g->lease->tasks.empty()) queued_neighbors_.erase(g->lease->tasks.front().job_id);
+      g->lease->tasks.clear();
     }
   };
   for (size_t i = 0; i < group.size(); ++i) {

@@ -468,8 +468,10 @@ class Store {
   void CommitGroup(const std::vector<PendingBatch*>& group);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // LeaseTasks inside the caller's transaction. What it changed is kept in
-  // memory only once the caller has committed: AfterLeaseCommittedLocked.
+  // LeaseTasks inside the caller's transaction (it lowers the job's queued
+  // count in memory at once; a caller that rolls the lease back erases that
+  // entry). The worker's last-seen time is kept once the caller has
+  // committed: AfterLeaseCommittedLocked.
   absl::StatusOr<std::vector<TaskRecord>> LeaseTasksLocked(std::string_view worker_id,
                                                            int64_t now_ms, int64_t lease_ms,
                                                            int max_tasks, bool* known_worker)
