@@ -1418,8 +1418,8 @@ absl::StatusOr<std::vector<int64_t>> Store::JobsAwaitingReduce() {
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
       db_->Prepare("SELECT j.id FROM jobs j WHERE j.state = 'RUNNING' AND NOT EXISTS "
-                   "(SELECT 1 FROM tasks t WHERE t.state IN ('QUEUED', 'LEASED', 'FAILED', 'CANCELLED') "
-                   "AND t.job_id = j.id) AND "
+                   "(SELECT 1 FROM tasks t WHERE t.state IN ('QUEUED', 'LEASED', 'FAILED', "
+                   "'CANCELLED') AND t.job_id = j.id) AND "
                    "EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = j.id) AND NOT EXISTS "
                    "(SELECT 1 FROM spline_tables s WHERE s.job_id = j.id) ORDER BY j.id"));
   std::vector<int64_t> ids;
