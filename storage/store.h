@@ -54,7 +54,7 @@ namespace gtgen::storage {
 class Database;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 6;
+inline constexpr int kSchemaVersion = 7;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -170,6 +170,17 @@ struct TaskCompletion {
 };
 
 enum class CompleteOutcome { kAccepted, kDuplicate };
+
+// A lease taken in the transaction of a Store::CompleteTasks batch, after it
+// (a worker's results sent with its request for the next tasks).
+struct LeaseAfterBatch {
+  int64_t lease_ms = 0;  // as LeaseTasks'
+  int max_tasks = 1;
+  // Set by CompleteTasks: the tasks leased (empty: nothing queued, or
+  // `status` says why none was), committed with the batch.
+  std::vector<TaskRecord> tasks;
+  absl::Status status;
+};
 
 struct CompleteResult {
   CompleteOutcome outcome = CompleteOutcome::kAccepted;
@@ -350,8 +361,13 @@ class Store {
   // alone), and every caller returns only after that transaction committed; a
   // failed commit is every caller's error (nothing of theirs is stored). A
   // caller arriving while a group commits waits for it and goes in the next.
+  // `lease` set: after the batch (if it was stored: no error of its own),
+  // leases as LeaseTasks(worker_id, now_ms, lease->lease_ms, lease->max_tasks)
+  // would, in the same transaction (one commit for both); a failed lease
+  // rolls back alone and leaves lease->tasks empty, with lease->status.
   absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> CompleteTasks(
-      std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms);
+      std::string_view worker_id, std::vector<TaskCompletion> completions, int64_t now_ms,
+      LeaseAfterBatch* lease = nullptr);
 
   // Transactions CompleteTasks has committed, and the batches in them.
   struct GroupCommitStats {
@@ -439,6 +455,7 @@ class Store {
     std::string_view worker_id;
     std::vector<TaskCompletion>* completions = nullptr;
     int64_t now_ms = 0;
+    LeaseAfterBatch* lease = nullptr;
     bool done = false;  // guarded by group_mu_
     absl::StatusOr<std::vector<absl::StatusOr<CompleteResult>>> outcome;
     std::set<int64_t> jobs_written;  // jobs of the completions stored
@@ -450,6 +467,28 @@ class Store {
   // Writes `group` in one transaction and sets each batch's outcome.
   void CommitGroup(const std::vector<PendingBatch*>& group);
   absl::Status CancelOpenTasksLocked(int64_t job_id, int64_t now_ms)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // LeaseTasks inside the caller's transaction (it lowers the job's queued
+  // count in memory at once; a caller that rolls the lease back erases that
+  // entry). The worker's last-seen time is kept once the caller has
+  // committed: AfterLeaseCommittedLocked.
+  absl::StatusOr<std::vector<TaskRecord>> LeaseTasksLocked(std::string_view worker_id,
+                                                           int64_t now_ms, int64_t lease_ms,
+                                                           int max_tasks, bool* known_worker)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void AfterLeaseCommittedLocked(std::string_view worker_id, int64_t now_ms,
+                                 const std::vector<TaskRecord>& tasks, bool known_worker)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The QUEUED neighbor tasks of the job: queued_neighbors_, or counted (and
+  // kept) if it has no entry.
+  absl::StatusOr<int64_t> QueuedNeighborsLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Reads every worker's last_seen_unix_ms into last_seen_ once.
+  absl::Status LoadLastSeenLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // After a committed update of the worker's last_seen_unix_ms (a no-op
+  // until LoadLastSeenLocked ran).
+  void SetLastSeenLocked(std::string_view worker_id, int64_t ms) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Workers other than `except` last seen at or after since_ms.
+  int64_t CountSeenSinceLocked(int64_t since_ms, std::string_view except) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::Status FailJobLocked(int64_t job_id, std::string_view reason, int64_t now_ms)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -466,6 +505,18 @@ class Store {
   // Set once by the constructor; every use of the connection holds mu_
   // (one SQLite connection, one writer at a time).
   std::unique_ptr<Database> db_ ABSL_PT_GUARDED_BY(mu_);
+  // What a lease's share is computed from, kept in memory so that a lease
+  // does not count rows (one coordinator per database: only this Store
+  // writes the file). By job id: its QUEUED neighbor tasks, counted once and
+  // then lowered by each committed lease; anything else that moves a task
+  // into or out of QUEUED (new tasks, failures, expiries, cancels) drops the
+  // entry, so that it is counted again.
+  std::map<int64_t, int64_t> queued_neighbors_ ABSL_GUARDED_BY(mu_);
+  // workers.last_seen_unix_ms as committed, read from the table once: by
+  // worker id, and the number of workers last seen at each time.
+  bool last_seen_loaded_ ABSL_GUARDED_BY(mu_) = false;
+  std::map<std::string, int64_t, std::less<>> last_seen_ ABSL_GUARDED_BY(mu_);
+  std::map<int64_t, int64_t> seen_at_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace gtgen::storage

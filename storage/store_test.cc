@@ -152,7 +152,11 @@ const std::vector<std::string> kVersionFourSolutions = {
     "ALTER TABLE solutions ADD COLUMN node_times_s_json TEXT NOT NULL DEFAULT '[0, 1]'",
     "ALTER TABLE solutions ADD COLUMN nodes_json TEXT NOT NULL DEFAULT '[[1, 2, 3, 4, 5, 6]]'"};
 
-// What schema 6 added (reduction_records), undone: the first step of every
+// What schema 7 dropped (tasks_by_job), put back: the first step of every
+// downgrade below schema 7.
+const char* const kVersionSevenIndex = "CREATE INDEX tasks_by_job ON tasks(job_id, state)";
+
+// What schema 6 added (reduction_records), undone: the next step of every
 // downgrade below schema 6.
 const char* const kVersionSixReductions = "DROP TABLE reduction_records";
 
@@ -307,7 +311,7 @@ TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
     old_job = CreateRunningJob(store->get());
     ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
   }
-  std::vector<std::string> downgrade = {kVersionSixReductions};
+  std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
   downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back(kVersionThreeGainPoints);
   downgrade.push_back("PRAGMA user_version = 3");
@@ -352,7 +356,7 @@ TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
     ASSERT_TRUE((*store)->CompleteTask(*w, (*nominal)->id, FakeSolution(R"({"kept": 1})"), {}, 1200)
                     .ok());
   }
-  std::vector<std::string> downgrade = {kVersionSixReductions};
+  std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
   downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back("PRAGMA user_version = 4");
   ExecOnFile(path, downgrade);
@@ -404,7 +408,7 @@ TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsS
                       .ok());
     }
   }
-  ExecOnFile(path, {kVersionSixReductions, "PRAGMA user_version = 5"});
+  ExecOnFile(path, {kVersionSevenIndex, kVersionSixReductions, "PRAGMA user_version = 5"});
   ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'reduction_records'"), 0);
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.status();
@@ -446,6 +450,62 @@ TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsS
   EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM reduction_records"), 2);
 }
 
+// A database of schema version 6 (tasks indexed by job as well) is migrated
+// when opened: the index goes, and the job's tasks are kept in their states
+// (queued, leased, done), counted as before and leased on from where they were.
+TEST_F(StoreFile, AVersionSixDatabaseIsMigratedKeepingItsTasksInTheirStates) {
+  const std::string path = Path("v6.db");
+  int64_t job_id = 0;
+  std::string w;
+  std::vector<int64_t> leased;
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+    auto worker = (*store)->RegisterWorker("host", 1, 1, 1000);
+    ASSERT_TRUE(worker.ok());
+    w = *worker;
+    auto nominal = (*store)->LeaseTask(w, 1100, kLeaseMs);
+    ASSERT_TRUE(nominal.ok() && nominal->has_value());
+    CompletionEffects plan;
+    plan.new_tasks = NeighborTasks(4);  // 20 neighbor tasks
+    ASSERT_TRUE((*store)->CompleteTask(w, (*nominal)->id, FakeSolution("{}"), plan, 1200).ok());
+    auto batch = (*store)->LeaseTasks(w, 1300, kLeaseMs, 4);  // share 20 / 2 = 10: 4
+    ASSERT_TRUE(batch.ok() && batch->size() == 4u) << batch.status();
+    auto done = (*store)->CompleteTasks(
+        w, {TaskCompletion{(*batch)[0].id, 0, FakeSolution("{}"), nullptr}}, 1400);
+    ASSERT_TRUE(done.ok() && (*done)[0].ok()) << done.status();
+    for (size_t i = 1; i < batch->size(); ++i) leased.push_back((*batch)[i].id);
+  }
+  ExecOnFile(path, {kVersionSevenIndex, "PRAGMA user_version = 6"});
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks_by_job'"), 1);
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  auto job = (*store)->GetJob(job_id);
+  ASSERT_TRUE(job.ok()) << job.status();
+  EXPECT_EQ(job->state, JobState::kRunning);
+  EXPECT_EQ(job->tasks_total, 21);
+  EXPECT_EQ(job->tasks_done, 2);  // the nominal and one neighbor task
+  EXPECT_EQ(job->tasks_running, 3);
+  EXPECT_EQ(job->tasks_queued, 16);
+  // The leased ones stay the worker's; the next lease takes the oldest
+  // queued tasks (16 / 2 = 8).
+  auto renewed = (*store)->RenewLeases(w, leased, 1500, kLeaseMs);
+  ASSERT_TRUE(renewed.ok()) << renewed.status();
+  EXPECT_TRUE(renewed->empty());
+  auto next = (*store)->LeaseTasks(w, 1600, kLeaseMs, 16);
+  ASSERT_TRUE(next.ok()) << next.status();
+  ASSERT_EQ(next->size(), 8u);
+  EXPECT_EQ(next->front().id, leased.back() + 1);
+  for (size_t i = 1; i < next->size(); ++i) EXPECT_EQ((*next)[i].id, (*next)[i - 1].id + 1);
+  EXPECT_EQ((*store)->GetJob(job_id)->tasks_queued, 8);
+  store->reset();
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks_by_job'"), 0);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM tasks"), 21);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM solutions"), 2);
+}
+
 // A database of schema version 1 (before jobs had a nominal key) is migrated
 // when opened: its jobs keep their tasks and never wait for another nominal.
 TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
@@ -457,7 +517,7 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
   }
   {
     // Back to version 1: without what versions 2 to 6 changed.
-    std::vector<std::string> downgrade = {kVersionSixReductions};
+    std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
     downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
     for (const char* sql : {kVersionThreeGainPoints, "ALTER TABLE jobs DROP COLUMN nominal_key",
                             "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
@@ -908,6 +968,105 @@ TEST(Store, LeaseTasksTakesNeighborTasksOfOneJobUpToItsShareOfTheQueue) {
   }
   EXPECT_EQ(sizes, (std::vector<size_t>{4, 2, 1, 1, 1}));
   EXPECT_EQ(store->GetJob(job_id)->tasks_running, 40);
+}
+
+// A lease's share counts the queued tasks as they are after tasks went back
+// to the queue (a failure to retry, a given-back lease, an expired lease), a
+// worker registered since, and a cancelled job's tasks as gone.
+TEST(Store, LeaseSharesCountTasksBackInTheQueueAndNewWorkers) {
+  auto store = OpenMemory();
+  auto w1 = store->RegisterWorker("a", 1, 1, 1000);
+  ASSERT_TRUE(w1.ok());
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), *w1, 8);  // 40 queued
+  auto first = store->LeaseTasks(*w1, 1100, kLeaseMs, 4);
+  ASSERT_TRUE(first.ok() && first->size() == 4u) << first.status();  // 36 left
+  // One back for a retry, one given back: 38 queued, a share of 38 / 2 = 19.
+  ASSERT_TRUE(store->FailTask(*w1, (*first)[0].id, "out of memory", false, 3, 1150).ok());
+  ASSERT_TRUE(
+      store->FailTask(*w1, (*first)[1].id, "stopping", false, 3, 1150, 0, /*released=*/true).ok());
+  auto second = store->LeaseTasks(*w1, 1200, kLeaseMs, 64);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(second->size(), 19u);  // 19 left
+  // A second worker, live: 19 / 4 = 4.
+  auto w2 = store->RegisterWorker("b", 2, 1, 1250);
+  ASSERT_TRUE(w2.ok());
+  auto third = store->LeaseTasks(*w2, 1300, kLeaseMs, 64);
+  ASSERT_TRUE(third.ok()) << third.status();
+  EXPECT_EQ(third->size(), 4u);  // 15 left
+  // Every lease but w2's expires (w1's 2 + 19): 36 queued; w1 alone is not
+  // live any more (last seen at 1200), so w2's share is 36 / 2 = 18.
+  auto expired = store->ExpireLeases(1200 + kLeaseMs + 1, 3);
+  ASSERT_TRUE(expired.ok()) << expired.status();
+  EXPECT_EQ(expired->size(), 21u);
+  auto fourth = store->LeaseTasks(*w2, 1200 + kLeaseMs + 1, kLeaseMs, 64);
+  ASSERT_TRUE(fourth.ok()) << fourth.status();
+  EXPECT_EQ(fourth->size(), 18u);
+  EXPECT_EQ(store->GetJob(job_id)->tasks_queued, 18);
+  // A cancelled job's tasks are not leased, and a new job's are counted anew.
+  ASSERT_TRUE(store->CancelJob(job_id, 2300).ok());
+  const int64_t next_job = JobWithQueuedNeighbors(store.get(), *w2, 2);  // 10 queued
+  auto fifth = store->LeaseTasks(*w2, 2400, kLeaseMs, 64);
+  ASSERT_TRUE(fifth.ok()) << fifth.status();
+  ASSERT_EQ(fifth->size(), 5u);  // 10 / 2: w1 is not live
+  EXPECT_EQ(fifth->front().job_id, next_job);
+}
+
+// A batch's lease (LeaseAfterBatch) is taken in the batch's transaction:
+// committed with it, also after a batch of duplicates only, and gone with it
+// when the commit fails (the tasks stay queued, the results unstored).
+TEST(Store, ABatchsLeaseIsCommittedWithTheBatchOrNotAtAll) {
+  auto store = OpenMemory();
+  auto w = store->RegisterWorker("a", 1, 1, 1000);
+  ASSERT_TRUE(w.ok());
+  const int64_t job_id = JobWithQueuedNeighbors(store.get(), *w, 8);  // 40 queued
+  auto first = store->LeaseTasks(*w, 1100, kLeaseMs, 4);
+  ASSERT_TRUE(first.ok() && first->size() == 4u) << first.status();
+  auto completions = [&](const std::vector<TaskRecord>& tasks) {
+    std::vector<TaskCompletion> out;
+    for (const TaskRecord& t : tasks) out.push_back({t.id, 0, FakeSolution("{}"), nullptr});
+    return out;
+  };
+  LeaseAfterBatch lease;
+  lease.lease_ms = kLeaseMs;
+  lease.max_tasks = 4;
+  auto done = store->CompleteTasks(*w, completions(*first), 1200, &lease);
+  ASSERT_TRUE(done.ok()) << done.status();
+  for (const auto& r : *done) EXPECT_TRUE(r.ok() && r->outcome == CompleteOutcome::kAccepted);
+  EXPECT_TRUE(lease.status.ok()) << lease.status;
+  ASSERT_EQ(lease.tasks.size(), 4u);
+  for (size_t i = 0; i < lease.tasks.size(); ++i) {
+    EXPECT_EQ(lease.tasks[i].id, first->back().id + 1 + static_cast<int64_t>(i));
+    EXPECT_EQ(lease.tasks[i].state, TaskState::kLeased);
+    EXPECT_EQ(lease.tasks[i].lease_owner, *w);
+    EXPECT_EQ(lease.tasks[i].lease_deadline_unix_ms, 1200 + kLeaseMs);
+  }
+  EXPECT_EQ(store->GetJob(job_id)->tasks_done, 5);
+  EXPECT_EQ(store->GetJob(job_id)->tasks_running, 4);
+  // Duplicates only: nothing stored, the lease still committed.
+  done = store->CompleteTasks(*w, completions(*first), 1300, &lease);
+  ASSERT_TRUE(done.ok()) << done.status();
+  for (const auto& r : *done) EXPECT_TRUE(r.ok() && r->outcome == CompleteOutcome::kDuplicate);
+  ASSERT_EQ(lease.tasks.size(), 4u);
+  EXPECT_EQ(store->GetTask(lease.tasks[0].id)->state, TaskState::kLeased);
+  const std::vector<TaskRecord> held = lease.tasks;
+  // The commit fails: neither the results nor the lease are stored.
+  store->SetFaultInjector([](std::string_view sql) {
+    return sql == "COMMIT" ? absl::UnavailableError("injected: commit") : absl::OkStatus();
+  });
+  done = store->CompleteTasks(*w, completions(held), 1400, &lease);
+  store->SetFaultInjector(nullptr);
+  EXPECT_FALSE(done.ok());
+  EXPECT_TRUE(lease.tasks.empty());
+  for (const TaskRecord& t : held) EXPECT_EQ(store->GetTask(t.id)->state, TaskState::kLeased);
+  auto job = store->GetJob(job_id);
+  EXPECT_EQ(job->tasks_done, 5);
+  EXPECT_EQ(job->tasks_running, 8);
+  EXPECT_EQ(job->tasks_queued, 28);
+  // The queue's count in memory was not lowered by the lease that failed:
+  // 28 / 2 = 14 left for a lease of up to 64.
+  auto next = store->LeaseTasks(*w, 1500, kLeaseMs, 64);
+  ASSERT_TRUE(next.ok()) << next.status();
+  EXPECT_EQ(next->size(), 14u);
 }
 
 TEST(Store, CompleteTasksGivesEachResultItsOwnOutcome) {
