@@ -808,11 +808,13 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
   int64_t first_id = 0;
   int64_t job_id = 0;
   TaskKind kind = TaskKind::kNominal;
+  bool lattice = false;  // the first task is a 3-D lattice member's (LatticeTasksFirst)
   {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare(
-            "SELECT t.id, t.job_id, t.kind FROM tasks t JOIN jobs j ON j.id = t.job_id "
+            "SELECT t.id, t.job_id, t.kind, t.heading_index > 0 OR t.perturbation IN "
+            "('plus_psi', 'minus_psi') FROM tasks t JOIN jobs j ON j.id = t.job_id "
             "WHERE t.state = 'QUEUED' AND j.state IN ('QUEUED', 'RUNNING') "
             // A nominal task that waits for the same problem's nominal of
             // another job, leased now: its result will be offered for reuse.
@@ -824,6 +826,7 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
     first_id = st.ColumnInt(0);
     job_id = st.ColumnInt(1);
     kind = st.ColumnText(2) == "neighbor" ? TaskKind::kNeighbor : TaskKind::kNominal;
+    lattice = kind == TaskKind::kNeighbor && st.ColumnInt(3) != 0;
   }
   int64_t share = 1;
   if (kind == TaskKind::kNeighbor && max_tasks > 1) {
@@ -839,10 +842,16 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
   }
   // The first task and up to share - 1 more queued neighbor tasks of its job
   // (lowest ids first), leased and read in one statement (their rows as
-  // leased; RETURNING gives them in no particular order).
+  // leased; RETURNING gives them in no particular order); in a 3-D job's
+  // lattice phase, this worker's own lattice tasks first.
   std::vector<TaskRecord> tasks;
   tasks.reserve(static_cast<size_t>(share));
-  {
+  if (lattice) {
+    GTGEN_ASSIGN_OR_RETURN(tasks, LeaseOwnLatticeTasksLocked(worker_id, job_id, now_ms,
+                                                             lease_ms, share));
+  }
+  const bool own = !tasks.empty();
+  if (!own) {
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare(absl::StrCat(
@@ -870,6 +879,7 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
   }
   std::sort(tasks.begin(), tasks.end(),
             [](const TaskRecord& a, const TaskRecord& b) { return a.id < b.id; });
+  if (own) first_id = tasks.front().id;
   if (tasks.front().id != first_id) {
     return absl::InternalError(absl::StrCat("task ", first_id, " vanished while leased"));
   }
@@ -894,6 +904,41 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
     if (queued != queued_neighbors_.end()) {
       queued->second = std::max<int64_t>(0, queued->second - static_cast<int64_t>(tasks.size()));
     }
+  }
+  return tasks;
+}
+
+// Up to `share` queued lattice tasks of the 3-D job (the members' +-h,
+// +-gamma, +-psi, ids ascending) whose grid point's heading chain this worker
+// solved (the chain's task keeps its lease owner when done), leased. The
+// worker keeps the arc matrices of the members of the chains it solved
+// (core::MemberTransitionCache); on another worker the first task of a point
+// integrates them (about 0.1 s, as much as two of its solves). Empty when it
+// has none queued (it then takes the oldest, LeaseTasksLocked).
+absl::StatusOr<std::vector<TaskRecord>> Store::LeaseOwnLatticeTasksLocked(
+    std::string_view worker_id, int64_t job_id, int64_t now_ms, int64_t lease_ms,
+    int64_t share) {
+  GTGEN_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare(absl::StrCat(
+          "UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, lease_owner = ?, "
+          "lease_deadline_unix_ms = ?, updated_unix_ms = ? WHERE id IN (SELECT t.id FROM tasks t "
+          "JOIN tasks c ON c.job_id = t.job_id AND c.kind = 'neighbor' AND c.heading_index = 0 "
+          "AND c.grid_index = t.grid_index AND c.perturbation = 'heading_chain' WHERE t.job_id = ? "
+          "AND t.state = 'QUEUED' AND t.kind = 'neighbor' AND t.perturbation <> 'heading_chain' "
+          "AND c.lease_owner = ? ORDER BY t.id LIMIT ?) RETURNING ",
+          kTaskColumns)));
+  st.Bind(1, worker_id)
+      .Bind(2, now_ms + lease_ms)
+      .Bind(3, now_ms)
+      .Bind(4, job_id)
+      .Bind(5, worker_id)
+      .Bind(6, share);
+  std::vector<TaskRecord> tasks;
+  while (true) {
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    tasks.push_back(ReadTask(st));
   }
   return tasks;
 }

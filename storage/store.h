@@ -476,6 +476,14 @@ class Store {
                                                            int64_t now_ms, int64_t lease_ms,
                                                            int max_tasks, bool* known_worker)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // A 3-D job's lattice tasks whose heading chain this worker solved, leased
+  // (up to `share`; empty if none is queued). store.cc says why.
+  absl::StatusOr<std::vector<TaskRecord>> LeaseOwnLatticeTasksLocked(std::string_view worker_id,
+                                                                     int64_t job_id,
+                                                                     int64_t now_ms,
+                                                                     int64_t lease_ms,
+                                                                     int64_t share)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void AfterLeaseCommittedLocked(std::string_view worker_id, int64_t now_ms,
                                  const std::vector<TaskRecord>& tasks, bool known_worker)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

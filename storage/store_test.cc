@@ -578,6 +578,93 @@ TEST(Store, AircraftIsStoredOnceAndLoadedBack) {
   EXPECT_TRUE(context->nominal_result_json.empty());
 }
 
+// A 3-D job's lattice tasks go first to the worker that solved their grid
+// point's heading chain (it keeps the members' arc matrices); a worker that
+// solved none of the queued ones takes the oldest, as for any job.
+TEST(Store, LatticeTasksGoFirstToTheWorkerThatSolvedTheirChain) {
+  auto store = OpenMemory();
+  const int64_t job_id = CreateTestJob(store.get());
+  auto w1 = store->RegisterWorker("host-a", 11, 1, 1000);
+  auto w2 = store->RegisterWorker("host-b", 12, 1, 1000);
+  auto w3 = store->RegisterWorker("host-c", 13, 1, 1000);
+  ASSERT_TRUE(w1.ok() && w2.ok() && w3.ok());
+  auto nominal = store->LeaseTask(*w1, 2000, kLeaseMs);
+  ASSERT_TRUE(nominal.ok() && nominal->has_value());
+  CompletionEffects plan;
+  for (int g = 0; g < 2; ++g) {
+    NewTask chain;
+    chain.kind = TaskKind::kNeighbor;
+    chain.grid_index = g;
+    chain.perturbation = "heading_chain";
+    plan.new_tasks.push_back(chain);
+  }
+  plan.grid_json = R"({"energy_to_go_ft": [100, 10], "heading_to_go_deg": [0, 15]})";
+  ASSERT_TRUE(store->CompleteTask(*w1, (*nominal)->id, FakeSolution("{}"), plan, 2100).ok());
+  // Chain 0 to w1, chain 1 to w2; chain 1 finishes first, so its lattice
+  // tasks are the older.
+  auto c0 = store->LeaseTasks(*w1, 2200, kLeaseMs, 1);
+  auto c1 = store->LeaseTasks(*w2, 2200, kLeaseMs, 1);
+  ASSERT_TRUE(c0.ok() && c1.ok() && c0->size() == 1 && c1->size() == 1);
+  ASSERT_EQ((*c0)[0].grid_index, 0);
+  ASSERT_EQ((*c1)[0].grid_index, 1);
+  auto members = [](int g) {
+    CompletionEffects e;
+    for (const char* p : {"plus_h", "minus_h", "plus_gamma", "minus_gamma", "plus_psi",
+                          "minus_psi"}) {
+      NewTask t;
+      t.kind = TaskKind::kNeighbor;
+      t.heading_index = 1;
+      t.grid_index = g;
+      t.perturbation = p;
+      e.new_tasks.push_back(t);
+    }
+    for (const char* p : {"plus_psi", "minus_psi"}) {
+      NewTask t;
+      t.kind = TaskKind::kNeighbor;
+      t.grid_index = g;
+      t.perturbation = p;
+      e.new_tasks.push_back(t);
+    }
+    return e;
+  };
+  ASSERT_TRUE(store->CompleteTask(*w2, (*c1)[0].id, FakeSolution("{}"), members(1), 2300).ok());
+  ASSERT_TRUE(store->CompleteTask(*w1, (*c0)[0].id, FakeSolution("{}"), members(0), 2400).ok());
+  // Three live workers, 16 queued: shares of 16 / 6 = 2.
+  auto a = store->LeaseTasks(*w1, 3000, kLeaseMs, 16);
+  auto b = store->LeaseTasks(*w2, 3000, kLeaseMs, 16);
+  auto c = store->LeaseTasks(*w3, 3000, kLeaseMs, 16);
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok()) << a.status() << b.status() << c.status();
+  ASSERT_FALSE(a->empty());
+  ASSERT_FALSE(b->empty());
+  ASSERT_FALSE(c->empty());
+  for (const TaskRecord& t : *a) EXPECT_EQ(t.grid_index, 0) << t.perturbation;
+  for (const TaskRecord& t : *b) EXPECT_EQ(t.grid_index, 1) << t.perturbation;
+  // w3's: the oldest queued ones (grid point 1's, after those w2 took).
+  int64_t oldest = std::numeric_limits<int64_t>::max();
+  for (const TaskRecord& t : *b) oldest = std::min(oldest, t.id);
+  for (const TaskRecord& t : *c) {
+    EXPECT_EQ(t.grid_index, 1);
+    EXPECT_GT(t.id, oldest);
+  }
+  // The leases of w1 and w2 drain their own points before the other's.
+  std::vector<TaskRecord> all_a = *a;
+  while (true) {
+    auto more = store->LeaseTasks(*w1, 3100, kLeaseMs, 16);
+    ASSERT_TRUE(more.ok()) << more.status();
+    if (more->empty()) break;
+    all_a.insert(all_a.end(), more->begin(), more->end());
+  }
+  int own = 0;
+  for (const TaskRecord& t : all_a) {
+    if (t.grid_index == 0) {
+      ++own;
+    } else {
+      EXPECT_EQ(own, 8) << "w1 took a task of grid point 1 before all of its own";
+    }
+  }
+  EXPECT_EQ(own, 8);
+}
+
 TEST(Store, FullLifecycleNominalNeighborsTable) {
   auto store = OpenMemory();
   const int64_t job_id = CreateTestJob(store.get());
