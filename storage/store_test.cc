@@ -583,7 +583,7 @@ TEST(Store, AircraftIsStoredOnceAndLoadedBack) {
 // solved none of the queued ones takes the oldest, as for any job.
 TEST(Store, LatticeTasksGoFirstToTheWorkerThatSolvedTheirChain) {
   auto store = OpenMemory();
-  const int64_t job_id = CreateTestJob(store.get());
+  ASSERT_GT(CreateTestJob(store.get()), 0);
   auto w1 = store->RegisterWorker("host-a", 11, 1, 1000);
   auto w2 = store->RegisterWorker("host-b", 12, 1, 1000);
   auto w3 = store->RegisterWorker("host-c", 13, 1, 1000);
