@@ -135,6 +135,21 @@ class ShootingTest : public ::testing::Test {
     for (Vec6& node : guess->nodes) node.tail<3>() *= 1.0 + kManufacturedGuessPerturbation;
   }
 
+  // The neighbor pattern: the manufactured problem solved (`converged`), its
+  // arcs' transition matrices with the first one unknown (it starts at the
+  // perturbed state: integrated), and the problem with x0 moved by 0.05 ft.
+  void MakeNeighborPattern(ShootingSolution* converged, std::vector<Mat6>* phis,
+                           ShootingProblem* problem, ShootingProblem* perturbed) {
+    Vec6 y0;
+    ShootingSolution truth;
+    ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, problem, converged));
+    ASSERT_TRUE(solver_->Solve(*problem, converged).converged());
+    ASSERT_TRUE(solver_->ArcTransitions(*problem, *converged, phis).ok());
+    (*phis)[0].setZero();
+    *perturbed = *problem;
+    perturbed->x0[kAltitude] += 0.05;
+  }
+
   std::unique_ptr<Aircraft> aircraft_;
   DashPoint dash_;
   std::unique_ptr<StateEulerSystem> system_;
@@ -427,17 +442,10 @@ TEST_F(ShootingTest, BroydenUpdatesReachTheChordRootFromAStaleJacobian) {
 // there: the initial residual is that arc's alone, and the chord solve
 // reaches the same root with fewer right-hand-side evaluations.
 TEST_F(ShootingTest, KnownConvergedArcsAreNotIntegratedAtTheFirstEvaluation) {
-  Vec6 y0;
-  ShootingSolution truth, guess;
-  ShootingProblem problem;
-  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
-  ShootingSolution converged = guess;
-  ASSERT_TRUE(solver_->Solve(problem, &converged).converged());
+  ShootingSolution converged;
   std::vector<Mat6> phis;
-  ASSERT_TRUE(solver_->ArcTransitions(problem, converged, &phis).ok());
-  phis[0].setZero();  // the first arc starts at the perturbed state: integrated
-  ShootingProblem perturbed = problem;
-  perturbed.x0[kAltitude] += 0.05;
+  ShootingProblem problem, perturbed;
+  ASSERT_NO_FATAL_FAILURE(MakeNeighborPattern(&converged, &phis, &problem, &perturbed));
   ShootingOptions chord_options = options_;
   chord_options.reuse_jacobian = true;
   const Vec6& sc = options_.scale;
@@ -477,17 +485,10 @@ TEST_F(ShootingTest, KnownConvergedArcsAreNotIntegratedAtTheFirstEvaluation) {
 // integrates once less and reaches the same root to within the chord error
 // tolerance.
 TEST_F(ShootingTest, TheLastChordCorrectionIsAppliedWithoutIntegratingIt) {
-  Vec6 y0;
-  ShootingSolution truth, guess;
-  ShootingProblem problem;
-  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
-  ShootingSolution converged = guess;
-  ASSERT_TRUE(solver_->Solve(problem, &converged).converged());
+  ShootingSolution converged;
   std::vector<Mat6> phis;
-  ASSERT_TRUE(solver_->ArcTransitions(problem, converged, &phis).ok());
-  phis[0].setZero();
-  ShootingProblem perturbed = problem;
-  perturbed.x0[kAltitude] += 0.05;
+  ShootingProblem problem, perturbed;
+  ASSERT_NO_FATAL_FAILURE(MakeNeighborPattern(&converged, &phis, &problem, &perturbed));
   ShootingOptions chord_options = options_;
   chord_options.reuse_jacobian = true;
   SolveReport reports[2];
@@ -499,7 +500,7 @@ TEST_F(ShootingTest, TheLastChordCorrectionIsAppliedWithoutIntegratingIt) {
     roots[apply] = converged;
     reports[apply] = chord->Solve(perturbed, &roots[apply], &phis, true);
     ASSERT_TRUE(reports[apply].converged()) << apply << ": " << reports[apply].message;
-    ExpectReportFilled(reports[apply], guess.arcs());
+    ExpectReportFilled(reports[apply], converged.arcs());
   }
   EXPECT_THAT(reports[true].message, ::testing::HasSubstr("last correction"));
   EXPECT_LT(reports[true].iterations, reports[false].iterations);

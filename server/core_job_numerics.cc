@@ -313,7 +313,8 @@ absl::StatusOr<std::vector<storage::NewTask>> CoreJobNumerics::PlanAfterTask(
         task.grid_index));
   }
   // The chain task's payload says whether +-psi at heading 0 follow it.
-  nlohmann::json chain_payload = nlohmann::json::parse(task.payload_json, nullptr, false);
+  GTGEN_ASSIGN_OR_RETURN(nlohmann::json chain_payload,
+                         ParseJson(task.payload_json, "heading chain task payload_json"));
   for (const auto& [t, payload] : core::PayloadsAfterChain(chain, chain_payload)) {
     out.push_back(NewNeighborTask(t, payload));
   }

@@ -853,25 +853,13 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
   const bool own = !tasks.empty();
   if (!own) {
     GTGEN_ASSIGN_OR_RETURN(
-        Statement st,
-        db_->Prepare(absl::StrCat(
-            "UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, lease_owner = ?, "
-            "lease_deadline_unix_ms = ?, updated_unix_ms = ? WHERE id IN (SELECT ? UNION ALL "
-            "SELECT id FROM (SELECT id FROM tasks WHERE job_id = ? AND state = 'QUEUED' AND "
-            "kind = 'neighbor' AND id > ? ORDER BY id LIMIT ?)) RETURNING ",
-            kTaskColumns)));
-    st.Bind(1, worker_id)
-        .Bind(2, now_ms + lease_ms)
-        .Bind(3, now_ms)
-        .Bind(4, first_id)
-        .Bind(5, job_id)
-        .Bind(6, first_id)
-        .Bind(7, share - 1);
-    while (true) {
-      GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
-      if (!row) break;
-      tasks.push_back(ReadTask(st));
-    }
+        tasks, LeaseChosenTasksLocked(
+                   worker_id, now_ms, lease_ms,
+                   "SELECT ? UNION ALL SELECT id FROM (SELECT id FROM tasks WHERE job_id = ? AND "
+                   "state = 'QUEUED' AND kind = 'neighbor' AND id > ? ORDER BY id LIMIT ?)",
+                   [&](Statement& st) {
+                     st.Bind(4, first_id).Bind(5, job_id).Bind(6, first_id).Bind(7, share - 1);
+                   }));
   }
   if (tasks.empty() || tasks.size() > static_cast<size_t>(share)) {
     return absl::InternalError(absl::StrCat("task ", first_id, ": lease of ", share,
@@ -918,22 +906,29 @@ absl::StatusOr<std::vector<TaskRecord>> Store::LeaseTasksLocked(std::string_view
 absl::StatusOr<std::vector<TaskRecord>> Store::LeaseOwnLatticeTasksLocked(
     std::string_view worker_id, int64_t job_id, int64_t now_ms, int64_t lease_ms,
     int64_t share) {
+  return LeaseChosenTasksLocked(
+      worker_id, now_ms, lease_ms,
+      "SELECT t.id FROM tasks t JOIN tasks c ON c.job_id = t.job_id AND c.kind = 'neighbor' AND "
+      "c.heading_index = 0 AND c.grid_index = t.grid_index AND c.perturbation = 'heading_chain' "
+      "WHERE t.job_id = ? AND t.state = 'QUEUED' AND t.kind = 'neighbor' AND t.perturbation <> "
+      "'heading_chain' AND c.lease_owner = ? ORDER BY t.id LIMIT ?",
+      [&](Statement& st) { st.Bind(4, job_id).Bind(5, worker_id).Bind(6, share); });
+}
+
+// The tasks whose ids `chosen_sql` selects (its parameters from ?4 on, bound
+// by `bind_chosen`), leased to `worker_id` and read in one statement: their
+// rows as leased, in no particular order (RETURNING).
+absl::StatusOr<std::vector<TaskRecord>> Store::LeaseChosenTasksLocked(
+    std::string_view worker_id, int64_t now_ms, int64_t lease_ms, const char* chosen_sql,
+    const std::function<void(Statement&)>& bind_chosen) {
   GTGEN_ASSIGN_OR_RETURN(
       Statement st,
       db_->Prepare(absl::StrCat(
           "UPDATE tasks SET state = 'LEASED', attempts = attempts + 1, lease_owner = ?, "
-          "lease_deadline_unix_ms = ?, updated_unix_ms = ? WHERE id IN (SELECT t.id FROM tasks t "
-          "JOIN tasks c ON c.job_id = t.job_id AND c.kind = 'neighbor' AND c.heading_index = 0 "
-          "AND c.grid_index = t.grid_index AND c.perturbation = 'heading_chain' WHERE t.job_id = ? "
-          "AND t.state = 'QUEUED' AND t.kind = 'neighbor' AND t.perturbation <> 'heading_chain' "
-          "AND c.lease_owner = ? ORDER BY t.id LIMIT ?) RETURNING ",
-          kTaskColumns)));
-  st.Bind(1, worker_id)
-      .Bind(2, now_ms + lease_ms)
-      .Bind(3, now_ms)
-      .Bind(4, job_id)
-      .Bind(5, worker_id)
-      .Bind(6, share);
+          "lease_deadline_unix_ms = ?, updated_unix_ms = ? WHERE id IN (",
+          chosen_sql, ") RETURNING ", kTaskColumns)));
+  st.Bind(1, worker_id).Bind(2, now_ms + lease_ms).Bind(3, now_ms);
+  bind_chosen(st);
   std::vector<TaskRecord> tasks;
   while (true) {
     GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());

@@ -52,6 +52,7 @@
 namespace gtgen::storage {
 
 class Database;
+class Statement;
 
 // Version of the newest schema this code writes.
 inline constexpr int kSchemaVersion = 7;
@@ -484,6 +485,10 @@ class Store {
                                                                      int64_t lease_ms,
                                                                      int64_t share)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Leases the tasks whose ids `chosen_sql` selects (store.cc).
+  absl::StatusOr<std::vector<TaskRecord>> LeaseChosenTasksLocked(
+      std::string_view worker_id, int64_t now_ms, int64_t lease_ms, const char* chosen_sql,
+      const std::function<void(Statement&)>& bind_chosen) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void AfterLeaseCommittedLocked(std::string_view worker_id, int64_t now_ms,
                                  const std::vector<TaskRecord>& tasks, bool known_worker)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
