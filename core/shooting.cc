@@ -163,6 +163,23 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
       if (!lane.ok()) return lane.status();
       solver->lane_chord_integrators_.push_back(std::move(*lane));
     }
+    if (options.coarse_rtol > 0.0) {
+      IntegratorOptions co = po;
+      co.rtol = options.coarse_rtol;
+      for (int i = 0; i < N; ++i) co.atol[i] = options.coarse_rtol * options.scale[i];
+      if constexpr (A > 0) {
+        const Params ps = system.ParamScale();
+        for (int k = 0; k < A; ++k) co.atol[N + k] = options.coarse_rtol * ps[k];
+      }
+      auto coarse = OdeIntegrator::Create(kSize, rhs, jac, co);
+      if (!coarse.ok()) return coarse.status();
+      solver->coarse_integrator_ = std::move(*coarse);
+      for (int t = 1; t < options.threads; ++t) {
+        auto lane = OdeIntegrator::Create(kSize, rhs, jac, co);
+        if (!lane.ok()) return lane.status();
+        solver->lane_coarse_integrators_.push_back(std::move(*lane));
+      }
+    }
   }
   return solver;
 }
@@ -177,8 +194,10 @@ IntegratorStats ShootingSolverT<System>::integrator_stats() const {
     s.jacobian_evaluations += c.jacobian_evaluations;
   };
   if (chord_integrator_) add(*chord_integrator_);
+  if (coarse_integrator_) add(*coarse_integrator_);
   for (const auto& i : lane_integrators_) add(*i);
   for (const auto& i : lane_chord_integrators_) add(*i);
+  for (const auto& i : lane_coarse_integrators_) add(*i);
   return s;
 }
 
@@ -380,11 +399,13 @@ absl::Status ShootingSolverT<System>::Evaluate(const Problem& problem, const Sol
   // one are not needed (step 3 stops there): a lane skips them once the
   // failure is known, and on one lane that is every arc after it.
   const bool chord = !jac && chord_integrator_ != nullptr;
+  const bool coarse = chord && coarse_trial_ && coarse_integrator_ != nullptr;
   std::atomic<int> first_failed{n_arcs};
   auto run_lane = [&](int lane, int lanes) {
     OdeIntegrator& integ =
-        chord ? (lane == 0 ? *chord_integrator_ : *lane_chord_integrators_[lane - 1])
-              : (lane == 0 ? *integrator_ : *lane_integrators_[lane - 1]);
+        coarse  ? (lane == 0 ? *coarse_integrator_ : *lane_coarse_integrators_[lane - 1])
+        : chord ? (lane == 0 ? *chord_integrator_ : *lane_chord_integrators_[lane - 1])
+                : (lane == 0 ? *integrator_ : *lane_integrators_[lane - 1]);
     for (size_t k = lane; k < todo.size(); k += lanes) {
       const int j = todo[k];
       if (j > first_failed.load()) break;
@@ -636,6 +657,16 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
   // Options::broyden: the accepted full steps since the last factorization.
   std::vector<Eigen::VectorXd> broyden_steps;
   const bool broyden = reuse && options_.broyden;
+  // Options::coarse_rtol: a trial's residual expected from the last
+  // contraction (the solver's required one at the first step).
+  const bool coarse_rtol_on = reuse && coarse_integrator_ != nullptr;
+  auto expected_trial_norm = [&](double alpha) {
+    const size_t h = report.residual_history.size();
+    const double theta = h >= 2 ? norm / report.residual_history[h - 2]
+                         : broyden ? kBroydenContraction
+                                   : kChordContraction;
+    return norm * (1.0 - alpha * (1.0 - std::min(theta, 1.0)));
+  };
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (IsCancelled(options_.cancel)) {
       return finish(Termination::kCancelled, absl::StrFormat("cancelled before iteration %d", it));
@@ -710,6 +741,8 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
         // A plain integration first; the full evaluation only if it passes.
         ts = Evaluate(problem, trial, &f_trial, nullptr);
         if (acceptable(ts, f_trial)) ts = Evaluate(problem, trial, &f_trial, &jac_trial);
+      } else if (reuse && coarse_rtol_on) {
+        ts = ChordTrial(problem, trial, expected_trial_norm(alpha), &f_trial);
       } else {
         ts = Evaluate(problem, trial, &f_trial, reuse ? nullptr : &jac_trial);
       }
@@ -802,6 +835,28 @@ SolveReport ShootingSolverT<System>::Solve(const Problem& problem, Solution* sol
 }
 
 template <class System>
+absl::Status ShootingSolverT<System>::ChordTrial(const Problem& problem, const Solution& trial,
+                                                 double expected_norm, Eigen::VectorXd* f) {
+  coarse_trial_ = expected_norm > kCoarseChordResidual;
+  absl::Status st = Evaluate(problem, trial, f, nullptr);
+  if (coarse_trial_ && st.ok() && f->allFinite() &&
+      f->template lpNorm<Eigen::Infinity>() <= kCoarseChordResidual) {
+    coarse_trial_ = false;  // too small to trust: at chord_rtol
+    st = Evaluate(problem, trial, f, nullptr);
+  }
+  coarse_trial_ = false;
+  return st;
+}
+
+template <class System>
+absl::StatusOr<double> ShootingSolverT<System>::ResidualNorm(const Problem& problem,
+                                                             const Solution& solution) {
+  Eigen::VectorXd f;
+  if (absl::Status st = Evaluate(problem, solution, &f, nullptr); !st.ok()) return st;
+  return f.lpNorm<Eigen::Infinity>();
+}
+
+template <class System>
 absl::Status ShootingSolverT<System>::ArcTransitions(const Problem& problem,
                                                      const Solution& solution,
                                                      std::vector<Mat>* phis) {
@@ -820,7 +875,10 @@ absl::StatusOr<Eigen::MatrixXd> ShootingSolverT<System>::UnknownsSensitivity(
   Eigen::VectorXd f;
   Eigen::MatrixXd jac;
   std::vector<Mat> phis;
-  absl::Status st = Evaluate(problem, solution, &f, &jac, &phis, known_phis);
+  // Only the Jacobian is needed: the arcs of known matrices are taken as
+  // converged, so they are not integrated for a residual nobody reads.
+  absl::Status st = Evaluate(problem, solution, &f, &jac, &phis, known_phis,
+                             /*known_converged=*/true);
   if (!st.ok()) return st;
   const Vec& sc = options_.scale;
   const int size = static_cast<int>(f.size());

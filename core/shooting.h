@@ -174,6 +174,12 @@ inline constexpr double kChordRtol = 1e-15;
 // residual): below the tolerance a poor contraction is that noise, not a
 // stale Jacobian, so the Jacobian is not renewed there.
 inline constexpr double kChordErrorTolerance = 1e-12;
+// ShootingOptions::coarse_rtol: a residual integrated at the coarse rtol is
+// trusted only above this (scaled max-norm). At rtol 1e-11 a residual's
+// integration noise is up to about 2e-9 (the nominal's tails, converged at
+// rtol 1e-11, have residuals of 1e-11 to 2e-9 against the 3-D problem
+// integrated at 1e-15), so above 1e-7 it is within 2 % of the residual.
+inline constexpr double kCoarseChordResidual = 1e-7;
 
 template <int N>
 struct ShootingOptionsT {
@@ -209,6 +215,16 @@ struct ShootingOptionsT {
   // 1e-2 ft?) may take looser ones.
   double chord_rtol = kChordRtol;
   double chord_error_tolerance = kChordErrorTolerance;
+  // Chord steps far from the root: a trial whose residual is expected (the
+  // current one times the last contraction, or kChordContraction /
+  // kBroydenContraction at the first step) above kCoarseChordResidual is
+  // integrated at coarse_rtol instead of chord_rtol (plain, atol =
+  // coarse_rtol * scale; at 1e-11 about half the cost of 1e-15). A trial
+  // found below kCoarseChordResidual after all is integrated again at
+  // chord_rtol, so every residual at or below it -- all that the stop tests
+  // and the last correction see -- is a chord_rtol one. The root is the same
+  // (the chord_rtol residuals'); only the path to it changes. 0: off.
+  double coarse_rtol = 0.0;
   // Chord steps with good Broyden updates (C. T. Kelley, Iterative Methods
   // for Linear and Nonlinear Equations, SIAM 1995, section 7.3): each
   // accepted full step updates the factorized Jacobian by rank one, so a
@@ -289,6 +305,9 @@ class ShootingSolverT {
   // The arcs' transition matrices at `solution` (one sensitivity integration).
   absl::Status ArcTransitions(const Problem& problem, const Solution& solution,
                               std::vector<Mat>* phis);
+  // The scaled residual max-norm at `solution`: every arc integrated as a
+  // chord trial is (at chord_rtol with reuse_jacobian, else at rtol).
+  absl::StatusOr<double> ResidualNorm(const Problem& problem, const Solution& solution);
 
   // d lambda(t_0) / d x0 at a converged solution, from the implicit-function
   // theorem on the shooting system: dz/dx0 = -F_z^{-1} F_x0.
@@ -339,6 +358,11 @@ class ShootingSolverT {
  private:
   ShootingSolverT() = default;
   // Residual (scaled) and, if jac != nullptr, the scaled Jacobian.
+  // A chord step's trial residual (Options::coarse_rtol): at coarse_rtol when
+  // `expected_norm` is above kCoarseChordResidual and the result is too,
+  // else at chord_rtol.
+  absl::Status ChordTrial(const Problem& problem, const Solution& trial, double expected_norm,
+                          Eigen::VectorXd* f);
   absl::Status Evaluate(const Problem& problem, const Solution& solution,
                         Eigen::VectorXd* residual, Eigen::MatrixXd* jac,
                         std::vector<Mat>* phis = nullptr,
@@ -368,9 +392,14 @@ class ShootingSolverT {
                                      ArcParamMat* phi_p = nullptr);
   std::unique_ptr<OdeIntegrator> integrator_;
   std::unique_ptr<OdeIntegrator> chord_integrator_;  // plain, at kChordRtol
+  std::unique_ptr<OdeIntegrator> coarse_integrator_;  // plain, at Options::coarse_rtol
   // Options::threads - 1 more of each, for the other threads of Evaluate.
   std::vector<std::unique_ptr<OdeIntegrator>> lane_integrators_;
   std::vector<std::unique_ptr<OdeIntegrator>> lane_chord_integrators_;
+  std::vector<std::unique_ptr<OdeIntegrator>> lane_coarse_integrators_;
+  // Evaluate's plain integrations (no Jacobian) at Options::coarse_rtol
+  // instead of chord_rtol: set by Solve for one trial.
+  bool coarse_trial_ = false;
   // Arcs of the latest Jacobian evaluations (with sensitivities), by index.
   struct CachedArc {
     double t0 = 0.0, t1 = 0.0;

@@ -436,6 +436,44 @@ TEST_F(ShootingTest, BroydenUpdatesReachTheChordRootFromAStaleJacobian) {
   }
 }
 
+// Options::coarse_rtol: from a distant start, the trials far from the root
+// are integrated at the coarse rtol. The solve reaches the chord_rtol root
+// (within the chord error tolerance of the solve without them) with fewer
+// right-hand-side evaluations (each root is within its estimated error,
+// chord_error_tolerance, of the chord_rtol residuals' root).
+TEST_F(ShootingTest, CoarseChordTrialsReachTheSameRootWithFewerEvaluations) {
+  Vec6 y0;
+  ShootingSolution truth, guess;
+  ShootingProblem problem;
+  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
+  ShootingSolution far = truth;
+  for (Vec6& node : far.nodes) node.tail<3>() *= 1.0 + 3.0 * kManufacturedGuessPerturbation;
+  std::vector<Mat6> stale;
+  ASSERT_TRUE(solver_->ArcTransitions(problem, far, &stale).ok());
+  ShootingOptions fine_options = options_;
+  fine_options.reuse_jacobian = true;
+  fine_options.broyden = true;
+  ShootingOptions coarse_options = fine_options;
+  coarse_options.coarse_rtol = options_.rtol;
+  std::unique_ptr<ShootingSolver> fine, coarse;
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(fine_options, &fine));
+  ASSERT_NO_FATAL_FAILURE(MakeSolver(coarse_options, &coarse));
+  ShootingSolution f = guess, c = guess;
+  const SolveReport rf = fine->Solve(problem, &f, &stale);
+  const SolveReport rc = coarse->Solve(problem, &c, &stale);
+  ASSERT_TRUE(rf.converged()) << rf.message;
+  ASSERT_TRUE(rc.converged()) << rc.message;
+  ExpectReportFilled(rc, guess.arcs());
+  // The test is only meaningful if some trials were far from the root.
+  ASSERT_GT(rc.residual_history.size(), 2u);
+  ASSERT_GT(rc.residual_history[1], kCoarseChordResidual);
+  EXPECT_LT(rc.rhs_evaluations, rf.rhs_evaluations)
+      << "coarse " << rc.iterations << " iterations, fine " << rf.iterations;
+  const Eigen::VectorXd zf = fine->Unknowns(f), zc = coarse->Unknowns(c);
+  EXPECT_LE((zf - zc).lpNorm<Eigen::Infinity>(), 2.0 * fine_options.chord_error_tolerance);
+  EXPECT_LE(rc.residual_norm, options_.tolerance);
+}
+
 // The neighbor pattern: a converged solution, its arcs' transition matrices,
 // and a perturbed initial state. Taking the known arcs as converged at the
 // first evaluation (known_arcs_converged) integrates only the first arc
