@@ -129,8 +129,51 @@ struct Chain {
   // minimum followed), [ft].
   double energy_turn_altitude0_ft = 0.0;
   double last_energy_turn_altitude_ft = 0.0;
+  // Chord steps of the symmetric system for the heading-0 member
+  // (SolveHeadingZero); null: damped Newton in 3-D.
+  ShootingSolver* symmetric = nullptr;
   double h_star_ft() const { return nominal.grid_states[k][kAltitude]; }
 };
+
+// The heading-0 member as the symmetric problem's: on the invariant
+// subspace chi = lambda_chi = 0 the 3-D system's first six components follow
+// the symmetric system exactly where the load limit does not bind
+// (turning_dynamics.h), so the 3-D member at psi = 0 is the symmetric tail
+// from grid point k embedded. Solved by chord steps from the nominal's tail
+// with the nominal's own arc matrices (ladder::NominalTail; only the first
+// arc's is integrated) at the chord rtol, embedded, and accepted when its
+// 8-D residual, integrated as a chord trial is, meets the 3-D tolerance
+// (not where the load limit binds along it). This replaces damped Newton in
+// 3-D from the embedded tail: two to four sensitivity integrations of the
+// 8-D system, at rtol 1e-11, whose residual noise (up to 2e-9 on the default
+// F-4 grid) is above the tolerance. False, `s` untouched, when the symmetric
+// chord steps fail or the residual does not meet it: Newton then.
+bool SolveHeadingZero(Chain& c, const TurningSolver::Problem& problem, Step* s) {
+  if (c.symmetric == nullptr) return false;
+  ladder::Tail<StateEulerSystem::kDim> tail =
+      ladder::NominalTail<StateEulerSystem::kDim>(c.nominal, c.k);
+  if (static_cast<int>(tail.phis.size()) != tail.solution.arcs()) return false;
+  ShootingProblem symmetric;
+  symmetric.x0 = problem.x0.head<3>();
+  symmetric.xf = problem.xf.head<3>();
+  SolveReport report = c.symmetric->Solve(symmetric, &tail.solution, &tail.phis,
+                                          /*known_arcs_converged=*/false);
+  if (!report.converged()) return false;
+  TurningSolution solution;
+  solution.node_times_s = tail.solution.node_times_s;
+  for (const Vec6& y : tail.solution.nodes) solution.nodes.push_back(TurningSystem::Embed(y));
+  const absl::StatusOr<double> norm = c.chord.ResidualNorm(problem, solution);
+  if (!norm.ok() || !(*norm <= c.chord.options().tolerance)) return false;
+  report.residual_norm = *norm;
+  report.message = absl::StrFormat(
+      "the symmetric tail solved by chord steps (%s) and embedded: 3-D residual %.3e",
+      report.message, *norm);
+  s->report = std::move(report);
+  s->solution = std::move(solution);
+  s->solves = 1;
+  s->by_chord = true;
+  return true;
+}
 
 // Solves the member at psi_deg starting at altitude_ft. With `start_phis`
 // (the arc matrices of `start`): chord steps first (Broyden-updated, from
@@ -146,7 +189,9 @@ Step SolveAt(Chain& c, double psi_deg, double altitude_ft, const TurningSolution
   const TurningSolver::Problem problem =
       MemberProblem(c.nominal, c.k, psi_deg * kRadPerDeg, altitude_ft);
   TurningSolver* used = &c.newton;
-  if (static_cast<int>(start_phis.size()) == start.arcs()) {
+  if (start_phis.empty() && psi_deg == 0.0) {
+    if (SolveHeadingZero(c, problem, &s)) used = &c.chord;
+  } else if (static_cast<int>(start_phis.size()) == start.arcs()) {
     // Every arc of `start` converged with known matrices but the first,
     // which starts at the new heading (or altitude).
     std::vector<Mat8> phis = start_phis;
@@ -509,15 +554,29 @@ absl::StatusOr<HeadingChainResult> SolveHeadingChain(const Aircraft& aircraft,
   chord_options.reuse_jacobian = true;
   chord_options.broyden = true;
   chord_options.apply_last_correction = true;
+  // Far from the root (a chain step starts 1e-5 to 3e-2 away in the scaled
+  // residual) the trials need not be integrated at 1e-15.
+  chord_options.coarse_rtol = options.integration_rtol;
   auto chord_or = TurningSolver::Create(sys, chord_options);
   if (!chord_or.ok()) return chord_or.status();
   TurningSolver::Options screen_options = chord_options;
   screen_options.chord_rtol = options.integration_rtol;
+  screen_options.coarse_rtol = 0.0;  // its trials are at that rtol already
   screen_options.tolerance = kScreeningTolerance;
   screen_options.chord_error_tolerance = kScreeningTolerance;
   auto screen_or = TurningSolver::Create(sys, screen_options);
   if (!screen_or.ok()) return screen_or.status();
+  // The heading-0 member's symmetric chord steps (SolveHeadingZero).
+  const StateEulerSystem symmetric_system(aircraft);
+  ShootingSolver::Options symmetric_options;
+  symmetric_options.rtol = options.integration_rtol;
+  symmetric_options.scale = ShootingScale(nominal.dash);
+  symmetric_options.reuse_jacobian = true;
+  symmetric_options.apply_last_correction = true;
+  auto symmetric_or = ShootingSolver::Create(symmetric_system, symmetric_options);
+  if (!symmetric_or.ok()) return symmetric_or.status();
   Chain c{**solver_or, **chord_or, nominal, grid_index, options.start_rule};
+  c.symmetric = symmetric_or->get();
   TurningSolver& solver = **solver_or;
   HeadingChainResult out;
   out.grid_index = grid_index;

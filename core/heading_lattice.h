@@ -58,13 +58,17 @@ namespace gtgen::core {
 // Continuation in heading-to-go along a chain [deg]: the first step from a
 // member, its growth after a solve within kHeadingEasyIterations Newton
 // iterations (or by chord steps), its cap, and the smallest step before the
-// chain gives up. Each step tries Broyden-updated chord steps from the last
+// chain gives up. The first step is the cap: from the heading-0 member the
+// chord steps converge over 15 deg as they do between later members (on the
+// default F-4 job 10 % less chain time than a 5 deg first step, whose two
+// intermediate members cost a sensitivity integration each; a failed step is
+// halved). Each step tries Broyden-updated chord steps from the last
 // member's arc matrices first (as a neighbor task does), then damped Newton;
 // the chord steps start from the cubic Hermite predictor through the last two
 // members and their tangents d z / d psi (the implicit-function theorem on
 // each member's arc matrices, ShootingSolverT::UnknownsSensitivity), and stop
 // with their last correction applied (ShootingOptions::apply_last_correction).
-inline constexpr double kHeadingFirstStepDeg = 5.0;
+inline constexpr double kHeadingFirstStepDeg = 15.0;
 inline constexpr double kHeadingStepGrowth = 1.5;
 inline constexpr double kHeadingMaxStepDeg = 15.0;
 inline constexpr double kHeadingMinStepDeg = 1.0 / 16.0;

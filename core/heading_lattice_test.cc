@@ -281,6 +281,30 @@ TEST(HeadingLattice, MembersKeepTheirHamiltonian) {
   }
 }
 
+// The heading-0 member is the symmetric tail solved again by chord steps
+// and embedded (SolveHeadingChain's SolveHeadingZero): its lateral states
+// are exactly zero, its 3-D residual meets the shooting tolerance, and its
+// lift is the symmetric nominal's C_L at the grid point.
+TEST(HeadingLattice, TheHeadingZeroMemberIsTheSymmetricTailEmbedded) {
+  const Fixture& f = F4();
+  for (int k : {0, kGridPoints / 2, kGridPoints - 1}) {
+    auto chain = SolveHeadingChain(f.aircraft, f.options, f.nominal, k);
+    ASSERT_TRUE(chain.ok()) << chain.status();
+    const HeadingMember& m = chain->members.at(0);
+    ASSERT_TRUE(m.converged) << k << ": " << m.note;
+    EXPECT_NE(m.report.message.find("symmetric tail"), std::string::npos) << m.report.message;
+    EXPECT_LE(m.report.residual_norm, ShootingSolverT<TurningSystem>::Options().tolerance) << k;
+    const auto solution = ToFixedSolution<TurningSystem::kDim>(m.solution);
+    for (const Vec8& y : solution.nodes) {
+      EXPECT_EQ(y[kTurnHeading], 0.0) << k;
+      EXPECT_EQ(y[kTurnLambdaChi], 0.0) << k;
+    }
+    EXPECT_EQ(m.u_h, 0.0) << k;
+    const double cl = f.symmetric.points().at(k).cl;
+    EXPECT_NEAR(m.u_v, cl, kEmbeddingClRelTol * std::abs(cl)) << k;
+  }
+}
+
 TEST(HeadingLattice, BetweenHeadingsTheLatticeMatchesASolvedMember) {
   const Fixture& f = F4();
   ProblemOptions o = f.options;
