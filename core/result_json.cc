@@ -336,13 +336,17 @@ std::optional<std::string> WithoutTopLevelMember(std::string_view text, std::str
 absl::StatusOr<NeighborResult> NeighborResultForReduction(
     std::string_view text, std::optional<SystemKind> system_if_unstated) {
   const std::optional<std::string> rest = WithoutTopLevelMember(text, "solution");
-  if (!rest) {
-    return absl::InvalidArgumentError(
-        "neighbor result: not a JSON object with a top-level 'solution'");
-  }
-  const nlohmann::json j = nlohmann::json::parse(*rest, nullptr, /*allow_exceptions=*/false);
+  // Without a top-level `solution` (ConvergedNeighborRecord) the text is read as it is.
+  const nlohmann::json j = nlohmann::json::parse(rest ? std::string_view(*rest) : text, nullptr,
+                                                 /*allow_exceptions=*/false);
   if (j.is_discarded()) return absl::InvalidArgumentError("neighbor result: not valid JSON");
+  if (!j.is_object()) return absl::InvalidArgumentError("neighbor result: not a JSON object");
   return NeighborResultFromJsonImpl(j, system_if_unstated, /*read_solution=*/false);
+}
+
+std::string ConvergedNeighborRecord(std::string_view text) {
+  std::optional<std::string> without = WithoutTopLevelMember(text, "solution");
+  return without ? *std::move(without) : std::string(text);
 }
 
 absl::StatusOr<NeighborResult> NeighborResultFromJson(const nlohmann::json& j,
@@ -387,7 +391,7 @@ absl::StatusOr<NeighborResult> NeighborResultFromJsonImpl(
       attempt.report = r.report;
       r.attempts.push_back(std::move(attempt));
     }
-    if (read_solution) {
+    if (read_solution && j.contains("solution")) {
       auto s = AnySolutionFromJson(j.at("solution"), SystemDimension(r.system));
       if (!s.ok()) return s.status();
       r.solution = *std::move(s);

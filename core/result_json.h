@@ -47,17 +47,32 @@ absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j);
 nlohmann::json ToJson(const NeighborResult& result);
 // A document with a `system` other than `system_if_unstated` (when given) is
 // refused (except "turning" in a constant-weight job: the 3-D lattice's); one without it needs `system_if_unstated`.
+// A document without `solution` (a converged result as the coordinator
+// stores it, ConvergedNeighborRecord) reads with an empty solution.
 absl::StatusOr<NeighborResult> NeighborResultFromJson(
     const nlohmann::json& j, std::optional<SystemKind> system_if_unstated = std::nullopt);
 
 // A neighbor result's document as a table reduction reads it: as
-// NeighborResultFromJson, but its `solution` (node times and nodes, about
-// three quarters of the document) is skipped unparsed and left empty: the
+// NeighborResultFromJson, but its `solution` (node times and nodes, most of
+// the document) is skipped unparsed and left empty: the
 // reductions (table_reduction.h) use a neighbor result's task, report,
-// attempts, start lift and exact gains, not its nodes. INVALID_ARGUMENT for
-// text that is not a JSON object, or one without `solution`.
+// attempts, start lift and exact gains, not its nodes. A document without
+// `solution` (ConvergedNeighborRecord) reads the same. INVALID_ARGUMENT for
+// text that is not a JSON object.
 absl::StatusOr<NeighborResult> NeighborResultForReduction(
     std::string_view text, std::optional<SystemKind> system_if_unstated = std::nullopt);
+
+// The document of a converged neighbor result as the coordinator stores it
+// (and as a worker may send it, RegisterWorkerResponse
+// .converged_results_without_solution): `text` without its top-level
+// `solution` (node times and nodes: 7.3 of the 8.3 kB of a default F-4 result),
+// which nothing reads after the solve: the reductions read the other fields
+// (NeighborResultForReduction, or the result's reduction record), and no
+// later task starts from a neighbor result's path. A failed result keeps its
+// solution (its diagnostics); so does a heading chain's document (its
+// members' paths start their tasks). `text` unchanged if it has no top-level
+// `solution` or is not a JSON object. Cost: one scan of `text`, no parse.
+std::string ConvergedNeighborRecord(std::string_view text);
 
 // `text` (a JSON object) without its top-level member `key`, found and
 // skipped unparsed (following strings, escapes and nesting; the rest is not

@@ -94,5 +94,37 @@ TEST(ResultJson, AResultReadForTheReductionIsTheDocumentWithoutItsNodes) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// A converged result is stored without its solution; both readers read that
+// document as the whole one, but for the (empty) solution.
+TEST(ResultJson, AConvergedResultsRecordIsItsDocumentWithoutTheSolution) {
+  const NeighborResult r = SampleResult();
+  const std::string text = ToJson(r).dump();
+  const std::string record = ConvergedNeighborRecord(text);
+  EXPECT_LT(record.size(), text.size());
+  nlohmann::json expected = nlohmann::json::parse(text);
+  expected.erase("solution");
+  EXPECT_EQ(nlohmann::json::parse(record), expected);
+  // Nothing more to cut: unchanged (also text that is not a JSON object).
+  EXPECT_EQ(ConvergedNeighborRecord(record), record);
+  EXPECT_EQ(ConvergedNeighborRecord("[1, 2]"), "[1, 2]");
+  EXPECT_EQ(ConvergedNeighborRecord(R"({"opaque": 7})"), R"({"opaque": 7})");
+
+  auto whole = NeighborResultFromJson(nlohmann::json::parse(text), SystemKind::kConstantWeight);
+  ASSERT_TRUE(whole.ok()) << whole.status();
+  auto read = NeighborResultFromJson(nlohmann::json::parse(record), SystemKind::kConstantWeight);
+  ASSERT_TRUE(read.ok()) << read.status();
+  auto reduced = NeighborResultForReduction(record, SystemKind::kConstantWeight);
+  ASSERT_TRUE(reduced.ok()) << reduced.status();
+  for (const NeighborResult* got : {&*read, &*reduced}) {
+    EXPECT_TRUE(got->solution.nodes.empty());
+    EXPECT_TRUE(got->solution.node_times_s.empty());
+    NeighborResult with_nodes = *got;
+    with_nodes.solution = whole->solution;
+    EXPECT_EQ(ToJson(with_nodes).dump(), ToJson(*whole).dump());
+  }
+  EXPECT_EQ(NeighborResultForReduction("[1, 2]", std::nullopt).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace gtgen::core
