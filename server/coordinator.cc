@@ -17,6 +17,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/log.h"
 #include "core/problem_options.h"
+#include "core/result_json.h"
 #include "common/status_macros.h"
 #include "proto/conversion.h"
 #include "proto/transport.h"
@@ -568,6 +569,7 @@ absl::StatusOr<v1::RegisterWorkerResponse> Coordinator::RegisterWorker(
   response.set_worker_secret(secret);
   response.set_heartbeat_interval_ms(options_.heartbeat_interval_ms);
   response.set_lease_duration_ms(static_cast<int32_t>(options_.lease_ms));
+  response.set_converged_results_without_solution(true);
   return response;
 }
 
@@ -802,7 +804,7 @@ absl::StatusOr<v1::CompleteTaskResponse> Coordinator::CompleteTask(
                                                    ": result_json: ", summary.status().message()));
   }
   storage::SolutionRecord solution = std::move(*summary);
-  solution.result_json = request.result_json();
+  solution.result_json = StoredDocument(task, solution.converged, request.result_json());
   if (solution.wall_s <= 0.0) solution.wall_s = request.wall_s();
 
   storage::CompletionEffects effects;
@@ -976,7 +978,7 @@ absl::StatusOr<v1::CompleteTasksResponse> Coordinator::CompleteTasks(
     c.task_id = r.task_id();
     c.attempt = r.attempt();
     c.solution = std::move(*summary);
-    c.solution.result_json = r.result_json();
+    c.solution.result_json = StoredDocument(*task, c.solution.converged, r.result_json());
     if (c.solution.wall_s <= 0.0) c.solution.wall_s = r.wall_s();
     batch.push_back(std::move(c));
     batch_index.push_back(response.outcomes_size() - 1);
@@ -1098,8 +1100,16 @@ absl::Status Coordinator::CheckSummarizedResult(const storage::TaskRecord& task,
   solution->iterations = summary.iterations();
   solution->residual_norm = summary.residual_norm();
   solution->wall_s = summary.solve_wall_s() > 0.0 ? summary.solve_wall_s() : result.wall_s();
-  solution->result_json = result.result_json();
+  solution->result_json = StoredDocument(task, solution->converged, result.result_json());
   return absl::OkStatus();
+}
+
+std::string Coordinator::StoredDocument(const storage::TaskRecord& task, bool converged,
+                                        const std::string& result_json) const {
+  if (task.kind != storage::TaskKind::kNeighbor || numerics_->PlansAfter(task) || !converged) {
+    return result_json;
+  }
+  return core::ConvergedNeighborRecord(result_json);
 }
 
 absl::Status Coordinator::ReduceJob(int64_t job_id) {

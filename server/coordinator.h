@@ -18,6 +18,8 @@
 //               leasing the next batch. A neighbor result sent with its
 //               summary (TaskResult.summary) is stored without parsing
 //               result_json; the reduction checks that it fits its task.
+//               A converged neighbor result is stored without its solution
+//               (StoredDocument), and workers are told they may send it so.
 //   FailTask / lease expiry -> back to the queue, or the job FAILS after
 //               max_attempts
 // Duplicate completions are ignored (accepted=false); results of tasks whose
@@ -156,10 +158,17 @@ class Coordinator {
   // store's transaction on the task as stored (CompleteTasks' check): it must
   // be a plain neighbor task (not one that plans tasks), with the attempt of
   // a lease, a result within its size limit and the summary's labels; fills
-  // `solution` from the summary and result_json as received. Calls no Store
+  // `solution` from the summary and result_json (StoredDocument). Calls no Store
   // method.
   absl::Status CheckSummarizedResult(const storage::TaskRecord& task, const v1::TaskResult& result,
                                      storage::SolutionRecord* solution) const;
+  // The document stored for a result of `task`: a converged plain neighbor
+  // result's without its solution (core::ConvergedNeighborRecord: nothing
+  // reads a converged result's nodes, and they were most of each
+  // completion's bytes written); any other as received (a failed result's
+  // nodes are its diagnostics; a nominal's and a heading chain's plan tasks).
+  std::string StoredDocument(const storage::TaskRecord& task, bool converged,
+                             const std::string& result_json) const;
   absl::StatusOr<v1::JobContext> Context(int64_t job_id, bool need_nominal);
   // Leased `tasks` that the worker will not receive (`why`) back to the
   // queue, as if it had given them back unsolved; a failure is logged (the

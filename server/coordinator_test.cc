@@ -2,9 +2,11 @@
 // payloads stand in for the numerical core's results.
 #include "server/coordinator.h"
 
+#include <algorithm>
 #include <atomic>
 #include <limits>
 #include <map>
+#include <set>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -858,6 +860,112 @@ TEST_F(CoordinatorTest, SummarizedResultsAreStoredAsReceivedAndCheckedAgainstThe
     EXPECT_EQ(row.solution.residual_norm, 2.5e-13);
     EXPECT_EQ(row.solution.wall_s, 0.5);
     EXPECT_EQ(row.solution.termination, "converged");
+  }
+}
+
+// A converged neighbor result is stored without its solution (its nodes:
+// nothing reads them), however it comes: in a batch with its summary or
+// without, or through CompleteTask; a failed one as received (its nodes are
+// its diagnostics). RegisterWorker tells workers they may send converged
+// results so.
+TEST_F(CoordinatorTest, AConvergedNeighborResultIsStoredWithoutItsSolutionAndAFailedOneWhole) {
+  const std::string job = Submit(2);  // the nominal and 2 x 5 neighbor tasks
+  v1::RegisterWorkerRequest registration;
+  registration.set_hostname("a");
+  registration.set_threads(1);
+  auto registered = coordinator_->RegisterWorker(registration);
+  ASSERT_TRUE(registered.ok()) << registered.status();
+  EXPECT_TRUE(registered->converged_results_without_solution());
+  const std::string w = registered->worker_id();
+  secrets_[w] = registered->worker_secret();
+  auto nominal = Lease(w);
+  ASSERT_TRUE(nominal.ok() && nominal->has_task());
+  ASSERT_TRUE(Complete(w, nominal->task(), NominalResult(2))->accepted());
+
+  std::vector<v1::Task> tasks;
+  for (int i = 0; i < 10 && tasks.size() < 10u; ++i) {
+    v1::LeaseTaskRequest lease;
+    lease.set_worker_id(w);
+    lease.set_worker_secret(Secret(w));
+    lease.set_max_tasks(16);
+    auto leased = coordinator_->LeaseTask(lease, nullptr);
+    ASSERT_TRUE(leased.ok()) << leased.status();
+    if (!leased->has_task()) break;
+    tasks.push_back(leased->task());
+    for (const v1::Task& t : leased->more_tasks()) tasks.push_back(t);
+  }
+  ASSERT_EQ(tasks.size(), 10u);
+  // Documents as the core's: the task, the outcome, the solution in the middle.
+  const auto document = [](const v1::Task& t, bool converged) {
+    return nlohmann::json{{"converged", converged},
+                          {"solution", {{"node_times_s", {0.0, 1.0}}, {"nodes", {{1.5, -2.5}}}}},
+                          {"task", nlohmann::json::parse(t.payload_json())}}
+        .dump();
+  };
+  const auto result = [&](const v1::Task& t, bool converged, bool with_summary) {
+    v1::TaskResult r;
+    r.set_task_id(t.task_id());
+    r.set_attempt(t.attempt());
+    r.set_result_json(document(t, converged));
+    r.set_wall_s(0.75);
+    if (with_summary) {
+      const nlohmann::json payload = nlohmann::json::parse(t.payload_json());
+      v1::ResultSummary* s = r.mutable_summary();
+      s->set_grid_index(payload.value("grid_index", -1));
+      s->set_heading_index(payload.value("heading_index", 0));
+      s->set_perturbation(payload.value("perturbation", std::string()));
+      s->set_converged(converged);
+      s->set_termination(converged ? "converged" : "max_iterations");
+      s->set_iterations(4);
+      s->set_solve_wall_s(0.5);
+    }
+    return r;
+  };
+  const auto send = [&](const std::vector<v1::TaskResult>& results) {
+    v1::CompleteTasksRequest request;
+    request.set_worker_id(w);
+    request.set_worker_secret(Secret(w));
+    for (const v1::TaskResult& r : results) *request.add_results() = r;
+    auto out = coordinator_->CompleteTasks(request);
+    ASSERT_TRUE(out.ok()) << out.status();
+    for (const auto& o : out->outcomes()) EXPECT_TRUE(o.accepted()) << o.error_message();
+  };
+  // Which tasks fail: 2 (a summary), 4 (none), 6 (CompleteTask).
+  const std::set<int> failed = {2, 4, 6};
+  send({result(tasks[0], true, true), result(tasks[1], true, true), result(tasks[2], false, true)});
+  send({result(tasks[3], true, false), result(tasks[4], false, false)});
+  for (int i : {5, 6}) {
+    auto done = Complete(w, tasks[i], document(tasks[i], !failed.count(i)));
+    ASSERT_TRUE(done.ok()) << done.status();
+    EXPECT_TRUE(done->accepted());
+  }
+  send({result(tasks[7], true, true), result(tasks[8], true, false), result(tasks[9], true, true)});
+
+  auto solutions = store_->GetSolutions(std::stoll(job));
+  ASSERT_TRUE(solutions.ok()) << solutions.status();
+  ASSERT_EQ(solutions->size(), 11u);
+  for (int i = 0; i < 10; ++i) {
+    SCOPED_TRACE(absl::StrCat("task ", i, failed.count(i) ? " (failed)" : " (converged)"));
+    const auto row = std::find_if(solutions->begin(), solutions->end(),
+                                  [&](const storage::SolutionRow& r) {
+                                    return r.task_id == tasks[i].task_id();
+                                  });
+    ASSERT_NE(row, solutions->end());
+    const std::string sent = document(tasks[i], !failed.count(i));
+    EXPECT_EQ(row->solution.converged, !failed.count(i));
+    if (failed.count(i)) {
+      EXPECT_EQ(row->solution.result_json, sent);
+    } else {
+      nlohmann::json expected = nlohmann::json::parse(sent);
+      expected.erase("solution");
+      EXPECT_EQ(row->solution.result_json, expected.dump());
+    }
+  }
+  // The nominal's document as received.
+  for (const auto& row : *solutions) {
+    if (row.task_id == nominal->task().task_id()) {
+      EXPECT_EQ(row.solution.result_json, NominalResult(2));
+    }
   }
 }
 

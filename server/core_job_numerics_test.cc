@@ -100,6 +100,31 @@ TEST_F(CoordinatorReductionTest, RecordsGiveTheTableTheDocumentsGiveByteForByte)
     auto from_mixed = numerics_.BuildTable(mixed);
     ASSERT_TRUE(from_mixed.ok()) << from_mixed.status();
     EXPECT_EQ(from_mixed->table_json, from_documents->table_json);
+    // The documents as the coordinator stores converged results now, without
+    // their solution (core::ConvergedNeighborRecord), read by the reduction
+    // where a result has no record: the same table.
+    storage::JobInputs without_solution = documents;
+    size_t bytes_before = 0, bytes_after = 0;
+    for (size_t i = 0; i < without_solution.neighbor_result_json.size(); ++i) {
+      if (!documents.neighbor_converged[i]) continue;  // kept whole
+      without_solution.neighbor_result_json[i] =
+          core::ConvergedNeighborRecord(documents.neighbor_result_json[i]);
+      EXPECT_FALSE(
+          nlohmann::json::parse(without_solution.neighbor_result_json[i]).contains("solution"));
+      bytes_before += documents.neighbor_result_json[i].size();
+      bytes_after += without_solution.neighbor_result_json[i].size();
+    }
+    EXPECT_LT(bytes_after * 4, bytes_before);
+    auto from_without = numerics_.BuildTable(without_solution);
+    ASSERT_TRUE(from_without.ok()) << from_without.status();
+    EXPECT_EQ(from_without->table_json, from_documents->table_json);
+    for (size_t i = 1; i < mixed.neighbor_result_json.size(); i += 2) {
+      mixed.neighbor_result_json[i] = without_solution.neighbor_result_json[i];
+      mixed.neighbor_reduction_record[i] = "";
+    }
+    from_mixed = numerics_.BuildTable(mixed);
+    ASSERT_TRUE(from_mixed.ok()) << from_mixed.status();
+    EXPECT_EQ(from_mixed->table_json, from_documents->table_json);
   }
 }
 

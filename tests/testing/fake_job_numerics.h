@@ -123,7 +123,10 @@ class FakeJobNumerics : public JobNumerics {
   absl::StatusOr<ReducedTable> BuildTable(const storage::JobInputs& in) override {
     ++reductions;
     for (size_t i = 0; i < in.neighbor_result_json.size(); ++i) {
-      if (!nlohmann::json::parse(in.neighbor_result_json[i]).value("converged", true)) {
+      // Empty: a converged result with its reduction record, not read.
+      if (in.neighbor_result_json[i].empty() ? !in.neighbor_converged[i]
+                                             : !nlohmann::json::parse(in.neighbor_result_json[i])
+                                                    .value("converged", true)) {
         return absl::FailedPreconditionError(absl::StrCat(
             "grid point ", in.neighbor_tasks[i].grid_index, ", ",
             in.neighbor_tasks[i].perturbation, ": did not converge"));
