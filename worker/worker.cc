@@ -14,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/log.h"
+#include "core/result_json.h"
 #include "proto/conversion.h"
 #include "proto/transport.h"
 
@@ -214,6 +215,7 @@ absl::Status Worker::Register() {
   identity_confirmed_ = false;
   heartbeat_interval_ms_ = std::max(50, response.heartbeat_interval_ms());
   lease_duration_ms_ = std::max(0, response.lease_duration_ms());
+  send_converged_without_solution_ = response.converged_results_without_solution();
   GTGEN_LOG(info) << "registered as " << worker_id_ << " (" << options_.threads
             << " thread" << (options_.threads == 1 ? "" : "s") << ")\n";
   return absl::OkStatus();
@@ -496,9 +498,17 @@ std::vector<v1::Task> Worker::ReportBatch(std::vector<Finished> finished, bool l
     v1::TaskResult* r = request.add_results();
     r->set_task_id(f.task.task_id());
     r->set_attempt(f.task.attempt());
-    r->set_result_json(f.result_json);
     r->set_wall_s(f.wall_s);
-    if (auto summary = solver_->Summarize(f.task, f.result_json)) *r->mutable_summary() = *summary;
+    std::optional<v1::ResultSummary> summary = solver_->Summarize(f.task, f.result_json);
+    // A coordinator that stores a converged result without its solution
+    // (most of its bytes) is not sent it; the summary is what it reads.
+    if (summary && summary->converged() && summary->has_reduction() &&
+        send_converged_without_solution_.load()) {
+      r->set_result_json(core::ConvergedNeighborRecord(f.result_json));
+    } else {
+      r->set_result_json(f.result_json);
+    }
+    if (summary) *r->mutable_summary() = *std::move(summary);
   }
   v1::CompleteTasksResponse response;
   const grpc::Status s =

@@ -196,6 +196,9 @@ class Worker {
   std::atomic<int> tasks_completed_{0};
   std::atomic<int> tasks_failed_{0};
   std::atomic<bool> no_complete_tasks_rpc_{false};  // the coordinator answered UNIMPLEMENTED
+  // RegisterWorkerResponse.converged_results_without_solution: a converged
+  // neighbor result sent with its summary goes without its solution.
+  std::atomic<bool> send_converged_without_solution_{false};
 };
 
 // gtgen-worker --coordinator HOST:PORT [--threads N]: serves until SIGINT or

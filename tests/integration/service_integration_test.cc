@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
+#include <mutex>
 #include <optional>
 #include <thread>
 
@@ -638,6 +640,149 @@ TEST_F(ServiceTest, AnUnreadableResultInABatchFailsTheJobNamingIt) {
   EXPECT_THAT(end.reason(), HasSubstr("result_json"));
   // The batch's readable results were stored before the failure was reported.
   EXPECT_GE(end.tasks_done(), 1 + 2);
+}
+
+// The worker service, recording every result document a worker sends in a
+// CompleteTasks call; `without_field`: answers RegisterWorker as a
+// coordinator before RegisterWorkerResponse.converged_results_without_solution.
+class RecordingWorkerService : public v1::WorkerService::Service {
+ public:
+  RecordingWorkerService(server::Coordinator* coordinator, bool without_field)
+      : impl_(coordinator), without_field_(without_field) {}
+  grpc::Status RegisterWorker(grpc::ServerContext* c, const v1::RegisterWorkerRequest* q,
+                              v1::RegisterWorkerResponse* r) override {
+    grpc::Status s = impl_.RegisterWorker(c, q, r);
+    if (without_field_) r->clear_converged_results_without_solution();
+    return s;
+  }
+  grpc::Status LeaseTask(grpc::ServerContext* c, const v1::LeaseTaskRequest* q,
+                         v1::LeaseTaskResponse* r) override {
+    return impl_.LeaseTask(c, q, r);
+  }
+  grpc::Status Heartbeat(grpc::ServerContext* c, const v1::HeartbeatRequest* q,
+                         v1::HeartbeatResponse* r) override {
+    return impl_.Heartbeat(c, q, r);
+  }
+  grpc::Status CompleteTask(grpc::ServerContext* c, const v1::CompleteTaskRequest* q,
+                            v1::CompleteTaskResponse* r) override {
+    return impl_.CompleteTask(c, q, r);
+  }
+  grpc::Status CompleteTasks(grpc::ServerContext* c, const v1::CompleteTasksRequest* q,
+                             v1::CompleteTasksResponse* r) override {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (const v1::TaskResult& result : q->results()) sent_[result.task_id()] = result.result_json();
+    }
+    return impl_.CompleteTasks(c, q, r);
+  }
+  grpc::Status FailTask(grpc::ServerContext* c, const v1::FailTaskRequest* q,
+                        v1::FailTaskResponse* r) override {
+    return impl_.FailTask(c, q, r);
+  }
+  std::map<int64_t, std::string> Sent() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return sent_;
+  }
+
+ private:
+  server::WorkerServiceImpl impl_;
+  const bool without_field_;
+  std::mutex mu_;
+  std::map<int64_t, std::string> sent_;  // task id -> result_json
+};
+
+// A solver whose neighbor results carry a solution, as the core's do, and a
+// summary with the reduction's fields (those of the real worker's results).
+// The results of grid point 1's plus_h task do not converge.
+class SolutionSolver : public FakeSolver {
+ public:
+  SolutionSolver() : FakeSolver(1) {
+    hook = [](const v1::Task& task) -> std::optional<absl::StatusOr<std::string>> {
+      const nlohmann::json payload = nlohmann::json::parse(task.payload_json());
+      return nlohmann::json{{"converged", !Fails(payload)},
+                            {"solution", {{"node_times_s", {0.0, 1.0}}, {"nodes", {{0.5, 1.5}}}}},
+                            {"task", payload}}
+          .dump();
+    };
+  }
+  static bool Fails(const nlohmann::json& payload) {
+    return payload.value("grid_index", -1) == 1 && payload.value("perturbation", "") == "plus_h";
+  }
+  std::optional<v1::ResultSummary> Summarize(const v1::Task& task,
+                                             const std::string& result_json) override {
+    if (task.kind() != v1::TASK_KIND_NEIGHBOR) return std::nullopt;
+    const nlohmann::json doc = nlohmann::json::parse(result_json);
+    v1::ResultSummary s;
+    s.set_grid_index(doc["task"].value("grid_index", -1));
+    s.set_perturbation(doc["task"].value("perturbation", ""));
+    s.set_converged(doc.value("converged", false));
+    s.set_termination(s.converged() ? "converged" : "max_iterations");
+    s.set_iterations(3);
+    s.mutable_reduction()->set_system("constant_weight");
+    s.mutable_reduction()->set_cl0(0.5);
+    return s;
+  }
+};
+
+// A worker leaves a converged neighbor result's solution out of what it sends
+// when the coordinator says it may (it stores it without: nothing reads those
+// nodes); to a coordinator before that field it sends every result whole,
+// and the coordinator stores a converged one without its solution all the
+// same. A failed result goes and is stored whole: its nodes are its
+// diagnostics.
+TEST_F(ServiceTest, AConvergedResultsSolutionIsNeitherSentNorStoredAndAFailedOnesIs) {
+  for (const bool old_coordinator : {false, true}) {
+    SCOPED_TRACE(old_coordinator ? "a coordinator before the field" : "this coordinator");
+    StartServer();
+    RecordingWorkerService recording(server_->coordinator(), old_coordinator);
+    grpc::ServerBuilder builder;
+    int port = 0;
+    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+    builder.RegisterService(&recording);
+    std::unique_ptr<grpc::Server> recording_server = builder.BuildAndStart();
+    ASSERT_NE(recording_server, nullptr);
+    address_ = "127.0.0.1:" + std::to_string(port);  // the worker's address
+    SolutionSolver solver;
+    StartWorkerWithSolver(&solver, /*max_tasks_per_lease=*/8);
+    const std::string job = Submit(3);
+    const v1::JobStatus end = WatchToEnd(job);
+    // Grid point 1's plus_h did not converge: the fake reduction fails the job.
+    EXPECT_EQ(end.state(), v1::JOB_STATE_FAILED) << end.reason();
+    for (auto& w : workers_) w->Stop();
+    for (auto& t : threads_) t.join();
+    workers_.clear();
+    threads_.clear();
+
+    const std::map<int64_t, std::string> sent = recording.Sent();
+    auto rows = server_->store()->GetSolutions(std::stoll(job));
+    ASSERT_TRUE(rows.ok()) << rows.status();
+    ASSERT_EQ(rows->size(), 16u);
+    int converged = 0, failed = 0;
+    for (const storage::SolutionRow& row : *rows) {
+      auto task = server_->store()->GetTask(row.task_id);
+      ASSERT_TRUE(task.ok());
+      if (task->kind != storage::TaskKind::kNeighbor) continue;
+      SCOPED_TRACE(absl::StrCat("grid point ", task->grid_index, ", ", task->perturbation));
+      ASSERT_EQ(sent.count(row.task_id), 1u);
+      const nlohmann::json sent_doc = nlohmann::json::parse(sent.at(row.task_id));
+      const nlohmann::json stored = nlohmann::json::parse(row.solution.result_json);
+      EXPECT_EQ(stored.value("task", nlohmann::json()), sent_doc.value("task", nlohmann::json()));
+      if (row.solution.converged) {
+        ++converged;
+        EXPECT_EQ(sent_doc.contains("solution"), old_coordinator);
+        EXPECT_FALSE(stored.contains("solution"));
+      } else {
+        ++failed;
+        EXPECT_TRUE(sent_doc.contains("solution"));
+        EXPECT_EQ(row.solution.result_json, sent.at(row.task_id));
+      }
+    }
+    EXPECT_EQ(converged, 14);
+    EXPECT_EQ(failed, 1);
+    recording_server->Shutdown();
+    server_->Shutdown();
+    server_.reset();
+  }
 }
 
 // A batching worker against a coordinator without CompleteTasks: its first
