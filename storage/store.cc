@@ -211,6 +211,43 @@ CREATE TABLE reduction_records (
     R"sql(
 DROP INDEX tasks_by_job;
 )sql",
+    // 7 -> 8: the tasks' state CHECK as comparisons, not an IN list: SQLite
+    // (3.40) builds a temporary index of a list of more than two values for
+    // every row it checks, about 2.5 us of each write of a task row (each
+    // lease, completion and planned task). The same states are allowed; the
+    // table is rebuilt (a CHECK cannot be altered), its rows, ids and
+    // AUTOINCREMENT sequence kept (Store::Migrate runs this with foreign keys
+    // off and checks them after).
+    R"sql(
+CREATE TABLE tasks_v8 (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  kind TEXT NOT NULL CHECK (kind IN ('nominal','neighbor')),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,          -- -1 for the nominal
+  perturbation TEXT NOT NULL,           -- '' for the nominal
+  payload_json TEXT NOT NULL,
+  state TEXT NOT NULL CHECK (state = 'QUEUED' OR state = 'LEASED' OR state = 'DONE' OR
+                             state = 'FAILED' OR state = 'CANCELLED'),
+  attempts INTEGER NOT NULL DEFAULT 0,
+  lease_owner TEXT NOT NULL DEFAULT '',
+  lease_deadline_unix_ms INTEGER NOT NULL DEFAULT 0,
+  error TEXT NOT NULL DEFAULT '',
+  created_unix_ms INTEGER NOT NULL,
+  updated_unix_ms INTEGER NOT NULL,
+  UNIQUE (job_id, kind, heading_index, grid_index, perturbation)
+);
+INSERT INTO tasks_v8 (id, job_id, kind, heading_index, grid_index, perturbation, payload_json,
+  state, attempts, lease_owner, lease_deadline_unix_ms, error, created_unix_ms, updated_unix_ms)
+SELECT id, job_id, kind, heading_index, grid_index, perturbation, payload_json, state, attempts,
+  lease_owner, lease_deadline_unix_ms, error, created_unix_ms, updated_unix_ms FROM tasks;
+DELETE FROM sqlite_sequence WHERE name = 'tasks_v8';
+INSERT INTO sqlite_sequence (name, seq) SELECT 'tasks_v8', seq FROM sqlite_sequence
+  WHERE name = 'tasks';
+DROP TABLE tasks;
+ALTER TABLE tasks_v8 RENAME TO tasks;
+CREATE INDEX tasks_by_state ON tasks(state, job_id, id);
+)sql",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -467,6 +504,24 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path) {
 
 absl::Status Store::Migrate() {
   std::lock_guard<std::mutex> lock(mu_);
+  int version = 0;
+  {
+    GTGEN_ASSIGN_OR_RETURN(Statement st, db_->Prepare("PRAGMA user_version"));
+    GTGEN_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (row) version = static_cast<int>(st.ColumnInt(0));
+  }
+  if (version >= kSchemaVersion) return MigrateLocked();  // nothing to do, or too new
+  // A migration may rebuild a table other tables refer to (7 -> 8: tasks):
+  // SQLite's procedure for that runs with foreign keys off (a pragma that
+  // has no effect inside a transaction), each migration checked with
+  // foreign_key_check before its commit; they are on again after.
+  GTGEN_RETURN_IF_ERROR(db_->Exec("PRAGMA foreign_keys=OFF"));
+  absl::Status migrated = MigrateLocked();
+  absl::Status on = db_->Exec("PRAGMA foreign_keys=ON");
+  return migrated.ok() ? on : migrated;
+}
+
+absl::Status Store::MigrateLocked() {
   while (true) {
     Transaction txn(db_.get());
     GTGEN_RETURN_IF_ERROR(txn.status());
@@ -485,6 +540,15 @@ absl::Status Store::Migrate() {
     }
     if (version == kSchemaVersion) return absl::OkStatus();
     GTGEN_RETURN_IF_ERROR(db_->Exec(kMigrations[version]));
+    {
+      GTGEN_ASSIGN_OR_RETURN(Statement check, db_->Prepare("PRAGMA foreign_key_check"));
+      GTGEN_ASSIGN_OR_RETURN(bool violation, check.Step());
+      if (violation) {
+        return absl::DataLossError(absl::StrCat(
+            "migration to schema ", version + 1, ": a row of ", check.ColumnText(0),
+            " refers to a missing row of ", check.ColumnText(2), " (not migrated)"));
+      }
+    }
     GTGEN_RETURN_IF_ERROR(db_->Exec(absl::StrCat("PRAGMA user_version = ", version + 1)));
     GTGEN_RETURN_IF_ERROR(txn.Commit());
   }

@@ -55,7 +55,7 @@ class Database;
 class Statement;
 
 // Version of the newest schema this code writes.
-inline constexpr int kSchemaVersion = 7;
+inline constexpr int kSchemaVersion = 8;
 
 enum class JobState { kQueued, kRunning, kDone, kFailed, kCancelled };
 enum class TaskState { kQueued, kLeased, kDone, kFailed, kCancelled };
@@ -427,7 +427,9 @@ class Store {
 
  private:
   explicit Store(std::unique_ptr<Database> db);
+  // Migrates to kSchemaVersion, foreign keys off while migrations run.
   absl::Status Migrate();
+  absl::Status MigrateLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::StatusOr<JobRecord> GetJobLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::StatusOr<TaskRecord> GetTaskLocked(int64_t task_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::StatusOr<JobState> JobStateLocked(int64_t job_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

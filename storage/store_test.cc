@@ -152,7 +152,39 @@ const std::vector<std::string> kVersionFourSolutions = {
     "ALTER TABLE solutions ADD COLUMN node_times_s_json TEXT NOT NULL DEFAULT '[0, 1]'",
     "ALTER TABLE solutions ADD COLUMN nodes_json TEXT NOT NULL DEFAULT '[[1, 2, 3, 4, 5, 6]]'"};
 
-// What schema 7 dropped (tasks_by_job), put back: the first step of every
+// Schema 8's tasks table (its state CHECK as comparisons) rebuilt as schema
+// 7's (an IN list): the first step of every downgrade below schema 8.
+const std::vector<std::string> kVersionEightTasks = {
+    R"sql(CREATE TABLE tasks_v7 (
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  job_id INTEGER NOT NULL REFERENCES jobs(id),
+  kind TEXT NOT NULL CHECK (kind IN ('nominal','neighbor')),
+  heading_index INTEGER NOT NULL,
+  grid_index INTEGER NOT NULL,
+  perturbation TEXT NOT NULL,
+  payload_json TEXT NOT NULL,
+  state TEXT NOT NULL CHECK (state IN ('QUEUED','LEASED','DONE','FAILED','CANCELLED')),
+  attempts INTEGER NOT NULL DEFAULT 0,
+  lease_owner TEXT NOT NULL DEFAULT '',
+  lease_deadline_unix_ms INTEGER NOT NULL DEFAULT 0,
+  error TEXT NOT NULL DEFAULT '',
+  created_unix_ms INTEGER NOT NULL,
+  updated_unix_ms INTEGER NOT NULL,
+  UNIQUE (job_id, kind, heading_index, grid_index, perturbation)
+))sql",
+    "INSERT INTO tasks_v7 SELECT * FROM tasks",
+    "DROP TABLE tasks",
+    "ALTER TABLE tasks_v7 RENAME TO tasks",
+    "CREATE INDEX tasks_by_state ON tasks(state, job_id, id)"};
+
+// kVersionEightTasks followed by `more`.
+std::vector<std::string> DowngradeBelowEight(std::vector<std::string> more) {
+  std::vector<std::string> out = kVersionEightTasks;
+  out.insert(out.end(), more.begin(), more.end());
+  return out;
+}
+
+// What schema 7 dropped (tasks_by_job), put back: the next step of every
 // downgrade below schema 7.
 const char* const kVersionSevenIndex = "CREATE INDEX tasks_by_job ON tasks(job_id, state)";
 
@@ -311,7 +343,8 @@ TEST_F(StoreFile, AVersionThreeDatabaseIsMigratedKeepingItsGainPoints) {
     old_job = CreateRunningJob(store->get());
     ASSERT_TRUE((*store)->FinishJob(old_job, "{}", old_points, 2000).ok());
   }
-  std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
+  std::vector<std::string> downgrade =
+      DowngradeBelowEight({kVersionSevenIndex, kVersionSixReductions});
   downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back(kVersionThreeGainPoints);
   downgrade.push_back("PRAGMA user_version = 3");
@@ -356,7 +389,8 @@ TEST_F(StoreFile, AVersionFourDatabaseIsMigratedWithoutTheNodeColumns) {
     ASSERT_TRUE((*store)->CompleteTask(*w, (*nominal)->id, FakeSolution(R"({"kept": 1})"), {}, 1200)
                     .ok());
   }
-  std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
+  std::vector<std::string> downgrade =
+      DowngradeBelowEight({kVersionSevenIndex, kVersionSixReductions});
   downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
   downgrade.push_back("PRAGMA user_version = 4");
   ExecOnFile(path, downgrade);
@@ -408,7 +442,8 @@ TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsS
                       .ok());
     }
   }
-  ExecOnFile(path, {kVersionSevenIndex, kVersionSixReductions, "PRAGMA user_version = 5"});
+  ExecOnFile(path, DowngradeBelowEight(
+                        {kVersionSevenIndex, kVersionSixReductions, "PRAGMA user_version = 5"}));
   ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'reduction_records'"), 0);
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.status();
@@ -450,6 +485,104 @@ TEST_F(StoreFile, ReductionRecordsAreStoredApartAndAVersionFiveDatabaseKeepsItsS
   EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM reduction_records"), 2);
 }
 
+// A database of schema version 7 (the tasks' state CHECK an IN list) is
+// migrated when opened: the tasks table is rebuilt with every row as it was
+// (the same ids and fields, the AUTOINCREMENT sequence kept), the solutions
+// and records that refer to its rows still do, and the CHECK still refuses a
+// state that is not one.
+TEST_F(StoreFile, AVersionSevenDatabaseIsMigratedKeepingEveryTaskRow) {
+  const std::string path = Path("v7.db");
+  int64_t job_id = 0;
+  std::string w;
+  {
+    auto store = Store::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    job_id = CreateTestJob(store->get());
+    auto worker = (*store)->RegisterWorker("host", 1, 1, 1000);
+    ASSERT_TRUE(worker.ok());
+    w = *worker;
+    auto nominal = (*store)->LeaseTask(w, 1100, kLeaseMs);
+    ASSERT_TRUE(nominal.ok() && nominal->has_value());
+    CompletionEffects plan;
+    plan.new_tasks = NeighborTasks(2);  // 10 neighbor tasks
+    ASSERT_TRUE((*store)->CompleteTask(w, (*nominal)->id, FakeSolution("{}"), plan, 1200).ok());
+    auto batch = (*store)->LeaseTasks(w, 1300, kLeaseMs, 4);
+    ASSERT_TRUE(batch.ok() && batch->size() == 4u) << batch.status();
+    SolutionRecord with_record = FakeSolution("{}");
+    with_record.reduction_record = "record";
+    auto done = (*store)->CompleteTasks(
+        w, {TaskCompletion{(*batch)[0].id, 0, with_record, nullptr}}, 1400);
+    ASSERT_TRUE(done.ok() && (*done)[0].ok()) << done.status();
+  }
+  const std::string all_rows =
+      "SELECT group_concat(id || '|' || job_id || '|' || kind || '|' || heading_index || '|' || "
+      "grid_index || '|' || perturbation || '|' || payload_json || '|' || state || '|' || "
+      "attempts || '|' || lease_owner || '|' || lease_deadline_unix_ms || '|' || error || '|' || "
+      "created_unix_ms || '|' || updated_unix_ms, ';') FROM (SELECT * FROM tasks ORDER BY id)";
+  const auto rows_on_file = [&] {
+    sqlite3* db = nullptr;
+    EXPECT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    sqlite3_stmt* st = nullptr;
+    EXPECT_EQ(sqlite3_prepare_v2(db, all_rows.c_str(), -1, &st, nullptr), SQLITE_OK);
+    std::string out;
+    if (sqlite3_step(st) == SQLITE_ROW) {
+      out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
+    }
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    return out;
+  };
+  std::vector<std::string> downgrade = kVersionEightTasks;
+  downgrade.push_back("UPDATE sqlite_sequence SET seq = 500 WHERE name = 'tasks'");
+  downgrade.push_back("PRAGMA user_version = 7");
+  ExecOnFile(path, downgrade);
+  ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks' AND "
+                              "sql LIKE '%state IN (%'"),
+            1);
+  const std::string before = rows_on_file();
+  ASSERT_FALSE(before.empty());
+
+  auto store = Store::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->SchemaVersion(), kSchemaVersion);
+  EXPECT_EQ(rows_on_file(), before);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks' AND "
+                              "sql LIKE '%state IN (%'"),
+            0);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks_by_state'"),
+            1);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM pragma_foreign_key_check"), 0);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM solutions s JOIN tasks t ON t.id = s.task_id"),
+            2);
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM reduction_records r JOIN tasks t ON "
+                              "t.id = r.task_id"),
+            1);
+  auto job = (*store)->GetJob(job_id);
+  ASSERT_TRUE(job.ok()) << job.status();
+  EXPECT_EQ(job->tasks_total, 11);
+  EXPECT_EQ(job->tasks_done, 2);
+  EXPECT_EQ(job->tasks_running, 3);
+  EXPECT_EQ(job->tasks_queued, 6);
+  // The next task planned takes the next id of the kept sequence.
+  const int64_t next_job = CreateTestJob(store->get());
+  EXPECT_EQ(CountOnFile(path, "SELECT MIN(id) FROM tasks WHERE job_id = " +
+                                  std::to_string(next_job)),
+            501);
+  // The CHECK still refuses a state that is not one.
+  EXPECT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM tasks WHERE state NOT IN ('QUEUED', "
+                              "'LEASED', 'DONE', 'FAILED', 'CANCELLED')"),
+            0);
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  EXPECT_EQ(sqlite3_exec(db, "UPDATE tasks SET state = 'LOST' WHERE id = 1", nullptr, nullptr,
+                         nullptr),
+            SQLITE_CONSTRAINT);
+  sqlite3_close(db);
+  auto renewed = (*store)->LeaseTasks(w, 1500, kLeaseMs, 16);
+  ASSERT_TRUE(renewed.ok()) << renewed.status();
+  EXPECT_FALSE(renewed->empty());
+}
+
 // A database of schema version 6 (tasks indexed by job as well) is migrated
 // when opened: the index goes, and the job's tasks are kept in their states
 // (queued, leased, done), counted as before and leased on from where they were.
@@ -477,7 +610,7 @@ TEST_F(StoreFile, AVersionSixDatabaseIsMigratedKeepingItsTasksInTheirStates) {
     ASSERT_TRUE(done.ok() && (*done)[0].ok()) << done.status();
     for (size_t i = 1; i < batch->size(); ++i) leased.push_back((*batch)[i].id);
   }
-  ExecOnFile(path, {kVersionSevenIndex, "PRAGMA user_version = 6"});
+  ExecOnFile(path, DowngradeBelowEight({kVersionSevenIndex, "PRAGMA user_version = 6"}));
   ASSERT_EQ(CountOnFile(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'tasks_by_job'"), 1);
   auto store = Store::Open(path);
   ASSERT_TRUE(store.ok()) << store.status();
@@ -517,7 +650,8 @@ TEST_F(StoreFile, AVersionOneDatabaseIsMigrated) {
   }
   {
     // Back to version 1: without what versions 2 to 6 changed.
-    std::vector<std::string> downgrade = {kVersionSevenIndex, kVersionSixReductions};
+    std::vector<std::string> downgrade =
+        DowngradeBelowEight({kVersionSevenIndex, kVersionSixReductions});
     downgrade.insert(downgrade.end(), kVersionFourSolutions.begin(), kVersionFourSolutions.end());
     for (const char* sql : {kVersionThreeGainPoints, "ALTER TABLE jobs DROP COLUMN nominal_key",
                             "ALTER TABLE jobs DROP COLUMN waits_for_nominal",
