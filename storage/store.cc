@@ -1359,7 +1359,8 @@ absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
   {
-    // The result document as received; its nodes are not stored twice.
+    // The result document (a converged neighbor result's without its solution,
+    // Coordinator::StoredDocument); its nodes are not stored twice.
     GTGEN_ASSIGN_OR_RETURN(
         Statement st,
         db_->Prepare("INSERT INTO solutions (task_id, job_id, worker_id, converged, termination, "
@@ -1373,7 +1374,7 @@ absl::StatusOr<CompleteResult> Store::CompleteReadTaskLocked(
         .Bind(6, solution.iterations)
         .Bind(7, solution.residual_norm)
         .Bind(8, solution.wall_s)
-        .BindUnowned(9, solution.result_json)  // ~8 KB: not copied (outlives st)
+        .BindUnowned(9, solution.result_json)  // 1-8 KB: not copied (outlives st)
         .Bind(10, now_ms);
     GTGEN_RETURN_IF_ERROR(st.Run());
   }
