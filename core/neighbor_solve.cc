@@ -27,6 +27,14 @@ const char* PerturbationName(Perturbation p) {
   return "unknown";
 }
 
+std::optional<Perturbation> PerturbationFromName(std::string_view name) {
+  for (int k = 0; k < kPerturbationCount; ++k) {
+    const auto p = static_cast<Perturbation>(k);
+    if (name == PerturbationName(p)) return p;
+  }
+  return std::nullopt;
+}
+
 std::vector<NeighborTask> PlanNeighborTasks(const NominalResult& nominal) {
   std::vector<NeighborTask> tasks;
   for (const GridPoint& g : nominal.grid) {

@@ -49,11 +49,10 @@ std::vector<Eigen::MatrixXd> MatricesFromJson(const nlohmann::json& j, int n, in
   return out;
 }
 
-Termination TerminationFromName(const std::string& name) {
-  for (int t = 0; t <= static_cast<int>(Termination::kCancelled); ++t) {
-    if (name == TerminationName(static_cast<Termination>(t))) return static_cast<Termination>(t);
-  }
-  return Termination::kMaxIterations;
+// A stored document's termination; one this code does not know reads as
+// kMaxIterations (not converged).
+Termination StoredTermination(const std::string& name) {
+  return TerminationFromName(name).value_or(Termination::kMaxIterations);
 }
 
 
@@ -87,7 +86,7 @@ nlohmann::json ToJson(const SolveReport& r) {
 
 SolveReport SolveReportFromJson(const nlohmann::json& j) {
   SolveReport r;
-  r.termination = TerminationFromName(j.at("termination").get<std::string>());
+  r.termination = StoredTermination(j.at("termination").get<std::string>());
   r.message = j.value("message", "");
   r.iterations = j.value("iterations", 0);
   r.residual_norm = j.value("residual_norm", 0.0);
@@ -213,13 +212,12 @@ absl::StatusOr<NeighborTask> NeighborTaskFromJson(const nlohmann::json& j) {
     t.grid_index = j.at("grid_index").get<int>();
     t.heading_index = j.value("heading_index", 0);
     const std::string p = j.at("perturbation").get<std::string>();
-    for (int k = 0; k < kPerturbationCount; ++k) {
-      if (p == PerturbationName(static_cast<Perturbation>(k))) {
-        t.perturbation = static_cast<Perturbation>(k);
-        return t;
-      }
+    const std::optional<Perturbation> perturbation = PerturbationFromName(p);
+    if (!perturbation) {
+      return absl::InvalidArgumentError(absl::StrFormat("task: unknown perturbation '%s'", p));
     }
-    return absl::InvalidArgumentError(absl::StrFormat("task: unknown perturbation '%s'", p));
+    t.perturbation = *perturbation;
+    return t;
   } catch (const std::exception& e) {
     return absl::InvalidArgumentError(absl::StrFormat("task: %s", e.what()));
   }

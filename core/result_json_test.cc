@@ -39,6 +39,25 @@ NeighborResult SampleResult() {
   return r;
 }
 
+// The names of perturbations and terminations read back to their values
+// (the documents and the wire's summaries use these lookups); any other name
+// is none.
+TEST(ResultJson, NamesReadBackToTheirValuesAndNoOtherNameDoes) {
+  for (int k = 0; k < kPerturbationCount; ++k) {
+    const auto p = static_cast<Perturbation>(k);
+    EXPECT_EQ(PerturbationFromName(PerturbationName(p)), p) << PerturbationName(p);
+  }
+  for (int t = 0; t <= static_cast<int>(Termination::kCancelled); ++t) {
+    const auto termination = static_cast<Termination>(t);
+    EXPECT_EQ(TerminationFromName(TerminationName(termination)), termination)
+        << TerminationName(termination);
+  }
+  for (const char* other : {"", "unknown", "PLUS_H", "plus_h ", "converged\n"}) {
+    EXPECT_FALSE(PerturbationFromName(other).has_value()) << other;
+    EXPECT_FALSE(TerminationFromName(other).has_value()) << other;
+  }
+}
+
 TEST(ResultJson, ATopLevelMemberIsCutWhereverItStands) {
   const nlohmann::json doc = {{"a", 1},
                               {"solution", {{"nodes", {{1, 2}, {3, 4}}}, {"s", "x}]\"{"}}},

@@ -64,6 +64,14 @@ const char* TerminationName(Termination t) {
   return "unknown";
 }
 
+std::optional<Termination> TerminationFromName(std::string_view name) {
+  for (int t = 0; t <= static_cast<int>(Termination::kCancelled); ++t) {
+    const auto termination = static_cast<Termination>(t);
+    if (name == TerminationName(termination)) return termination;
+  }
+  return std::nullopt;
+}
+
 std::string DescribeSolve(const SolveReport& r) {
   return absl::StrFormat("%s after %d iterations, residual %.3e (worst node %d): %s",
                          TerminationName(r.termination), r.iterations, r.residual_norm,

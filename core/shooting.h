@@ -51,7 +51,9 @@
 #include <algorithm>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -76,6 +78,8 @@ enum class Termination {
   kCancelled,         // the options' Cancellation was set (core/cancellation.h)
 };
 const char* TerminationName(Termination t);
+// The termination TerminationName gives `name`; nullopt for any other.
+std::optional<Termination> TerminationFromName(std::string_view name);
 
 // A multiple-shooting trajectory: node times t_0 < ... < t_N [s] and the node
 // vectors y_j at t_0..t_{N-1} (y_N follows by integrating the last arc).

@@ -13,7 +13,9 @@
 #define GTGEN_CORE_TASK_RESULTS_H_
 
 #include <functional>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -43,6 +45,8 @@ enum class Perturbation {
 inline constexpr int kPerturbationCount = 8;
 // "center", "plus_h", ..., "plus_psi", "minus_psi", "heading_chain".
 const char* PerturbationName(Perturbation p);
+// The perturbation PerturbationName gives `name`; nullopt for any other.
+std::optional<Perturbation> PerturbationFromName(std::string_view name);
 
 struct NeighborTask {
   int grid_index = 0;

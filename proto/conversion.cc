@@ -60,36 +60,26 @@ absl::StatusOr<core::NeighborResult> NeighborResultOfSummary(const v1::ResultSum
   core::NeighborResult r;
   r.task.grid_index = summary.grid_index();
   r.task.heading_index = summary.heading_index();
-  bool known = false;
-  for (int k = 0; k < core::kPerturbationCount && !known; ++k) {
-    const auto p = static_cast<core::Perturbation>(k);
-    if (summary.perturbation() == core::PerturbationName(p)) {
-      r.task.perturbation = p;
-      known = true;
-    }
-  }
-  if (!known) {
+  const std::optional<core::Perturbation> perturbation =
+      core::PerturbationFromName(summary.perturbation());
+  if (!perturbation) {
     return absl::InvalidArgumentError(absl::StrCat("summary.perturbation: unknown perturbation '",
                                                    summary.perturbation().substr(0, 64), "'"));
   }
+  r.task.perturbation = *perturbation;
   auto system = core::SystemKindFromName(f.system());
   if (!system.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("summary.reduction.system: unknown system '",
                                                    f.system().substr(0, 64), "'"));
   }
   r.system = *system;
-  known = false;
-  for (int t = 0; t <= static_cast<int>(core::Termination::kCancelled) && !known; ++t) {
-    const auto termination = static_cast<core::Termination>(t);
-    if (summary.termination() == core::TerminationName(termination)) {
-      r.report.termination = termination;
-      known = true;
-    }
-  }
-  if (!known) {
+  const std::optional<core::Termination> termination =
+      core::TerminationFromName(summary.termination());
+  if (!termination) {
     return absl::InvalidArgumentError(absl::StrCat("summary.termination: unknown termination '",
                                                    summary.termination().substr(0, 64), "'"));
   }
+  r.report.termination = *termination;
   if (r.report.converged() != summary.converged()) {
     return absl::InvalidArgumentError(absl::StrCat(
         "summary.converged=", summary.converged() ? "true" : "false", ", but summary.termination='",
