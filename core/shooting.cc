@@ -154,38 +154,39 @@ absl::StatusOr<std::unique_ptr<ShootingSolverT<System>>> ShootingSolverT<System>
     solver->lane_integrators_.push_back(std::move(*lane));
   }
   if (options.reuse_jacobian) {
-    // The chord steps' residuals: plain integrations at chord_rtol.
-    IntegratorOptions po = io;
-    po.sensitivities = 0;
-    po.rtol = options.chord_rtol;
-    for (int i = 0; i < N; ++i) po.atol[i] = options.chord_rtol * options.scale[i];
-    if constexpr (A > 0) {
-      const Params ps = system.ParamScale();
-      for (int k = 0; k < A; ++k) po.atol[N + k] = options.chord_rtol * ps[k];
-    }
-    auto plain = OdeIntegrator::Create(kSize, rhs, jac, po);
-    if (!plain.ok()) return plain.status();
-    solver->chord_integrator_ = std::move(*plain);
-    for (int t = 1; t < options.threads; ++t) {
-      auto lane = OdeIntegrator::Create(kSize, rhs, jac, po);
-      if (!lane.ok()) return lane.status();
-      solver->lane_chord_integrators_.push_back(std::move(*lane));
-    }
-    if (options.coarse_rtol > 0.0) {
-      IntegratorOptions co = po;
-      co.rtol = options.coarse_rtol;
-      for (int i = 0; i < N; ++i) co.atol[i] = options.coarse_rtol * options.scale[i];
+    // Plain integrations (no sensitivities) at `rtol` (atol = rtol * scale),
+    // one per thread: the chord steps' residuals at chord_rtol and, with
+    // coarse_rtol, their trials far from the root.
+    auto make_plain = [&](double rtol, std::unique_ptr<OdeIntegrator>* first,
+                          std::vector<std::unique_ptr<OdeIntegrator>>* lanes) -> absl::Status {
+      IntegratorOptions po = io;
+      po.sensitivities = 0;
+      po.rtol = rtol;
+      for (int i = 0; i < N; ++i) po.atol[i] = rtol * options.scale[i];
       if constexpr (A > 0) {
         const Params ps = system.ParamScale();
-        for (int k = 0; k < A; ++k) co.atol[N + k] = options.coarse_rtol * ps[k];
+        for (int k = 0; k < A; ++k) po.atol[N + k] = rtol * ps[k];
       }
-      auto coarse = OdeIntegrator::Create(kSize, rhs, jac, co);
-      if (!coarse.ok()) return coarse.status();
-      solver->coarse_integrator_ = std::move(*coarse);
+      auto plain = OdeIntegrator::Create(kSize, rhs, jac, po);
+      if (!plain.ok()) return plain.status();
+      *first = std::move(*plain);
       for (int t = 1; t < options.threads; ++t) {
-        auto lane = OdeIntegrator::Create(kSize, rhs, jac, co);
+        auto lane = OdeIntegrator::Create(kSize, rhs, jac, po);
         if (!lane.ok()) return lane.status();
-        solver->lane_coarse_integrators_.push_back(std::move(*lane));
+        lanes->push_back(std::move(*lane));
+      }
+      return absl::OkStatus();
+    };
+    if (absl::Status st = make_plain(options.chord_rtol, &solver->chord_integrator_,
+                                     &solver->lane_chord_integrators_);
+        !st.ok()) {
+      return st;
+    }
+    if (options.coarse_rtol > 0.0) {
+      if (absl::Status st = make_plain(options.coarse_rtol, &solver->coarse_integrator_,
+                                       &solver->lane_coarse_integrators_);
+          !st.ok()) {
+        return st;
       }
     }
   }

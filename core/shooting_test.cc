@@ -138,6 +138,17 @@ class ShootingTest : public ::testing::Test {
   // The neighbor pattern: the manufactured problem solved (`converged`), its
   // arcs' transition matrices with the first one unknown (it starts at the
   // perturbed state: integrated), and the problem with x0 moved by 0.05 ft.
+  // The manufactured problem and its guess, with the transition matrices of a
+  // guess three times as far off (a stale Jacobian, as a heading chain's
+  // last member is a step away).
+  void MakeStaleJacobian(Vec6* y0, ShootingSolution* guess, ShootingProblem* problem,
+                         std::vector<Mat6>* stale) {
+    ShootingSolution truth;
+    ASSERT_NO_FATAL_FAILURE(MakeManufactured(y0, &truth, problem, guess));
+    ShootingSolution far = truth;
+    for (Vec6& node : far.nodes) node.tail<3>() *= 1.0 + 3.0 * kManufacturedGuessPerturbation;
+    ASSERT_TRUE(solver_->ArcTransitions(*problem, far, stale).ok());
+  }
   void MakeNeighborPattern(ShootingSolution* converged, std::vector<Mat6>* phis,
                            ShootingProblem* problem, ShootingProblem* perturbed) {
     Vec6 y0;
@@ -407,13 +418,10 @@ TEST_F(ShootingTest, ChordStepsConvergeToTheNewtonSolution) {
 // steps they take and reach the same root with fewer Jacobian evaluations.
 TEST_F(ShootingTest, BroydenUpdatesReachTheChordRootFromAStaleJacobian) {
   Vec6 y0;
-  ShootingSolution truth, guess;
+  ShootingSolution guess;
   ShootingProblem problem;
-  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
-  ShootingSolution far = truth;
-  for (Vec6& node : far.nodes) node.tail<3>() *= 1.0 + 3.0 * kManufacturedGuessPerturbation;
   std::vector<Mat6> stale;
-  ASSERT_TRUE(solver_->ArcTransitions(problem, far, &stale).ok());
+  ASSERT_NO_FATAL_FAILURE(MakeStaleJacobian(&y0, &guess, &problem, &stale));
   ShootingOptions chord_options = options_;
   chord_options.reuse_jacobian = true;
   ShootingOptions broyden_options = chord_options;
@@ -443,13 +451,10 @@ TEST_F(ShootingTest, BroydenUpdatesReachTheChordRootFromAStaleJacobian) {
 // chord_error_tolerance, of the chord_rtol residuals' root).
 TEST_F(ShootingTest, CoarseChordTrialsReachTheSameRootWithFewerEvaluations) {
   Vec6 y0;
-  ShootingSolution truth, guess;
+  ShootingSolution guess;
   ShootingProblem problem;
-  ASSERT_NO_FATAL_FAILURE(MakeManufactured(&y0, &truth, &problem, &guess));
-  ShootingSolution far = truth;
-  for (Vec6& node : far.nodes) node.tail<3>() *= 1.0 + 3.0 * kManufacturedGuessPerturbation;
   std::vector<Mat6> stale;
-  ASSERT_TRUE(solver_->ArcTransitions(problem, far, &stale).ok());
+  ASSERT_NO_FATAL_FAILURE(MakeStaleJacobian(&y0, &guess, &problem, &stale));
   ShootingOptions fine_options = options_;
   fine_options.reuse_jacobian = true;
   fine_options.broyden = true;
